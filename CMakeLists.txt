@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.25)
+project(tomo VERSION 0.1.0 LANGUAGES C CXX)
+
+option(TOMO_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TOMO_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(TOMO_BUILD_TOOLS "Build the tomo command-line program" ON)
+option(TOMO_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
+option(TOMO_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(yaml-cpp REQUIRED)
+find_package(PkgConfig REQUIRED)
+# Debian's FFTW ships no CMake package config that works (FFTW/fftw3#130): use pkg-config.
+pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
+
+# Warnings and optimisation flags live on an interface target, not in global flags.
+add_library(tomo_warnings INTERFACE)
+target_compile_options(tomo_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                       -Wno-sign-conversion)
+add_library(tomo_flags INTERFACE)
+target_compile_features(tomo_flags INTERFACE cxx_std_20)
+target_compile_options(tomo_flags INTERFACE $<$<CONFIG:Release>:-O3>)
+if(TOMO_NATIVE)
+  target_compile_options(tomo_flags INTERFACE -march=native)
+endif()
+if(TOMO_SANITIZE)
+  target_compile_options(tomo_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(tomo_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Layers, dependencies pointing one way:
+#   tomo_core <- tomo_operators <- tomo_preconditioners <- tomo_engine <- tools
+add_subdirectory(engine)      # tomo_core (geometry, configuration); tomo_engine (solver, reconstructor)
+add_subdirectory(operators)
+add_subdirectory(preconditioners)
+
+if(TOMO_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(TOMO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TOMO_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

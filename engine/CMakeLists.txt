@@ -1,0 +1,15 @@
+# Embedded presets: configs/*.yaml compiled into the library, so that `tomo info NAME` works
+# from any directory.
+file(GLOB TOMO_PRESETS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.yaml)
+set(TOMO_PRESET_ENTRIES "")
+foreach(preset ${TOMO_PRESETS})
+  get_filename_component(name ${preset} NAME_WE)
+  file(READ ${preset} text)
+  string(APPEND TOMO_PRESET_ENTRIES "    {\"${name}\", R\"tomo_yaml(${text})tomo_yaml\"},\n")
+endforeach()
+configure_file(presets.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp @ONLY)
+
+# tomo_core: geometry and configuration. Knows nothing of operators or solvers.
+add_library(tomo_core geometry.cpp config.cpp ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp)
+target_include_directories(tomo_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tomo_core PUBLIC Eigen3::Eigen tomo_flags PRIVATE yaml-cpp tomo_warnings)

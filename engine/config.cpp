@@ -1,0 +1,451 @@
+#include "engine/config.hpp"
+
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <set>
+#include <sstream>
+
+namespace tomo {
+
+ConfigError::ConfigError(std::string key, std::string value, std::string expected)
+    : std::runtime_error("configuration error at '" + key + "': got " + value + ", expected " +
+                         expected),
+      key_(std::move(key)),
+      value_(std::move(value)),
+      expected_(std::move(expected)) {}
+
+namespace {
+
+std::string one_line(const YAML::Node& node) {
+  if (!node.IsDefined() || node.IsNull()) return "nothing";
+  YAML::Emitter out;
+  out << YAML::Flow << node;
+  std::string text = out.c_str();
+  if (text.size() > 80) text = text.substr(0, 77) + "...";
+  return node.IsScalar() ? "'" + text + "'" : text;
+}
+
+std::string join(const std::vector<std::string>& words) {
+  std::string out;
+  for (const auto& w : words) out += (out.empty() ? "" : ", ") + w;
+  return out;
+}
+
+// A YAML node and the key path that leads to it, for error messages.
+class Reader {
+ public:
+  Reader(YAML::Node node, std::string path) : node_(std::move(node)), path_(std::move(path)) {}
+
+  [[nodiscard]] const std::string& path() const { return path_; }
+  [[nodiscard]] const YAML::Node& node() const { return node_; }
+  [[nodiscard]] std::string text() const { return one_line(node_); }
+
+  // Checks that this is a mapping whose keys are all in `allowed`.
+  const Reader& map(const std::vector<std::string>& allowed) const {
+    if (!node_.IsMap()) fail("a mapping with keys " + join(allowed));
+    for (const auto& kv : node_) {
+      const auto key = kv.first.as<std::string>();
+      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
+        throw ConfigError(child_path(key), one_line(kv.second),
+                          "no such key (unknown key; allowed here: " + join(allowed) + ")");
+    }
+    return *this;
+  }
+  [[nodiscard]] bool has(const std::string& key) const {
+    return node_.IsMap() && node_[key].IsDefined();
+  }
+  [[nodiscard]] Reader at(const std::string& key) const {
+    if (!has(key)) throw ConfigError(child_path(key), "nothing (missing key)", "a value here");
+    return {node_[key], child_path(key)};
+  }
+  [[nodiscard]] std::size_t size(const std::string& what) const {
+    if (!node_.IsSequence()) fail("a list of " + what);
+    return node_.size();
+  }
+  [[nodiscard]] Reader element(std::size_t i) const {
+    return {node_[i], path_ + "[" + std::to_string(i) + "]"};
+  }
+
+  [[nodiscard]] double number() const {
+    if (node_.IsScalar()) {
+      try {
+        return node_.as<double>();
+      } catch (const YAML::Exception&) {
+      }
+    }
+    fail("a number");
+  }
+  [[nodiscard]] int integer() const {
+    if (node_.IsScalar()) {
+      try {
+        return node_.as<int>();
+      } catch (const YAML::Exception&) {
+      }
+    }
+    fail("a whole number");
+  }
+  [[nodiscard]] std::string string() const {
+    if (!node_.IsScalar()) fail("a string");
+    return node_.as<std::string>();
+  }
+  [[noreturn]] void fail(const std::string& expected) const {
+    throw ConfigError(path_, text(), expected);
+  }
+
+  // Typed access to a child with a check: `ok` returns true for acceptable values.
+  double number(const std::string& key, const std::function<bool(double)>& ok,
+                const std::string& expected) const {
+    const Reader r = at(key);
+    const double v = r.number();
+    if (!std::isfinite(v) && expected.find("infinity") == std::string::npos) r.fail(expected);
+    if (!ok(v)) r.fail(expected);
+    return v;
+  }
+  double number_or(const std::string& key, double fallback, const std::function<bool(double)>& ok,
+                   const std::string& expected) const {
+    return has(key) ? number(key, ok, expected) : fallback;
+  }
+  int integer(const std::string& key, const std::function<bool(int)>& ok,
+              const std::string& expected) const {
+    const Reader r = at(key);
+    const int v = r.integer();
+    if (!ok(v)) r.fail(expected);
+    return v;
+  }
+  int integer_or(const std::string& key, int fallback, const std::function<bool(int)>& ok,
+                 const std::string& expected) const {
+    return has(key) ? integer(key, ok, expected) : fallback;
+  }
+
+ private:
+  [[nodiscard]] std::string child_path(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+  YAML::Node node_;
+  std::string path_;
+};
+
+const auto positive = [](double v) { return v > 0.0; };
+const auto non_negative = [](double v) { return v >= 0.0; };
+const auto any_number = [](double) { return true; };
+
+// Reads a key from the entry, else from the defaults block (both named in errors).
+struct WithDefaults {
+  const Reader& entry;
+  const Reader* defaults;
+  [[nodiscard]] const Reader* source(const std::string& key) const {
+    if (entry.has(key)) return &entry;
+    if (defaults != nullptr && defaults->has(key)) return defaults;
+    return nullptr;
+  }
+};
+
+const std::vector<std::string> kWfsKeys = {"subapertures", "valid_threshold", "range_m", "noise"};
+const std::vector<std::string> kDirectionKeys = {"x_arcsec", "y_arcsec", "radius_arcsec",
+                                                 "angle_deg", "ring"};
+
+// A list of directions: each entry gives x/y, or radius/angle, or a ring of `count` stars.
+// Calls `add(entry, direction)` for each direction (a ring entry gives several).
+void read_directions(const Reader& entry, const std::function<void(Direction)>& add) {
+  const bool xy = entry.has("x_arcsec") || entry.has("y_arcsec");
+  const bool polar = entry.has("radius_arcsec") || entry.has("angle_deg");
+  const bool ring = entry.has("ring");
+  if (int(xy) + int(polar) + int(ring) != 1)
+    entry.fail("exactly one way to give the direction: x_arcsec/y_arcsec, "
+               "radius_arcsec/angle_deg, or ring");
+  if (xy) {
+    add({entry.number_or("x_arcsec", 0.0, any_number, "a number") * kArcsec,
+         entry.number_or("y_arcsec", 0.0, any_number, "a number") * kArcsec});
+    return;
+  }
+  if (polar) {
+    const double r = entry.number("radius_arcsec", non_negative, "a radius >= 0 arcsec");
+    const double a = entry.number_or("angle_deg", 0.0, any_number, "a position angle, degrees");
+    add({r * kArcsec * std::cos(a * kDeg), r * kArcsec * std::sin(a * kDeg)});
+    return;
+  }
+  const Reader rr = entry.at("ring");
+  rr.map({"count", "radius_arcsec", "angle0_deg"});
+  const int count = rr.integer("count", [](int v) { return v >= 1; }, "a count >= 1");
+  const double r = rr.number("radius_arcsec", non_negative, "a radius >= 0 arcsec");
+  const double a0 = rr.number_or("angle0_deg", 0.0, any_number, "a position angle, degrees");
+  for (int k = 0; k < count; ++k) {
+    const double a = (a0 + 360.0 * k / count) * kDeg;
+    add({r * kArcsec * std::cos(a), r * kArcsec * std::sin(a)});
+  }
+}
+
+std::vector<Layer> read_layers(const Reader& list) {
+  std::vector<Layer> layers;
+  const std::size_t n = list.size("layers");
+  if (n == 0) list.fail("at least one layer");
+  double sum = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Reader r = list.element(i);
+    r.map({"altitude_m", "cn2_fraction", "wind_speed_ms", "wind_direction_deg"});
+    Layer layer;
+    layer.altitude_m = r.number("altitude_m", non_negative, "an altitude >= 0 m");
+    layer.cn2_fraction = r.number("cn2_fraction", positive, "a fraction > 0");
+    const double speed = r.number_or("wind_speed_ms", 0.0, non_negative, "a speed >= 0 m/s");
+    const double dir = r.number_or("wind_direction_deg", 0.0, any_number, "an angle, degrees");
+    layer.wind_x_ms = speed * std::cos(dir * kDeg);
+    layer.wind_y_ms = speed * std::sin(dir * kDeg);
+    sum += layer.cn2_fraction;
+    layers.push_back(layer);
+  }
+  if (std::abs(sum - 1.0) > 1e-3) {
+    std::ostringstream s;
+    s << "Cn2 fractions summing to " << sum;
+    throw ConfigError(list.path() + "[*].cn2_fraction", s.str(), "fractions summing to 1 (+-1e-3)");
+  }
+  return layers;
+}
+
+SlopeNoise read_noise(const Reader& r) {
+  r.map({"sigma_rad", "photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
+         "window_pixels"});
+  SlopeNoise n;
+  if (r.has("sigma_rad")) {
+    if (r.has("photons"))
+      r.fail("either sigma_rad or photons (with read_noise_e), not both");
+    n.sigma_rad = r.number("sigma_rad", positive, "a slope noise > 0 rad");
+    return n;
+  }
+  n.photons = r.number("photons", positive, "photo-electrons per subaperture and frame > 0");
+  n.read_noise_e = r.number_or("read_noise_e", 0.0, non_negative, "a read noise >= 0 e-");
+  n.spot_fwhm_rad = r.number_or("spot_fwhm_arcsec", 1.0, positive, "a spot FWHM > 0 arcsec") *
+                    kArcsec;
+  n.pixel_rad = r.number_or("pixel_scale_arcsec", 0.5, positive, "a pixel scale > 0 arcsec") *
+                kArcsec;
+  n.window_pixels = r.integer_or("window_pixels", 6, [](int v) { return v >= 2; },
+                                 "a window of at least 2 pixels");
+  n.sigma_rad = centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad,
+                                   n.window_pixels);
+  return n;
+}
+
+void read_wfs(const Reader& root, SystemGeometry& g) {
+  std::unique_ptr<Reader> defaults;
+  if (root.has("wfs_defaults")) {
+    defaults = std::make_unique<Reader>(root.at("wfs_defaults"));
+    defaults->map(kWfsKeys);
+  }
+  const Reader list = root.at("wfs");
+  const std::size_t n = list.size("wavefront sensors");
+  if (n == 0) list.fail("at least one wavefront sensor");
+  double top = 0.0;
+  for (const Layer& l : g.atmosphere) top = std::max(top, l.altitude_m);
+  for (const Layer& l : g.layers) top = std::max(top, l.altitude_m);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Reader entry = list.element(i);
+    std::vector<std::string> keys = kWfsKeys;
+    keys.insert(keys.end(), kDirectionKeys.begin(), kDirectionKeys.end());
+    entry.map(keys);
+    const WithDefaults src{entry, defaults.get()};
+    auto need = [&](const std::string& key) -> const Reader& {
+      const Reader* s = src.source(key);
+      if (s == nullptr) (void)entry.at(key);  // throws: missing key
+      return *s;
+    };
+    Wfs w;
+    w.n_subap = need("subapertures").integer("subapertures", [](int v) { return v >= 1; },
+                                             "a number of subapertures >= 1");
+    w.pitch_m = g.telescope.diameter_m / w.n_subap;
+    if (const Reader* s = src.source("valid_threshold"))
+      w.valid_threshold = s->number("valid_threshold", [](double v) { return v > 0 && v <= 1; },
+                                    "an illuminated fraction in (0, 1]");
+    if (const Reader* s = src.source("range_m")) {
+      const Reader r = s->at("range_m");
+      w.star.range_m = s->number("range_m", positive,
+                                 "a guide-star range > 0 m (leave it out for an NGS)");
+      if (w.star.range_m <= top) {
+        std::ostringstream e;
+        e << "an LGS range above the highest layer (" << top << " m)";
+        r.fail(e.str());
+      }
+    }
+    w.noise = read_noise(need("noise").at("noise"));
+    read_directions(entry, [&](Direction d) {
+      Wfs copy = w;
+      copy.star.direction = d;
+      g.wfs.push_back(copy);
+    });
+  }
+}
+
+void read_time_offsets(const Reader& root, SystemGeometry& g) {
+  g.offsets_frames = {0};
+  if (!root.has("time_offsets")) return;
+  const Reader r = root.at("time_offsets");
+  r.map({"dt_s", "count", "dt_max_s"});
+  std::vector<std::pair<double, Reader>> dts;
+  if (r.has("dt_s")) {
+    if (r.has("count") || r.has("dt_max_s"))
+      r.fail("either dt_s (a list) or count with dt_max_s, not both");
+    const Reader list = r.at("dt_s");
+    const std::size_t n = list.size("time offsets in seconds");
+    for (std::size_t i = 0; i < n; ++i) dts.emplace_back(list.element(i).number(), list.element(i));
+  } else if (r.has("count") || r.has("dt_max_s")) {
+    const int n = r.integer("count", [](int v) { return v >= 0; }, "a number of steps >= 0");
+    const double dt_max = r.number("dt_max_s", positive, "a time > 0 s");
+    for (int j = 1; j <= n; ++j) dts.emplace_back(dt_max * j / n, r.at("dt_max_s"));
+  }
+  const double frame = 1.0 / g.frame_rate_hz;
+  for (const auto& [dt, where] : dts) {
+    const double frames = dt * g.frame_rate_hz;
+    const long rounded = std::lround(frames);
+    if (!std::isfinite(frames) || rounded < 1) {
+      std::ostringstream e;
+      e << "a positive time offset that rounds to a whole number of frames >= 1 (one frame is "
+        << frame * 1e3 << " ms at " << g.frame_rate_hz << " Hz)";
+      throw ConfigError(where.path(), where.text() + " (" + std::to_string(frames) + " frames)",
+                        e.str());
+    }
+    if (std::find(g.offsets_frames.begin(), g.offsets_frames.end(), rounded) !=
+        g.offsets_frames.end())
+      throw ConfigError(where.path(), where.text() + " (" + std::to_string(rounded) + " frames)",
+                        "time offsets that differ by at least one whole frame");
+    g.offsets_frames.push_back(static_cast<int>(rounded));
+  }
+  std::sort(g.offsets_frames.begin(), g.offsets_frames.end());
+}
+
+void apply_override(YAML::Node& root, const std::string& text) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw ConfigError("--set", "'" + text + "'", "key.path=value");
+  const std::string path = text.substr(0, eq);
+  YAML::Node value;
+  try {
+    value = YAML::Load(text.substr(eq + 1));
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path, "'" + text.substr(eq + 1) + "'", std::string("valid YAML (") + e.what() + ")");
+  }
+  std::vector<std::string> parts;
+  std::stringstream ss(path);
+  for (std::string part; std::getline(ss, part, '.');) parts.push_back(part);
+  YAML::Node cur = root;
+  std::string walked;
+  for (std::size_t k = 0; k < parts.size(); ++k) {
+    const std::string& p = parts[k];
+    walked += (walked.empty() ? "" : ".") + p;
+    YAML::Node next;
+    if (cur.IsSequence()) {
+      std::size_t idx = 0;
+      try {
+        idx = std::stoul(p);
+      } catch (const std::exception&) {
+        throw ConfigError(walked, "'" + p + "'", "an index into a list");
+      }
+      if (idx >= cur.size())
+        throw ConfigError(walked, "'" + p + "'",
+                          "an index below the list's length " + std::to_string(cur.size()));
+      next.reset(cur[idx]);
+    } else {
+      if (!cur.IsMap() && cur.IsDefined() && !cur.IsNull())
+        throw ConfigError(walked, one_line(cur), "a mapping to set '" + p + "' in");
+      next.reset(cur[p]);
+    }
+    if (k + 1 == parts.size()) {
+      next = value;  // assigns through to the tree
+    }
+    cur.reset(next);
+  }
+}
+
+}  // namespace
+
+SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std::string>& overrides) {
+  YAML::Node doc;
+  try {
+    doc = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError("(document)", "text that is not YAML", std::string("valid YAML: ") + e.what());
+  }
+  for (const auto& o : overrides) apply_override(doc, o);
+  const Reader root(doc, "");
+  root.map({"name", "description", "telescope", "frame_rate_hz", "atmosphere", "wfs_defaults",
+            "wfs", "science", "time_offsets", "reconstruction"});
+
+  SystemGeometry g;
+  g.name = root.has("name") ? root.at("name").string() : "unnamed";
+
+  const Reader tel = root.at("telescope");
+  tel.map({"diameter_m", "central_obstruction_m"});
+  g.telescope.diameter_m = tel.number("diameter_m", positive, "a diameter > 0 m");
+  g.telescope.obstruction_m =
+      tel.number_or("central_obstruction_m", 0.0,
+                    [&](double v) { return v >= 0 && v < g.telescope.diameter_m; },
+                    "an obstruction >= 0 m and smaller than the diameter");
+  g.frame_rate_hz = root.number("frame_rate_hz", positive, "a loop rate > 0 Hz");
+
+  const Reader atm = root.at("atmosphere");
+  atm.map({"r0_m", "outer_scale_m", "layers"});
+  g.r0_m = atm.number("r0_m", positive, "a Fried parameter > 0 m (at 500 nm)");
+  g.outer_scale_m = atm.number("outer_scale_m", positive, "an outer scale > 0 m");
+  g.atmosphere = read_layers(atm.at("layers"));
+
+  g.layers = g.atmosphere;
+  if (root.has("reconstruction")) {
+    const Reader rec = root.at("reconstruction");
+    rec.map({"oversampling", "epsilon", "layers"});
+    g.oversampling = rec.integer_or("oversampling", 1, [](int v) { return v >= 1 && v <= 4; },
+                                    "grid points per subaperture side, 1 to 4");
+    g.epsilon = rec.number_or("epsilon", g.epsilon, positive, "a relative Tikhonov weight > 0");
+    if (rec.has("layers")) {
+      const Reader l = rec.at("layers");
+      if (!(l.node().IsScalar() && l.string() == "atmosphere")) g.layers = read_layers(l);
+    }
+  }
+  read_wfs(root, g);
+  if (root.has("science")) {
+    const Reader list = root.at("science");
+    const std::size_t n = list.size("science directions");
+    for (std::size_t i = 0; i < n; ++i) {
+      const Reader e = list.element(i);
+      e.map(kDirectionKeys);
+      read_directions(e, [&](Direction d) { g.science.push_back(d); });
+    }
+  }
+  read_time_offsets(root, g);
+  try {
+    complete_geometry(g);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("(geometry)", e.what(), "a geometry the engine can reconstruct");
+  }
+  const std::size_t need = solver_memory_bytes(g, sizeof(double));
+  const std::size_t have = physical_memory_bytes();
+  if (need > have / 2) {
+    std::ostringstream v, e;
+    v << g.oversampling << " (the grids need " << static_cast<double>(need) / double(1 << 30) << " GiB)";
+    e << "grids that fit in half the machine's memory (" << static_cast<double>(have) / double(1 << 30) << " GiB)";
+    throw ConfigError("reconstruction.oversampling", v.str(), e.str());
+  }
+  return g;
+}
+
+SystemGeometry load_config(const std::string& source, const std::vector<std::string>& overrides) {
+  std::ifstream file(source);
+  if (file) {
+    std::stringstream text;
+    text << file.rdbuf();
+    return parse_config(text.str(), overrides);
+  }
+  if (const std::string* text = preset_text(source)) return parse_config(*text, overrides);
+  throw ConfigError("CONFIG", "'" + source + "'",
+                    "a readable YAML file or a preset name (" + join(preset_names()) + ")");
+}
+
+std::size_t physical_memory_bytes() {
+  const long pages = sysconf(_SC_PHYS_PAGES);
+  const long page = sysconf(_SC_PAGE_SIZE);
+  return (pages > 0 && page > 0) ? std::size_t(pages) * std::size_t(page) : std::size_t(1) << 34;
+}
+
+}  // namespace tomo

@@ -1,0 +1,43 @@
+// YAML configuration: the only place where configuration units (arcsec, degrees, km/s-free
+// SI otherwise) are converted to the engine's SI values. The schema is documented in
+// docs/configuration.md; every key is checked, and an unknown key is an error.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "engine/geometry.hpp"
+
+namespace tomo {
+
+// A configuration error names the key path, the offending value and what was expected.
+class ConfigError : public std::runtime_error {
+ public:
+  ConfigError(std::string key, std::string value, std::string expected);
+  [[nodiscard]] const std::string& key() const { return key_; }
+  [[nodiscard]] const std::string& value() const { return value_; }
+  [[nodiscard]] const std::string& expected() const { return expected_; }
+
+ private:
+  std::string key_, value_, expected_;
+};
+
+// Parses YAML text, applies `overrides` ("key.path=value", the value itself YAML; sequence
+// elements by index: "wfs.0.noise.sigma_rad=1e-7"), validates everything and returns the
+// completed geometry (valid subapertures and grids included).
+SystemGeometry parse_config(const std::string& yaml_text,
+                            const std::vector<std::string>& overrides = {});
+
+// `source` is a file path or the name of an embedded preset (configs/NAME.yaml).
+SystemGeometry load_config(const std::string& source,
+                           const std::vector<std::string>& overrides = {});
+
+// Embedded presets, compiled in from configs/*.yaml.
+std::vector<std::string> preset_names();
+const std::string* preset_text(const std::string& name);  // nullptr when unknown
+
+// Memory of the machine, bytes (the limit configurations are checked against).
+std::size_t physical_memory_bytes();
+
+}  // namespace tomo

@@ -1,0 +1,163 @@
+#include "engine/geometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+namespace tomo {
+
+double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_rad,
+                          double pixel_rad, int window_pixels) {
+  // Centre of gravity of a Gaussian spot (sigma_s = FWHM / 2.3548):
+  //   photon noise  var_ph = sigma_s^2 / N
+  //   read noise    var_rn = ron^2 * pix^2 * sum_window(x^2) / N^2,
+  //                 sum over an n x n window of x^2 (pixels from its centre) = n^2 (n^2 - 1) / 12.
+  const double sigma_s = spot_fwhm_rad / (2.0 * std::sqrt(2.0 * std::log(2.0)));
+  const double n = window_pixels;
+  const double var_ph = sigma_s * sigma_s / photons;
+  const double var_rn = read_noise_e * read_noise_e * pixel_rad * pixel_rad * n * n *
+                        (n * n - 1.0) / 12.0 / (photons * photons);
+  return std::sqrt(var_ph + var_rn);
+}
+
+Grid Wfs::nodes(int os) const {
+  Grid g;
+  g.dx = pitch_m / os;
+  g.nx = g.ny = n_subap * os + 1;
+  g.x0 = g.y0 = -0.5 * n_subap * pitch_m;
+  return g;
+}
+
+double SystemGeometry::dx_m() const {
+  double pitch = kInfinity;
+  for (const Wfs& w : wfs) pitch = std::min(pitch, w.pitch_m);
+  return pitch / oversampling;
+}
+
+Index SystemGeometry::layer_offset(int l) const {
+  Index off = 0;
+  for (int k = 0; k < l; ++k) off += grids[k].size();
+  return off;
+}
+
+Index SystemGeometry::n_unknowns() const { return layer_offset(n_layers()); }
+
+Index SystemGeometry::wfs_slope_offset(int w) const {
+  Index off = 0;
+  for (int k = 0; k < w; ++k) off += wfs[k].n_slopes();
+  return off;
+}
+
+Index SystemGeometry::n_slopes() const { return wfs_slope_offset(n_wfs()); }
+
+double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int j) {
+  // Midpoint rule on a 16 x 16 sub-grid of the subaperture: deterministic and accurate to
+  // well under a percent of the area, which is all the valid-subaperture rule needs.
+  constexpr int kSamples = 16;
+  const double r_out = 0.5 * t.diameter_m;
+  const double r_in = 0.5 * t.obstruction_m;
+  const double x0 = -0.5 * n * pitch + i * pitch;
+  const double y0 = -0.5 * n * pitch + j * pitch;
+  int inside = 0;
+  for (int b = 0; b < kSamples; ++b) {
+    for (int a = 0; a < kSamples; ++a) {
+      const double x = x0 + (a + 0.5) * pitch / kSamples;
+      const double y = y0 + (b + 0.5) * pitch / kSamples;
+      const double r = std::hypot(x, y);
+      if (r <= r_out && r >= r_in) ++inside;
+    }
+  }
+  return static_cast<double>(inside) / (kSamples * kSamples);
+}
+
+namespace {
+
+void mark_valid_subapertures(const Telescope& t, Wfs& w) {
+  const int n = w.n_subap;
+  w.valid.assign(std::size_t(n) * n, 0);
+  w.valid_index.clear();
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      if (illuminated_fraction(t, n, w.pitch_m, i, j) >= w.valid_threshold) {
+        w.valid[std::size_t(j) * n + i] = 1;
+        w.valid_index.push_back(j * n + i);
+      }
+    }
+  }
+}
+
+// Bounding box, on one layer, of the footprint of one beam.
+struct Box {
+  double xmin = kInfinity, xmax = -kInfinity, ymin = kInfinity, ymax = -kInfinity;
+  void add(double x, double y) {
+    xmin = std::min(xmin, x);
+    xmax = std::max(xmax, x);
+    ymin = std::min(ymin, y);
+    ymax = std::max(ymax, y);
+  }
+};
+
+void add_footprint(Box& box, double half_width, double cone, double cx, double cy) {
+  box.add(cx - half_width * cone, cy - half_width * cone);
+  box.add(cx + half_width * cone, cy + half_width * cone);
+}
+
+}  // namespace
+
+void complete_geometry(SystemGeometry& g) {
+  if (g.wfs.empty()) throw std::invalid_argument("geometry: no wavefront sensor");
+  if (g.layers.empty()) throw std::invalid_argument("geometry: no reconstruction layer");
+  if (g.offsets_frames.empty() || g.offsets_frames.front() != 0)
+    throw std::invalid_argument("geometry: time offsets must start with 0");
+  for (Wfs& w : g.wfs) {
+    mark_valid_subapertures(g.telescope, w);
+    if (w.n_valid() == 0)
+      throw std::invalid_argument("geometry: a WFS has no valid subaperture");
+  }
+  if (g.science.empty()) g.science.push_back(Direction{});
+
+  const double dx = g.dx_m();
+  g.grids.clear();
+  for (const Layer& layer : g.layers) {
+    const double h = layer.altitude_m;
+    Box box;
+    for (const Wfs& w : g.wfs) {
+      const double half = 0.5 * w.n_subap * w.pitch_m;
+      const double cone = w.star.cone(h);
+      for (int k = 0; k < g.n_offsets(); ++k) {
+        const double tau = g.offset_s(k);
+        add_footprint(box, half, cone, h * w.star.direction.x_rad + layer.wind_x_ms * tau,
+                      h * w.star.direction.y_rad + layer.wind_y_ms * tau);
+      }
+    }
+    const double half_pupil = 0.5 * g.telescope.diameter_m;
+    for (const Direction& s : g.science)
+      add_footprint(box, half_pupil, 1.0, h * s.x_rad, h * s.y_rad);
+    // One spare node on each side: bilinear interpolation needs nodes i and i + 1.
+    Grid grid;
+    grid.dx = dx;
+    grid.x0 = dx * (std::floor(box.xmin / dx + 1e-9) - 1.0);
+    grid.y0 = dx * (std::floor(box.ymin / dx + 1e-9) - 1.0);
+    grid.nx = static_cast<int>(std::ceil((box.xmax - grid.x0) / dx - 1e-9)) + 2;
+    grid.ny = static_cast<int>(std::ceil((box.ymax - grid.y0) / dx - 1e-9)) + 2;
+    g.grids.push_back(grid);
+  }
+}
+
+std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_bytes) {
+  // Solver vectors: x, b, r, z, p, q and the warm start (7 of them);
+  // per WFS and offset two node buffers; the slope history; the preconditioner's spectra
+  // (one complex value per unknown and per pair of layers, counted at its upper bound).
+  const std::size_t n = g.n_unknowns();
+  std::size_t nodes = 0;
+  for (const Wfs& w : g.wfs) nodes += std::size_t(w.nodes(g.oversampling).size());
+  const std::size_t per_grid = n / std::max(1, g.n_layers());
+  const std::size_t spectra = 2 * per_grid * g.n_layers() * g.n_layers();
+  const std::size_t words = 7 * n + 2 * nodes * g.n_offsets() +
+                            std::size_t(g.n_slopes()) * (g.offsets_frames.back() + 1) + spectra;
+  return words * scalar_bytes;
+}
+
+}  // namespace tomo

@@ -1,0 +1,126 @@
+// Geometry of a tomographic AO system: telescope, layers, wavefront sensors, guide stars,
+// science directions, time offsets and the reconstruction grids derived from them.
+//
+// All values are SI (metres, radians, seconds); configuration units are converted in
+// engine/config.cpp only. Grids are row-major with the x index fastest.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "engine/types.hpp"
+
+namespace tomo {
+
+// A regular 2-D grid of nodes: node (i, j) sits at (x0 + i*dx, y0 + j*dx); linear index j*nx + i.
+struct Grid {
+  double x0 = 0.0;
+  double y0 = 0.0;
+  double dx = 1.0;
+  int nx = 0;
+  int ny = 0;
+
+  [[nodiscard]] Index size() const { return Index(nx) * ny; }
+  [[nodiscard]] double x(int i) const { return x0 + i * dx; }
+  [[nodiscard]] double y(int j) const { return y0 + j * dx; }
+};
+
+struct Telescope {
+  double diameter_m = 0.0;
+  double obstruction_m = 0.0;  // diameter of the central obstruction
+};
+
+// A direction on the sky: small angles along x and y, radians.
+struct Direction {
+  double x_rad = 0.0;
+  double y_rad = 0.0;
+};
+
+struct GuideStar {
+  Direction direction;
+  double range_m = kInfinity;  // infinity: natural guide star
+
+  [[nodiscard]] bool is_lgs() const { return std::isfinite(range_m); }
+  // Cone-effect scale (1 - h/H) of the footprint at altitude h; 1 for an NGS.
+  [[nodiscard]] double cone(double altitude_m) const {
+    return is_lgs() ? 1.0 - altitude_m / range_m : 1.0;
+  }
+};
+
+// Slope noise of one WFS, and where it came from (kept for reports).
+struct SlopeNoise {
+  double sigma_rad = 0.0;      // rms per slope axis, radians of angle of arrival
+  double photons = 0.0;        // photo-electrons per subaperture per frame (0: sigma given)
+  double read_noise_e = 0.0;   // rms read noise per pixel, electrons
+  double spot_fwhm_rad = 0.0;  // spot size used by the centroid-noise model
+  double pixel_rad = 0.0;      // pixel scale
+  int window_pixels = 0;       // centroiding window, pixels per side
+};
+
+// Centre-of-gravity slope noise, radians rms per axis, of a Gaussian spot of the given FWHM
+// with `photons` detected photo-electrons in a window of n x n pixels of size `pixel_rad`
+// with `read_noise_e` electrons rms per pixel (docs/physics.md, "Slope noise").
+double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_rad,
+                          double pixel_rad, int window_pixels);
+
+struct Wfs {
+  int n_subap = 0;        // subapertures across the pupil
+  double pitch_m = 0.0;   // subaperture side = D / n_subap
+  GuideStar star;
+  double valid_threshold = 0.5;  // minimum illuminated fraction of a valid subaperture
+  SlopeNoise noise;
+  std::vector<std::uint8_t> valid;  // n_subap^2 flags, x fastest
+  std::vector<int> valid_index;     // linear indices (j*n + i) of the valid subapertures
+
+  [[nodiscard]] int n_valid() const { return static_cast<int>(valid_index.size()); }
+  [[nodiscard]] Index n_slopes() const { return 2 * Index(n_valid()); }
+  // Aperture-plane sampling nodes with `os` intervals per subaperture, centred on the pupil.
+  [[nodiscard]] Grid nodes(int os) const;
+};
+
+struct Layer {
+  double altitude_m = 0.0;
+  double cn2_fraction = 0.0;
+  double wind_x_ms = 0.0;
+  double wind_y_ms = 0.0;
+};
+
+struct SystemGeometry {
+  std::string name;
+  Telescope telescope;
+  double r0_m = 0.156;          // Fried parameter at 500 nm, whole atmosphere
+  double outer_scale_m = 30.0;  // von Karman outer scale
+  double frame_rate_hz = 800.0;
+  std::vector<Layer> atmosphere;  // the turbulence (simulation truth)
+  std::vector<Layer> layers;      // the reconstruction layers (the model the solver uses)
+  std::vector<Wfs> wfs;
+  std::vector<Direction> science;
+  std::vector<int> offsets_frames;  // time offsets, frames in the past; first is 0, ascending
+  int oversampling = 1;             // reconstruction grid points per subaperture side
+  double epsilon = 1e-4;            // Tikhonov term eps_l = epsilon * alpha_l^2 (laplacian.hpp)
+  std::vector<Grid> grids;          // one per reconstruction layer (from complete_geometry)
+
+  [[nodiscard]] int n_layers() const { return static_cast<int>(layers.size()); }
+  [[nodiscard]] int n_wfs() const { return static_cast<int>(wfs.size()); }
+  [[nodiscard]] int n_offsets() const { return static_cast<int>(offsets_frames.size()); }
+  [[nodiscard]] double offset_s(int k) const { return offsets_frames[k] / frame_rate_hz; }
+  [[nodiscard]] double dx_m() const;  // reconstruction grid spacing
+  [[nodiscard]] Index n_unknowns() const;
+  [[nodiscard]] Index layer_offset(int l) const;  // first unknown of layer l in the stacked x
+  [[nodiscard]] Index n_slopes() const;           // one frame, all WFS
+  [[nodiscard]] Index wfs_slope_offset(int w) const;
+};
+
+// Marks the valid subapertures of every WFS and sizes the reconstruction grids so that they
+// cover every ray footprint (all WFS at all time offsets, and the science directions) plus
+// the interpolation support. Throws std::invalid_argument on an impossible geometry.
+void complete_geometry(SystemGeometry& g);
+
+// Illuminated fraction of subaperture (i, j) of an n x n grid of pitch d on an annular pupil.
+double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int j);
+
+// Bytes the solver needs for one precision (vectors, node buffers, slope history).
+std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_bytes);
+
+}  // namespace tomo

@@ -1,0 +1,79 @@
+// The stacked measurement model M: layers x -> slopes of every WFS at every time offset,
+//
+//   M x = [ G_w H_w^tau x ]  for tau in offsets (outer), w in WFS (inner),
+//
+// so the stacked slope vector holds frame t - tau_0 (= now) first, then t - tau_1, ...; within a
+// frame WFS after WFS, each with its x slopes then its y slopes. A (w, tau) pair is a "beam".
+//
+// Parallel work: the forward pass runs beams in parallel (each beam reads all layers and
+// writes its own nodes); the adjoint runs layers in parallel (each layer gathers the
+// contributions of all beams in a fixed order), so there are no write conflicts and the
+// result does not depend on the thread count.
+#pragma once
+
+#include <vector>
+
+#include "engine/geometry.hpp"
+#include "operators/noise_weight.hpp"
+#include "operators/ray_trace.hpp"
+#include "operators/sh_gradient.hpp"
+
+namespace tomo {
+
+template <class T>
+class ForwardModel {
+ public:
+  using Scalar = T;
+  // threads: OpenMP threads for apply (0: OpenMP's default).
+  explicit ForwardModel(const SystemGeometry& g, int threads = 0);
+
+  [[nodiscard]] Index rows() const { return n_slopes_ * n_offsets_; }
+  [[nodiscard]] Index cols() const { return n_unknowns_; }
+  [[nodiscard]] int n_beams() const { return static_cast<int>(beams_.size()); }
+  [[nodiscard]] int n_layers() const { return n_layers_; }
+  [[nodiscard]] int threads() const { return threads_; }
+  [[nodiscard]] Index frame_slopes() const { return n_slopes_; }  // one frame, all WFS
+  [[nodiscard]] Index layer_offset(int l) const { return layer_offset_[l]; }
+  [[nodiscard]] Index layer_size(int l) const {
+    return (l + 1 < n_layers_ ? layer_offset_[l + 1] : n_unknowns_) - layer_offset_[l];
+  }
+
+  void apply(ConstVecView<T> x, VecView<T> slopes) const noexcept;
+  void apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const noexcept;
+
+  // The weighted normal term: out = M^T C^-1 M x (the data part of A).
+  void apply_normal(const T* x, T* out) const noexcept;
+  // b = M^T C^-1 s, the right-hand side for the stacked slopes s.
+  void weighted_adjoint(ConstVecView<T> slopes, VecView<T> b) const noexcept;
+
+  // The noise weights of WFS w (the same for every time offset).
+  [[nodiscard]] NoiseWeight<T>& weight(int w) { return weights_[w]; }
+  [[nodiscard]] const NoiseWeight<T>& weight(int w) const { return weights_[w]; }
+  [[nodiscard]] const RayTrace<T>& ray(int beam) const { return beams_[beam].ray; }
+  [[nodiscard]] const ShGradient<T>& gradient(int w) const { return gradients_[w]; }
+
+  // The beams' per-layer pieces, for drivers that fuse other work into the layer loop.
+  void beams_forward_weighted(const T* x) const noexcept;  // nodes_b = G^T W G H_b x
+  void gather_layer(int l, T* out_layer) const noexcept;   // out_l += sum_b H_bl^T nodes_b
+
+ private:
+  struct Beam {
+    int wfs;
+    int offset;
+    Index slope_offset;  // first slope of the beam in the stacked slope vector
+    RayTrace<T> ray;
+  };
+  int threads_;
+  int n_layers_;
+  int n_offsets_;
+  Index n_unknowns_, n_slopes_;
+  std::vector<Index> layer_offset_;
+  std::vector<Beam> beams_;
+  std::vector<ShGradient<T>> gradients_;
+  std::vector<NoiseWeight<T>> weights_;
+  // Workspace, one node buffer and one slope buffer per beam (sized once).
+  mutable std::vector<Vec<T>> nodes_;
+  mutable std::vector<Vec<T>> slopes_;
+};
+
+}  // namespace tomo

@@ -1,0 +1,61 @@
+#include "operators/laplacian.hpp"
+
+#include <cmath>
+
+namespace tomo {
+
+double von_karman_psd(double f, double r0_500nm, double outer_scale, double fraction) {
+  const double k = kR0Wavelength / (2.0 * kPi);  // radians of phase at 500 nm -> metres of OPD
+  return 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction *
+         std::pow(f * f + 1.0 / (outer_scale * outer_scale), -11.0 / 6.0);
+}
+
+double laplacian_scale(double r0_500nm, double fraction, double dx) {
+  const double f = laplacian_reference_frequency(dx);
+  const double k = kR0Wavelength / (2.0 * kPi);
+  const double kolmogorov = 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction *
+                            std::pow(f, -11.0 / 3.0);
+  const double target = dx * dx / kolmogorov;  // inverse-covariance symbol at f_ref
+  const double s = 4.0 * std::sin(kPi * f * dx) * std::sin(kPi * f * dx);
+  return std::sqrt(target) / s;  // alpha^2 s^2 = target
+}
+
+template <class T>
+Laplacian<T>::Laplacian(const SystemGeometry& g) : grids_(g.grids) {
+  for (int l = 0; l < g.n_layers(); ++l) {
+    offset_.push_back(g.layer_offset(l));
+    alpha_.push_back(laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx));
+  }
+  n_ = g.n_unknowns();
+}
+
+template <class T>
+void Laplacian<T>::apply_layer(int l, const T* x, T* out) const noexcept {
+  const Grid& g = grids_[l];
+  const T a = static_cast<T>(alpha_[l]);
+  const int nx = g.nx, ny = g.ny;
+  for (int j = 0; j < ny; ++j) {
+    const T* row = x + Index(j) * nx;
+    T* o = out + Index(j) * nx;
+    for (int i = 0; i < nx; ++i) {
+      // (D x)_i = sum over existing neighbours of (x_j - x_i)
+      T sum = 0;
+      if (i > 0) sum += row[i - 1] - row[i];
+      if (i + 1 < nx) sum += row[i + 1] - row[i];
+      if (j > 0) sum += row[i - nx] - row[i];
+      if (j + 1 < ny) sum += row[i + nx] - row[i];
+      o[i] = a * sum;
+    }
+  }
+}
+
+template <class T>
+void Laplacian<T>::apply(ConstVecView<T> x, VecView<T> out) const noexcept {
+  for (int l = 0; l < static_cast<int>(grids_.size()); ++l)
+    apply_layer(l, x.data() + offset_[l], out.data() + offset_[l]);
+}
+
+template class Laplacian<float>;
+template class Laplacian<double>;
+
+}  // namespace tomo

@@ -1,0 +1,129 @@
+#include "operators/ray_trace.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace tomo {
+
+namespace {
+
+// Interpolation table along one axis: node coordinates c0 + i*dc (i < n) mapped by
+// p = c*scale + shift onto a grid axis starting at g0 with spacing dg and ng nodes.
+template <class Axis>
+Axis make_axis(double c0, double dc, int n, double scale, double shift, double g0, double dg,
+               int ng, int layer) {
+  Axis a;
+  a.i0.resize(n);
+  a.w0.resize(n);
+  a.w1.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const double u = ((c0 + i * dc) * scale + shift - g0) / dg;
+    int i0 = static_cast<int>(std::floor(u));
+    double w = u - i0;
+    if (i0 == ng - 1 && w < 1e-9) {  // exactly on the last node: use the cell below it
+      i0 = ng - 2;
+      w = 1.0;
+    }
+    if (i0 < 0 || i0 + 1 > ng - 1) {
+      std::ostringstream s;
+      s << "ray footprint leaves the grid of layer " << layer << " (grid coordinate " << u
+        << ", grid has " << ng << " nodes)";
+      throw std::invalid_argument(s.str());
+    }
+    a.i0[i] = i0;
+    a.w1[i] = static_cast<typename decltype(a.w1)::value_type>(w);
+    a.w0[i] = static_cast<typename decltype(a.w0)::value_type>(1.0 - w);
+  }
+  return a;
+}
+
+}  // namespace
+
+template <class T>
+RayTrace<T>::RayTrace(const SystemGeometry& g, const Grid& nodes, const GuideStar& star,
+                      double tau_s)
+    : nodes_(nodes), n_unknowns_(g.n_unknowns()) {
+  for (int l = 0; l < g.n_layers(); ++l) {
+    const Layer& layer = g.layers[l];
+    const Grid& grid = g.grids[l];
+    const double h = layer.altitude_m;
+    const double cone = star.cone(h);
+    LayerTable t;
+    t.x = make_axis<Axis>(nodes.x0, nodes.dx, nodes.nx, cone,
+                          h * star.direction.x_rad + layer.wind_x_ms * tau_s, grid.x0, grid.dx,
+                          grid.nx, l);
+    t.y = make_axis<Axis>(nodes.y0, nodes.dx, nodes.ny, cone,
+                          h * star.direction.y_rad + layer.wind_y_ms * tau_s, grid.y0, grid.dx,
+                          grid.ny, l);
+    t.nx = grid.nx;
+    t.offset = g.layer_offset(l);
+    layers_.push_back(std::move(t));
+  }
+}
+
+template <class T>
+void RayTrace<T>::add_layer(int l, const T* layer, T* nodes) const noexcept {
+  const LayerTable& t = layers_[l];
+  const int nnx = nodes_.nx;
+  const int* ix = t.x.i0.data();
+  const T* wx0 = t.x.w0.data();
+  const T* wx1 = t.x.w1.data();
+  for (int j = 0; j < nodes_.ny; ++j) {
+    const T wy0 = t.y.w0[j];
+    const T wy1 = t.y.w1[j];
+    const T* r0 = layer + Index(t.y.i0[j]) * t.nx;
+    const T* r1 = r0 + t.nx;
+    T* out = nodes + Index(j) * nnx;
+    // out(i) += wy0 (wx0 r0[a] + wx1 r0[a+1]) + wy1 (wx0 r1[a] + wx1 r1[a+1])
+    for (int i = 0; i < nnx; ++i) {
+      const int a = ix[i];
+      out[i] += wy0 * (wx0[i] * r0[a] + wx1[i] * r0[a + 1]) +
+                wy1 * (wx0[i] * r1[a] + wx1[i] * r1[a + 1]);
+    }
+  }
+}
+
+template <class T>
+void RayTrace<T>::add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept {
+  const LayerTable& t = layers_[l];
+  const int nnx = nodes_.nx;
+  const int* ix = t.x.i0.data();
+  const T* wx0 = t.x.w0.data();
+  const T* wx1 = t.x.w1.data();
+  for (int j = 0; j < nodes_.ny; ++j) {
+    const T wy0 = t.y.w0[j];
+    const T wy1 = t.y.w1[j];
+    T* r0 = layer + Index(t.y.i0[j]) * t.nx;
+    T* r1 = r0 + t.nx;
+    const T* in = nodes + Index(j) * nnx;
+    // The transpose of add_layer: scatter each node value to its four grid neighbours.
+    for (int i = 0; i < nnx; ++i) {
+      const int a = ix[i];
+      const T v0 = wy0 * in[i];
+      const T v1 = wy1 * in[i];
+      r0[a] += wx0[i] * v0;
+      r0[a + 1] += wx1[i] * v0;
+      r1[a] += wx0[i] * v1;
+      r1[a + 1] += wx1[i] * v1;
+    }
+  }
+}
+
+template <class T>
+void RayTrace<T>::apply(ConstVecView<T> x, VecView<T> out) const noexcept {
+  out.setZero();
+  for (int l = 0; l < n_layers(); ++l) add_layer(l, x.data() + layers_[l].offset, out.data());
+}
+
+template <class T>
+void RayTrace<T>::apply_adjoint(ConstVecView<T> in, VecView<T> x) const noexcept {
+  x.setZero();
+  for (int l = 0; l < n_layers(); ++l)
+    add_layer_adjoint(l, in.data(), x.data() + layers_[l].offset);
+}
+
+template class RayTrace<float>;
+template class RayTrace<double>;
+
+}  // namespace tomo

@@ -1,0 +1,61 @@
+// Ray tracing H_w^tau through the reconstruction layers (DESIGN.md section 1):
+//
+//   (H x)(a) = sum_l  bilinear(x_l, p_l(a)),   p_l(a) = a (1 - h_l/H) + h_l theta + v_l tau
+//
+// for every aperture-plane node a. (1 - h_l/H) is the LGS cone effect (1 for an NGS),
+// h_l theta the layer shift towards the guide star, v_l tau the frozen-flow shift of a frame
+// tau seconds in the past (phi(x, t - tau) = phi(x + v tau, t), paper Eq. 2B-1).
+//
+// Because the nodes form a regular grid and the map a -> p_l(a) is a scaling plus a shift,
+// the interpolation index and weight along x depend only on the node's column and along y only
+// on its row: the tables are (nodes per side) entries per axis and layer, a few kB, computed
+// at construction. Cost per application: 4 multiply-adds per node and layer, reading two grid
+// rows (bilinear stencil) and writing one node row.
+#pragma once
+
+#include <vector>
+
+#include "engine/geometry.hpp"
+
+namespace tomo {
+
+template <class T>
+class RayTrace {
+ public:
+  using Scalar = T;
+
+  // Rays from the nodes `nodes` towards `star` (NGS when the range is infinite), `tau_s`
+  // seconds in the past. Throws std::invalid_argument if a footprint leaves a layer's grid.
+  RayTrace(const SystemGeometry& g, const Grid& nodes, const GuideStar& star, double tau_s);
+
+  [[nodiscard]] Index rows() const { return nodes_.size(); }
+  [[nodiscard]] Index cols() const { return n_unknowns_; }
+  [[nodiscard]] int n_layers() const { return static_cast<int>(layers_.size()); }
+  [[nodiscard]] const Grid& nodes() const { return nodes_; }
+
+  void apply(ConstVecView<T> x, VecView<T> out) const noexcept;
+  void apply_adjoint(ConstVecView<T> in, VecView<T> x) const noexcept;
+
+  // Pieces for parallel drivers: the contribution of layer l only (accumulating).
+  // `layer` points at the layer's values inside the stacked x.
+  void add_layer(int l, const T* layer, T* nodes) const noexcept;           // nodes += H_l x_l
+  void add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept;   // x_l += H_l^T nodes
+  [[nodiscard]] Index layer_offset(int l) const { return layers_[l].offset; }
+
+ private:
+  struct Axis {
+    std::vector<int> i0;  // grid index of the lower neighbour
+    std::vector<T> w1;    // weight of neighbour i0 + 1
+    std::vector<T> w0;    // weight of neighbour i0 (1 - w1)
+  };
+  struct LayerTable {
+    Axis x, y;
+    int nx = 0;        // the layer grid's row length
+    Index offset = 0;  // first unknown of the layer in the stacked x
+  };
+  Grid nodes_;
+  Index n_unknowns_ = 0;
+  std::vector<LayerTable> layers_;
+};
+
+}  // namespace tomo

@@ -1,0 +1,44 @@
+// Shack-Hartmann gradient G_w in the Fried geometry (DESIGN.md section 1).
+//
+// The aperture plane is sampled at os nodes per subaperture side ((n os + 1)^2 nodes). For a
+// valid subaperture with lower-left node (I, J) the slopes are the gradient averaged over the
+// subaperture, i.e. the edge differences weighted by the trapezoidal rule along the edge:
+//
+//   sx = (1/d) sum_k t_k [phi(I+os, J+k) - phi(I, J+k)],
+//   sy = (1/d) sum_k t_k [phi(I+k, J+os) - phi(I+k, J)],   t = (1/2, 1, ..., 1, 1/2) / os
+//
+// which for os = 1 is exactly the Fried formula sx = (p10 + p11 - p00 - p01) / (2d).
+// Slopes are dimensionless (radians of angle of arrival); the output of one WFS is all x
+// slopes of its valid subapertures, then all y slopes.
+#pragma once
+
+#include <vector>
+
+#include "engine/geometry.hpp"
+
+namespace tomo {
+
+template <class T>
+class ShGradient {
+ public:
+  using Scalar = T;
+  ShGradient(const Wfs& wfs, int oversampling);
+
+  [[nodiscard]] Index rows() const { return 2 * Index(corner_.size()); }
+  [[nodiscard]] Index cols() const { return Index(side_) * side_; }
+
+  void apply(ConstVecView<T> phase, VecView<T> slopes) const noexcept;
+  void apply_adjoint(ConstVecView<T> slopes, VecView<T> phase) const noexcept;
+  // Raw-pointer forms used by the fused drivers: slopes = G phase; phase += G^T slopes.
+  void apply(const T* phase, T* slopes) const noexcept;
+  void add_adjoint(const T* slopes, T* phase) const noexcept;
+
+ private:
+  int os_ = 1;
+  int side_ = 0;              // nodes per side
+  T inv_pitch_ = 1;           // 1/d
+  std::vector<T> edge_;       // trapezoidal weights t_k, k = 0..os
+  std::vector<Index> corner_; // node index of each valid subaperture's lower-left corner
+};
+
+}  // namespace tomo

@@ -1,0 +1,32 @@
+// Shared plumbing of the tomo subcommands: every subcommand takes a configuration (a file or
+// a preset name), any number of --set key.path=value overrides and --json.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+
+namespace tomo::cli {
+
+struct CommonOptions {
+  std::string config = "elt_8lgs_wide";  // the embedded default case
+  std::vector<std::string> overrides;
+  bool json = false;
+
+  void add_to(CLI::App& app) {
+    app.add_option("config", config, "configuration file or preset name")
+        ->capture_default_str();
+    app.add_option("--set", overrides, "override a configuration key: key.path=value")
+        ->allow_extra_args(false);
+    app.add_flag("--json", json, "print a machine-readable summary on standard output");
+  }
+  [[nodiscard]] SystemGeometry load() const { return load_config(config, overrides); }
+};
+
+// Registers each subcommand; each returns its exit code.
+void add_info(CLI::App& app, int& exit_code);
+
+}  // namespace tomo::cli
