@@ -24,7 +24,9 @@ pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
 # Warnings and optimisation flags live on an interface target, not in global flags.
 add_library(tomo_warnings INTERFACE)
 target_compile_options(tomo_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                       -Wno-sign-conversion)
+                       -Wno-sign-conversion
+                       # GCC 12 reports false positives inside Eigen's AVX-512 kernels:
+                       -Wno-maybe-uninitialized)
 add_library(tomo_flags INTERFACE)
 target_compile_features(tomo_flags INTERFACE cxx_std_20)
 target_compile_options(tomo_flags INTERFACE $<$<CONFIG:Release>:-O3>)

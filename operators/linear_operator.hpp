@@ -15,8 +15,10 @@ concept LinearOperator = requires(const Op& op, ConstVecView<typename Op::Scalar
   typename Op::Scalar;
   { op.rows() } -> std::same_as<Index>;
   { op.cols() } -> std::same_as<Index>;
-  { op.apply(in, out) } noexcept;          // out = A in
-  { op.apply_adjoint(in, out) } noexcept;  // out = A^T in
+  // The implementations are noexcept; the concept cannot say so, since passing an Eigen::Ref
+  // by value is itself not noexcept.
+  op.apply(in, out);          // out = A in
+  op.apply_adjoint(in, out);  // out = A^T in
 };
 
 // Writes an operator out as a dense matrix, column by column (small cases only).

@@ -1,1 +1,36 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+add_library(tomo_test_support INTERFACE)
+target_include_directories(tomo_test_support INTERFACE ${PROJECT_SOURCE_DIR})
+target_link_libraries(tomo_test_support INTERFACE GTest::gtest GTest::gtest_main tomo_warnings)
+
+# tomo_add_test(dir/name LIBS...): builds tests/dir/name_test.cpp into name_test and registers
+# each of its tests with CTest.
+function(tomo_add_test path)
+  get_filename_component(name ${path} NAME)
+  add_executable(${name}_test ${path}_test.cpp)
+  target_link_libraries(${name}_test PRIVATE tomo_test_support ${ARGN})
+  gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "TOMO_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+tomo_add_test(engine/config tomo_core)
+tomo_add_test(engine/geometry tomo_core)
+tomo_add_test(operators/adjoint tomo_operators)
+tomo_add_test(operators/exactness tomo_operators)
+tomo_add_test(operators/dense_assembly tomo_operators)
+tomo_add_test(operators/normal_operator tomo_operators)
+tomo_add_test(operators/laplacian tomo_operators)
+
+# The command-line program: the subcommands answer with the documented JSON keys.
+if(TOMO_BUILD_TOOLS)
+  add_test(NAME tomo_info_json COMMAND tomo info small --json)
+  set_tests_properties(tomo_info_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"layers\".*\"altitude_m\".*\"dx_m\".*\"nx\".*\"ny\".*\"n_slopes\".*\"n_unknowns\".*\"time_offsets_frames\".*\"wfs\".*\"n_valid_subapertures\"")
+  add_test(NAME tomo_info_bad_key COMMAND tomo info small --set telescope.diamter_m=3)
+  set_tests_properties(tomo_info_bad_key PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME tomo_info_bad_key_message COMMAND tomo info small --set telescope.diamter_m=3)
+  set_tests_properties(tomo_info_bad_key_message PROPERTIES
+    PASS_REGULAR_EXPRESSION "telescope.diamter_m.*unknown key")
+endif()

@@ -1,0 +1,130 @@
+// Exactness against analytic results: planes through the ray tracing (with the cone effect),
+// quadratic phases through the Fried gradient, and the frozen-flow shift as a translation.
+#include <gtest/gtest.h>
+
+#include "operators/ray_trace.hpp"
+#include "operators/sh_gradient.hpp"
+#include "tests/support/dot_test.hpp"
+#include "tests/support/test_geometry.hpp"
+
+namespace tomo {
+namespace {
+
+// Fills layer l of x with the plane c0 + cx X + cy Y (X, Y in metres on the layer).
+void fill_plane(const SystemGeometry& g, int l, double c0, double cx, double cy, Vec<double>& x) {
+  x.setZero(g.n_unknowns());
+  const Grid& grid = g.grids[l];
+  for (int j = 0; j < grid.ny; ++j)
+    for (int i = 0; i < grid.nx; ++i)
+      x[g.layer_offset(l) + j * grid.nx + i] = c0 + cx * grid.x(i) + cy * grid.y(j);
+}
+
+TEST(Exactness, PlaneOnAnyLayerIsInterpolatedExactly) {
+  for (int os : {1, 2}) {
+    const SystemGeometry g =
+        test::small_geometry({"reconstruction.oversampling=" + std::to_string(os)});
+    for (int l = 0; l < g.n_layers(); ++l) {
+      Vec<double> x;
+      fill_plane(g, l, 0.3, 1.7e-6, -0.9e-6, x);
+      for (int w = 0; w < g.n_wfs(); ++w) {
+        for (int k = 0; k < g.n_offsets(); ++k) {
+          const Layer& layer = g.layers[l];
+          const GuideStar& star = g.wfs[w].star;
+          const double tau = g.offset_s(k);
+          const Grid nodes = g.wfs[w].nodes(os);
+          const RayTrace<double> h(g, nodes, star, tau);
+          Vec<double> phase(h.rows());
+          h.apply(x, phase);
+          const double cone = star.cone(layer.altitude_m);
+          for (int j = 0; j < nodes.ny; ++j) {
+            for (int i = 0; i < nodes.nx; ++i) {
+              const double px = nodes.x(i) * cone + layer.altitude_m * star.direction.x_rad +
+                                layer.wind_x_ms * tau;
+              const double py = nodes.y(j) * cone + layer.altitude_m * star.direction.y_rad +
+                                layer.wind_y_ms * tau;
+              const double expect = 0.3 + 1.7e-6 * px - 0.9e-6 * py;
+              ASSERT_NEAR(phase[j * nodes.nx + i], expect, 1e-14)
+                  << "layer " << l << " wfs " << w << " node " << i << "," << j;
+            }
+          }
+          // The slopes of a plane: its gradient, scaled by the cone factor for an LGS.
+          const ShGradient<double> grad(g.wfs[w], os);
+          Vec<double> s(grad.rows());
+          grad.apply(phase, s);
+          const Index nv = g.wfs[w].n_valid();
+          for (Index v = 0; v < nv; ++v) {
+            ASSERT_NEAR(s[v], 1.7e-6 * cone, 1e-14);
+            ASSERT_NEAR(s[nv + v], -0.9e-6 * cone, 1e-14);
+          }
+          if (star.is_lgs() && layer.altitude_m > 0) {
+            EXPECT_LT(cone, 1.0);
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(Exactness, QuadraticPhaseGivesAnalyticFriedSlopes) {
+  // For phi = a x^2 + b xy + c y^2 the subaperture-averaged gradient equals the gradient at
+  // the subaperture centre: (2a xc + b yc, b xc + 2c yc), for any oversampling.
+  const double a = 0.7, b = -0.4, c = 0.25;
+  for (int os : {1, 2, 3}) {
+    const SystemGeometry g =
+        test::small_geometry({"reconstruction.oversampling=" + std::to_string(os)});
+    const Wfs& w = g.wfs[0];
+    const Grid nodes = w.nodes(os);
+    Vec<double> phase(nodes.size());
+    for (int j = 0; j < nodes.ny; ++j)
+      for (int i = 0; i < nodes.nx; ++i) {
+        const double x = nodes.x(i), y = nodes.y(j);
+        phase[j * nodes.nx + i] = a * x * x + b * x * y + c * y * y;
+      }
+    const ShGradient<double> grad(w, os);
+    Vec<double> s(grad.rows());
+    grad.apply(phase, s);
+    for (int v = 0; v < w.n_valid(); ++v) {
+      const int si = w.valid_index[v] % w.n_subap, sj = w.valid_index[v] / w.n_subap;
+      const double xc = nodes.x0 + (si + 0.5) * w.pitch_m;
+      const double yc = nodes.y0 + (sj + 0.5) * w.pitch_m;
+      EXPECT_NEAR(s[v], 2 * a * xc + b * yc, 1e-12) << "os " << os;
+      EXPECT_NEAR(s[w.n_valid() + v], b * xc + 2 * c * yc, 1e-12) << "os " << os;
+    }
+  }
+}
+
+TEST(Exactness, FrozenFlowShiftIsATranslation) {
+  // Wind moving the pattern by exactly (2, -1) grid cells over the offset: H^tau x must equal
+  // H^0 of x translated by (2, -1) cells, for a random pattern.
+  SystemGeometry g = test::small_geometry();
+  const double tau = g.offset_s(1);
+  const double dx = g.dx_m();
+  for (Layer& layer : g.layers) {
+    layer.wind_x_ms = 2.0 * dx / tau;
+    layer.wind_y_ms = -1.0 * dx / tau;
+  }
+  complete_geometry(g);
+  const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 42);
+  Vec<double> shifted = Vec<double>::Zero(g.n_unknowns());
+  for (int l = 0; l < g.n_layers(); ++l) {
+    const Grid& grid = g.grids[l];
+    for (int j = 0; j < grid.ny; ++j)
+      for (int i = 0; i < grid.nx; ++i)
+        if (i + 2 < grid.nx && j - 1 >= 0)
+          shifted[g.layer_offset(l) + j * grid.nx + i] =
+              x[g.layer_offset(l) + (j - 1) * grid.nx + i + 2];
+  }
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    const Grid nodes = g.wfs[w].nodes(1);
+    const RayTrace<double> now(g, nodes, g.wfs[w].star, 0.0);
+    const RayTrace<double> past(g, nodes, g.wfs[w].star, tau);
+    Vec<double> a(nodes.size()), b(nodes.size());
+    past.apply(x, a);
+    now.apply(shifted, b);
+    EXPECT_LE((a - b).lpNorm<Eigen::Infinity>(), 1e-9 * a.lpNorm<Eigen::Infinity>())
+        << "wfs " << w;
+  }
+}
+
+}  // namespace
+}  // namespace tomo

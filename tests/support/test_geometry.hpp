@@ -1,0 +1,37 @@
+// Small geometries for the tests, built through the configuration parser.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+
+namespace tomo::test {
+
+// 4 m telescope, 4x4 SH, two NGS and one LGS at 20 km in directions that put the footprints
+// at non-integer grid positions, two layers with wind, one previous step of 3 frames.
+inline const char* kSmallYaml = R"(
+name: test_small
+telescope: {diameter_m: 4.0, central_obstruction_m: 0.6}
+frame_rate_hz: 100
+atmosphere:
+  r0_m: 0.15
+  outer_scale_m: 30.0
+  layers:
+    - {altitude_m: 0,    cn2_fraction: 0.6, wind_speed_ms: 5.3,  wind_direction_deg: 30}
+    - {altitude_m: 4100, cn2_fraction: 0.4, wind_speed_ms: 12.7, wind_direction_deg: 200}
+wfs_defaults:
+  subapertures: 4
+  noise: {sigma_rad: 1.0e-7}
+wfs:
+  - {radius_arcsec: 21.3, angle_deg: 10}
+  - {radius_arcsec: 17.9, angle_deg: 190}
+  - {x_arcsec: 3.3, y_arcsec: -7.1, range_m: 20000}
+time_offsets: {dt_s: [0.03]}
+)";
+
+inline SystemGeometry small_geometry(const std::vector<std::string>& overrides = {}) {
+  return parse_config(kSmallYaml, overrides);
+}
+
+}  // namespace tomo::test
