@@ -1,1 +1,4 @@
-
+# Google Benchmark programs. Run them from the release build, e.g.
+#   build/release/bin/operators_bench --benchmark_repetitions=5
+add_executable(operators_bench operators_bench.cpp)
+target_link_libraries(operators_bench PRIVATE tomo_operators benchmark::benchmark tomo_warnings)
