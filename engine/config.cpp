@@ -27,6 +27,7 @@ std::string one_line(const YAML::Node& node) {
   YAML::Emitter out;
   out << YAML::Flow << node;
   std::string text = out.c_str();
+  std::replace(text.begin(), text.end(), '\n', ' ');
   if (text.size() > 80) text = text.substr(0, 77) + "...";
   return node.IsScalar() ? "'" + text + "'" : text;
 }
@@ -49,8 +50,14 @@ class Reader {
   // Checks that this is a mapping whose keys are all in `allowed`.
   const Reader& map(const std::vector<std::string>& allowed) const {
     if (!node_.IsMap()) fail("a mapping with keys " + join(allowed));
+    std::set<std::string> seen;
     for (const auto& kv : node_) {
+      if (!kv.first.IsScalar())
+        throw ConfigError(child_path("?"), one_line(kv.first), "a plain key (one of " +
+                                                                  join(allowed) + ")");
       const auto key = kv.first.as<std::string>();
+      if (!seen.insert(key).second)
+        throw ConfigError(child_path(key), one_line(kv.second), "each key once (repeated key)");
       if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
         throw ConfigError(child_path(key), one_line(kv.second),
                           "no such key (unknown key; allowed here: " + join(allowed) + ")");
@@ -95,7 +102,7 @@ class Reader {
     return node_.as<std::string>();
   }
   [[noreturn]] void fail(const std::string& expected) const {
-    throw ConfigError(path_, text(), expected);
+    throw ConfigError(path_.empty() ? "(document)" : path_, text(), expected);
   }
 
   // Typed access to a child with a check: `ok` returns true for acceptable values.
@@ -212,8 +219,11 @@ SlopeNoise read_noise(const Reader& r) {
          "window_pixels"});
   SlopeNoise n;
   if (r.has("sigma_rad")) {
-    if (r.has("photons"))
-      r.fail("either sigma_rad or photons (with read_noise_e), not both");
+    for (const char* key : {"photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
+                            "window_pixels"})
+      if (r.has(key))
+        r.fail(std::string("either sigma_rad alone or photons with its detector keys, not both (") +
+               key + " given with sigma_rad)");
     n.sigma_rad = r.number("sigma_rad", positive, "a slope noise > 0 rad");
     return n;
   }
@@ -254,8 +264,9 @@ void read_wfs(const Reader& root, SystemGeometry& g) {
       return *s;
     };
     Wfs w;
-    w.n_subap = need("subapertures").integer("subapertures", [](int v) { return v >= 1; },
-                                             "a number of subapertures >= 1");
+    w.n_subap = need("subapertures").integer("subapertures",
+                                             [](int v) { return v >= 1 && v <= 2000; },
+                                             "a number of subapertures from 1 to 2000");
     w.pitch_m = g.telescope.diameter_m / w.n_subap;
     if (const Reader* s = src.source("valid_threshold"))
       w.valid_threshold = s->number("valid_threshold", [](double v) { return v > 0 && v <= 1; },
@@ -300,9 +311,10 @@ void read_time_offsets(const Reader& root, SystemGeometry& g) {
   for (const auto& [dt, where] : dts) {
     const double frames = dt * g.frame_rate_hz;
     const long rounded = std::lround(frames);
-    if (!std::isfinite(frames) || rounded < 1) {
+    if (!std::isfinite(frames) || frames > 1e7 || rounded < 1) {
       std::ostringstream e;
-      e << "a positive time offset that rounds to a whole number of frames >= 1 (one frame is "
+      e << "a positive time offset that rounds to a whole number of frames from 1 to 1e7 (one "
+           "frame is "
         << frame * 1e3 << " ms at " << g.frame_rate_hz << " Hz)";
       throw ConfigError(where.path(), where.text() + " (" + std::to_string(frames) + " frames)",
                         e.str());
@@ -337,12 +349,9 @@ void apply_override(YAML::Node& root, const std::string& text) {
     walked += (walked.empty() ? "" : ".") + p;
     YAML::Node next;
     if (cur.IsSequence()) {
-      std::size_t idx = 0;
-      try {
-        idx = std::stoul(p);
-      } catch (const std::exception&) {
-        throw ConfigError(walked, "'" + p + "'", "an index into a list");
-      }
+      if (p.empty() || p.size() > 9 || !std::all_of(p.begin(), p.end(), ::isdigit))
+        throw ConfigError(walked, "'" + p + "'", "an index into a list (digits only)");
+      const std::size_t idx = std::stoul(p);
       if (idx >= cur.size())
         throw ConfigError(walked, "'" + p + "'",
                           "an index below the list's length " + std::to_string(cur.size()));
@@ -416,6 +425,12 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
   read_time_offsets(root, g);
   try {
     complete_geometry(g);
+  } catch (const std::length_error& e) {
+    std::ostringstream expected;
+    expected << "grids that fit in half the machine's memory ("
+             << static_cast<double>(physical_memory_bytes()) / double(1 << 30) << " GiB)";
+    throw ConfigError("reconstruction.oversampling",
+                      std::to_string(g.oversampling) + " (" + e.what() + ")", expected.str());
   } catch (const std::invalid_argument& e) {
     throw ConfigError("(geometry)", e.what(), "a geometry the engine can reconstruct");
   }

@@ -136,6 +136,13 @@ void complete_geometry(SystemGeometry& g) {
     for (const Direction& s : g.science)
       add_footprint(box, half_pupil, 1.0, h * s.x_rad, h * s.y_rad);
     // One spare node on each side: bilinear interpolation needs nodes i and i + 1.
+    const double extent = std::max(box.xmax - box.xmin, box.ymax - box.ymin) / dx;
+    if (!(extent < 1e5)) {
+      std::ostringstream s;
+      s << "layer " << &layer - g.layers.data() << " would need a grid of " << extent
+        << " nodes per side, over " << extent * extent * 8.0 / double(1 << 30) << " GiB";
+      throw std::length_error(s.str());
+    }
     Grid grid;
     grid.dx = dx;
     grid.x0 = dx * (std::floor(box.xmin / dx + 1e-9) - 1.0);
