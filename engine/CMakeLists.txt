@@ -13,3 +13,7 @@ configure_file(presets.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp @ONLY)
 add_library(tomo_core geometry.cpp config.cpp ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp)
 target_include_directories(tomo_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tomo_core PUBLIC Eigen3::Eigen tomo_flags PRIVATE yaml-cpp tomo_warnings)
+
+# tomo_engine: the solver and the pieces the tools share, over operators and preconditioners.
+add_library(tomo_engine INTERFACE)
+target_link_libraries(tomo_engine INTERFACE tomo_preconditioners)

@@ -22,6 +22,8 @@ tomo_add_test(operators/exactness tomo_operators)
 tomo_add_test(operators/dense_assembly tomo_operators)
 tomo_add_test(operators/normal_operator tomo_operators)
 tomo_add_test(operators/laplacian tomo_operators)
+tomo_add_test(preconditioners/preconditioners tomo_preconditioners)
+tomo_add_test(engine/pcg tomo_engine)
 
 # The command-line program: the subcommands answer with the documented JSON keys.
 if(TOMO_BUILD_TOOLS)

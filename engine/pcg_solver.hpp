@@ -1,0 +1,156 @@
+// Preconditioned conjugate gradient over caller-owned scratch (no allocation inside).
+//
+//   r0 = b - A x0,  z0 = M^-1 r0,  p0 = z0
+//   alpha_k = (r_k . z_k) / (p_k . A p_k)
+//   x_{k+1} = x_k + alpha_k p_k,   r_{k+1} = r_k - alpha_k A p_k
+//   z_{k+1} = M^-1 r_{k+1},  beta_k = (r_{k+1} . z_{k+1}) / (r_k . z_k),  p_{k+1} = z_{k+1} + beta_k p_k
+//
+// Two modes: tolerance (rel_tolerance > 0: stop when ||r|| / ||b|| <= tol, with the true
+// residual b - A x recomputed every true_residual_period iterations) and fixed count
+// (rel_tolerance = 0: exactly max_iterations iterations, the real-time mode, computing no norm
+// beyond the two inner products the recurrence needs). Warm start is the contract: x holds the
+// initial guess on entry. The iteration works on a copy; x is written only when the solve
+// ends without breakdown, so a NaN or a loss of positive curvature leaves the caller's
+// previous solution intact and is reported in the summary.
+// Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys.
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#include "operators/linear_operator.hpp"
+
+namespace tomo {
+
+enum class PcgStatus {
+  kConverged,       // tolerance reached (or b = 0)
+  kIterationLimit,  // ran max_iterations (the normal end in fixed-count mode)
+  kBreakdown,       // p . A p <= 0: A (or M^-1) is not positive definite
+  kNonFinite,       // NaN or Inf met in an inner product; x untouched
+};
+
+const char* to_string(PcgStatus s);
+
+struct PcgOptions {
+  int max_iterations = 20;
+  double rel_tolerance = 0.0;     // 0: fixed count, no norms
+  int true_residual_period = 50;  // tolerance mode: recompute r = b - A x this often
+};
+
+struct PcgSummary {
+  int iterations = 0;
+  double rel_residual = std::numeric_limits<double>::quiet_NaN();  // tolerance mode only
+  PcgStatus status = PcgStatus::kIterationLimit;
+  [[nodiscard]] bool ok() const {
+    return status == PcgStatus::kConverged || status == PcgStatus::kIterationLimit;
+  }
+};
+
+template <class T>
+struct PcgWorkspace {
+  explicit PcgWorkspace(Index n) : x(n), r(n), z(n), p(n), q(n) {}
+  Vec<T> x, r, z, p, q;
+};
+
+namespace detail {
+template <class T>
+double dot(const Vec<T>& a, const Vec<T>& b) {
+  return static_cast<double>(a.dot(b));
+}
+}  // namespace detail
+
+template <LinearOperator Op, LinearOperator Precond>
+PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op::Scalar> b,
+                     VecView<typename Op::Scalar> x, PcgWorkspace<typename Op::Scalar>& ws,
+                     const PcgOptions& options) noexcept {
+  using T = typename Op::Scalar;
+  using detail::dot;
+  PcgSummary summary;
+  const bool tolerance_mode = options.rel_tolerance > 0.0;
+  ws.x = x;
+  // r = b - A x (skipping A when the start is zero)
+  if ((ws.x.array() == T(0)).all()) {
+    ws.r = b;
+  } else {
+    a.apply(ws.x, ws.q);
+    ws.r = b - ws.q;
+  }
+  double b_norm = 0.0;
+  if (tolerance_mode) {
+    b_norm = std::sqrt(dot<T>(b, b));
+    if (!std::isfinite(b_norm)) {
+      summary.status = PcgStatus::kNonFinite;
+      return summary;
+    }
+    if (b_norm == 0.0) {
+      x.setZero();
+      summary.rel_residual = 0.0;
+      summary.status = PcgStatus::kConverged;
+      return summary;
+    }
+    summary.rel_residual = std::sqrt(dot<T>(ws.r, ws.r)) / b_norm;
+    if (summary.rel_residual <= options.rel_tolerance) {
+      summary.status = PcgStatus::kConverged;
+      return summary;
+    }
+  }
+  m_inv.apply(ws.r, ws.z);
+  ws.p = ws.z;
+  double rz = dot<T>(ws.r, ws.z);
+  for (int k = 0; k < options.max_iterations; ++k) {
+    a.apply(ws.p, ws.q);                   // q = A p
+    const double pq = dot<T>(ws.p, ws.q);  // p . A p
+    if (!std::isfinite(pq) || !std::isfinite(rz)) {
+      summary.status = PcgStatus::kNonFinite;
+      return summary;
+    }
+    if (pq <= 0.0) {
+      if (rz == 0.0) break;  // exact solution reached: r = 0
+      summary.status = PcgStatus::kBreakdown;
+      return summary;
+    }
+    const T alpha = static_cast<T>(rz / pq);
+    ws.x += alpha * ws.p;  // x += alpha p
+    ws.r -= alpha * ws.q;  // r -= alpha A p
+    summary.iterations = k + 1;
+    if (tolerance_mode) {
+      if (options.true_residual_period > 0 && (k + 1) % options.true_residual_period == 0) {
+        a.apply(ws.x, ws.q);
+        ws.r = b - ws.q;  // r = b - A x, against drift
+      }
+      summary.rel_residual = std::sqrt(dot<T>(ws.r, ws.r)) / b_norm;
+      if (!std::isfinite(summary.rel_residual)) {
+        summary.status = PcgStatus::kNonFinite;
+        return summary;
+      }
+      if (summary.rel_residual <= options.rel_tolerance) {
+        summary.status = PcgStatus::kConverged;
+        break;
+      }
+    }
+    if (k + 1 == options.max_iterations) break;  // no use preparing a direction not taken
+    m_inv.apply(ws.r, ws.z);  // z = M^-1 r
+    const double rz_next = dot<T>(ws.r, ws.z);
+    const T beta = static_cast<T>(rz_next / rz);
+    rz = rz_next;
+    ws.p = ws.z + beta * ws.p;  // p = z + beta p
+  }
+  if (!ws.x.allFinite()) {
+    summary.status = PcgStatus::kNonFinite;
+    return summary;
+  }
+  x = ws.x;
+  return summary;
+}
+
+inline const char* to_string(PcgStatus s) {
+  switch (s) {
+    case PcgStatus::kConverged: return "converged";
+    case PcgStatus::kIterationLimit: return "iteration_limit";
+    case PcgStatus::kBreakdown: return "breakdown";
+    case PcgStatus::kNonFinite: return "non_finite";
+  }
+  return "unknown";
+}
+
+}  // namespace tomo

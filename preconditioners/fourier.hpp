@@ -1,0 +1,89 @@
+// Fourier-domain preconditioner (FDPCG; Yang, Vogel and Ellerbroek, Appl. Opt. 45, 5281, 2006).
+//
+// Every layer is embedded, at its own origin, in a common periodic grid of nx x ny nodes of
+// spacing dx (zero padding; nx, ny the smallest FFT-friendly sizes >= the largest layer).
+// On that grid each term of A is approximately a convolution, so at each spatial frequency
+// k = 2 pi (p/nx, q/ny) A becomes an L x L Hermitian block:
+//
+//   B(k)_ml = sum_beams  w_b |G(k)|^2 / os^2  conj(h_bm(k)) h_bl(k)
+//             + delta_ml [ alpha_l^2 (4 sin^2(kx/2) + 4 sin^2(ky/2))^2 + eps_l ]
+//
+//   h_bl(k) = c_bl exp(i k . delta_bl),  delta_bl = (h_l theta_w + v_l tau - origin_l) / dx
+//
+// w_b = 1/sigma_w^2; |G(k)|^2 the symbol of the subaperture-averaged gradient
+// ((1/d^2)[4 sin^2(kx os/2) |T(ky)|^2 + 4 sin^2(ky os/2) |T(kx)|^2], T the trapezoidal edge
+// weights); the layer shifts towards each guide star and the frozen-flow shifts v_l tau of the
+// past frames are the phase factors, so multi time-step terms cost nothing extra per apply.
+//
+// Approximations (docs/solver.md measures what each costs in iterations):
+//  - aperture mask: the measurements are taken to cover the whole periodic grid (with the
+//    weight of a valid subaperture); the finite footprints are ignored;
+//  - cone effect: the footprint scaling (1 - h/H) is not a convolution. With cone_scaling
+//    off (default) it is ignored (c_bl = 1); on, c_bl = 1 - h_l/H_w scales the slopes' weight;
+//  - aliasing: with os > 1 the gradient is evaluated every os nodes; the aliased frequencies
+//    it couples are ignored and the decimation counts as a factor 1/os^2 (blocks of L, not
+//    L os^2);
+//  - the graph Laplacian's free edges become periodic, and the layers' zero padding is
+//    treated as unknowns.
+//
+// M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer), symmetric positive
+// definite because every B(k) is. Set-up (update) factors each B(k) by Cholesky once per
+// geometry, profile, wind or noise change; apply is two batched FFTs (plans made once on the
+// preconditioner's own buffers) and one L x L triangular solve pair per frequency, with no
+// allocation.
+#pragma once
+
+#include <complex>
+#include <memory>
+#include <vector>
+
+#include "engine/geometry.hpp"
+#include "operators/laplacian.hpp"
+#include "preconditioners/fftw_plan.hpp"
+
+namespace tomo {
+
+struct FourierOptions {
+  bool cone_scaling = false;  // c_bl = 1 - h_l/H_w in the blocks (off: ignore the cone)
+  int threads = 0;            // OpenMP and FFTW threads (0: OpenMP's default)
+  bool measure = false;       // FFTW_MEASURE planning (faster, not bit-reproducible)
+};
+
+// The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.
+int fft_friendly_size(int n);
+
+template <class T>
+class FourierPreconditioner {
+ public:
+  using Scalar = T;
+  using Complex = std::complex<T>;
+  explicit FourierPreconditioner(const SystemGeometry& g, FourierOptions options = {});
+  FourierPreconditioner(const FourierPreconditioner&) = delete;
+  FourierPreconditioner& operator=(const FourierPreconditioner&) = delete;
+
+  // Refactors the blocks for new winds, Cn2 fractions or noise (same grids). Not real-time.
+  void update(const SystemGeometry& g);
+
+  [[nodiscard]] Index rows() const { return n_; }
+  [[nodiscard]] Index cols() const { return n_; }
+  [[nodiscard]] int fft_nx() const { return nx_; }
+  [[nodiscard]] int fft_ny() const { return ny_; }
+
+  void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
+  void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
+
+ private:
+  FourierOptions options_;
+  int threads_ = 1;
+  int layers_ = 0;
+  int nx_ = 0, ny_ = 0, nxc_ = 0;  // periodic grid and its half spectrum width
+  Index n_ = 0;
+  std::vector<Grid> grids_;
+  std::vector<Index> offset_;
+  FftwBuffer<T> real_;           // layers * nx * ny
+  FftwBuffer<Complex> spectrum_;  // layers * ny * nxc
+  std::unique_ptr<FftwPlan2d<T>> plan_;
+  std::vector<Complex> chol_;  // per frequency: packed lower Cholesky factor, L (L+1)/2
+};
+
+}  // namespace tomo

@@ -1,0 +1,206 @@
+// PCG against dense Cholesky solutions on small cases (NGS and LGS, single and multi
+// time-step with wind shifts, one and two grid points per subaperture), checked-in
+// reference solutions, warm starts and breakdown reporting.
+#include "engine/pcg_solver.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Cholesky>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+
+#include "operators/normal_operator.hpp"
+#include "preconditioners/fourier.hpp"
+#include "preconditioners/identity.hpp"
+#include "preconditioners/jacobi.hpp"
+#include "tests/support/dot_test.hpp"
+#include "tests/support/test_geometry.hpp"
+
+namespace tomo {
+namespace {
+
+struct Case {
+  std::string name;
+  std::vector<std::string> overrides;
+};
+
+std::vector<Case> cases() {
+  return {{"multi", {}},
+          {"single", {"time_offsets.dt_s=[]"}},
+          {"multi_os2", {"reconstruction.oversampling=2"}},
+          {"lgs_only_multi2", {"wfs.0.range_m=15000", "wfs.1.range_m=25000",
+                               "time_offsets.dt_s=[0.02, 0.05]"}}};
+}
+
+// Deterministic stacked slopes: the model applied to a smooth pattern plus a fixed
+// pseudo-random perturbation (seeded), so that the references do not depend on a simulator.
+Vec<double> test_slopes(const NormalOperator<double>& a) {
+  Vec<double> x = test::random_vector<double>(a.cols(), 17) * 1e-7;
+  Vec<double> s(a.model().rows());
+  a.model().apply(x, s);
+  s += test::random_vector<double>(s.size(), 23) * 1e-8;
+  return s;
+}
+
+class PcgDense : public ::testing::TestWithParam<Case> {};
+
+TEST_P(PcgDense, ToleranceModeMatchesDenseCholesky) {
+  const SystemGeometry g = test::small_geometry(GetParam().overrides);
+  const NormalOperator<double> a(g, 2);
+  const Vec<double> s = test_slopes(a);
+  Vec<double> b(a.cols());
+  a.rhs(s, b);
+  const Vec<double> dense = to_dense(a).llt().solve(b);
+  for (int which = 0; which < 3; ++which) {
+    PcgWorkspace<double> ws(a.cols());
+    Vec<double> x = Vec<double>::Zero(a.cols());
+    PcgOptions o;
+    o.rel_tolerance = 1e-13;
+    o.max_iterations = 5000;
+    PcgSummary sum;
+    if (which == 0) sum = solve_pcg(a, IdentityPreconditioner<double>(a.cols()), b, x, ws, o);
+    if (which == 1) sum = solve_pcg(a, JacobiPreconditioner<double>(g, a), b, x, ws, o);
+    if (which == 2) sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+    EXPECT_EQ(sum.status, PcgStatus::kConverged) << which;
+    EXPECT_LE((x - dense).norm(), 1e-8 * dense.norm())
+        << GetParam().name << " preconditioner " << which << " iterations " << sum.iterations;
+  }
+}
+
+// Reference solutions in tests/data: regenerate with TOMO_WRITE_REFERENCES=1 (see
+// docs/solver.md); a change of behaviour shows up as a failed comparison.
+TEST_P(PcgDense, MatchesCheckedInReference) {
+  const SystemGeometry g = test::small_geometry(GetParam().overrides);
+  const NormalOperator<double> a(g, 2);
+  const Vec<double> s = test_slopes(a);
+  Vec<double> b(a.cols()), x = Vec<double>::Zero(a.cols());
+  a.rhs(s, b);
+  PcgWorkspace<double> ws(a.cols());
+  PcgOptions o;
+  o.rel_tolerance = 1e-14;
+  o.max_iterations = 5000;
+  solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+  const char* src = std::getenv("TOMO_SOURCE_DIR");
+  ASSERT_NE(src, nullptr);
+  const std::string path = std::string(src) + "/tests/data/pcg_" + GetParam().name + ".txt";
+  if (std::getenv("TOMO_WRITE_REFERENCES") != nullptr) {
+    std::ofstream out(path);
+    out << std::setprecision(17);
+    for (Index i = 0; i < x.size(); ++i) out << x[i] << "\n";
+  }
+  std::ifstream in(path);
+  ASSERT_TRUE(in) << "missing reference " << path;
+  Vec<double> ref(x.size());
+  Index n = 0;
+  for (double v; in >> v && n < ref.size();) ref[n++] = v;
+  ASSERT_EQ(n, x.size()) << "reference length";
+  EXPECT_LE((x - ref).norm(), 1e-8 * ref.norm());
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, PcgDense, ::testing::ValuesIn(cases()),
+                         [](const auto& param_info) { return param_info.param.name; });
+
+// On the small test geometry the grids are a few nodes wide, mostly edge and outside the
+// footprints, and the Fourier model does not hold; RAVEN's 10x10 system is the smallest
+// preset where it does.
+TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {
+  const SystemGeometry g = load_config("raven");
+  const NormalOperator<double> a(g, 2);
+  const Vec<double> s = test_slopes(a);
+  Vec<double> b(a.cols());
+  a.rhs(s, b);
+  PcgOptions o;
+  o.rel_tolerance = 1e-4;
+  o.max_iterations = 2000;
+  auto iterations = [&](const auto& m) {
+    PcgWorkspace<double> ws(a.cols());
+    Vec<double> x = Vec<double>::Zero(a.cols());
+    return solve_pcg(a, m, b, x, ws, o).iterations;
+  };
+  const int none = iterations(IdentityPreconditioner<double>(a.cols()));
+  const int jacobi = iterations(JacobiPreconditioner<double>(g, a));
+  const int fd = iterations(FourierPreconditioner<double>(g));
+  EXPECT_LT(fd, jacobi);
+  EXPECT_LT(fd, none);
+}
+
+TEST(Pcg, WarmStartFromTheSolutionNeedsNoIteration) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 2);
+  Vec<double> b(a.cols());
+  a.rhs(test_slopes(a), b);
+  const Vec<double> dense = to_dense(a).llt().solve(b);
+  Vec<double> x = dense;
+  PcgWorkspace<double> ws(a.cols());
+  PcgOptions o;
+  o.rel_tolerance = 1e-8;
+  const PcgSummary sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+  EXPECT_EQ(sum.status, PcgStatus::kConverged);
+  EXPECT_EQ(sum.iterations, 0);
+}
+
+TEST(Pcg, FixedCountRunsExactlyThatManyIterationsAndIsRepeatable) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<float> a(g, 2);
+  const FourierPreconditioner<float> m(g);
+  const Vec<float> b = test::random_vector<float>(a.cols(), 5);
+  PcgWorkspace<float> ws(a.cols());
+  PcgOptions o;
+  o.max_iterations = 4;
+  Vec<float> x1 = Vec<float>::Zero(a.cols()), x2 = x1;
+  const PcgSummary s1 = solve_pcg(a, m, b, x1, ws, o);
+  const PcgSummary s2 = solve_pcg(a, m, b, x2, ws, o);
+  EXPECT_EQ(s1.iterations, 4);
+  EXPECT_EQ(s1.status, PcgStatus::kIterationLimit);
+  EXPECT_TRUE(std::isnan(s1.rel_residual));  // no norm computed
+  EXPECT_EQ(s2.iterations, 4);
+  EXPECT_EQ((x1 - x2).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(Pcg, NonFiniteInputIsReportedAndLeavesTheSolutionIntact) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 2);
+  Vec<double> b = test::random_vector<double>(a.cols(), 6);
+  b[3] = std::numeric_limits<double>::quiet_NaN();
+  Vec<double> x = test::random_vector<double>(a.cols(), 7);
+  const Vec<double> before = x;
+  PcgWorkspace<double> ws(a.cols());
+  for (double tol : {0.0, 1e-6}) {
+    PcgOptions o;
+    o.rel_tolerance = tol;
+    const PcgSummary sum = solve_pcg(a, IdentityPreconditioner<double>(a.cols()), b, x, ws, o);
+    EXPECT_EQ(sum.status, PcgStatus::kNonFinite);
+    EXPECT_EQ(x, before);
+  }
+}
+
+// A negative definite "operator" gives p . A p < 0 at the first step.
+struct Negated {
+  using Scalar = double;
+  const NormalOperator<double>* a;
+  [[nodiscard]] Index rows() const { return a->rows(); }
+  [[nodiscard]] Index cols() const { return a->cols(); }
+  void apply(ConstVecView<double> in, VecView<double> out) const noexcept {
+    a->apply(in, out);
+    out = -out;
+  }
+  void apply_adjoint(ConstVecView<double> in, VecView<double> out) const noexcept {
+    apply(in, out);
+  }
+};
+
+TEST(Pcg, LossOfPositiveCurvatureIsABreakdown) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 2);
+  const Negated neg{&a};
+  const Vec<double> b = test::random_vector<double>(a.cols(), 8);
+  Vec<double> x = Vec<double>::Zero(a.cols());
+  PcgWorkspace<double> ws(a.cols());
+  const PcgSummary sum = solve_pcg(neg, IdentityPreconditioner<double>(a.cols()), b, x, ws, {});
+  EXPECT_EQ(sum.status, PcgStatus::kBreakdown);
+  EXPECT_EQ(x, Vec<double>::Zero(a.cols()));
+}
+
+}  // namespace
+}  // namespace tomo
