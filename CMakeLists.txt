@@ -43,6 +43,7 @@ endif()
 add_subdirectory(engine)      # tomo_core (geometry, configuration); tomo_engine (solver, reconstructor)
 add_subdirectory(operators)
 add_subdirectory(preconditioners)
+add_subdirectory(sim)          # tomo_sim: frozen-flow atmosphere and SH-WFS telemetry (tools, tests)
 
 if(TOMO_BUILD_TOOLS)
   add_subdirectory(tools)

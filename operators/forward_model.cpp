@@ -12,15 +12,14 @@ ForwardModel<T>::ForwardModel(const SystemGeometry& g, int threads)
       n_unknowns_(g.n_unknowns()),
       n_slopes_(g.n_slopes()) {
   for (int l = 0; l < n_layers_; ++l) layer_offset_.push_back(g.layer_offset(l));
-  for (const Wfs& w : g.wfs) {
-    gradients_.emplace_back(w, g.oversampling);
-    weights_.emplace_back(w);
-  }
+  for (const Wfs& w : g.wfs) gradients_.emplace_back(w, g.oversampling);
   for (int k = 0; k < n_offsets_; ++k) {
     for (int w = 0; w < g.n_wfs(); ++w) {
       const Grid nodes = g.wfs[w].nodes(g.oversampling);
       beams_.push_back(Beam{w, k, k * n_slopes_ + g.wfs_slope_offset(w),
                             RayTrace<T>(g, nodes, g.wfs[w].star, g.offset_s(k))});
+      weights_.emplace_back(g.wfs[w]);
+      active_.push_back(1);
       nodes_.emplace_back(Vec<T>::Zero(nodes.size()));
       slopes_.emplace_back(Vec<T>::Zero(g.wfs[w].n_slopes()));
     }
@@ -41,8 +40,9 @@ void ForwardModel<T>::apply(ConstVecView<T> x, VecView<T> slopes) const noexcept
 }
 
 template <class T>
-void ForwardModel<T>::gather_layer(int l, T* out_layer) const noexcept {
-  for (int b = 0; b < n_beams(); ++b) beams_[b].ray.add_layer_adjoint(l, nodes_[b].data(), out_layer);
+void ForwardModel<T>::gather_layer(int l, T* out_layer, bool active_only) const noexcept {
+  for (int b = 0; b < n_beams(); ++b)
+    if (!active_only || active_[b]) beams_[b].ray.add_layer_adjoint(l, nodes_[b].data(), out_layer);
 }
 
 template <class T>
@@ -52,7 +52,7 @@ void ForwardModel<T>::apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const 
   {
 #pragma omp for schedule(static)
     for (int b = 0; b < nb; ++b) {
-      nodes_[b].setZero();
+      nodes_[b].setZero();  // the plain adjoint M^T ignores activity: every beam contributes
       gradients_[beams_[b].wfs].add_adjoint(slopes.data() + beams_[b].slope_offset,
                                             nodes_[b].data());
     }
@@ -60,7 +60,7 @@ void ForwardModel<T>::apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const 
     for (int l = 0; l < n_layers_; ++l) {
       const Index n = layer_size(l);
       x.segment(layer_offset_[l], n).setZero();
-      gather_layer(l, x.data() + layer_offset_[l]);
+      gather_layer(l, x.data() + layer_offset_[l], false);
     }
   }
 }
@@ -73,8 +73,9 @@ void ForwardModel<T>::weighted_adjoint(ConstVecView<T> slopes, VecView<T> b) con
 #pragma omp for schedule(static)
     for (int k = 0; k < nb; ++k) {
       const Beam& beam = beams_[k];
-      weights_[beam.wfs].apply(slopes.data() + beam.slope_offset, slopes_[k].data());
       nodes_[k].setZero();
+      if (!active_[k]) continue;
+      weights_[k].apply(slopes.data() + beam.slope_offset, slopes_[k].data());
       gradients_[beam.wfs].add_adjoint(slopes_[k].data(), nodes_[k].data());
     }
 #pragma omp for schedule(static)
@@ -96,9 +97,10 @@ void ForwardModel<T>::beams_forward_weighted(const T* x) const noexcept {
     T* nodes = nodes_[k].data();
     T* s = slopes_[k].data();
     nodes_[k].setZero();
+    if (!active_[k]) continue;
     for (int l = 0; l < n_layers_; ++l) beam.ray.add_layer(l, x + layer_offset_[l], nodes);
     gradients_[beam.wfs].apply(nodes, s);
-    weights_[beam.wfs].apply(s, s);
+    weights_[k].apply(s, s);
     nodes_[k].setZero();
     gradients_[beam.wfs].add_adjoint(s, nodes);
   }

@@ -46,15 +46,24 @@ class ForwardModel {
   // b = M^T C^-1 s, the right-hand side for the stacked slopes s.
   void weighted_adjoint(ConstVecView<T> slopes, VecView<T> b) const noexcept;
 
-  // The noise weights of WFS w (the same for every time offset).
-  [[nodiscard]] NoiseWeight<T>& weight(int w) { return weights_[w]; }
-  [[nodiscard]] const NoiseWeight<T>& weight(int w) const { return weights_[w]; }
+  // The noise weights of one beam (beam = offset * n_wfs + wfs). They start as the WFS's
+  // 1/sigma^2; a real-time driver zeroes the blocks of flagged or non-finite subapertures of
+  // the frame the beam sees. An inactive beam (a past frame not yet in the history) drops out
+  // of A and b entirely.
+  [[nodiscard]] NoiseWeight<T>& weight(int beam) { return weights_[beam]; }
+  [[nodiscard]] const NoiseWeight<T>& weight(int beam) const { return weights_[beam]; }
+  void set_active(int beam, bool active) noexcept { active_[beam] = active ? 1 : 0; }
+  [[nodiscard]] bool active(int beam) const { return active_[beam] != 0; }
+  [[nodiscard]] int beam_wfs(int beam) const { return beams_[beam].wfs; }
+  [[nodiscard]] int beam_offset(int beam) const { return beams_[beam].offset; }
+  [[nodiscard]] Index beam_slope_offset(int beam) const { return beams_[beam].slope_offset; }
   [[nodiscard]] const RayTrace<T>& ray(int beam) const { return beams_[beam].ray; }
   [[nodiscard]] const ShGradient<T>& gradient(int w) const { return gradients_[w]; }
 
   // The beams' per-layer pieces, for drivers that fuse other work into the layer loop.
   void beams_forward_weighted(const T* x) const noexcept;  // nodes_b = G^T W G H_b x
-  void gather_layer(int l, T* out_layer) const noexcept;   // out_l += sum_b H_bl^T nodes_b
+  // out_l += sum over the (active) beams of H_bl^T nodes_b
+  void gather_layer(int l, T* out_layer, bool active_only = true) const noexcept;
 
  private:
   struct Beam {
@@ -70,7 +79,8 @@ class ForwardModel {
   std::vector<Index> layer_offset_;
   std::vector<Beam> beams_;
   std::vector<ShGradient<T>> gradients_;
-  std::vector<NoiseWeight<T>> weights_;
+  std::vector<NoiseWeight<T>> weights_;    // per beam
+  std::vector<unsigned char> active_;      // per beam
   // Workspace, one node buffer and one slope buffer per beam (sized once).
   mutable std::vector<Vec<T>> nodes_;
   mutable std::vector<Vec<T>> slopes_;

@@ -30,6 +30,16 @@ class NoiseWeight {
   // Elongated spot: variances along and across the direction `angle_rad` from +x.
   void set_elongated(Index s, double sigma_radial, double sigma_azimuthal, double angle_rad);
 
+  // This weight = `base` with the blocks of subapertures whose `keep` flag is 0 zeroed.
+  void assign_masked(const NoiseWeight& base, const unsigned char* keep) noexcept {
+    for (Index s = 0; s < n_valid(); ++s) {
+      const T k = keep[s] ? T(1) : T(0);
+      xx_[s] = k * base.xx_[s];
+      xy_[s] = k * base.xy_[s];
+      yy_[s] = k * base.yy_[s];
+    }
+  }
+
   void apply(ConstVecView<T> in, VecView<T> out) const noexcept { apply(in.data(), out.data()); }
   void apply_adjoint(ConstVecView<T> in, VecView<T> out) const noexcept { apply(in, out); }
   void apply(const T* in, T* out) const noexcept;  // may be in place

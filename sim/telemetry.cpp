@@ -1,0 +1,106 @@
+#include "sim/telemetry.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <stdexcept>
+
+namespace tomo::sim {
+
+ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& atmosphere,
+                         int sim_oversampling, std::uint64_t noise_seed, bool noise)
+    : g_(g),
+      atm_(atmosphere),
+      os_(sim_oversampling),
+      noise_seed_(noise_seed),
+      noise_(noise),
+      n_slopes_(g.n_slopes()) {
+  if (os_ < 1) throw std::invalid_argument("telemetry: sim_oversampling must be >= 1");
+  if (!(g_.frame_rate_hz > 0.0)) throw std::invalid_argument("telemetry: frame rate must be > 0");
+  for (int w = 0; w < g_.n_wfs(); ++w) {
+    nodes_.push_back(g_.wfs[w].nodes(os_));
+    phase_offset_.push_back(n_nodes_);
+    n_nodes_ += nodes_.back().size();
+    for (int j = 0; j < nodes_.back().ny; ++j) {
+      row_wfs_.push_back(w);
+      row_index_.push_back(j);
+    }
+  }
+}
+
+namespace {
+// Below this many layer samples per frame, the geometric part runs on one thread.
+constexpr double kParallelSamples = 1 << 16;
+}  // namespace
+
+void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
+  if (slopes.size() != n_slopes_) throw std::invalid_argument("telemetry: wrong slope vector size");
+  std::vector<double> phase(static_cast<std::size_t>(n_nodes_));
+  double* ph = phase.data();
+  const int n_rows = static_cast<int>(row_wfs_.size());
+  const bool parallel = double(n_nodes_) * atm_.n_layers() >= kParallelSamples;
+#pragma omp parallel for schedule(static) if (parallel)
+  for (int r = 0; r < n_rows; ++r) {
+    const int w = row_wfs_[r];
+    const int j = row_index_[r];
+    const Grid& nodes = nodes_[w];
+    const GuideStar& star = g_.wfs[w].star;
+    const double y = nodes.y(j);
+    double* row = ph + phase_offset_[w] + Index(j) * nodes.nx;
+    for (int i = 0; i < nodes.nx; ++i) row[i] = atm_.path(star, nodes.x(i), y, t);
+  }
+  // Trapezoidal edge rule (operators/sh_gradient.hpp).
+  for (int w = 0; w < g_.n_wfs(); ++w) {
+    const Wfs& wfs = g_.wfs[w];
+    const int side = nodes_[w].nx;
+    const double* pw = ph + phase_offset_[w];
+    const int nv = wfs.n_valid();
+    double* out = slopes.data() + g_.wfs_slope_offset(w);
+    const double inv_pitch = 1.0 / wfs.pitch_m;
+    for (int s = 0; s < nv; ++s) {
+      const int i0 = (wfs.valid_index[s] % wfs.n_subap) * os_;
+      const int j0 = (wfs.valid_index[s] / wfs.n_subap) * os_;
+      const double* p = pw + std::size_t(j0) * side + i0;
+      double sx = 0.0, sy = 0.0;
+      for (int k = 0; k <= os_; ++k) {
+        const double tk = (k == 0 || k == os_ ? 0.5 : 1.0) / os_;
+        sx += tk * (p[std::size_t(k) * side + os_] - p[std::size_t(k) * side]);
+        sy += tk * (p[std::size_t(os_) * side + k] - p[k]);
+      }
+      out[s] = sx * inv_pitch;
+      out[nv + s] = sy * inv_pitch;
+    }
+  }
+  if (!noise_) return;
+  NormalGenerator normal(mix_seed(noise_seed_, std::bit_cast<std::uint64_t>(t)));
+  for (int w = 0; w < g_.n_wfs(); ++w) {
+    const double sigma = g_.wfs[w].noise.sigma_rad;
+    double* out = slopes.data() + g_.wfs_slope_offset(w);
+    for (Index k = 0; k < g_.wfs[w].n_slopes(); ++k) out[k] += sigma * normal();
+  }
+}
+
+void ShTelemetry::science_phase(const Direction& d, double t, const Grid& nodes,
+                                Eigen::Ref<Eigen::VectorXd> out) const {
+  if (out.size() != nodes.size()) throw std::invalid_argument("telemetry: wrong phase vector size");
+  const GuideStar star{d, kInfinity};
+  double* o = out.data();
+  const bool parallel = double(nodes.size()) * atm_.n_layers() >= kParallelSamples;
+#pragma omp parallel for schedule(static) if (parallel)
+  for (int j = 0; j < nodes.ny; ++j) {
+    const double y = nodes.y(j);
+    for (int i = 0; i < nodes.nx; ++i)
+      o[std::size_t(j) * nodes.nx + i] = atm_.path(star, nodes.x(i), y, t);
+  }
+}
+
+std::vector<Eigen::VectorXd> ShTelemetry::sequence(int n_frames) const {
+  std::vector<Eigen::VectorXd> frames;
+  frames.reserve(std::size_t(std::max(0, n_frames)));
+  for (int k = 0; k < n_frames; ++k) {
+    frames.emplace_back(n_slopes_);
+    frame(frame_time(k), frames.back());
+  }
+  return frames;
+}
+
+}  // namespace tomo::sim

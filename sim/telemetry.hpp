@@ -1,0 +1,69 @@
+// Geometric Shack-Hartmann telemetry from a frozen-flow atmosphere (simulation truth).
+//
+// WFS w samples the aperture-plane OPD towards its guide star on the grid w.nodes(os) of
+// os = sim_oversampling intervals per subaperture side ((n os + 1)^2 nodes, centred on the
+// pupil): phi(a) = atmosphere.path(star, a, t). The slopes of a valid subaperture with
+// lower-left node (I, J) are its average gradient by the trapezoidal edge rule of
+// operators/sh_gradient.hpp,
+//
+//   sx = (1/d) sum_k t_k [phi(I+os, J+k) - phi(I, J+k)],
+//   sy = (1/d) sum_k t_k [phi(I+k, J+os) - phi(I+k, J)],   t = (1/2, 1, ..., 1, 1/2) / os,
+//
+// dimensionless (radians of angle of arrival), plus, when noise is on, white Gaussian noise of
+// rms w.noise.sigma_rad per slope. Layout: WFS after WFS, each all x slopes of its valid
+// subapertures (row-major order) then all y slopes (g.n_slopes() per frame).
+//
+// Noise is deterministic: frame(t) draws it from a generator seeded with
+// mix_seed(noise_seed, bits of t), in slope order, after the geometric part; the same
+// (noise_seed, t) gives the same slopes whatever the thread count. The geometric part runs
+// in one OpenMP loop over the node rows of all WFS, and only when a frame has enough work
+// (small frames stay serial: a parallel region per tiny frame costs more than it saves,
+// and much more on a loaded machine).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "engine/geometry.hpp"
+#include "sim/atmosphere.hpp"
+
+namespace tomo::sim {
+
+inline constexpr int kDefaultSimOversampling = 4;
+
+class ShTelemetry {
+ public:
+  // Keeps a reference to `atmosphere` (which must outlive this object; changes to its screens
+  // are seen) and a copy of the geometry.
+  ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& atmosphere,
+              int sim_oversampling, std::uint64_t noise_seed, bool noise = true);
+
+  [[nodiscard]] Index n_slopes() const { return n_slopes_; }
+  [[nodiscard]] int sim_oversampling() const { return os_; }
+  [[nodiscard]] double frame_time(int k) const { return k / g_.frame_rate_hz; }
+
+  // One frame of slopes at time t seconds (slopes.size() == n_slopes()).
+  void frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const;
+  // The true aperture-plane OPD (metres) in direction d (NGS geometry) at time t on `nodes`
+  // (out.size() == nodes.size(), row-major, x fastest).
+  void science_phase(const Direction& d, double t, const Grid& nodes,
+                     Eigen::Ref<Eigen::VectorXd> out) const;
+  // Frames k = 0 .. n_frames - 1 at t = frame_time(k).
+  [[nodiscard]] std::vector<Eigen::VectorXd> sequence(int n_frames) const;
+
+ private:
+  SystemGeometry g_;
+  const FrozenFlowAtmosphere& atm_;
+  int os_ = kDefaultSimOversampling;
+  std::uint64_t noise_seed_ = 0;
+  bool noise_ = true;
+  Index n_slopes_ = 0;
+  std::vector<Grid> nodes_;          // per WFS: the aperture-plane sampling grid
+  std::vector<Index> phase_offset_;  // per WFS: first node in the frame's phase buffer
+  std::vector<int> row_wfs_;         // per node row of all WFS: its WFS
+  std::vector<int> row_index_;       // ... and its row j within that WFS's grid
+  Index n_nodes_ = 0;
+};
+
+}  // namespace tomo::sim

@@ -1,0 +1,258 @@
+// Frozen-flow atmosphere and SH telemetry: plane gradients, frozen flow, the trapezoidal slope
+// formula, determinism, noise statistics, screen layout.
+#include "sim/telemetry.hpp"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "engine/config.hpp"
+#include "sim/atmosphere.hpp"
+
+namespace tomo::sim {
+namespace {
+
+// Replaces every screen by a plane of gradient grad[l] (screen coordinates, so also layer
+// coordinates): opd = gx X + gy Y.
+void install_planes(FrozenFlowAtmosphere& atm, const std::vector<std::array<double, 2>>& grad) {
+  for (int l = 0; l < atm.n_layers(); ++l) {
+    PhaseScreen& s = atm.screen(l);
+    for (int j = 0; j < s.n; ++j)
+      for (int i = 0; i < s.n; ++i) s.at(i, j) = grad[l][0] * i * s.dx + grad[l][1] * j * s.dx;
+  }
+}
+
+TEST(Atmosphere, PlaneLayersGiveTheirGradientTimesTheCone) {
+  const SystemGeometry g = load_config("small");
+  FrozenFlowAtmosphere atm(g, 1);
+  ASSERT_EQ(atm.n_layers(), 2);
+  const std::vector<std::array<double, 2>> grad = {{{1.3e-6, -0.4e-6}}, {{-0.7e-6, 2.1e-6}}};
+  install_planes(atm, grad);
+  const ShTelemetry tel(g, atm, kDefaultSimOversampling, 5, /*noise=*/false);
+  ASSERT_EQ(tel.n_slopes(), g.n_slopes());
+  Eigen::VectorXd s(tel.n_slopes());
+  std::printf("seam-free time of the small case: %.3f s\n", atm.seam_free_time_s());
+  for (double t : {0.0, tel.frame_time(3), -tel.frame_time(2)}) {
+    ASSERT_LE(std::abs(t), atm.seam_free_time_s());
+    tel.frame(t, s);
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      const Wfs& wfs = g.wfs[w];
+      double ex = 0.0, ey = 0.0;
+      for (int l = 0; l < atm.n_layers(); ++l) {
+        const double cone = wfs.star.cone(g.atmosphere[l].altitude_m);
+        ex += cone * grad[l][0];
+        ey += cone * grad[l][1];
+      }
+      const Index off = g.wfs_slope_offset(w);
+      const int nv = wfs.n_valid();
+      for (int k = 0; k < nv; ++k) {
+        EXPECT_NEAR(s[off + k], ex, 1e-12 * std::abs(ex)) << "wfs " << w << " t " << t;
+        EXPECT_NEAR(s[off + nv + k], ey, 1e-12 * std::abs(ey)) << "wfs " << w << " t " << t;
+      }
+    }
+  }
+  // The LGS (20 km) sees the 6 km layer's tilt shrunk by the cone 1 - 6/20.
+  EXPECT_TRUE(g.wfs[2].star.is_lgs());
+  tel.frame(0.0, s);
+  const Index lgs = g.wfs_slope_offset(2);
+  EXPECT_NEAR(s[lgs], grad[0][0] + 0.7 * grad[1][0], 1e-18);
+}
+
+TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
+  const SystemGeometry g = load_config("small");
+  const FrozenFlowAtmosphere atm(g, 3);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  for (int l = 0; l < atm.n_layers(); ++l) {
+    const double vx = g.atmosphere[l].wind_x_ms, vy = g.atmosphere[l].wind_y_ms;
+    EXPECT_GT(std::hypot(vx, vy), 1.0);
+    for (int k = 0; k < 50; ++k) {
+      const double x = u(rng), y = u(rng), t = 0.01 * k;
+      EXPECT_DOUBLE_EQ(atm.opd(l, x, y, t), atm.opd(l, x - vx * t, y - vy * t, 0.0));
+      // phi(x, t - tau) = phi(x + v tau, t)
+      const double tau = 0.03;
+      EXPECT_NEAR(atm.opd(l, x, y, t - tau), atm.opd(l, x + vx * tau, y + vy * tau, t), 1e-15);
+    }
+  }
+  // The path sums the layers at the cone-scaled, shifted positions.
+  for (const Wfs& w : g.wfs) {
+    const double ax = 0.37, ay = -1.21, t = 0.02;
+    double sum = 0.0;
+    for (int l = 0; l < atm.n_layers(); ++l) {
+      const double h = g.atmosphere[l].altitude_m, c = w.star.cone(h);
+      sum += atm.opd(l, ax * c + h * w.star.direction.x_rad, ay * c + h * w.star.direction.y_rad,
+                     t);
+    }
+    EXPECT_DOUBLE_EQ(atm.path(w.star, ax, ay, t), sum);
+  }
+  // The turbulence moves: the same point at two times differs.
+  EXPECT_NE(atm.opd(0, 0.1, 0.2, 0.0), atm.opd(0, 0.1, 0.2, 0.05));
+}
+
+TEST(Telemetry, SlopesAreTheTrapezoidalEdgeFormulaOfThePath) {
+  const SystemGeometry g = load_config("small");
+  const FrozenFlowAtmosphere atm(g, 8);
+  const double t = 0.013;
+  for (int os : {1, 3}) {
+    const ShTelemetry tel(g, atm, os, 1, false);
+    Eigen::VectorXd s(tel.n_slopes());
+    tel.frame(t, s);
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      const Wfs& wfs = g.wfs[w];
+      const Grid nodes = wfs.nodes(os);
+      const auto phi = [&](int i, int j) { return atm.path(wfs.star, nodes.x(i), nodes.y(j), t); };
+      const int nv = wfs.n_valid();
+      for (int k = 0; k < nv; ++k) {
+        const int I = wfs.valid_index[k] % wfs.n_subap * os;
+        const int J = wfs.valid_index[k] / wfs.n_subap * os;
+        double sx = 0.0, sy = 0.0;
+        for (int q = 0; q <= os; ++q) {
+          const double tq = (q == 0 || q == os) ? 0.5 / os : 1.0 / os;
+          sx += tq * (phi(I + os, J + q) - phi(I, J + q));
+          sy += tq * (phi(I + q, J + os) - phi(I + q, J));
+        }
+        const Index off = g.wfs_slope_offset(w);
+        EXPECT_NEAR(s[off + k], sx / wfs.pitch_m, 1e-15);
+        EXPECT_NEAR(s[off + nv + k], sy / wfs.pitch_m, 1e-15);
+      }
+    }
+  }
+  // Oversampling converges: the average gradient at os = 4 and os = 8 agree much better than
+  // os = 1 and os = 8.
+  const ShTelemetry t1(g, atm, 1, 1, false), t4(g, atm, 4, 1, false), t8(g, atm, 8, 1, false);
+  Eigen::VectorXd s1(g.n_slopes()), s4(g.n_slopes()), s8(g.n_slopes());
+  t1.frame(t, s1);
+  t4.frame(t, s4);
+  t8.frame(t, s8);
+  std::printf("|s1 - s8| / |s8| = %.3f, |s4 - s8| / |s8| = %.3f\n", (s1 - s8).norm() / s8.norm(),
+              (s4 - s8).norm() / s8.norm());
+  EXPECT_LT((s4 - s8).norm(), 0.5 * (s1 - s8).norm());
+}
+
+TEST(Telemetry, ScienceSequenceAndFrameTime) {
+  const SystemGeometry g = load_config("small");
+  const FrozenFlowAtmosphere atm(g, 4);
+  const ShTelemetry tel(g, atm, 2, 6);
+  EXPECT_DOUBLE_EQ(tel.frame_time(3), 3.0 / g.frame_rate_hz);
+  const Grid nodes = g.wfs[0].nodes(2);
+  Eigen::VectorXd p(nodes.size());
+  const Direction d{2e-5, -1e-5};
+  tel.science_phase(d, 0.02, nodes, p);
+  const GuideStar star{d, kInfinity};
+  for (int j = 0; j < nodes.ny; ++j)
+    for (int i = 0; i < nodes.nx; ++i)
+      EXPECT_DOUBLE_EQ(p[j * nodes.nx + i], atm.path(star, nodes.x(i), nodes.y(j), 0.02));
+  const std::vector<Eigen::VectorXd> seq = tel.sequence(4);
+  ASSERT_EQ(seq.size(), 4u);
+  Eigen::VectorXd s(tel.n_slopes());
+  for (int k = 0; k < 4; ++k) {
+    ASSERT_EQ(seq[k].size(), g.n_slopes());
+    tel.frame(tel.frame_time(k), s);
+    EXPECT_EQ(seq[k], s);
+  }
+  EXPECT_NE(seq[0], seq[1]);
+  Eigen::VectorXd wrong(3);
+  EXPECT_THROW(tel.frame(0.0, wrong), std::invalid_argument);
+}
+
+TEST(Telemetry, DeterministicFromSeedsWhateverTheThreadCount) {
+  // 32 x 32 subapertures: enough samples per frame for the parallel loop.
+  const SystemGeometry g = load_config("small", {"wfs_defaults.subapertures=32"});
+  ASSERT_GE(g.wfs[0].nodes(4).size() * g.n_wfs() * Index(g.atmosphere.size()), Index(1) << 16);
+  const FrozenFlowAtmosphere a1(g, 21), a2(g, 21), b(g, 22);
+  for (int l = 0; l < a1.n_layers(); ++l) EXPECT_EQ(a1.screen(l).opd, a2.screen(l).opd);
+  EXPECT_NE(a1.screen(0).opd, b.screen(0).opd);
+  const double t = 0.05;
+  Eigen::VectorXd s1(g.n_slopes()), s2(g.n_slopes()), s3(g.n_slopes()), s4(g.n_slopes());
+  ShTelemetry(g, a1, 4, 100).frame(t, s1);
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  ShTelemetry(g, a2, 4, 100).frame(t, s2);
+  omp_set_num_threads(threads);
+  EXPECT_EQ(s1, s2);
+  ShTelemetry(g, a1, 4, 101).frame(t, s3);  // another noise seed
+  EXPECT_NE(s1, s3);
+  ShTelemetry(g, b, 4, 100).frame(t, s4);   // another atmosphere
+  EXPECT_NE(s1, s4);
+  // With the same atmosphere, the two noise seeds differ by noise only.
+  EXPECT_LT((s1 - s3).cwiseAbs().maxCoeff(), 10.0 * g.wfs[0].noise.sigma_rad);
+}
+
+TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
+  const SystemGeometry g = load_config("small", {"wfs.2.noise.sigma_rad=3e-7"});
+  const FrozenFlowAtmosphere atm(g, 2);
+  const ShTelemetry noisy(g, atm, 2, 77, true), clean(g, atm, 2, 77, false);
+  const int n_frames = 600;
+  std::vector<double> sum(g.n_wfs(), 0.0), sum2(g.n_wfs(), 0.0), count(g.n_wfs(), 0.0);
+  double lag = 0.0, lag_norm = 0.0;
+  Eigen::VectorXd a(g.n_slopes()), c(g.n_slopes()), prev(g.n_slopes());
+  for (int k = 0; k < n_frames; ++k) {
+    const double t = noisy.frame_time(k);
+    noisy.frame(t, a);
+    clean.frame(t, c);
+    const Eigen::VectorXd e = a - c;
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      const auto seg = e.segment(g.wfs_slope_offset(w), g.wfs[w].n_slopes());
+      sum[w] += seg.sum();
+      sum2[w] += seg.squaredNorm();
+      count[w] += double(seg.size());
+    }
+    if (k > 0) {
+      lag += e.dot(prev);
+      lag_norm += e.norm() * prev.norm();
+    }
+    prev = e;
+  }
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    const double sigma = g.wfs[w].noise.sigma_rad;
+    const double rms = std::sqrt(sum2[w] / count[w]);
+    const double mean = sum[w] / count[w];
+    std::printf("wfs %d: noise rms / sigma = %.4f over %.0f slopes (1-sigma %.4f), "
+                "mean / sigma = %+.4f\n",
+                w, rms / sigma, count[w], 1.0 / std::sqrt(2.0 * count[w]), mean / sigma);
+    EXPECT_NEAR(rms / sigma, 1.0, 0.03);
+    EXPECT_LT(std::abs(mean), 4.0 * sigma / std::sqrt(count[w]));
+  }
+  EXPECT_NEAR(g.wfs[2].noise.sigma_rad, 3e-7, 1e-20);
+  // Successive frames carry independent noise.
+  std::printf("frame-to-frame noise correlation %.4f\n", lag / lag_norm);
+  EXPECT_LT(std::abs(lag / lag_norm), 0.03);
+}
+
+TEST(Atmosphere, ScreenLayoutFollowsTheDocumentedRule) {
+  // The paper's wide ELT case: spacing pitch / 4, at least twice the footprint, small memory.
+  const SystemGeometry g = load_config("elt_8lgs_wide");
+  const std::vector<ScreenLayout> plan = plan_screens(g);
+  ASSERT_EQ(plan.size(), g.atmosphere.size());
+  std::size_t bytes = 0;
+  for (std::size_t l = 0; l < plan.size(); ++l) {
+    const ScreenLayout& s = plan[l];
+    std::printf("elt_8lgs_wide layer %zu (h = %5.0f m): %4d^2 nodes, dx %.3f m, footprint %.1f m\n",
+                l, g.atmosphere[l].altitude_m, s.n, s.dx, std::max(s.extent_x, s.extent_y));
+    EXPECT_DOUBLE_EQ(s.dx, 0.125);
+    EXPECT_GE(s.n * s.dx, 2.0 * std::max(s.extent_x, s.extent_y));
+    EXPECT_LT(s.n * s.dx, 2.2 * std::max(s.extent_x, s.extent_y) + 8 * s.dx);
+    bytes += std::size_t(s.n) * s.n * sizeof(double);
+  }
+  std::printf("elt_8lgs_wide screens: %.1f MB\n", double(bytes) / 1e6);
+  EXPECT_LT(bytes, std::size_t(300) << 20);
+  // Long seam-free sequences need larger screens; past 2048^2 the spacing doubles.
+  ScreenOptions long_run;
+  long_run.duration_s = 10.0;
+  for (const ScreenLayout& s : plan_screens(g, long_run)) {
+    EXPECT_DOUBLE_EQ(s.dx, 0.25);
+    EXPECT_LE(s.n, long_run.max_size);
+  }
+  // The small case with a 1 s requirement is seam-free for 1 s.
+  const SystemGeometry small = load_config("small");
+  ScreenOptions one_second;
+  one_second.duration_s = 1.0;
+  EXPECT_GE(FrozenFlowAtmosphere(small, 1, one_second).seam_free_time_s(), 1.0 - 0.25 / 5.0);
+}
+
+}  // namespace
+}  // namespace tomo::sim
