@@ -15,5 +15,5 @@ target_include_directories(tomo_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tomo_core PUBLIC Eigen3::Eigen tomo_flags PRIVATE yaml-cpp tomo_warnings)
 
 # tomo_engine: the solver and the pieces the tools share, over operators and preconditioners.
-add_library(tomo_engine INTERFACE)
-target_link_libraries(tomo_engine INTERFACE tomo_preconditioners)
+add_library(tomo_engine warm_start.cpp reconstructor.cpp)
+target_link_libraries(tomo_engine PUBLIC tomo_preconditioners PRIVATE tomo_warnings)

@@ -24,6 +24,8 @@ tomo_add_test(operators/normal_operator tomo_operators)
 tomo_add_test(operators/laplacian tomo_operators)
 tomo_add_test(preconditioners/preconditioners tomo_preconditioners)
 tomo_add_test(engine/pcg tomo_engine)
+tomo_add_test(engine/reconstructor tomo_engine tomo_sim)
+target_sources(reconstructor_test PRIVATE support/alloc_counter.cpp)
 tomo_add_test(sim/phase_screen tomo_sim)
 tomo_add_test(sim/telemetry tomo_sim)
 

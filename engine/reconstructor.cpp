@@ -1,0 +1,261 @@
+#include "engine/reconstructor.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "operators/normal_operator.hpp"
+#include "preconditioners/identity.hpp"
+#include "preconditioners/jacobi.hpp"
+
+namespace tomo {
+
+const char* to_string(PreconditionerKind p) {
+  switch (p) {
+    case PreconditionerKind::kFourier: return "fd";
+    case PreconditionerKind::kJacobi: return "jacobi";
+    case PreconditionerKind::kIdentity: return "none";
+  }
+  return "unknown";
+}
+
+template <class T>
+struct Reconstructor<T>::Model {
+  Model(const SystemGeometry& geom, const ReconstructorOptions& o)
+      : g(geom), a(geom, o.threads), identity(geom.n_unknowns()), advection(geom) {
+    for (int b = 0; b < a.model().n_beams(); ++b) base.push_back(a.model().weight(b));
+    if (o.preconditioner == PreconditionerKind::kFourier) {
+      FourierOptions fo = o.fourier;
+      fo.threads = o.threads;
+      fourier = std::make_unique<FourierPreconditioner<T>>(geom, fo);
+    } else if (o.preconditioner == PreconditionerKind::kJacobi) {
+      jacobi = std::make_unique<JacobiPreconditioner<T>>(geom, a);
+    }
+    const Grid nodes = geom.wfs[0].nodes(geom.oversampling);
+    for (const Direction& d : geom.science) science.emplace_back(geom, nodes, GuideStar{d}, 0.0);
+  }
+  PcgSummary solve(ConstVecView<T> b, VecView<T> x, PcgWorkspace<T>& ws,
+                   const PcgOptions& po) const noexcept {
+    if (fourier) return solve_pcg(a, *fourier, b, x, ws, po);
+    if (jacobi) return solve_pcg(a, *jacobi, b, x, ws, po);
+    return solve_pcg(a, identity, b, x, ws, po);
+  }
+
+  SystemGeometry g;
+  NormalOperator<T> a;
+  std::vector<NoiseWeight<T>> base;  // per beam, before masking
+  std::unique_ptr<FourierPreconditioner<T>> fourier;
+  std::unique_ptr<JacobiPreconditioner<T>> jacobi;
+  IdentityPreconditioner<T> identity;
+  Advection<T> advection;
+  std::vector<RayTrace<T>> science;
+};
+
+template <class T>
+Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions options)
+    : options_(options),
+      model_(std::make_unique<Model>(g, options)),
+      latest_(g),
+      depth_(g.offsets_frames.back() + 1),
+      frame_slopes_(g.n_slopes()),
+      ws_(g.n_unknowns()) {
+  Index valid = 0;
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    wfs_slope_offset_.push_back(g.wfs_slope_offset(w));
+    wfs_valid_offset_.push_back(valid);
+    valid += g.wfs[w].n_valid();
+  }
+  wfs_valid_offset_.push_back(valid);
+  history_ = Mat<T>::Zero(frame_slopes_, depth_);
+  keep_.assign(std::size_t(valid) * depth_, 0);
+  flag_next_.assign(std::size_t(valid), 0);
+  stacked_ = Vec<T>::Zero(frame_slopes_ * g.n_offsets());
+  b_ = Vec<T>::Zero(g.n_unknowns());
+  x_ = Vec<T>::Zero(g.n_unknowns());
+  x_start_ = Vec<T>::Zero(g.n_unknowns());
+  science_nodes_ = g.wfs[0].nodes(g.oversampling);
+  for (int k = 0; k < int(g.science.size()); ++k)
+    science_.push_back(Vec<T>::Zero(science_nodes_.size()));
+}
+
+template <class T>
+Reconstructor<T>::~Reconstructor() = default;
+
+template <class T>
+const SystemGeometry& Reconstructor<T>::geometry() const {
+  return model_->g;
+}
+
+template <class T>
+void Reconstructor<T>::flag_subaperture(int wfs, int s) noexcept {
+  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return;
+  const Index i = wfs_valid_offset_[wfs] + s;
+  if (s >= 0 && i < wfs_valid_offset_[wfs + 1]) flag_next_[i] = 1;
+}
+
+template <class T>
+void Reconstructor<T>::flag_wfs(int wfs) noexcept {
+  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return;
+  for (Index i = wfs_valid_offset_[wfs]; i < wfs_valid_offset_[wfs + 1]; ++i) flag_next_[i] = 1;
+}
+
+template <class T>
+void Reconstructor<T>::reset() noexcept {
+  frames_ = 0;
+  x_.setZero();
+  history_.setZero();
+  std::fill(keep_.begin(), keep_.end(), 0);
+}
+
+template <class T>
+void Reconstructor<T>::swap_in_pending() noexcept {
+  std::unique_lock<std::mutex> lock(pending_mutex_, std::try_to_lock);
+  if (!lock.owns_lock() || !pending_) return;  // an update is being published: next frame
+  std::swap(model_, pending_);
+  retired_ = std::move(pending_);  // moving a pointer: the old model is freed later
+  has_pending_.store(false, std::memory_order_release);
+}
+
+template <class T>
+FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
+  FrameStatus status;
+  status.frame = frames_;
+  if (has_pending_.load(std::memory_order_acquire)) {
+    swap_in_pending();
+    status.model_updated = !has_pending_.load(std::memory_order_relaxed);
+  }
+  Model& m = *model_;
+  const SystemGeometry& g = m.g;
+  const int slot = int(frames_ % std::uint64_t(depth_));
+  const Index n_valid_total = wfs_valid_offset_.back();
+  unsigned char* keep = keep_.data() + std::size_t(slot) * n_valid_total;
+
+  // 1. Sanitise into the history: a subaperture with a non-finite slope, or flagged, gets
+  //    zero weight and zero slopes for this frame.
+  T* frame = history_.col(slot).data();
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    const Index nv = g.wfs[w].n_valid();
+    const T* in = slopes.data() + wfs_slope_offset_[w];
+    T* out = frame + wfs_slope_offset_[w];
+    bool whole = true;
+    for (Index s = 0; s < nv; ++s) {
+      const Index v = wfs_valid_offset_[w] + s;
+      const bool finite = std::isfinite(in[s]) && std::isfinite(in[nv + s]);
+      const bool flagged = flag_next_[v] != 0;
+      whole = whole && flagged;
+      if (flagged) ++status.flagged_subapertures;
+      else if (!finite) ++status.nonfinite_subapertures;
+      keep[v] = (finite && !flagged) ? 1 : 0;
+      out[s] = keep[v] ? in[s] : T(0);
+      out[nv + s] = keep[v] ? in[nv + s] : T(0);
+      flag_next_[v] = 0;
+    }
+    if (whole && nv > 0) ++status.flagged_wfs;
+  }
+
+  // 2. Beams of the offsets in the history, with the masks of the frames they see.
+  ForwardModel<T>& model = m.a.model();
+  for (int k = 0; k < g.n_offsets(); ++k) {
+    const std::uint64_t back = std::uint64_t(g.offsets_frames[k]);
+    const bool have = frames_ >= back;
+    if (have) ++status.offsets_used;
+    const int past = int((frames_ + std::uint64_t(depth_) - back % std::uint64_t(depth_)) %
+                         std::uint64_t(depth_));
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      const int beam = k * g.n_wfs() + w;
+      model.set_active(beam, have);
+      if (!have) continue;
+      model.weight(beam).assign_masked(
+          m.base[beam], keep_.data() + std::size_t(past) * n_valid_total + wfs_valid_offset_[w]);
+      stacked_.segment(model.beam_slope_offset(beam), g.wfs[w].n_slopes()) =
+          history_.col(past).segment(wfs_slope_offset_[w], g.wfs[w].n_slopes());
+    }
+  }
+  m.a.rhs(stacked_, b_);
+
+  // 3. Warm start and a fixed number of iterations.
+  switch (options_.warm_start) {
+    case WarmStart::kNone: x_start_.setZero(); break;
+    case WarmStart::kPrevious: x_start_ = x_; break;
+    case WarmStart::kAdvected: m.advection.apply(x_.data(), x_start_.data()); break;
+  }
+  PcgOptions po;
+  po.max_iterations = options_.iterations;
+  const PcgSummary sum = m.solve(b_, x_start_, ws_, po);
+  status.solver = sum.status;
+  status.iterations = sum.iterations;
+
+  // 4. Keep the solution only when it is sound; project it to the science directions.
+  if (sum.ok()) x_ = x_start_;
+  for (int k = 0; k < n_science(); ++k) m.science[k].apply(x_, science_[k]);
+  ++frames_;
+  return status;
+}
+
+template <class T>
+void Reconstructor<T>::update(SystemGeometry g) {
+  std::lock_guard<std::mutex> lock(pending_mutex_);
+  const SystemGeometry& current = latest_;
+  if (g.n_layers() != current.n_layers() || g.n_wfs() != current.n_wfs() ||
+      g.offsets_frames != current.offsets_frames)
+    throw std::invalid_argument("Reconstructor::update: layers, WFS and offsets must not change");
+  g.grids = current.grids;  // the grids stay; RayTrace refuses footprints that leave them
+  auto fresh = std::make_unique<Model>(g, options_);  // throws before anything changes
+  retired_.reset();
+  latest_ = std::move(g);
+  pending_ = std::move(fresh);
+  has_pending_.store(true, std::memory_order_release);
+}
+
+template <class T>
+SystemGeometry Reconstructor<T>::latest_geometry() {
+  std::lock_guard<std::mutex> lock(pending_mutex_);
+  return latest_;
+}
+
+template <class T>
+void Reconstructor<T>::update_wind(const std::vector<double>& wind_x_ms,
+                                   const std::vector<double>& wind_y_ms) {
+  SystemGeometry g = latest_geometry();
+  if (int(wind_x_ms.size()) != g.n_layers() || int(wind_y_ms.size()) != g.n_layers())
+    throw std::invalid_argument("update_wind: one wind vector per reconstruction layer");
+  for (int l = 0; l < g.n_layers(); ++l) {
+    if (!std::isfinite(wind_x_ms[l]) || !std::isfinite(wind_y_ms[l]))
+      throw std::invalid_argument("update_wind: non-finite wind for layer " + std::to_string(l));
+    g.layers[l].wind_x_ms = wind_x_ms[l];
+    g.layers[l].wind_y_ms = wind_y_ms[l];
+  }
+  update(std::move(g));
+}
+
+template <class T>
+void Reconstructor<T>::update_profile(const std::vector<double>& cn2_fractions) {
+  SystemGeometry g = latest_geometry();
+  if (int(cn2_fractions.size()) != g.n_layers())
+    throw std::invalid_argument("update_profile: one Cn2 fraction per reconstruction layer");
+  for (int l = 0; l < g.n_layers(); ++l) {
+    if (!(cn2_fractions[l] > 0) || !std::isfinite(cn2_fractions[l]))
+      throw std::invalid_argument("update_profile: Cn2 fraction of layer " + std::to_string(l) +
+                                  " must be > 0");
+    g.layers[l].cn2_fraction = cn2_fractions[l];
+  }
+  update(std::move(g));
+}
+
+template <class T>
+void Reconstructor<T>::update_noise(const std::vector<double>& sigma_rad) {
+  SystemGeometry g = latest_geometry();
+  if (int(sigma_rad.size()) != g.n_wfs())
+    throw std::invalid_argument("update_noise: one slope noise per WFS");
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    if (!(sigma_rad[w] > 0) || !std::isfinite(sigma_rad[w]))
+      throw std::invalid_argument("update_noise: sigma of WFS " + std::to_string(w) +
+                                  " must be > 0");
+    g.wfs[w].noise.sigma_rad = sigma_rad[w];
+  }
+  update(std::move(g));
+}
+
+template class Reconstructor<float>;
+template class Reconstructor<double>;
+
+}  // namespace tomo

@@ -1,0 +1,122 @@
+// The real-time reconstructor: everything allocated at construction, a fixed number of
+// warm-started PCG iterations per frame, no allocation per frame.
+//
+// Per frame, reconstruct(slopes_now):
+//  1. pushes the frame into the slope history (a ring buffer as deep as the largest offset),
+//     giving zero weight to every subaperture with a NaN/Inf slope or flagged by the caller
+//     for this frame (flag_subaperture / flag_wfs), and counting them in the status;
+//  2. builds b from the current and the past frames at the configured offsets; a past frame
+//     not yet in the history (the first frames after start) is left out of A and b, so the
+//     first frames use the offsets they have;
+//  3. runs `iterations` PCG iterations from the warm start (previous solution, advected by
+//     the wind, or zero);
+//  4. keeps the new solution only if the solver ended without breakdown (otherwise the
+//     previous one stays, and the status says why), then ray-traces it to each science
+//     direction (the MOAO outputs: aperture-plane OPD on the pupil nodes, NGS geometry).
+//
+// Updates (new winds, Cn2 fractions or noise, as an estimator supplies) are built by
+// update_*() on the caller's thread, off the real-time path, and take effect at the start of
+// the next frame (a pointer swap; the replaced model is freed by the next update or the
+// destructor, never on the real-time path). The grids stay those of construction: an update
+// whose footprints leave them is refused with an exception and changes nothing.
+//
+// Threads: a fixed OpenMP thread count, static schedules and fixed-order reductions, so the
+// same inputs and thread count give bit-identical outputs.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "engine/pcg_solver.hpp"
+#include "engine/warm_start.hpp"
+#include "preconditioners/fourier.hpp"
+
+namespace tomo {
+
+enum class PreconditionerKind { kFourier, kJacobi, kIdentity };
+const char* to_string(PreconditionerKind p);
+
+struct ReconstructorOptions {
+  int iterations = 2;  // PCG iterations per frame (fixed count)
+  WarmStart warm_start = WarmStart::kAdvected;
+  PreconditionerKind preconditioner = PreconditionerKind::kFourier;
+  int threads = 0;  // 0: OpenMP's default
+  FourierOptions fourier;
+};
+
+struct FrameStatus {
+  std::uint64_t frame = 0;           // index of the frame since construction
+  PcgStatus solver = PcgStatus::kIterationLimit;
+  int iterations = 0;
+  int offsets_used = 0;              // time offsets whose frame was in the history
+  int nonfinite_subapertures = 0;    // rejected for a NaN or Inf slope
+  int flagged_subapertures = 0;      // flagged by the caller (including whole WFS)
+  int flagged_wfs = 0;
+  bool model_updated = false;        // a pending update took effect at this frame
+  [[nodiscard]] bool ok() const {
+    return solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit;
+  }
+};
+
+template <class T>
+class Reconstructor {
+ public:
+  Reconstructor(const SystemGeometry& g, ReconstructorOptions options = {});
+  ~Reconstructor();
+  Reconstructor(const Reconstructor&) = delete;
+  Reconstructor& operator=(const Reconstructor&) = delete;
+
+  // Real-time path. `slopes` holds one frame, all WFS (geometry().n_slopes() values).
+  FrameStatus reconstruct(ConstVecView<T> slopes) noexcept;
+  // Flags for the next frame only (cleared by reconstruct). s: index among valid subapertures.
+  void flag_subaperture(int wfs, int s) noexcept;
+  void flag_wfs(int wfs) noexcept;
+
+  [[nodiscard]] const Vec<T>& layers() const { return x_; }
+  [[nodiscard]] int n_science() const { return static_cast<int>(science_.size()); }
+  [[nodiscard]] const Vec<T>& science(int k) const { return science_[k]; }
+  [[nodiscard]] const Grid& science_nodes() const { return science_nodes_; }
+  // The geometry of the model in use (read it between frames, on the real-time thread).
+  [[nodiscard]] const SystemGeometry& geometry() const;
+  [[nodiscard]] const ReconstructorOptions& options() const { return options_; }
+  [[nodiscard]] std::uint64_t frames() const { return frames_; }
+  // Resets the history and the solution (the next frame starts cold).
+  void reset() noexcept;
+
+  // Between frames, any thread; allocates. Each takes effect at the next frame boundary.
+  void update_wind(const std::vector<double>& wind_x_ms, const std::vector<double>& wind_y_ms);
+  void update_profile(const std::vector<double>& cn2_fractions);
+  void update_noise(const std::vector<double>& sigma_rad);
+  void update(SystemGeometry g);  // same grids; layers' winds/fractions and noise may change
+
+  struct Model;  // operators, preconditioner and science ray tracing for one geometry
+
+ private:
+  void swap_in_pending() noexcept;
+  SystemGeometry latest_geometry();
+
+  ReconstructorOptions options_;
+  std::unique_ptr<Model> model_;
+  std::mutex pending_mutex_;
+  std::unique_ptr<Model> pending_;   // built by update(), swapped in at a frame boundary
+  std::unique_ptr<Model> retired_;   // the replaced model, freed off the real-time path
+  SystemGeometry latest_;            // the geometry of the newest model, pending or current
+  std::atomic<bool> has_pending_{false};
+
+  int depth_ = 1;  // history depth, frames
+  Index frame_slopes_ = 0;
+  std::vector<Index> wfs_slope_offset_, wfs_valid_offset_;
+  Mat<T> history_;                               // frame_slopes x depth
+  std::vector<unsigned char> keep_;              // valid-subaperture flags x depth
+  std::vector<unsigned char> flag_next_;         // caller flags for the next frame
+  Vec<T> stacked_, b_, x_, x_start_;
+  PcgWorkspace<T> ws_;
+  Grid science_nodes_;
+  std::vector<Vec<T>> science_;
+  std::uint64_t frames_ = 0;
+};
+
+}  // namespace tomo
