@@ -1,7 +1,8 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 
-# tomo: one program, one subcommand per tool.
-add_executable(tomo tomo/main.cpp tomo/info.cpp)
-target_link_libraries(tomo PRIVATE tomo_operators CLI11::CLI11 nlohmann_json::nlohmann_json
+# tomo: one program, one subcommand per file in tomo/ (each registers itself).
+file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
+add_executable(tomo ${TOMO_SUBCOMMANDS})
+target_link_libraries(tomo PRIVATE tomo_engine tomo_sim CLI11::CLI11 nlohmann_json::nlohmann_json
                       tomo_warnings)

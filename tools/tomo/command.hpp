@@ -26,7 +26,15 @@ struct CommonOptions {
   [[nodiscard]] SystemGeometry load() const { return load_config(config, overrides); }
 };
 
-// Registers each subcommand; each returns its exit code.
-void add_info(CLI::App& app, int& exit_code);
+// Each subcommand lives in its own file and registers itself at start-up:
+//   static const bool registered = register_subcommand(&add_info);
+// where add_info(app, exit_code) adds the subcommand to `app` and, when it runs, stores its
+// exit code in `exit_code`.
+using AddSubcommand = void (*)(CLI::App& app, int& exit_code);
+bool register_subcommand(AddSubcommand add);
+const std::vector<AddSubcommand>& subcommands();
+
+// Prints a JSON document on standard output (the --json summaries).
+void print_json(const nlohmann::json& j);
 
 }  // namespace tomo::cli

@@ -80,7 +80,7 @@ int run_info(const InfoOptions& o) {
   }
 
   if (o.common.json) {
-    std::cout << j.dump(2) << "\n";
+    print_json(j);
     return 0;
   }
   std::printf("%s: %.1f m telescope (obstruction %.2f m), %.0f Hz, oversampling %d\n",
@@ -123,6 +123,7 @@ int run_info(const InfoOptions& o) {
 
 }  // namespace
 
+namespace {
 void add_info(CLI::App& app, int& exit_code) {
   auto opts = std::make_shared<InfoOptions>();
   CLI::App* sub = app.add_subcommand("info", "print the geometry of a configuration");
@@ -132,5 +133,7 @@ void add_info(CLI::App& app, int& exit_code) {
   sub->add_option("--repeats", opts->repeats, "timed applications")->check(CLI::PositiveNumber);
   sub->callback([opts, &exit_code] { exit_code = run_info(*opts); });
 }
+const bool registered = register_subcommand(&add_info);
+}  // namespace
 
 }  // namespace tomo::cli

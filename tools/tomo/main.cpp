@@ -3,11 +3,26 @@
 
 #include "tools/tomo/command.hpp"
 
+namespace tomo::cli {
+namespace {
+std::vector<AddSubcommand>& registry() {
+  static std::vector<AddSubcommand> r;
+  return r;
+}
+}  // namespace
+bool register_subcommand(AddSubcommand add) {
+  registry().push_back(add);
+  return true;
+}
+const std::vector<AddSubcommand>& subcommands() { return registry(); }
+void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << "\n"; }
+}  // namespace tomo::cli
+
 int main(int argc, char** argv) {
   CLI::App app{"tomo: matrix-free multi time-step tomographic reconstruction"};
   app.require_subcommand(1);
   int exit_code = 0;
-  tomo::cli::add_info(app, exit_code);
+  for (tomo::cli::AddSubcommand add : tomo::cli::subcommands()) add(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
