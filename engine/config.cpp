@@ -403,7 +403,7 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
   g.layers = g.atmosphere;
   if (root.has("reconstruction")) {
     const Reader rec = root.at("reconstruction");
-    rec.map({"oversampling", "epsilon", "layers"});
+    rec.map({"oversampling", "epsilon", "layers", "cone_coordinates"});
     g.oversampling = rec.integer_or("oversampling", 1, [](int v) { return v >= 1 && v <= 4; },
                                     "grid points per subaperture side, 1 to 4");
     g.epsilon = rec.number_or("epsilon", g.epsilon, positive, "a relative Tikhonov weight > 0");
@@ -413,6 +413,26 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
     }
   }
   read_wfs(root, g);
+  // Cone coordinates: "auto" (default) uses them when every WFS is an LGS at one range.
+  {
+    std::string mode = "auto";
+    Reader where(YAML::Node(), "reconstruction.cone_coordinates");
+    if (root.has("reconstruction") && root.at("reconstruction").has("cone_coordinates")) {
+      where = root.at("reconstruction").at("cone_coordinates");
+      const YAML::Node& n = where.node();
+      if (n.IsScalar() && (n.as<std::string>() == "auto" || n.as<std::string>() == "true" ||
+                           n.as<std::string>() == "false"))
+        mode = n.as<std::string>();
+      else
+        where.fail("true, false or auto");
+    }
+    bool one_range = true;
+    for (const Wfs& w : g.wfs)
+      one_range = one_range && w.star.is_lgs() && w.star.range_m == g.wfs[0].star.range_m;
+    if (mode == "true" && !one_range)
+      where.fail("cone coordinates only when every WFS is an LGS at one range");
+    if (mode == "true" || (mode == "auto" && one_range)) g.cone_range_m = g.wfs[0].star.range_m;
+  }
   if (root.has("science")) {
     const Reader list = root.at("science");
     const std::size_t n = list.size("science directions");

@@ -118,10 +118,14 @@ void complete_geometry(SystemGeometry& g) {
   }
   if (g.science.empty()) g.science.push_back(Direction{});
 
-  const double dx = g.dx_m();
+  if (std::isfinite(g.cone_range_m))
+    for (const Layer& layer : g.layers)
+      if (layer.altitude_m >= g.cone_range_m)
+        throw std::invalid_argument("geometry: a layer at or above the cone-coordinate range");
   g.grids.clear();
   for (const Layer& layer : g.layers) {
     const double h = layer.altitude_m;
+    const double dx = g.dx_m() * g.grid_scale(int(&layer - g.layers.data()));
     Box box;
     for (const Wfs& w : g.wfs) {
       const double half = 0.5 * w.n_subap * w.pitch_m;

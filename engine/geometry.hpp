@@ -99,13 +99,21 @@ struct SystemGeometry {
   std::vector<int> offsets_frames;  // time offsets, frames in the past; first is 0, ascending
   int oversampling = 1;             // reconstruction grid points per subaperture side
   double epsilon = 1e-4;            // Tikhonov term eps_l = epsilon * alpha_l^2 (laplacian.hpp)
+  // Cone coordinates: layer l's grid spacing is dx (1 - h_l / cone_range_m), so that an LGS at
+  // that range sees every layer as a pure shift (no scaling). Infinity: plain grids, spacing
+  // dx on every layer.
+  double cone_range_m = kInfinity;
   std::vector<Grid> grids;          // one per reconstruction layer (from complete_geometry)
 
   [[nodiscard]] int n_layers() const { return static_cast<int>(layers.size()); }
   [[nodiscard]] int n_wfs() const { return static_cast<int>(wfs.size()); }
   [[nodiscard]] int n_offsets() const { return static_cast<int>(offsets_frames.size()); }
   [[nodiscard]] double offset_s(int k) const { return offsets_frames[k] / frame_rate_hz; }
-  [[nodiscard]] double dx_m() const;  // reconstruction grid spacing
+  [[nodiscard]] double dx_m() const;  // aperture-plane grid spacing (pitch / oversampling)
+  // Spacing of layer l's grid relative to dx_m(): 1 - h_l / cone_range_m (1 for plain grids).
+  [[nodiscard]] double grid_scale(int l) const {
+    return std::isfinite(cone_range_m) ? 1.0 - layers[l].altitude_m / cone_range_m : 1.0;
+  }
   [[nodiscard]] Index n_unknowns() const;
   [[nodiscard]] Index layer_offset(int l) const;  // first unknown of layer l in the stacked x
   [[nodiscard]] Index n_slopes() const;           // one frame, all WFS

@@ -59,10 +59,17 @@ double dot(const Vec<T>& a, const Vec<T>& b) {
 }
 }  // namespace detail
 
-template <LinearOperator Op, LinearOperator Precond>
+// Called after every iteration with (iterations done, current iterate); the default does
+// nothing and costs nothing. Studies use it to record the error per iteration.
+struct NoObserver {
+  template <class V>
+  void operator()(int, const V&) const noexcept {}
+};
+
+template <LinearOperator Op, LinearOperator Precond, class Observer = NoObserver>
 PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op::Scalar> b,
                      VecView<typename Op::Scalar> x, PcgWorkspace<typename Op::Scalar>& ws,
-                     const PcgOptions& options) noexcept {
+                     const PcgOptions& options, Observer&& observe = {}) noexcept {
   using T = typename Op::Scalar;
   using detail::dot;
   PcgSummary summary;
@@ -113,6 +120,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     ws.x += alpha * ws.p;  // x += alpha p
     ws.r -= alpha * ws.q;  // r -= alpha A p
     summary.iterations = k + 1;
+    observe(k + 1, ws.x);
     if (tolerance_mode) {
       if (options.true_residual_period > 0 && (k + 1) % options.true_residual_period == 0) {
         a.apply(ws.x, ws.q);

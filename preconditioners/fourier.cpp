@@ -64,11 +64,10 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
     throw std::invalid_argument("FourierPreconditioner::update: the grids changed; rebuild it");
   const int L = layers_;
   const int os = g.oversampling;
-  const double dx = g.dx_m();
   // Per beam: weight and per-layer shift (grid units) and cone factor.
   struct Beam {
     double weight, pitch;
-    std::vector<double> dx_shift, dy_shift, cone;
+    std::vector<double> dx_shift, dy_shift;
   };
   std::vector<Beam> beams;
   for (int k = 0; k < g.n_offsets(); ++k)
@@ -79,11 +78,12 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
       for (int l = 0; l < L; ++l) {
         const Layer& layer = g.layers[l];
         const double h = layer.altitude_m;
+        const double dx = g.grids[l].dx;
         b.dx_shift.push_back((h * w.star.direction.x_rad + layer.wind_x_ms * g.offset_s(k) -
                               g.grids[l].x0) / dx);
         b.dy_shift.push_back((h * w.star.direction.y_rad + layer.wind_y_ms * g.offset_s(k) -
                               g.grids[l].y0) / dx);
-        b.cone.push_back(options_.cone_scaling ? w.star.cone(h) : 1.0);
+
       }
       beams.push_back(std::move(b));
     }
@@ -112,8 +112,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
                         (beam.pitch * beam.pitch);
       const double w = beam.weight * g2;
       for (int l = 0; l < L; ++l)
-        h[l] = beam.cone[l] *
-               std::exp(std::complex<double>(0.0, kx * beam.dx_shift[l] + ky * beam.dy_shift[l]));
+        h[l] = std::exp(std::complex<double>(0.0, kx * beam.dx_shift[l] + ky * beam.dy_shift[l]));
       for (int m = 0; m < L; ++m)
         for (int l = 0; l <= m; ++l) b[m * L + l] += w * std::conj(h[m]) * h[l];
     }

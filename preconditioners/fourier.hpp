@@ -8,7 +8,7 @@
 //   B(k)_ml = sum_beams  w_b |G(k)|^2 / os^2  conj(h_bm(k)) h_bl(k)
 //             + delta_ml [ alpha_l^2 (4 sin^2(kx/2) + 4 sin^2(ky/2))^2 + eps_l ]
 //
-//   h_bl(k) = c_bl exp(i k . delta_bl),  delta_bl = (h_l theta_w + v_l tau - origin_l) / dx
+//   h_bl(k) = exp(i k . delta_bl),  delta_bl = (h_l theta_w + v_l tau - origin_l) / dx_l
 //
 // w_b = 1/sigma_w^2; |G(k)|^2 the symbol of the subaperture-averaged gradient
 // ((1/d^2)[4 sin^2(kx os/2) |T(ky)|^2 + 4 sin^2(ky os/2) |T(kx)|^2], T the trapezoidal edge
@@ -18,13 +18,16 @@
 // Approximations (docs/solver.md measures what each costs in iterations):
 //  - aperture mask: the measurements are taken to cover the whole periodic grid (with the
 //    weight of a valid subaperture); the finite footprints are ignored;
-//  - cone effect: the footprint scaling (1 - h/H) is not a convolution. With cone_scaling
-//    off (default) it is ignored (c_bl = 1); on, c_bl = 1 - h_l/H_w scales the slopes' weight;
+//  - cone effect: a footprint scaled by (1 - h/H) is not a shift. In cone coordinates
+//    (SystemGeometry::cone_range_m, layer spacing dx (1 - h_l/H)) an LGS at that range samples
+//    every layer with unit step in index units, so its beams are exact shifts; any other beam
+//    (NGS, LGS at another range, plain grids) has its scaling ignored;
 //  - aliasing: with os > 1 the gradient is evaluated every os nodes; the aliased frequencies
 //    it couples are ignored and the decimation counts as a factor 1/os^2 (blocks of L, not
 //    L os^2);
 //  - the graph Laplacian's free edges become periodic, and the layers' zero padding is
 //    treated as unknowns.
+
 //
 // M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer), symmetric positive
 // definite because every B(k) is. Set-up (update) factors each B(k) by Cholesky once per
@@ -44,7 +47,6 @@
 namespace tomo {
 
 struct FourierOptions {
-  bool cone_scaling = false;  // c_bl = 1 - h_l/H_w in the blocks (off: ignore the cone)
   int threads = 0;            // OpenMP and FFTW threads (0: OpenMP's default)
   bool measure = false;       // FFTW_MEASURE planning (faster, not bit-reproducible)
 };

@@ -1,9 +1,11 @@
 // Jacobi preconditioner M^-1 = diag(A)^-1.
 //
 // The diagonal of the matrix-free A is found by probing: unknowns are coloured by
-// (layer, i mod P, j mod P) with P = os + 3. A slope touches, on each layer, nodes within a
-// patch of at most os + 2 cells (its os + 1 aperture nodes, each with a 2x2 bilinear
-// stencil, shrunk by the cone factor), and L^T L couples nodes within 2 cells; so two
+// (layer, i mod P, j mod P) with P = ceil(os r) + 3, r the largest step between a slope's
+// aperture nodes on that layer, in cells (1 on plain grids, up to 1/(1 - h/H) for an NGS on
+// cone-coordinate grids). A slope touches, on each layer, nodes within a patch of at most
+// os r + 2 cells (its os + 1 aperture nodes, each with a 2x2 bilinear stencil), and L^T L
+// couples nodes within 2 cells; so two
 // unknowns of one colour are never coupled by A, and (A e_c)_j = A_jj for every j of colour c.
 // That costs L P^2 applications of A at set-up (update), nothing per apply.
 #pragma once

@@ -193,7 +193,20 @@ TEST(Config, PresetEltRing300) {
   const SystemGeometry g = load_config("elt_8lgs_ring300");
   EXPECT_EQ(g.oversampling, 2);
   EXPECT_DOUBLE_EQ(g.dx_m(), 0.25);
-  for (const Grid& grid : g.grids) EXPECT_DOUBLE_EQ(grid.dx, 0.25);
+  // Every WFS is an LGS at 90 km: cone coordinates, layer spacing 0.25 m (1 - h/90 km).
+  EXPECT_DOUBLE_EQ(g.cone_range_m, 90000.0);
+  for (int l = 0; l < g.n_layers(); ++l)
+    EXPECT_DOUBLE_EQ(g.grids[l].dx, 0.25 * (1.0 - g.layers[l].altitude_m / 90000.0));
+  const SystemGeometry plain = load_config("elt_8lgs_ring300", {"reconstruction.cone_coordinates=false"});
+  EXPECT_FALSE(std::isfinite(plain.cone_range_m));
+  for (const Grid& grid : plain.grids) EXPECT_DOUBLE_EQ(grid.dx, 0.25);
+  // Refused where an NGS (or another range) is present.
+  try {
+    (void)load_config("raven", {"reconstruction.cone_coordinates=true"});
+    ADD_FAILURE() << "cone coordinates accepted with NGS";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "reconstruction.cone_coordinates");
+  }
   EXPECT_EQ(g.n_wfs(), 8);
   EXPECT_DOUBLE_EQ(g.telescope.obstruction_m, 3.6);
   EXPECT_EQ(g.offsets_frames, (std::vector<int>{0}));  // dt_s: []

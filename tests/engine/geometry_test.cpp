@@ -61,7 +61,7 @@ TEST(Geometry, GridsCoverEveryFootprintWithInterpolationSupport) {
           EXPECT_GE(y, grid.y(0) + grid.dx - 1e-9);
           EXPECT_LE(y, grid.y(grid.ny - 1) - grid.dx + 1e-9);
         }
-    EXPECT_DOUBLE_EQ(grid.dx, 0.5);
+    EXPECT_DOUBLE_EQ(grid.dx, 0.5 * (1.0 - h / 90000.0));  // cone coordinates
   }
 }
 

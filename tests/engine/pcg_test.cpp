@@ -30,7 +30,8 @@ std::vector<Case> cases() {
           {"single", {"time_offsets.dt_s=[]"}},
           {"multi_os2", {"reconstruction.oversampling=2"}},
           {"lgs_only_multi2", {"wfs.0.range_m=15000", "wfs.1.range_m=25000",
-                               "time_offsets.dt_s=[0.02, 0.05]"}}};
+                               "time_offsets.dt_s=[0.02, 0.05]"}},
+          {"cone_coordinates", test::kConeCoordinates}};
 }
 
 // Deterministic stacked slopes: the model applied to a smooth pattern plus a fixed

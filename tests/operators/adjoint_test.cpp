@@ -20,7 +20,8 @@ using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(AdjointTest, Scalars);
 
 std::vector<SystemGeometry> geometries() {
-  return {test::small_geometry(), test::small_geometry({"reconstruction.oversampling=2"})};
+  return {test::small_geometry(), test::small_geometry({"reconstruction.oversampling=2"}),
+          test::small_geometry(test::kConeCoordinates)};
 }
 
 TYPED_TEST(AdjointTest, RayTraceEveryBeam) {

@@ -92,12 +92,11 @@ Dense assemble_laplacian(const SystemGeometry& g) {
 
 double rel_diff(const Dense& a, const Dense& b) { return (a - b).norm() / b.norm(); }
 
-class DenseAssembly : public ::testing::TestWithParam<int> {};
+class DenseAssembly : public ::testing::TestWithParam<std::vector<std::string>> {};
 
 TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
-  const int os = GetParam();
-  const SystemGeometry g =
-      test::small_geometry({"reconstruction.oversampling=" + std::to_string(os)});
+  const SystemGeometry g = test::small_geometry(GetParam());
+  const int os = g.oversampling;
   const ForwardModel<double> model(g, 2);
   // The stacked model, beam by beam, and the weighted normal matrix built from the pieces.
   Dense m_dense = Dense::Zero(model.rows(), model.cols());
@@ -131,7 +130,10 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
   EXPECT_LE(rel_diff(to_dense(a), a_dense), 1e-12);
 }
 
-INSTANTIATE_TEST_SUITE_P(Oversampling, DenseAssembly, ::testing::Values(1, 2));
+INSTANTIATE_TEST_SUITE_P(Cases, DenseAssembly,
+                         ::testing::Values(std::vector<std::string>{},
+                                           std::vector<std::string>{"reconstruction.oversampling=2"},
+                                           test::kConeCoordinates));
 
 }  // namespace
 }  // namespace tomo

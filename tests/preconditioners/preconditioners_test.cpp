@@ -32,30 +32,27 @@ void expect_spd(const M& m, double tol) {
 TYPED_TEST(PreconditionerTest, AllAreSymmetricPositiveDefinite) {
   using T = TypeParam;
   for (const auto& overrides : {std::vector<std::string>{},
-                                std::vector<std::string>{"reconstruction.oversampling=2"}}) {
+                                std::vector<std::string>{"reconstruction.oversampling=2"},
+                                test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const NormalOperator<T> a(g, 2);
     const IdentityPreconditioner<T> id(a.rows());
     const JacobiPreconditioner<T> jac(g, a);
     const FourierPreconditioner<T> fd(g, {.threads = 2});
-    FourierOptions cone;
-    cone.cone_scaling = true;
-    const FourierPreconditioner<T> fd_cone(g, cone);
     EXPECT_LE(test::dot_test_mismatch(jac), test::dot_tolerance<T>());
     EXPECT_LE(test::dot_test_mismatch(fd), test::dot_tolerance<T>());
-    EXPECT_LE(test::dot_test_mismatch(fd_cone), test::dot_tolerance<T>());
     const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
     expect_spd(id, tol);
     expect_spd(jac, tol);
     expect_spd(fd, tol);
-    expect_spd(fd_cone, tol);
   }
 }
 
 TEST(Jacobi, ProbedDiagonalEqualsTheDenseDiagonal) {
   for (const auto& overrides : {std::vector<std::string>{},
                                 std::vector<std::string>{"reconstruction.oversampling=2"},
-                                std::vector<std::string>{"reconstruction.oversampling=3"}}) {
+                                std::vector<std::string>{"reconstruction.oversampling=3"},
+                                test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const NormalOperator<double> a(g, 2);
     const Vec<double> dense_diag = to_dense(a).diagonal();

@@ -30,6 +30,10 @@ wfs:
 time_offsets: {dt_s: [0.03]}
 )";
 
+// The same with every WFS an LGS at 20 km and cone-coordinate grids.
+inline const std::vector<std::string> kConeCoordinates = {
+    "wfs.0.range_m=20000", "wfs.1.range_m=20000", "reconstruction.cone_coordinates=true"};
+
 inline SystemGeometry small_geometry(const std::vector<std::string>& overrides = {}) {
   return parse_config(kSmallYaml, overrides);
 }

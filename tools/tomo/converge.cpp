@@ -1,0 +1,262 @@
+// tomo converge: convergence of CG, Jacobi-PCG and FDPCG on frozen-flow telemetry, from a
+// cold start and warm-started frame after frame (previous solution, or advected by the wind).
+//
+// Errors are piston-removed rms (nm) of the science-direction phase over the pupil, against
+// the true phase and against the converged solution, combined in quadrature over the science
+// directions and the evaluated frames. "Within 1%" means error_vs_truth <= 1.01 times that of
+// the converged solution.
+//   cold:     iterations from x0 = 0 until within 1% (on a few frames in steady state);
+//   previous, advected: the smallest fixed count per frame that stays within 1% in steady
+//             state, the reconstructor running frame after frame in float.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "engine/pcg_solver.hpp"
+#include "engine/reconstructor.hpp"
+#include "operators/normal_operator.hpp"
+#include "preconditioners/fourier.hpp"
+#include "preconditioners/identity.hpp"
+#include "preconditioners/jacobi.hpp"
+#include "tools/tomo/command.hpp"
+#include "tools/tomo/study.hpp"
+
+namespace tomo::cli {
+namespace {
+
+struct ConvergeOptions {
+  CommonOptions common;
+  int frames = 60;        // steady-state frames evaluated by the warm-start runs
+  int burn_in = 20;       // frames run before the evaluation starts
+  int cold_frames = 4;    // frames of the cold-start study
+  int cold_iterations = 40;
+  int warm_max_fd = 6;
+  int warm_max_other = 16;
+  double tolerance = 1e-6;  // relative residual of the converged solution
+  std::uint64_t seed = 1;
+  int sim_oversampling = 4;
+  int threads = 0;
+  std::vector<std::string> preconditioners = {"fd", "jacobi", "none"};
+  std::string out_dir;
+};
+
+PreconditionerKind kind_of(const std::string& name) {
+  if (name == "fd") return PreconditionerKind::kFourier;
+  if (name == "jacobi") return PreconditionerKind::kJacobi;
+  if (name == "none") return PreconditionerKind::kIdentity;
+  throw ConfigError("--preconditioners", "'" + name + "'", "fd, jacobi or none");
+}
+
+// Accumulates squared errors against truth and against the converged solution.
+struct ErrorSum {
+  double truth2 = 0, conv2 = 0, ref2 = 0;
+  int n = 0;
+  void add(double e_truth, double e_conv, double e_ref) {
+    truth2 += e_truth * e_truth;
+    conv2 += e_conv * e_conv;
+    ref2 += e_ref * e_ref;
+    ++n;
+  }
+  [[nodiscard]] double truth() const { return std::sqrt(truth2 / n); }
+  [[nodiscard]] double conv() const { return std::sqrt(conv2 / n); }
+  [[nodiscard]] double ref() const { return std::sqrt(ref2 / n); }  // converged vs truth
+};
+
+int run_converge(const ConvergeOptions& o) {
+  const SystemGeometry g = o.common.load();
+  const int depth = g.offsets_frames.back();
+  const int first = depth + o.burn_in;
+  const int total = first + o.frames;
+  const Telemetry tel(g, total, o.seed, o.sim_oversampling);
+  const PupilMetric metric(g, tel.nodes);
+  const int n_sci = int(g.science.size());
+
+  // Converged solutions (double, FDPCG to the tolerance, warm-started from the previous
+  // frame's converged solution) for every frame with a full history.
+  const auto t0 = std::chrono::steady_clock::now();
+  const NormalOperator<double> a(g, o.threads);
+  const FourierPreconditioner<double> fd(g, {.threads = o.threads});
+  std::vector<RayTrace<double>> rays;
+  for (const Direction& d : g.science) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
+  std::vector<std::vector<Eigen::VectorXd>> conv(total);  // science phase of x_conv
+  std::vector<Eigen::VectorXd> rhs(total);
+  PcgWorkspace<double> ws(a.cols());
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(a.cols());
+  int conv_iterations = 0;
+  for (int k = depth; k < total; ++k) {
+    rhs[k].resize(a.cols());
+    a.rhs(stacked_slopes(g, tel, k), rhs[k]);
+    PcgOptions po;
+    po.rel_tolerance = o.tolerance;
+    po.max_iterations = 2000;
+    conv_iterations += solve_pcg(a, fd, rhs[k], x, ws, po).iterations;
+    for (int s = 0; s < n_sci; ++s) {
+      Eigen::VectorXd p(tel.nodes.size());
+      rays[s].apply(x, p);
+      conv[k].push_back(std::move(p));
+    }
+  }
+  const double conv_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  nlohmann::json j;
+  j["config"] = g.name;
+  j["n_unknowns"] = g.n_unknowns();
+  j["time_offsets_frames"] = g.offsets_frames;
+  j["frames_evaluated"] = o.frames;
+  j["converged"] = {{"rel_tolerance", o.tolerance},
+                    {"mean_iterations_warm", double(conv_iterations) / (total - depth)},
+                    {"seconds", conv_s}};
+
+  // Converged error against truth over the evaluated frames (the 1% reference).
+  ErrorSum reference;
+  for (int k = first; k < total; ++k)
+    for (int s = 0; s < n_sci; ++s)
+      reference.add(metric.rms_nm_diff(conv[k][s], tel.science[k][s]), 0.0, 0.0);
+  j["converged_error_nm"] = reference.truth();
+  j["uncorrected_nm"] = [&] {
+    ErrorSum u;
+    for (int k = first; k < total; ++k)
+      for (int s = 0; s < n_sci; ++s) u.add(metric.rms_nm(tel.science[k][s]), 0, 0);
+    return u.truth();
+  }();
+  const double target = 1.01 * reference.truth();
+
+  std::FILE* cold_csv = nullptr;
+  std::FILE* warm_csv = nullptr;
+  if (!o.out_dir.empty()) {
+    std::filesystem::create_directories(o.out_dir);
+    cold_csv = std::fopen((o.out_dir + "/" + g.name + "_cold.csv").c_str(), "w");
+    warm_csv = std::fopen((o.out_dir + "/" + g.name + "_warm.csv").c_str(), "w");
+    if (cold_csv) std::fprintf(cold_csv, "preconditioner,iteration,error_nm,error_vs_converged_nm,rel_residual\n");
+    if (warm_csv) std::fprintf(warm_csv, "preconditioner,warm_start,iterations_per_frame,error_nm,error_vs_converged_nm\n");
+  }
+
+  for (const std::string& name : o.preconditioners) {
+    const PreconditionerKind kind = kind_of(name);
+    nlohmann::json pj;
+    // Cold start: error after each iteration from x0 = 0, on a few steady-state frames.
+    {
+      std::unique_ptr<JacobiPreconditioner<double>> jac;
+      const IdentityPreconditioner<double> id(a.cols());
+      if (kind == PreconditionerKind::kJacobi) jac = std::make_unique<JacobiPreconditioner<double>>(g, a);
+      std::vector<ErrorSum> per_it(o.cold_iterations + 1);
+      std::vector<double> res(o.cold_iterations + 1, 0.0);
+      Eigen::VectorXd p(tel.nodes.size()), ax(a.cols());
+      for (int c = 0; c < o.cold_frames; ++c) {
+        const int k = first + (o.frames - 1) * c / std::max(1, o.cold_frames - 1);
+        auto record = [&](int it, const Eigen::VectorXd& xi) {
+          for (int s = 0; s < n_sci; ++s) {
+            rays[s].apply(xi, p);
+            per_it[it].add(metric.rms_nm_diff(p, tel.science[k][s]),
+                           metric.rms_nm_diff(p, conv[k][s]), 0.0);
+          }
+          a.apply(xi, ax);
+          res[it] += (rhs[k] - ax).squaredNorm() / rhs[k].squaredNorm();
+        };
+        Eigen::VectorXd xc = Eigen::VectorXd::Zero(a.cols());
+        record(0, xc);
+        PcgOptions po;
+        po.max_iterations = o.cold_iterations;
+        if (kind == PreconditionerKind::kFourier) solve_pcg(a, fd, rhs[k], xc, ws, po, record);
+        if (kind == PreconditionerKind::kJacobi) solve_pcg(a, *jac, rhs[k], xc, ws, po, record);
+        if (kind == PreconditionerKind::kIdentity) solve_pcg(a, id, rhs[k], xc, ws, po, record);
+      }
+      nlohmann::json cj;
+      int to_1pct = -1;
+      for (int it = 0; it <= o.cold_iterations; ++it) {
+        cj["error_nm"].push_back(per_it[it].truth());
+        cj["error_vs_converged_nm"].push_back(per_it[it].conv());
+        const double r = std::sqrt(res[it] / o.cold_frames);
+        cj["rel_residual"].push_back(r);
+        if (to_1pct < 0 && per_it[it].truth() <= target) to_1pct = it;
+        if (cold_csv)
+          std::fprintf(cold_csv, "%s,%d,%.6g,%.6g,%.6g\n", name.c_str(), it, per_it[it].truth(),
+                       per_it[it].conv(), r);
+      }
+      cj["iterations_to_1pct"] = to_1pct >= 0 ? nlohmann::json(to_1pct) : nlohmann::json(nullptr);
+      pj["cold"] = cj;
+    }
+    // Warm starts: the real-time reconstructor (float), n iterations per frame.
+    for (WarmStart w : {WarmStart::kPrevious, WarmStart::kAdvected}) {
+      nlohmann::json wj;
+      int to_1pct = -1;
+      const int n_max = kind == PreconditionerKind::kFourier ? o.warm_max_fd : o.warm_max_other;
+      for (int n = 1; n <= n_max; ++n) {
+        ReconstructorOptions ro;
+        ro.iterations = n;
+        ro.warm_start = w;
+        ro.preconditioner = kind;
+        ro.threads = o.threads;
+        Reconstructor<float> rec(g, ro);
+        ErrorSum e;
+        for (int k = 0; k < total; ++k) {
+          const Vec<float> s = tel.slopes[k].cast<float>();
+          rec.reconstruct(s);
+          if (k < first) continue;
+          for (int si = 0; si < n_sci; ++si)
+            e.add(metric.rms_nm_diff(rec.science(si), tel.science[k][si]),
+                  metric.rms_nm_diff(rec.science(si), conv[k][si]), 0.0);
+        }
+        wj["error_nm"].push_back(e.truth());
+        wj["error_vs_converged_nm"].push_back(e.conv());
+        if (to_1pct < 0 && e.truth() <= target) to_1pct = n;
+        if (warm_csv)
+          std::fprintf(warm_csv, "%s,%s,%d,%.6g,%.6g\n", name.c_str(), to_string(w), n, e.truth(),
+                       e.conv());
+        if (to_1pct > 0 && n >= to_1pct + 1) break;  // the curve past the target is flat
+      }
+      wj["iterations_to_1pct"] = to_1pct >= 0 ? nlohmann::json(to_1pct) : nlohmann::json(nullptr);
+      pj[to_string(w)] = wj;
+    }
+    j[name] = pj;
+  }
+  if (cold_csv) std::fclose(cold_csv);
+  if (warm_csv) std::fclose(warm_csv);
+
+  if (o.common.json) {
+    print_json(j);
+    return 0;
+  }
+  std::printf("%s: %td unknowns, offsets", g.name.c_str(), g.n_unknowns());
+  for (int f : g.offsets_frames) std::printf(" %d", f);
+  std::printf(" frames\nuncorrected %.1f nm, converged error %.1f nm (1%% target %.1f nm)\n",
+              j["uncorrected_nm"].get<double>(), reference.truth(), target);
+  for (const std::string& name : o.preconditioners) {
+    auto show = [&](const char* mode) {
+      const auto& v = j[name][mode]["iterations_to_1pct"];
+      std::printf("  %-7s %-9s iterations to 1%%: %s\n", name.c_str(), mode,
+                  v.is_null() ? "not reached" : std::to_string(v.get<int>()).c_str());
+    };
+    show("cold");
+    show("previous");
+    show("advected");
+  }
+  return 0;
+}
+
+void add_converge(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<ConvergeOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "converge", "convergence of CG, Jacobi-PCG and FDPCG: cold, warm and advected starts");
+  o->common.add_to(*sub);
+  sub->add_option("--frames", o->frames, "steady-state frames evaluated")->check(CLI::PositiveNumber);
+  sub->add_option("--burn-in", o->burn_in, "frames before the evaluation")->check(CLI::NonNegativeNumber);
+  sub->add_option("--cold-frames", o->cold_frames, "frames of the cold-start study")->check(CLI::PositiveNumber);
+  sub->add_option("--cold-iterations", o->cold_iterations, "iterations of the cold-start study")->check(CLI::PositiveNumber);
+  sub->add_option("--warm-max-fd", o->warm_max_fd, "largest FDPCG count per frame tried")->check(CLI::PositiveNumber);
+  sub->add_option("--warm-max", o->warm_max_other, "largest CG/Jacobi count per frame tried")->check(CLI::PositiveNumber);
+  sub->add_option("--tolerance", o->tolerance, "relative residual of the converged solution")->check(CLI::PositiveNumber);
+  sub->add_option("--seed", o->seed, "atmosphere and noise seed");
+  sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side in the WFS simulation")->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)");
+  sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")->delimiter(',');
+  sub->add_option("--out", o->out_dir, "write <name>_cold.csv and <name>_warm.csv here");
+  sub->callback([o, &exit_code] { exit_code = run_converge(*o); });
+}
+const bool registered = register_subcommand(&add_converge);
+
+}  // namespace
+}  // namespace tomo::cli
