@@ -17,3 +17,9 @@ target_link_libraries(tomo_core PUBLIC Eigen3::Eigen tomo_flags PRIVATE yaml-cpp
 # tomo_engine: the solver and the pieces the tools share, over operators and preconditioners.
 add_library(tomo_engine warm_start.cpp reconstructor.cpp)
 target_link_libraries(tomo_engine PUBLIC tomo_preconditioners PRIVATE tomo_warnings)
+
+# tomo_c: the C interface (engine/tomo_c.h) for RTCs written in C.
+add_library(tomo_c STATIC c_api.cpp)
+target_include_directories(tomo_c PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tomo_c PUBLIC tomo_engine PRIVATE tomo_warnings)
+

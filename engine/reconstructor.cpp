@@ -58,6 +58,12 @@ Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions op
       depth_(g.offsets_frames.back() + 1),
       frame_slopes_(g.n_slopes()),
       ws_(g.n_unknowns()) {
+  if (options.iterations < 1)
+    throw std::invalid_argument("ReconstructorOptions::iterations: got " +
+                                std::to_string(options.iterations) + ", expected >= 1");
+  if (options.threads < 0)
+    throw std::invalid_argument("ReconstructorOptions::threads: got " +
+                                std::to_string(options.threads) + ", expected >= 0");
   Index valid = 0;
   for (int w = 0; w < g.n_wfs(); ++w) {
     wfs_slope_offset_.push_back(g.wfs_slope_offset(w));
@@ -100,29 +106,31 @@ void Reconstructor<T>::flag_wfs(int wfs) noexcept {
 
 template <class T>
 void Reconstructor<T>::reset() noexcept {
-  frames_ = 0;
+  start_ = frames_;
   x_.setZero();
   history_.setZero();
   std::fill(keep_.begin(), keep_.end(), 0);
 }
 
 template <class T>
-void Reconstructor<T>::swap_in_pending() noexcept {
+bool Reconstructor<T>::swap_in_pending() noexcept {
   std::unique_lock<std::mutex> lock(pending_mutex_, std::try_to_lock);
-  if (!lock.owns_lock() || !pending_) return;  // an update is being published: next frame
+  if (!lock.owns_lock() || !pending_) return false;  // being published: next frame
   std::swap(model_, pending_);
   retired_ = std::move(pending_);  // moving a pointer: the old model is freed later
   has_pending_.store(false, std::memory_order_release);
+  return true;
 }
 
 template <class T>
 FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   FrameStatus status;
   status.frame = frames_;
-  if (has_pending_.load(std::memory_order_acquire)) {
-    swap_in_pending();
-    status.model_updated = !has_pending_.load(std::memory_order_relaxed);
+  if (slopes.size() != frame_slopes_) {
+    status.wrong_size = true;
+    return status;
   }
+  if (has_pending_.load(std::memory_order_acquire)) status.model_updated = swap_in_pending();
   Model& m = *model_;
   const SystemGeometry& g = m.g;
   const int slot = int(frames_ % std::uint64_t(depth_));
@@ -156,7 +164,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   ForwardModel<T>& model = m.a.model();
   for (int k = 0; k < g.n_offsets(); ++k) {
     const std::uint64_t back = std::uint64_t(g.offsets_frames[k]);
-    const bool have = frames_ >= back;
+    const bool have = frames_ - start_ >= back;
     if (have) ++status.offsets_used;
     const int past = int((frames_ + std::uint64_t(depth_) - back % std::uint64_t(depth_)) %
                          std::uint64_t(depth_));
@@ -192,67 +200,84 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
 }
 
 template <class T>
-void Reconstructor<T>::update(SystemGeometry g) {
-  std::lock_guard<std::mutex> lock(pending_mutex_);
-  const SystemGeometry& current = latest_;
-  if (g.n_layers() != current.n_layers() || g.n_wfs() != current.n_wfs() ||
-      g.offsets_frames != current.offsets_frames)
+template <class Edit>
+void Reconstructor<T>::update_with(Edit&& edit) {
+  std::lock_guard<std::mutex> serial(update_mutex_);
+  SystemGeometry g;
+  {
+    std::lock_guard<std::mutex> lock(pending_mutex_);
+    g = latest_;
+  }
+  const SystemGeometry before = g;
+  edit(g);  // may throw: nothing has changed yet
+  if (g.n_layers() != before.n_layers() || g.n_wfs() != before.n_wfs() ||
+      g.offsets_frames != before.offsets_frames)
     throw std::invalid_argument("Reconstructor::update: layers, WFS and offsets must not change");
-  g.grids = current.grids;  // the grids stay; RayTrace refuses footprints that leave them
+  g.grids = before.grids;  // the grids stay; RayTrace refuses footprints that leave them
   auto fresh = std::make_unique<Model>(g, options_);  // throws before anything changes
-  retired_.reset();
-  latest_ = std::move(g);
-  pending_ = std::move(fresh);
-  has_pending_.store(true, std::memory_order_release);
+  std::unique_ptr<Model> old;
+  {
+    std::lock_guard<std::mutex> lock(pending_mutex_);
+    old = std::move(retired_);
+    if (pending_) old = std::move(pending_);  // an update not yet taken is superseded
+    pending_ = std::move(fresh);
+    latest_ = std::move(g);
+    has_pending_.store(true, std::memory_order_release);
+  }
+  // `old` is freed here, outside both locks and off the real-time path.
 }
 
 template <class T>
-SystemGeometry Reconstructor<T>::latest_geometry() {
-  std::lock_guard<std::mutex> lock(pending_mutex_);
-  return latest_;
+void Reconstructor<T>::update(SystemGeometry g) {
+  update_with([&](SystemGeometry& target) { target = std::move(g); });
 }
 
 template <class T>
 void Reconstructor<T>::update_wind(const std::vector<double>& wind_x_ms,
                                    const std::vector<double>& wind_y_ms) {
-  SystemGeometry g = latest_geometry();
-  if (int(wind_x_ms.size()) != g.n_layers() || int(wind_y_ms.size()) != g.n_layers())
-    throw std::invalid_argument("update_wind: one wind vector per reconstruction layer");
-  for (int l = 0; l < g.n_layers(); ++l) {
-    if (!std::isfinite(wind_x_ms[l]) || !std::isfinite(wind_y_ms[l]))
-      throw std::invalid_argument("update_wind: non-finite wind for layer " + std::to_string(l));
-    g.layers[l].wind_x_ms = wind_x_ms[l];
-    g.layers[l].wind_y_ms = wind_y_ms[l];
-  }
-  update(std::move(g));
+  update_with([&](SystemGeometry& g) {
+    if (int(wind_x_ms.size()) != g.n_layers() || int(wind_y_ms.size()) != g.n_layers())
+      throw std::invalid_argument("update_wind: one wind vector per reconstruction layer");
+    for (int l = 0; l < g.n_layers(); ++l) {
+      if (!std::isfinite(wind_x_ms[l]) || !std::isfinite(wind_y_ms[l]))
+        throw std::invalid_argument("update_wind: non-finite wind for layer " + std::to_string(l));
+      g.layers[l].wind_x_ms = wind_x_ms[l];
+      g.layers[l].wind_y_ms = wind_y_ms[l];
+    }
+  });
 }
 
 template <class T>
 void Reconstructor<T>::update_profile(const std::vector<double>& cn2_fractions) {
-  SystemGeometry g = latest_geometry();
-  if (int(cn2_fractions.size()) != g.n_layers())
-    throw std::invalid_argument("update_profile: one Cn2 fraction per reconstruction layer");
-  for (int l = 0; l < g.n_layers(); ++l) {
-    if (!(cn2_fractions[l] > 0) || !std::isfinite(cn2_fractions[l]))
-      throw std::invalid_argument("update_profile: Cn2 fraction of layer " + std::to_string(l) +
-                                  " must be > 0");
-    g.layers[l].cn2_fraction = cn2_fractions[l];
-  }
-  update(std::move(g));
+  update_with([&](SystemGeometry& g) {
+    if (int(cn2_fractions.size()) != g.n_layers())
+      throw std::invalid_argument("update_profile: one Cn2 fraction per reconstruction layer");
+    double sum = 0;
+    for (int l = 0; l < g.n_layers(); ++l) {
+      if (!(cn2_fractions[l] > 0) || !std::isfinite(cn2_fractions[l]))
+        throw std::invalid_argument("update_profile: Cn2 fraction of layer " +
+                                    std::to_string(l) + " must be > 0");
+      g.layers[l].cn2_fraction = cn2_fractions[l];
+      sum += cn2_fractions[l];
+    }
+    if (std::abs(sum - 1.0) > 1e-3)
+      throw std::invalid_argument("update_profile: fractions sum to " + std::to_string(sum) +
+                                  ", expected 1 (+-1e-3)");
+  });
 }
 
 template <class T>
 void Reconstructor<T>::update_noise(const std::vector<double>& sigma_rad) {
-  SystemGeometry g = latest_geometry();
-  if (int(sigma_rad.size()) != g.n_wfs())
-    throw std::invalid_argument("update_noise: one slope noise per WFS");
-  for (int w = 0; w < g.n_wfs(); ++w) {
-    if (!(sigma_rad[w] > 0) || !std::isfinite(sigma_rad[w]))
-      throw std::invalid_argument("update_noise: sigma of WFS " + std::to_string(w) +
-                                  " must be > 0");
-    g.wfs[w].noise.sigma_rad = sigma_rad[w];
-  }
-  update(std::move(g));
+  update_with([&](SystemGeometry& g) {
+    if (int(sigma_rad.size()) != g.n_wfs())
+      throw std::invalid_argument("update_noise: one slope noise per WFS");
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      if (!(sigma_rad[w] > 0) || !std::isfinite(sigma_rad[w]))
+        throw std::invalid_argument("update_noise: sigma of WFS " + std::to_string(w) +
+                                    " must be > 0");
+      g.wfs[w].noise.sigma_rad = sigma_rad[w];
+    }
+  });
 }
 
 template class Reconstructor<float>;

@@ -56,8 +56,10 @@ struct FrameStatus {
   int flagged_subapertures = 0;      // flagged by the caller (including whole WFS)
   int flagged_wfs = 0;
   bool model_updated = false;        // a pending update took effect at this frame
+  bool wrong_size = false;           // the slope vector had the wrong length: frame refused
   [[nodiscard]] bool ok() const {
-    return solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit;
+    return !wrong_size &&
+           (solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit);
   }
 };
 
@@ -69,9 +71,11 @@ class Reconstructor {
   Reconstructor(const Reconstructor&) = delete;
   Reconstructor& operator=(const Reconstructor&) = delete;
 
-  // Real-time path. `slopes` holds one frame, all WFS (geometry().n_slopes() values).
+  // Real-time path. `slopes` holds one frame, all WFS (geometry().n_slopes() values); a
+  // vector of another length is refused (status.wrong_size) and changes nothing.
   FrameStatus reconstruct(ConstVecView<T> slopes) noexcept;
-  // Flags for the next frame only (cleared by reconstruct). s: index among valid subapertures.
+  // Flags for the next frame only (cleared by reconstruct). s: index among valid subapertures;
+  // out-of-range indices are ignored (the C interface reports them).
   void flag_subaperture(int wfs, int s) noexcept;
   void flag_wfs(int wfs) noexcept;
 
@@ -83,7 +87,7 @@ class Reconstructor {
   [[nodiscard]] const SystemGeometry& geometry() const;
   [[nodiscard]] const ReconstructorOptions& options() const { return options_; }
   [[nodiscard]] std::uint64_t frames() const { return frames_; }
-  // Resets the history and the solution (the next frame starts cold).
+  // Clears the history and the solution (the next frame starts cold; frame numbers go on).
   void reset() noexcept;
 
   // Between frames, any thread; allocates. Each takes effect at the next frame boundary.
@@ -95,12 +99,15 @@ class Reconstructor {
   struct Model;  // operators, preconditioner and science ray tracing for one geometry
 
  private:
-  void swap_in_pending() noexcept;
-  SystemGeometry latest_geometry();
+  bool swap_in_pending() noexcept;
+  // Builds a model from latest_ changed by `edit`, and publishes it (serialised updaters).
+  template <class Edit>
+  void update_with(Edit&& edit);
 
   ReconstructorOptions options_;
   std::unique_ptr<Model> model_;
-  std::mutex pending_mutex_;
+  std::mutex update_mutex_;          // serialises updaters (held while a model is built)
+  std::mutex pending_mutex_;         // guards pending_/retired_/latest_ (held briefly)
   std::unique_ptr<Model> pending_;   // built by update(), swapped in at a frame boundary
   std::unique_ptr<Model> retired_;   // the replaced model, freed off the real-time path
   SystemGeometry latest_;            // the geometry of the newest model, pending or current
@@ -117,6 +124,7 @@ class Reconstructor {
   Grid science_nodes_;
   std::vector<Vec<T>> science_;
   std::uint64_t frames_ = 0;
+  std::uint64_t start_ = 0;  // frame of the last reset: the history begins there
 };
 
 }  // namespace tomo

@@ -40,3 +40,10 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_info_bad_key_message PROPERTIES
     PASS_REGULAR_EXPRESSION "telescope.diamter_m.*unknown key")
 endif()
+
+# The C interface, and the C example program run through it.
+tomo_add_test(engine/c_api tomo_c)
+if(TOMO_BUILD_TOOLS)
+  add_test(NAME c_example COMMAND rtc_example small 50)
+endif()
+target_sources(c_api_test PRIVATE support/alloc_counter.cpp)

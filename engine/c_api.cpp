@@ -1,0 +1,515 @@
+// The C interface (engine/tomo_c.h) over tomo::Reconstructor<float>.
+//
+// Every entry point checks its arguments before touching the reconstructor and catches every
+// exception. Error messages go to fixed buffers (per handle, guarded by a mutex so that
+// tomo_rtc_last_error may be called from any thread; per thread for creates and NULL
+// handles), so reporting an error allocates nothing, on the real-time path included.
+#include "engine/tomo_c.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <new>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/reconstructor.hpp"
+
+static_assert(int(tomo::PcgStatus::kConverged) == TOMO_SOLVER_CONVERGED);
+static_assert(int(tomo::PcgStatus::kIterationLimit) == TOMO_SOLVER_ITERATION_LIMIT);
+static_assert(int(tomo::PcgStatus::kBreakdown) == TOMO_SOLVER_BREAKDOWN);
+static_assert(int(tomo::PcgStatus::kNonFinite) == TOMO_SOLVER_NONFINITE);
+
+namespace {
+
+constexpr std::size_t kMessageBytes = 2048;
+
+}  // namespace
+
+struct tomo_rtc {
+  tomo_rtc(const tomo::SystemGeometry& g, const tomo::ReconstructorOptions& o)
+      : rec(g, o),
+        slopes(tomo::Vec<float>::Zero(g.n_slopes())),
+        n_slopes(std::size_t(g.n_slopes())),
+        n_unknowns(std::size_t(g.n_unknowns())),
+        science_size(std::size_t(rec.science_nodes().size())),
+        n_science(rec.n_science()),
+        n_layers(g.n_layers()),
+        n_wfs(g.n_wfs()),
+        science_grid(rec.science_nodes()) {
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      n_valid.push_back(g.wfs[w].n_valid());
+      first_slope.push_back(std::size_t(g.wfs_slope_offset(w)));
+    }
+  }
+
+  tomo::Reconstructor<float> rec;
+  tomo::Vec<float> slopes;  // the caller's frame, copied (allocated once)
+  // Sizes fixed at creation (read from any thread).
+  const std::size_t n_slopes, n_unknowns, science_size;
+  const int n_science, n_layers, n_wfs;
+  std::vector<int> n_valid;              // per WFS: valid subapertures
+  std::vector<std::size_t> first_slope;  // per WFS: first slope in a frame
+  const tomo::Grid science_grid;
+  // update_* read the newest geometry, change it and publish it: serialised so that two
+  // concurrent updates do not lose one another's changes.
+  std::mutex update_mutex;
+  mutable std::mutex error_mutex;  // guards error
+  mutable char error[kMessageBytes] = {};
+};
+
+namespace {
+
+thread_local char t_create_error[kMessageBytes];  // failed creates, NULL handles
+thread_local char t_error_copy[kMessageBytes];    // what tomo_rtc_last_error returns
+
+using tomo::PreconditionerKind;
+using tomo::WarmStart;
+
+__attribute__((format(printf, 2, 3))) int fail_create(int code, const char* format, ...) noexcept {
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(t_create_error, kMessageBytes, format, args);
+  va_end(args);
+  return code;
+}
+
+__attribute__((format(printf, 3, 4))) int fail(const tomo_rtc* rtc, int code, const char* format,
+                                                ...) noexcept {
+  va_list args;
+  va_start(args, format);
+  try {
+    std::lock_guard<std::mutex> lock(rtc->error_mutex);
+    std::vsnprintf(rtc->error, kMessageBytes, format, args);
+  } catch (...) {  // std::system_error from the mutex: keep the code, lose the message
+  }
+  va_end(args);
+  return code;
+}
+
+int null_handle(const char* function) noexcept {
+  return fail_create(TOMO_ERR_ARGUMENT,
+                     "%s: rtc: got NULL, expected a handle from tomo_rtc_create_from_file or "
+                     "tomo_rtc_create_from_string",
+                     function);
+}
+
+// Runs `body`, turning every exception into a code and a message (on the handle when there
+// is one). std::invalid_argument gives `invalid_code`.
+template <class F>
+int guarded(const tomo_rtc* rtc, const char* function, int invalid_code, F&& body) noexcept {
+  auto report = [&](int code, const char* what) {
+    return rtc != nullptr ? fail(rtc, code, "%s: %s", function, what)
+                          : fail_create(code, "%s: %s", function, what);
+  };
+  try {
+    return body();
+  } catch (const tomo::ConfigError& e) {
+    return report(TOMO_ERR_CONFIG, e.what());
+  } catch (const std::bad_alloc&) {
+    return report(TOMO_ERR_MEMORY, "out of memory");
+  } catch (const std::invalid_argument& e) {
+    return report(invalid_code, e.what());
+  } catch (const std::exception& e) {
+    return report(TOMO_ERR_INTERNAL, e.what());
+  } catch (...) {
+    return report(TOMO_ERR_INTERNAL, "unknown exception");
+  }
+}
+
+int to_code(WarmStart w) {
+  switch (w) {
+    case WarmStart::kNone: return 0;
+    case WarmStart::kPrevious: return 1;
+    case WarmStart::kAdvected: return 2;
+  }
+  return 2;
+}
+
+int to_code(PreconditionerKind p) {
+  switch (p) {
+    case PreconditionerKind::kFourier: return 0;
+    case PreconditionerKind::kJacobi: return 1;
+    case PreconditionerKind::kIdentity: return 2;
+  }
+  return 0;
+}
+
+// Checks and converts the C options (NULL: the defaults); a failure goes to t_create_error.
+int to_options(const char* function, const tomo_rtc_options* in, tomo::ReconstructorOptions& out) {
+  out = tomo::ReconstructorOptions{};
+  if (in == nullptr) return TOMO_OK;
+  if (in->iterations < 1)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->iterations: got %d, expected a PCG iteration count >= 1",
+                       function, in->iterations);
+  if (in->warm_start < 0 || in->warm_start > 2)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->warm_start: got %d, expected 0 (none), 1 (previous) or 2 "
+                       "(advected)",
+                       function, in->warm_start);
+  if (in->preconditioner < 0 || in->preconditioner > 2)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->preconditioner: got %d, expected 0 (fd), 1 (jacobi) or 2 "
+                       "(none)",
+                       function, in->preconditioner);
+  if (in->threads < 0)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->threads: got %d, expected >= 0 (0: OpenMP's default)",
+                       function, in->threads);
+  constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
+  constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
+                                         PreconditionerKind::kIdentity};
+  out.iterations = in->iterations;
+  out.warm_start = kWarm[in->warm_start];
+  out.preconditioner = kPre[in->preconditioner];
+  out.threads = in->threads;
+  return TOMO_OK;
+}
+
+int create(const char* function, bool from_file, const char* source, const char* const* overrides,
+           int n_overrides, const tomo_rtc_options* options, tomo_rtc** out) noexcept {
+  if (out == nullptr)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: out: got NULL, expected the address of a tomo_rtc* to receive the "
+                       "handle",
+                       function);
+  *out = nullptr;
+  if (source == nullptr)
+    return fail_create(TOMO_ERR_ARGUMENT, "%s: %s: got NULL, expected %s", function,
+                       from_file ? "config_path_or_preset" : "yaml",
+                       from_file ? "a file path or a preset name" : "YAML text");
+  if (n_overrides < 0)
+    return fail_create(TOMO_ERR_ARGUMENT, "%s: n_overrides: got %d, expected >= 0", function,
+                       n_overrides);
+  if (n_overrides > 0 && overrides == nullptr)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: overrides: got NULL, expected an array of %d strings (n_overrides)",
+                       function, n_overrides);
+  for (int i = 0; i < n_overrides; ++i)
+    if (overrides[i] == nullptr)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: overrides[%d]: got NULL, expected a string \"key.path=value\"",
+                         function, i);
+  tomo::ReconstructorOptions o;
+  if (const int rc = to_options(function, options, o); rc != TOMO_OK) return rc;
+  // An invalid_argument here comes from building the operators: the geometry is the problem.
+  return guarded(nullptr, function, TOMO_ERR_CONFIG, [&] {
+    std::vector<std::string> ov;
+    for (int i = 0; i < n_overrides; ++i) ov.emplace_back(overrides[i]);
+    const tomo::SystemGeometry g =
+        from_file ? tomo::load_config(source, ov) : tomo::parse_config(source, ov);
+    *out = new tomo_rtc(g, o);
+    return int(TOMO_OK);
+  });
+}
+
+// Checks an array argument of `n` doubles against the handle's count `expected`.
+int check_array(const tomo_rtc* rtc, const char* function, const char* name, const double* values,
+                int n, const char* n_name, int expected, const char* expected_name) {
+  if (n != expected)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: %s: got %d, expected %d (%s)", function, n_name, n,
+                expected, expected_name);
+  if (values == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: %s: got NULL, expected an array of %d doubles",
+                function, name, expected);
+  return TOMO_OK;
+}
+
+}  // namespace
+
+extern "C" {
+
+const char* tomo_error_name(int code) {
+  switch (code) {
+    case TOMO_OK: return "TOMO_OK";
+    case TOMO_ERR_CONFIG: return "TOMO_ERR_CONFIG";
+    case TOMO_ERR_ARGUMENT: return "TOMO_ERR_ARGUMENT";
+    case TOMO_ERR_SIZE: return "TOMO_ERR_SIZE";
+    case TOMO_ERR_SOLVER: return "TOMO_ERR_SOLVER";
+    case TOMO_ERR_MEMORY: return "TOMO_ERR_MEMORY";
+    case TOMO_ERR_INTERNAL: return "TOMO_ERR_INTERNAL";
+    default: return "unknown";
+  }
+}
+
+const char* tomo_solver_status_name(int solver) {
+  switch (solver) {
+    case TOMO_SOLVER_CONVERGED: return "converged";
+    case TOMO_SOLVER_ITERATION_LIMIT: return "iteration_limit";
+    case TOMO_SOLVER_BREAKDOWN: return "breakdown";
+    case TOMO_SOLVER_NONFINITE: return "non_finite";
+    default: return "unknown";
+  }
+}
+
+void tomo_rtc_default_options(tomo_rtc_options* options) {
+  if (options == nullptr) return;
+  const tomo::ReconstructorOptions d;
+  options->iterations = d.iterations;
+  options->warm_start = to_code(d.warm_start);
+  options->preconditioner = to_code(d.preconditioner);
+  options->threads = d.threads;
+}
+
+int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,
+                              int n_overrides, const tomo_rtc_options* options, tomo_rtc** out) {
+  return create("tomo_rtc_create_from_file", true, config_path_or_preset, overrides, n_overrides,
+                options, out);
+}
+
+int tomo_rtc_create_from_string(const char* yaml, const char* const* overrides, int n_overrides,
+                                const tomo_rtc_options* options, tomo_rtc** out) {
+  return create("tomo_rtc_create_from_string", false, yaml, overrides, n_overrides, options, out);
+}
+
+void tomo_rtc_destroy(tomo_rtc* rtc) {
+  try {
+    delete rtc;
+  } catch (...) {  // destructors do not throw; nothing may cross the C boundary regardless
+  }
+}
+
+size_t tomo_rtc_n_slopes(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_n_slopes"), 0;
+  return rtc->n_slopes;
+}
+
+size_t tomo_rtc_n_unknowns(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_n_unknowns"), 0;
+  return rtc->n_unknowns;
+}
+
+int tomo_rtc_n_science(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_n_science"), 0;
+  return rtc->n_science;
+}
+
+size_t tomo_rtc_science_size(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_science_size"), 0;
+  return rtc->science_size;
+}
+
+int tomo_rtc_n_layers(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_n_layers"), 0;
+  return rtc->n_layers;
+}
+
+int tomo_rtc_n_wfs(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return (void)null_handle("tomo_rtc_n_wfs"), 0;
+  return rtc->n_wfs;
+}
+
+int tomo_rtc_wfs_layout(const tomo_rtc* rtc, int wfs, int* n_subapertures, size_t* first_slope) {
+  constexpr const char* fn = "tomo_rtc_wfs_layout";
+  if (rtc == nullptr) return null_handle(fn);
+  if (wfs < 0 || wfs >= rtc->n_wfs)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
+                fn, wfs, rtc->n_wfs);
+  if (n_subapertures != nullptr) *n_subapertures = rtc->n_valid[std::size_t(wfs)];
+  if (first_slope != nullptr) *first_slope = rtc->first_slope[std::size_t(wfs)];
+  return TOMO_OK;
+}
+
+int tomo_rtc_science_grid(const tomo_rtc* rtc, int* nx, int* ny, double* x0_m, double* y0_m,
+                          double* dx_m) {
+  if (rtc == nullptr) return null_handle("tomo_rtc_science_grid");
+  const tomo::Grid& g = rtc->science_grid;
+  if (nx != nullptr) *nx = g.nx;
+  if (ny != nullptr) *ny = g.ny;
+  if (x0_m != nullptr) *x0_m = g.x0;
+  if (y0_m != nullptr) *y0_m = g.y0;
+  if (dx_m != nullptr) *dx_m = g.dx;
+  return TOMO_OK;
+}
+
+int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
+                         tomo_frame_status* status) {
+  constexpr const char* fn = "tomo_rtc_reconstruct";
+  if (rtc == nullptr) return null_handle(fn);
+  if (slopes == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: slopes: got NULL, expected an array of %zu floats",
+                fn, rtc->n_slopes);
+  if (n_slopes != rtc->n_slopes)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: n_slopes: got %zu, expected %zu (tomo_rtc_n_slopes)", fn,
+                n_slopes, rtc->n_slopes);
+  std::copy_n(slopes, n_slopes, rtc->slopes.data());
+  const tomo::FrameStatus st = rtc->rec.reconstruct(rtc->slopes);  // noexcept, no allocation
+  if (status != nullptr) {
+    status->frame = st.frame;
+    status->solver = int(st.solver);
+    status->iterations = st.iterations;
+    status->offsets_used = st.offsets_used;
+    status->nonfinite_subapertures = st.nonfinite_subapertures;
+    status->flagged_subapertures = st.flagged_subapertures;
+    status->flagged_wfs = st.flagged_wfs;
+    status->model_updated = st.model_updated ? 1 : 0;
+  }
+  if (!st.ok())
+    return fail(rtc, TOMO_ERR_SOLVER,
+                "%s: frame %llu: the solver ended in %s after %d iterations; the previous "
+                "solution was kept",
+                fn, static_cast<unsigned long long>(st.frame), tomo::to_string(st.solver),
+                st.iterations);
+  return TOMO_OK;
+}
+
+int tomo_rtc_science(const tomo_rtc* rtc, int k, float* out, size_t n) {
+  constexpr const char* fn = "tomo_rtc_science";
+  if (rtc == nullptr) return null_handle(fn);
+  if (k < 0 || k >= rtc->n_science)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: k: got %d, expected 0 <= k < %d (tomo_rtc_n_science)",
+                fn, k, rtc->n_science);
+  if (n != rtc->science_size)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: n: got %zu, expected %zu (tomo_rtc_science_size)", fn, n,
+                rtc->science_size);
+  if (out == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: out: got NULL, expected an array of %zu floats", fn,
+                rtc->science_size);
+  const tomo::Vec<float>& s = rtc->rec.science(k);
+  std::copy_n(s.data(), n, out);
+  return TOMO_OK;
+}
+
+int tomo_rtc_layers(const tomo_rtc* rtc, float* out, size_t n) {
+  constexpr const char* fn = "tomo_rtc_layers";
+  if (rtc == nullptr) return null_handle(fn);
+  if (n != rtc->n_unknowns)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: n: got %zu, expected %zu (tomo_rtc_n_unknowns)", fn, n,
+                rtc->n_unknowns);
+  if (out == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: out: got NULL, expected an array of %zu floats", fn,
+                rtc->n_unknowns);
+  std::copy_n(rtc->rec.layers().data(), n, out);
+  return TOMO_OK;
+}
+
+int tomo_rtc_flag_subaperture(tomo_rtc* rtc, int wfs, int subap) {
+  constexpr const char* fn = "tomo_rtc_flag_subaperture";
+  if (rtc == nullptr) return null_handle(fn);
+  if (wfs < 0 || wfs >= rtc->n_wfs)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
+                fn, wfs, rtc->n_wfs);
+  const int nv = rtc->n_valid[std::size_t(wfs)];
+  if (subap < 0 || subap >= nv)
+    return fail(rtc, TOMO_ERR_ARGUMENT,
+                "%s: subap: got %d, expected 0 <= subap < %d (valid subapertures of WFS %d)", fn,
+                subap, nv, wfs);
+  rtc->rec.flag_subaperture(wfs, subap);
+  return TOMO_OK;
+}
+
+int tomo_rtc_flag_wfs(tomo_rtc* rtc, int wfs) {
+  constexpr const char* fn = "tomo_rtc_flag_wfs";
+  if (rtc == nullptr) return null_handle(fn);
+  if (wfs < 0 || wfs >= rtc->n_wfs)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
+                fn, wfs, rtc->n_wfs);
+  rtc->rec.flag_wfs(wfs);
+  return TOMO_OK;
+}
+
+int tomo_rtc_update_wind(tomo_rtc* rtc, const double* wind_x_ms, const double* wind_y_ms,
+                         int n_layers) {
+  constexpr const char* fn = "tomo_rtc_update_wind";
+  if (rtc == nullptr) return null_handle(fn);
+  if (int rc = check_array(rtc, fn, "wind_x_ms", wind_x_ms, n_layers, "n_layers", rtc->n_layers,
+                           "tomo_rtc_n_layers");
+      rc != TOMO_OK)
+    return rc;
+  if (wind_y_ms == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_y_ms: got NULL, expected an array of %d doubles",
+                fn, n_layers);
+  for (int l = 0; l < n_layers; ++l) {
+    if (!std::isfinite(wind_x_ms[l]))
+      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_x_ms[%d]: got %g, expected a finite m/s", fn,
+                  l, wind_x_ms[l]);
+    if (!std::isfinite(wind_y_ms[l]))
+      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_y_ms[%d]: got %g, expected a finite m/s", fn,
+                  l, wind_y_ms[l]);
+  }
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    const std::vector<double> wx(wind_x_ms, wind_x_ms + n_layers);
+    const std::vector<double> wy(wind_y_ms, wind_y_ms + n_layers);
+    std::lock_guard<std::mutex> lock(rtc->update_mutex);
+    rtc->rec.update_wind(wx, wy);
+    return int(TOMO_OK);
+  });
+}
+
+int tomo_rtc_update_profile(tomo_rtc* rtc, const double* cn2_fractions, int n_layers) {
+  constexpr const char* fn = "tomo_rtc_update_profile";
+  if (rtc == nullptr) return null_handle(fn);
+  if (int rc = check_array(rtc, fn, "cn2_fractions", cn2_fractions, n_layers, "n_layers",
+                           rtc->n_layers, "tomo_rtc_n_layers");
+      rc != TOMO_OK)
+    return rc;
+  for (int l = 0; l < n_layers; ++l)
+    if (!(cn2_fractions[l] > 0.0) || !std::isfinite(cn2_fractions[l]))
+      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: cn2_fractions[%d]: got %g, expected a finite > 0",
+                  fn, l, cn2_fractions[l]);
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    const std::vector<double> f(cn2_fractions, cn2_fractions + n_layers);
+    std::lock_guard<std::mutex> lock(rtc->update_mutex);
+    rtc->rec.update_profile(f);
+    return int(TOMO_OK);
+  });
+}
+
+int tomo_rtc_update_noise(tomo_rtc* rtc, const double* sigma_rad, int n_wfs) {
+  constexpr const char* fn = "tomo_rtc_update_noise";
+  if (rtc == nullptr) return null_handle(fn);
+  if (int rc = check_array(rtc, fn, "sigma_rad", sigma_rad, n_wfs, "n_wfs", rtc->n_wfs,
+                           "tomo_rtc_n_wfs");
+      rc != TOMO_OK)
+    return rc;
+  for (int w = 0; w < n_wfs; ++w)
+    if (!(sigma_rad[w] > 0.0) || !std::isfinite(sigma_rad[w]))
+      return fail(rtc, TOMO_ERR_ARGUMENT,
+                  "%s: sigma_rad[%d]: got %g, expected a finite slope noise > 0 rad", fn, w,
+                  sigma_rad[w]);
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    const std::vector<double> s(sigma_rad, sigma_rad + n_wfs);
+    std::lock_guard<std::mutex> lock(rtc->update_mutex);
+    rtc->rec.update_noise(s);
+    return int(TOMO_OK);
+  });
+}
+
+int tomo_rtc_wind(const tomo_rtc* rtc, double* wind_x_ms, double* wind_y_ms, int n_layers) {
+  constexpr const char* fn = "tomo_rtc_wind";
+  if (rtc == nullptr) return null_handle(fn);
+  if (n_layers != rtc->n_layers)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: n_layers: got %d, expected %d (tomo_rtc_n_layers)", fn,
+                n_layers, rtc->n_layers);
+  if (wind_x_ms == nullptr || wind_y_ms == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: %s: got NULL, expected an array of %d doubles", fn,
+                wind_x_ms == nullptr ? "wind_x_ms" : "wind_y_ms", n_layers);
+  const std::vector<tomo::Layer>& layers = rtc->rec.geometry().layers;
+  for (int l = 0; l < n_layers; ++l) {
+    wind_x_ms[l] = layers[std::size_t(l)].wind_x_ms;
+    wind_y_ms[l] = layers[std::size_t(l)].wind_y_ms;
+  }
+  return TOMO_OK;
+}
+
+const char* tomo_rtc_last_error(const tomo_rtc* rtc) {
+  if (rtc == nullptr) return "tomo_rtc_last_error: rtc: got NULL, expected a handle";
+  try {
+    std::lock_guard<std::mutex> lock(rtc->error_mutex);
+    std::copy_n(rtc->error, kMessageBytes, t_error_copy);
+  } catch (...) {
+    return "tomo_rtc_last_error: could not read the message";
+  }
+  return t_error_copy;
+}
+
+const char* tomo_last_create_error(void) { return t_create_error; }
+
+}  // extern "C"

@@ -1,0 +1,175 @@
+/* C interface to the real-time reconstructor (tomo::Reconstructor<float>), for RTCs written
+ * in C. Plain C99; also valid C++ (extern "C").
+ *
+ * Lifecycle:
+ *   tomo_rtc_options o;  tomo_rtc_default_options(&o);   (or pass NULL for the defaults)
+ *   tomo_rtc* rtc;
+ *   if (tomo_rtc_create_from_file("small", NULL, 0, &o, &rtc) != TOMO_OK)
+ *     fprintf(stderr, "%s\n", tomo_last_create_error());
+ *   per frame: tomo_rtc_flag_*() (optional), tomo_rtc_reconstruct(), tomo_rtc_science();
+ *   from an estimator thread: tomo_rtc_update_wind / _profile / _noise;
+ *   tomo_rtc_destroy(rtc);
+ *
+ * Errors: every function that returns int returns TOMO_OK (0) or a tomo_error code, and
+ * checks every argument (NULL pointers, sizes, indices, values) before doing anything; a
+ * failing call changes nothing, except where said. The message of the last failing call on
+ * a handle (naming the function, the argument, its value and what was expected) is
+ * tomo_rtc_last_error(rtc); failed creates, and calls given a NULL handle, leave theirs in
+ * tomo_last_create_error() (per thread). No C++ exception crosses this interface.
+ *
+ * Threads: one real-time thread calls tomo_rtc_reconstruct, tomo_rtc_flag_*,
+ * tomo_rtc_science, tomo_rtc_layers and tomo_rtc_wind (between frames, never concurrently
+ * with each other). tomo_rtc_update_* may be called from any thread, also while a frame is
+ * being reconstructed; they build the new model on the calling thread (allocating, taking
+ * milliseconds to seconds) and it takes effect at the start of the next frame
+ * (tomo_frame_status.model_updated). Size queries and tomo_rtc_last_error are safe from any
+ * thread. tomo_rtc_destroy must not race with any other call on the handle.
+ *
+ * Units are SI: slopes in radians of angle of arrival (dimensionless OPD difference / pitch),
+ * outputs in metres of optical path difference, winds in m/s, noise in radians rms.
+ * Layouts (docs/physics.md): one frame of slopes is WFS after WFS, within a WFS all x slopes
+ * of its valid subapertures (row-major subaperture order), then all y slopes; the layers
+ * vector is layer after layer, each grid row-major with x fastest; a science output is the
+ * aperture-plane OPD on the science grid (tomo_rtc_science_grid), row-major, x fastest.
+ */
+#ifndef TOMO_ENGINE_TOMO_C_H
+#define TOMO_ENGINE_TOMO_C_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* The reconstructor, its buffers and its last error message. */
+typedef struct tomo_rtc tomo_rtc;
+
+/* Return codes. */
+typedef enum tomo_error {
+  TOMO_OK = 0,
+  TOMO_ERR_CONFIG = 1,    /* configuration (file, preset, YAML, override) is invalid */
+  TOMO_ERR_ARGUMENT = 2,  /* NULL pointer, index out of range or value out of range */
+  TOMO_ERR_SIZE = 3,      /* a buffer length differs from the size the handle expects */
+  TOMO_ERR_SOLVER = 4,    /* the frame's solve broke down: the previous solution was kept */
+  TOMO_ERR_MEMORY = 5,    /* out of memory (creation or update) */
+  TOMO_ERR_INTERNAL = 6   /* any other failure inside the engine */
+} tomo_error;
+
+/* Name of a return code ("TOMO_OK", "TOMO_ERR_SIZE", ...; "unknown" otherwise). */
+const char* tomo_error_name(int code);
+
+/* How the frame's PCG solve ended (tomo_frame_status.solver); mirrors tomo::PcgStatus. */
+typedef enum tomo_solver_status {
+  TOMO_SOLVER_CONVERGED = 0,        /* tolerance reached, or b = 0 */
+  TOMO_SOLVER_ITERATION_LIMIT = 1,  /* ran the fixed iteration count: the normal end */
+  TOMO_SOLVER_BREAKDOWN = 2,        /* p.Ap <= 0: previous solution kept */
+  TOMO_SOLVER_NONFINITE = 3         /* NaN or Inf in the solve: previous solution kept */
+} tomo_solver_status;
+
+/* Name of a solver status ("converged", "iteration_limit", "breakdown", "non_finite"). */
+const char* tomo_solver_status_name(int solver);
+
+/* Reconstructor options (tomo::ReconstructorOptions). */
+typedef struct tomo_rtc_options {
+  int iterations;      /* PCG iterations per frame, fixed count, >= 1 (default 2) */
+  int warm_start;      /* 0 none, 1 previous solution, 2 previous advected by the wind (default) */
+  int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
+  int threads;         /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
+} tomo_rtc_options;
+
+/* Fills *options with the defaults (those of tomo::ReconstructorOptions). NULL: no-op. */
+void tomo_rtc_default_options(tomo_rtc_options* options);
+
+/* What happened in one frame (tomo::FrameStatus). */
+typedef struct tomo_frame_status {
+  uint64_t frame;              /* index of the frame since creation, from 0 */
+  int solver;                  /* tomo_solver_status */
+  int iterations;              /* PCG iterations run */
+  int offsets_used;            /* time offsets whose frame was in the history */
+  int nonfinite_subapertures;  /* rejected for a NaN or Inf slope (x or y) */
+  int flagged_subapertures;    /* flagged by the caller, whole WFS included */
+  int flagged_wfs;             /* WFS with every valid subaperture flagged */
+  int model_updated;           /* 1: a pending update took effect at this frame */
+} tomo_frame_status;
+
+/* Creation. `config_path_or_preset`: a YAML file, or the name of an embedded preset
+ * (configs/NAME.yaml, e.g. "small", "raven"); `yaml`: the YAML text itself. `overrides`:
+ * n_overrides strings "key.path=value" (docs/configuration.md; may be NULL when n_overrides
+ * is 0). `options`: NULL for the defaults. On success *out is the new handle; on failure
+ * *out is NULL and tomo_last_create_error() says why (a configuration error names the key,
+ * the value and what was expected). Allocates; may take seconds for large systems. */
+int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,
+                              int n_overrides, const tomo_rtc_options* options, tomo_rtc** out);
+int tomo_rtc_create_from_string(const char* yaml, const char* const* overrides, int n_overrides,
+                                const tomo_rtc_options* options, tomo_rtc** out);
+
+/* Frees the handle and everything it owns. NULL: no-op. */
+void tomo_rtc_destroy(tomo_rtc* rtc);
+
+/* Sizes, fixed at creation (updates never change them). 0 when rtc is NULL. */
+size_t tomo_rtc_n_slopes(const tomo_rtc* rtc);    /* slopes per frame, all WFS */
+size_t tomo_rtc_n_unknowns(const tomo_rtc* rtc);  /* length of the layers vector */
+int tomo_rtc_n_science(const tomo_rtc* rtc);      /* science directions (outputs) */
+size_t tomo_rtc_science_size(const tomo_rtc* rtc);  /* nodes per science output */
+int tomo_rtc_n_layers(const tomo_rtc* rtc);       /* reconstruction layers */
+int tomo_rtc_n_wfs(const tomo_rtc* rtc);          /* wavefront sensors */
+
+/* Layout of WFS `wfs` in a frame: its number of valid subapertures (the range of `subap` in
+ * tomo_rtc_flag_subaperture) and the index of its first slope; its x slopes are
+ * [first, first + n), its y slopes [first + n, first + 2n). Either output may be NULL. */
+int tomo_rtc_wfs_layout(const tomo_rtc* rtc, int wfs, int* n_subapertures, size_t* first_slope);
+
+/* The science grid: nx * ny nodes (tomo_rtc_science_size), node (i, j) at
+ * (x0_m + i dx_m, y0_m + j dx_m) in the pupil, metres. Any output may be NULL. */
+int tomo_rtc_science_grid(const tomo_rtc* rtc, int* nx, int* ny, double* x0_m, double* y0_m,
+                          double* dx_m);
+
+/* Real-time path: reconstructs one frame. `slopes`: n_slopes floats (== tomo_rtc_n_slopes),
+ * radians; a subaperture with a NaN or Inf x or y slope gets zero weight for this frame.
+ * `status`: NULL, or filled with the frame's status (also when the solver fails). Returns
+ * TOMO_ERR_SOLVER when the solve broke down (the previous solution is kept and the science
+ * outputs recomputed from it; the frame still counts). Allocates nothing. */
+int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
+                         tomo_frame_status* status);
+
+/* Copies science output k (0 <= k < n_science) of the last frame into out: n floats
+ * (== tomo_rtc_science_size), metres of OPD. Zero before the first frame. */
+int tomo_rtc_science(const tomo_rtc* rtc, int k, float* out, size_t n);
+/* Copies the reconstructed layers of the last frame into out: n floats
+ * (== tomo_rtc_n_unknowns), metres of OPD. */
+int tomo_rtc_layers(const tomo_rtc* rtc, float* out, size_t n);
+
+/* Flags, for the next frame only, one valid subaperture (0 <= subap < n_subapertures of
+ * tomo_rtc_wfs_layout) or a whole WFS (0 <= wfs < n_wfs): zero weight, slopes ignored. */
+int tomo_rtc_flag_subaperture(tomo_rtc* rtc, int wfs, int subap);
+int tomo_rtc_flag_wfs(tomo_rtc* rtc, int wfs);
+
+/* Model updates, any thread; each takes effect at the next frame. Arrays of n_layers
+ * (== tomo_rtc_n_layers) or n_wfs (== tomo_rtc_n_wfs) values, one per reconstruction layer
+ * or WFS, in configuration order. Winds: velocity components, m/s, finite; a wind whose ray
+ * footprints leave the reconstruction grids (sized at creation) is refused with
+ * TOMO_ERR_ARGUMENT. Cn2 fractions: > 0. Noise: slope noise rms per axis, radians, > 0.
+ * A refused update changes nothing. Concurrent updates are applied one after the other. */
+int tomo_rtc_update_wind(tomo_rtc* rtc, const double* wind_x_ms, const double* wind_y_ms,
+                         int n_layers);
+int tomo_rtc_update_profile(tomo_rtc* rtc, const double* cn2_fractions, int n_layers);
+int tomo_rtc_update_noise(tomo_rtc* rtc, const double* sigma_rad, int n_wfs);
+
+/* The layer winds (m/s) of the model in use, i.e. those of the last frame: n_layers values
+ * each (== tomo_rtc_n_layers). Real-time thread only. */
+int tomo_rtc_wind(const tomo_rtc* rtc, double* wind_x_ms, double* wind_y_ms, int n_layers);
+
+/* Message of the last failing call on rtc ("" when none has failed; it is not cleared by
+ * later successful calls). The string is valid until the next tomo_rtc_last_error call on
+ * the same thread. NULL rtc: a message saying so. */
+const char* tomo_rtc_last_error(const tomo_rtc* rtc);
+/* Message of the last failed create on this thread, or of the last call on this thread
+ * given a NULL handle ("" when none). Valid until the next such failure on this thread. */
+const char* tomo_last_create_error(void);
+
+#ifdef __cplusplus
+}  /* extern "C" */
+#endif
+
+#endif /* TOMO_ENGINE_TOMO_C_H */

@@ -1,0 +1,597 @@
+// The C interface (engine/tomo_c.h): argument checks with codes and messages naming the
+// argument, configuration errors naming the key, results bit-identical to Reconstructor<float>
+// on the same frames, NaN handling, flags and model updates.
+#include "engine/tomo_c.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/reconstructor.hpp"
+#include "tests/support/alloc_counter.hpp"
+#include "tests/support/test_geometry.hpp"
+
+namespace tomo {
+namespace {
+
+// Whether `text` contains `part`, with both in the failure message.
+::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
+  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "'" << text << "' does not contain '" << part << "'";
+}
+
+// Owns a handle; fails the test when creation fails.
+struct Handle {
+  explicit Handle(const char* source = "small", const tomo_rtc_options* o = nullptr) {
+    const int rc = tomo_rtc_create_from_file(source, nullptr, 0, o, &rtc);
+    EXPECT_EQ(rc, TOMO_OK) << tomo_last_create_error();
+  }
+  ~Handle() { tomo_rtc_destroy(rtc); }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  tomo_rtc* rtc = nullptr;
+};
+
+// A deterministic synthetic frame (radians): smooth plus a little pseudo-random texture.
+std::vector<float> synthetic_frame(std::size_t n, int k) {
+  std::vector<float> s(n);
+  std::uint32_t state = 977u * std::uint32_t(k) + 11u;
+  for (std::size_t i = 0; i < n; ++i) {
+    state = state * 1664525u + 1013904223u;
+    const double noise = double(state) / 4294967296.0 - 0.5;
+    s[i] = static_cast<float>(2e-6 * std::sin(0.21 * double(i) + 0.13 * k) + 2e-7 * noise);
+  }
+  return s;
+}
+
+std::vector<float> science(const tomo_rtc* rtc, int k) {
+  std::vector<float> out(tomo_rtc_science_size(rtc));
+  EXPECT_EQ(tomo_rtc_science(rtc, k, out.data(), out.size()), TOMO_OK) << tomo_rtc_last_error(rtc);
+  return out;
+}
+
+std::vector<float> layers(const tomo_rtc* rtc) {
+  std::vector<float> out(tomo_rtc_n_unknowns(rtc));
+  EXPECT_EQ(tomo_rtc_layers(rtc, out.data(), out.size()), TOMO_OK) << tomo_rtc_last_error(rtc);
+  return out;
+}
+
+std::vector<float> as_vector(const Vec<float>& v) { return {v.data(), v.data() + v.size()}; }
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
+  tomo_rtc_options o;
+  std::memset(&o, 0x7f, sizeof o);
+  tomo_rtc_default_options(&o);
+  const ReconstructorOptions d;
+  EXPECT_EQ(o.iterations, d.iterations);
+  EXPECT_EQ(o.warm_start, 2);      // advected
+  EXPECT_EQ(o.preconditioner, 0);  // fd
+  EXPECT_EQ(o.threads, d.threads);
+  tomo_rtc_default_options(nullptr);  // no-op
+}
+
+TEST(CApi, SizesAreThoseOfTheGeometry) {
+  const SystemGeometry g = load_config("small");
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  EXPECT_EQ(tomo_rtc_n_slopes(h.rtc), std::size_t(g.n_slopes()));
+  EXPECT_EQ(tomo_rtc_n_unknowns(h.rtc), std::size_t(g.n_unknowns()));
+  EXPECT_EQ(tomo_rtc_n_layers(h.rtc), g.n_layers());
+  EXPECT_EQ(tomo_rtc_n_wfs(h.rtc), g.n_wfs());
+  EXPECT_EQ(tomo_rtc_n_science(h.rtc), int(g.science.size()));
+  const Grid nodes = g.wfs[0].nodes(g.oversampling);
+  EXPECT_EQ(tomo_rtc_science_size(h.rtc), std::size_t(nodes.size()));
+  int nx = 0, ny = 0;
+  double x0 = 0, y0 = 0, dx = 0;
+  ASSERT_EQ(tomo_rtc_science_grid(h.rtc, &nx, &ny, &x0, &y0, &dx), TOMO_OK);
+  EXPECT_EQ(nx, nodes.nx);
+  EXPECT_EQ(ny, nodes.ny);
+  EXPECT_EQ(x0, nodes.x0);
+  EXPECT_EQ(y0, nodes.y0);
+  EXPECT_EQ(dx, nodes.dx);
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    int nv = -1;
+    std::size_t first = 0;
+    ASSERT_EQ(tomo_rtc_wfs_layout(h.rtc, w, &nv, &first), TOMO_OK);
+    EXPECT_EQ(nv, g.wfs[w].n_valid());
+    EXPECT_EQ(first, std::size_t(g.wfs_slope_offset(w)));
+  }
+  EXPECT_EQ(tomo_rtc_wfs_layout(h.rtc, g.n_wfs(), nullptr, nullptr), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "wfs: got 3, expected 0 <= wfs < 3"));
+  // Zero before the first frame.
+  for (float v : science(h.rtc, 0)) EXPECT_EQ(v, 0.0f);
+}
+
+TEST(CApi, CreateChecksItsArguments) {
+  tomo_rtc* out = reinterpret_cast<tomo_rtc*>(&out);  // not NULL: must be reset on failure
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, nullptr, nullptr), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_create_from_file: out: got NULL"));
+
+  EXPECT_EQ(tomo_rtc_create_from_file(nullptr, nullptr, 0, nullptr, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(out, nullptr);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "config_path_or_preset: got NULL"));
+  EXPECT_EQ(tomo_rtc_create_from_string(nullptr, nullptr, 0, nullptr, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_create_from_string: yaml: got NULL"));
+
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, -1, nullptr, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "n_overrides: got -1, expected >= 0"));
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 2, nullptr, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "overrides: got NULL"));
+  const char* overrides[] = {"frame_rate_hz=200", nullptr};
+  EXPECT_EQ(tomo_rtc_create_from_file("small", overrides, 2, nullptr, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "overrides[1]: got NULL"));
+  EXPECT_EQ(out, nullptr);
+
+  struct Case {
+    void (*set)(tomo_rtc_options&);
+    const char* message;
+  };
+  const Case cases[] = {
+      {[](tomo_rtc_options& o) { o.iterations = 0; }, "options->iterations: got 0"},
+      {[](tomo_rtc_options& o) { o.warm_start = 3; }, "options->warm_start: got 3, expected 0"},
+      {[](tomo_rtc_options& o) { o.warm_start = -1; }, "options->warm_start: got -1"},
+      {[](tomo_rtc_options& o) { o.preconditioner = 7; }, "options->preconditioner: got 7"},
+      {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
+  };
+  for (const Case& c : cases) {
+    tomo_rtc_options o;
+    tomo_rtc_default_options(&o);
+    c.set(o);
+    EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_last_create_error(), c.message));
+    EXPECT_EQ(out, nullptr);
+  }
+}
+
+TEST(CApi, ConfigurationErrorsNameTheKey) {
+  tomo_rtc* out = nullptr;
+  // An unknown preset or file.
+  EXPECT_EQ(tomo_rtc_create_from_file("no_such_preset", nullptr, 0, nullptr, &out),
+            TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "'no_such_preset'"));
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "preset name"));
+  // A misspelt key in an override.
+  const char* typo[] = {"telescope.diamter_m=3"};
+  EXPECT_EQ(tomo_rtc_create_from_file("small", typo, 1, nullptr, &out), TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "telescope.diamter_m"));
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "unknown key"));
+  // A value out of range.
+  const char* negative[] = {"frame_rate_hz=-5"};
+  EXPECT_EQ(tomo_rtc_create_from_file("small", negative, 1, nullptr, &out), TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "'frame_rate_hz': got '-5'"));
+  // A misspelt key in the YAML text itself.
+  std::string yaml = test::kSmallYaml;
+  yaml.replace(yaml.find("outer_scale_m"), std::strlen("outer_scale_m"), "outer_scal_m");
+  EXPECT_EQ(tomo_rtc_create_from_string(yaml.c_str(), nullptr, 0, nullptr, &out), TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(),
+                       "tomo_rtc_create_from_string: configuration error at "
+                       "'atmosphere.outer_scal_m'"));
+  // Not YAML at all.
+  EXPECT_EQ(tomo_rtc_create_from_string("{ [", nullptr, 0, nullptr, &out), TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "valid YAML"));
+  EXPECT_EQ(out, nullptr);
+  // The message is per thread: another thread's failure does not overwrite this one.
+  const std::string mine = tomo_last_create_error();
+  std::thread([] {
+    tomo_rtc* o = nullptr;
+    EXPECT_EQ(tomo_rtc_create_from_file("other_missing", nullptr, 0, nullptr, &o),
+              TOMO_ERR_CONFIG);
+  }).join();
+  EXPECT_EQ(mine, tomo_last_create_error());
+  // An override on a string configuration works.
+  const char* rate[] = {"frame_rate_hz=200"};
+  ASSERT_EQ(tomo_rtc_create_from_string(test::kSmallYaml, rate, 1, nullptr, &out), TOMO_OK)
+      << tomo_last_create_error();
+  tomo_rtc_destroy(out);
+}
+
+TEST(CApi, EveryCallChecksItsArguments) {
+  // A NULL handle: an argument error, the message in tomo_last_create_error.
+  float f[4] = {};
+  double d[4] = {1, 1, 1, 1};
+  EXPECT_EQ(tomo_rtc_reconstruct(nullptr, f, 4, nullptr), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_reconstruct: rtc: got NULL"));
+  EXPECT_EQ(tomo_rtc_science(nullptr, 0, f, 4), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_layers(nullptr, f, 4), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_flag_subaperture(nullptr, 0, 0), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_flag_wfs(nullptr, 0), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_update_wind(nullptr, d, d, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_update_profile(nullptr, d, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_update_noise(nullptr, d, 3), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_update_noise: rtc: got NULL"));
+  EXPECT_EQ(tomo_rtc_wind(nullptr, d, d, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_wfs_layout(nullptr, 0, nullptr, nullptr), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_science_grid(nullptr, nullptr, nullptr, nullptr, nullptr, nullptr),
+            TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_n_slopes(nullptr), 0u);
+  EXPECT_EQ(tomo_rtc_n_unknowns(nullptr), 0u);
+  EXPECT_EQ(tomo_rtc_science_size(nullptr), 0u);
+  EXPECT_EQ(tomo_rtc_n_science(nullptr), 0);
+  EXPECT_EQ(tomo_rtc_n_layers(nullptr), 0);
+  EXPECT_EQ(tomo_rtc_n_wfs(nullptr), 0);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(nullptr), "rtc: got NULL"));
+  tomo_rtc_destroy(nullptr);
+
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  tomo_rtc* r = h.rtc;
+  EXPECT_STREQ(tomo_rtc_last_error(r), "");
+  const std::size_t ns = tomo_rtc_n_slopes(r);
+  const std::string n_slopes = std::to_string(ns);
+  std::vector<float> frame = synthetic_frame(ns, 0);
+
+  EXPECT_EQ(tomo_rtc_reconstruct(r, nullptr, ns, nullptr), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "tomo_rtc_reconstruct: slopes: got NULL"));
+  EXPECT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns - 1, nullptr), TOMO_ERR_SIZE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r),
+                       "n_slopes: got " + std::to_string(ns - 1) + ", expected " + n_slopes));
+  EXPECT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns + 1, nullptr), TOMO_ERR_SIZE);
+
+  const std::size_t nn = tomo_rtc_science_size(r);
+  std::vector<float> out(tomo_rtc_n_unknowns(r));
+  EXPECT_EQ(tomo_rtc_science(r, 1, out.data(), nn), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "k: got 1, expected 0 <= k < 1"));
+  EXPECT_EQ(tomo_rtc_science(r, -1, out.data(), nn), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_science(r, 0, out.data(), nn + 1), TOMO_ERR_SIZE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "n: got " + std::to_string(nn + 1)));
+  EXPECT_EQ(tomo_rtc_science(r, 0, nullptr, nn), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "out: got NULL"));
+  EXPECT_EQ(tomo_rtc_layers(r, out.data(), out.size() - 1), TOMO_ERR_SIZE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "tomo_rtc_layers: n: got"));
+  EXPECT_EQ(tomo_rtc_layers(r, nullptr, out.size()), TOMO_ERR_ARGUMENT);
+
+  int nv = 0;
+  ASSERT_EQ(tomo_rtc_wfs_layout(r, 1, &nv, nullptr), TOMO_OK);
+  EXPECT_EQ(tomo_rtc_flag_subaperture(r, 3, 0), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "wfs: got 3, expected 0 <= wfs < 3"));
+  EXPECT_EQ(tomo_rtc_flag_subaperture(r, 1, nv), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "subap: got " + std::to_string(nv) +
+                                                   ", expected 0 <= subap < " + std::to_string(nv) +
+                                                   " (valid subapertures of WFS 1)"));
+  EXPECT_EQ(tomo_rtc_flag_subaperture(r, 0, -1), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_flag_wfs(r, -1), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "tomo_rtc_flag_wfs: wfs: got -1"));
+
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double wx[2] = {1.0, nan}, wy[2] = {0.0, 0.0};
+  EXPECT_EQ(tomo_rtc_update_wind(r, wx, wy, 3), TOMO_ERR_SIZE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "n_layers: got 3, expected 2"));
+  EXPECT_EQ(tomo_rtc_update_wind(r, nullptr, wy, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "wind_x_ms: got NULL"));
+  EXPECT_EQ(tomo_rtc_update_wind(r, wx, nullptr, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "wind_y_ms: got NULL"));
+  EXPECT_EQ(tomo_rtc_update_wind(r, wx, wy, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "wind_x_ms[1]: got nan"));
+  const double fractions[2] = {0.7, -0.3};
+  EXPECT_EQ(tomo_rtc_update_profile(r, fractions, 1), TOMO_ERR_SIZE);
+  EXPECT_EQ(tomo_rtc_update_profile(r, nullptr, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(tomo_rtc_update_profile(r, fractions, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "cn2_fractions[1]: got -0.3, expected"));
+  const double sigma[3] = {1e-7, 0.0, 1e-7};
+  EXPECT_EQ(tomo_rtc_update_noise(r, sigma, 2), TOMO_ERR_SIZE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "n_wfs: got 2, expected 3"));
+  EXPECT_EQ(tomo_rtc_update_noise(r, sigma, 3), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "sigma_rad[1]: got 0"));
+  double gx[2], gy[2];
+  EXPECT_EQ(tomo_rtc_wind(r, gx, gy, 1), TOMO_ERR_SIZE);
+  EXPECT_EQ(tomo_rtc_wind(r, gx, nullptr, 2), TOMO_ERR_ARGUMENT);
+
+  // None of the failures changed anything: the first frame is frame 0, with no update.
+  tomo_frame_status st;
+  ASSERT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.frame, 0u);
+  EXPECT_EQ(st.model_updated, 0);
+  EXPECT_EQ(st.flagged_subapertures, 0);
+  // Successful calls leave the last message in place.
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "tomo_rtc_wind: wind_y_ms: got NULL"));
+}
+
+TEST(CApi, ErrorNames) {
+  EXPECT_STREQ(tomo_error_name(TOMO_OK), "TOMO_OK");
+  EXPECT_STREQ(tomo_error_name(TOMO_ERR_CONFIG), "TOMO_ERR_CONFIG");
+  EXPECT_STREQ(tomo_error_name(TOMO_ERR_SIZE), "TOMO_ERR_SIZE");
+  EXPECT_STREQ(tomo_error_name(TOMO_ERR_INTERNAL), "TOMO_ERR_INTERNAL");
+  EXPECT_STREQ(tomo_error_name(99), "unknown");
+  for (PcgStatus s : {PcgStatus::kConverged, PcgStatus::kIterationLimit, PcgStatus::kBreakdown,
+                      PcgStatus::kNonFinite})
+    EXPECT_STREQ(tomo_solver_status_name(int(s)), to_string(s));
+}
+
+// The C handle and a Reconstructor<float> built from the same geometry and options, given the
+// same frames, flags (NaN slopes included) and updates, agree bit for bit.
+TEST(CApi, BitIdenticalToReconstructorFloat) {
+  const SystemGeometry g = load_config("small");
+  struct Combo {
+    int warm, pre;
+  };
+  for (const Combo c : {Combo{2, 0}, Combo{1, 1}, Combo{0, 2}}) {
+    tomo_rtc_options co;
+    tomo_rtc_default_options(&co);
+    co.warm_start = c.warm;
+    co.preconditioner = c.pre;
+    co.iterations = 3;
+    co.threads = 2;
+    ReconstructorOptions ro;
+    ro.warm_start =
+        std::array{WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected}[c.warm];
+    ro.preconditioner = std::array{PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
+                                   PreconditionerKind::kIdentity}[c.pre];
+    ro.iterations = 3;
+    ro.threads = 2;
+    Handle h("small", &co);
+    ASSERT_NE(h.rtc, nullptr);
+    Reconstructor<float> ref(g, ro);
+    const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+    for (int k = 0; k < 12; ++k) {
+      std::vector<float> frame = synthetic_frame(ns, k);
+      if (k % 4 == 1) frame[std::size_t(k)] = std::numeric_limits<float>::quiet_NaN();
+      if (k == 5) {
+        ASSERT_EQ(tomo_rtc_flag_wfs(h.rtc, 2), TOMO_OK);
+        ref.flag_wfs(2);
+      }
+      if (k == 6) {
+        ASSERT_EQ(tomo_rtc_flag_subaperture(h.rtc, 1, 3), TOMO_OK);
+        ref.flag_subaperture(1, 3);
+      }
+      if (k == 7) {
+        const double wx[2] = {2.0, -4.0}, wy[2] = {1.0, -3.0};
+        ASSERT_EQ(tomo_rtc_update_wind(h.rtc, wx, wy, 2), TOMO_OK) << tomo_rtc_last_error(h.rtc);
+        ref.update_wind({2.0, -4.0}, {1.0, -3.0});
+      }
+      if (k == 9) {
+        const double f[2] = {0.5, 0.5}, s[3] = {2e-7, 1e-7, 3e-7};
+        ASSERT_EQ(tomo_rtc_update_profile(h.rtc, f, 2), TOMO_OK);
+        ASSERT_EQ(tomo_rtc_update_noise(h.rtc, s, 3), TOMO_OK);
+        ref.update_profile({0.5, 0.5});
+        ref.update_noise({2e-7, 1e-7, 3e-7});
+      }
+      tomo_frame_status cs;
+      ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &cs), TOMO_OK);
+      const FrameStatus rs =
+          ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
+      EXPECT_EQ(cs.frame, rs.frame);
+      EXPECT_EQ(cs.solver, int(rs.solver));
+      EXPECT_EQ(cs.iterations, rs.iterations);
+      EXPECT_EQ(cs.offsets_used, rs.offsets_used);
+      EXPECT_EQ(cs.nonfinite_subapertures, rs.nonfinite_subapertures);
+      EXPECT_EQ(cs.flagged_subapertures, rs.flagged_subapertures);
+      EXPECT_EQ(cs.flagged_wfs, rs.flagged_wfs);
+      EXPECT_EQ(cs.model_updated, rs.model_updated ? 1 : 0);
+      ASSERT_TRUE(same_bits(layers(h.rtc), as_vector(ref.layers())))
+          << "frame " << k << " warm " << c.warm << " pre " << c.pre;
+      ASSERT_TRUE(same_bits(science(h.rtc, 0), as_vector(ref.science(0)))) << "frame " << k;
+    }
+  }
+}
+
+TEST(CApi, NonFiniteSlopesAreRejectedLikeFlaggedOnes) {
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.threads = 2;
+  Handle bad("small", &o), clean("small", &o);
+  ASSERT_NE(bad.rtc, nullptr);
+  ASSERT_NE(clean.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(bad.rtc);
+  int nv0 = 0;
+  std::size_t first2 = 0;
+  ASSERT_EQ(tomo_rtc_wfs_layout(bad.rtc, 0, &nv0, nullptr), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_wfs_layout(bad.rtc, 2, nullptr, &first2), TOMO_OK);
+  for (int k = 0; k < 8; ++k) {
+    const std::vector<float> frame = synthetic_frame(ns, k);
+    std::vector<float> poisoned = frame;
+    poisoned[2] = std::numeric_limits<float>::quiet_NaN();  // x slope of WFS 0, subap 2
+    poisoned[std::size_t(nv0) + 5] = std::numeric_limits<float>::infinity();  // y, subap 5
+    poisoned[first2 + 1] = -std::numeric_limits<float>::infinity();  // WFS 2, subap 1
+    tomo_frame_status st;
+    ASSERT_EQ(tomo_rtc_reconstruct(bad.rtc, poisoned.data(), ns, &st), TOMO_OK);
+    EXPECT_EQ(st.nonfinite_subapertures, 3);
+    EXPECT_EQ(st.flagged_subapertures, 0);
+    ASSERT_EQ(tomo_rtc_flag_subaperture(clean.rtc, 0, 2), TOMO_OK);
+    ASSERT_EQ(tomo_rtc_flag_subaperture(clean.rtc, 0, 5), TOMO_OK);
+    ASSERT_EQ(tomo_rtc_flag_subaperture(clean.rtc, 2, 1), TOMO_OK);
+    tomo_frame_status cs;
+    ASSERT_EQ(tomo_rtc_reconstruct(clean.rtc, frame.data(), ns, &cs), TOMO_OK);
+    EXPECT_EQ(cs.flagged_subapertures, 3);
+    EXPECT_EQ(cs.nonfinite_subapertures, 0);
+    const std::vector<float> x = layers(bad.rtc);
+    for (float v : x) ASSERT_TRUE(std::isfinite(v));
+    for (float v : science(bad.rtc, 0)) ASSERT_TRUE(std::isfinite(v));
+    EXPECT_TRUE(same_bits(x, layers(clean.rtc)));
+  }
+  // An all-NaN frame: every subaperture rejected, the outputs stay finite.
+  const std::vector<float> nan(ns, std::numeric_limits<float>::quiet_NaN());
+  tomo_frame_status st;
+  ASSERT_EQ(tomo_rtc_reconstruct(bad.rtc, nan.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(std::size_t(st.nonfinite_subapertures), ns / 2);
+  for (float v : layers(bad.rtc)) ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST(CApi, FlaggedWfsCountsAndLastsOneFrame) {
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  int nv1 = 0;
+  ASSERT_EQ(tomo_rtc_wfs_layout(h.rtc, 1, &nv1, nullptr), TOMO_OK);
+  const std::vector<float> frame = synthetic_frame(ns, 0);
+  ASSERT_EQ(tomo_rtc_flag_wfs(h.rtc, 1), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_flag_subaperture(h.rtc, 0, 0), TOMO_OK);
+  tomo_frame_status st;
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.flagged_wfs, 1);
+  EXPECT_EQ(st.flagged_subapertures, nv1 + 1);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);  // NULL status
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.frame, 2u);
+  EXPECT_EQ(st.flagged_wfs, 0);
+  EXPECT_EQ(st.flagged_subapertures, 0);
+}
+
+TEST(CApi, UpdatesTakeEffectAtTheNextFrame) {
+  const SystemGeometry g = load_config("small");
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  const std::vector<float> frame = synthetic_frame(ns, 1);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
+  double wx[2], wy[2];
+  ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
+  EXPECT_EQ(wx[0], g.layers[0].wind_x_ms);
+  EXPECT_EQ(wy[1], g.layers[1].wind_y_ms);
+
+  const double nx[2] = {1.0, -2.0}, ny[2] = {0.5, 3.0};
+  ASSERT_EQ(tomo_rtc_update_wind(h.rtc, nx, ny, 2), TOMO_OK) << tomo_rtc_last_error(h.rtc);
+  ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
+  EXPECT_EQ(wx[0], g.layers[0].wind_x_ms);  // not yet
+  tomo_frame_status st;
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.model_updated, 1);
+  ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
+  EXPECT_EQ(wx[0], 1.0);
+  EXPECT_EQ(wy[1], 3.0);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.model_updated, 0);
+
+  const double f[2] = {0.4, 0.6}, s[3] = {2e-7, 2e-7, 3e-7};
+  ASSERT_EQ(tomo_rtc_update_profile(h.rtc, f, 2), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_update_noise(h.rtc, s, 3), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.model_updated, 1);
+
+  // A wind whose footprints leave the grids is refused, names why, and changes nothing.
+  const double far[2] = {500.0, 0.0}, zero[2] = {0.0, 0.0};
+  EXPECT_EQ(tomo_rtc_update_wind(h.rtc, far, zero, 2), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "tomo_rtc_update_wind: "));
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "footprint"));
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.model_updated, 0);
+  ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
+  EXPECT_EQ(wx[0], 1.0);
+}
+
+// Updates from two threads at once are applied one after the other (neither is lost), while
+// the real-time thread keeps reconstructing.
+TEST(CApi, ConcurrentUpdatesAreAllApplied) {
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.warm_start = 0;  // cold starts: once the history is refilled, the state is the inputs'
+  o.threads = 1;
+  Handle h("small", &o);
+  ASSERT_NE(h.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  const double wx[2] = {1.0, -2.0}, wy[2] = {0.5, 3.0}, sigma[3] = {2e-7, 1e-7, 3e-7};
+  int wind_failures = 0, noise_failures = 0;
+  std::thread wind([&] {
+    for (int i = 0; i < 4; ++i) wind_failures += tomo_rtc_update_wind(h.rtc, wx, wy, 2) != 0;
+  });
+  std::thread noise([&] {
+    for (int i = 0; i < 4; ++i) noise_failures += tomo_rtc_update_noise(h.rtc, sigma, 3) != 0;
+  });
+  for (int k = 0; k < 20; ++k) {
+    const std::vector<float> frame = synthetic_frame(ns, k);
+    ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
+  }
+  wind.join();
+  noise.join();
+  EXPECT_EQ(wind_failures, 0);
+  EXPECT_EQ(noise_failures, 0);
+
+  // The reference: both changes in the geometry from the start (same grids, as update keeps).
+  SystemGeometry g = load_config("small");
+  for (int l = 0; l < 2; ++l) {
+    g.layers[std::size_t(l)].wind_x_ms = wx[l];
+    g.layers[std::size_t(l)].wind_y_ms = wy[l];
+  }
+  for (int w = 0; w < 3; ++w) g.wfs[std::size_t(w)].noise.sigma_rad = sigma[w];
+  ReconstructorOptions ro;
+  ro.warm_start = WarmStart::kNone;
+  ro.threads = 1;
+  Reconstructor<float> ref(g, ro);
+  // Enough frames to refill the history (offsets {0, 3}): then only the model can differ.
+  for (int k = 100; k < 106; ++k) {
+    const std::vector<float> frame = synthetic_frame(ns, k);
+    ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
+    ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
+  }
+  double gx[2], gy[2];
+  ASSERT_EQ(tomo_rtc_wind(h.rtc, gx, gy, 2), TOMO_OK);
+  EXPECT_EQ(gx[1], -2.0);
+  EXPECT_EQ(gy[1], 3.0);
+  EXPECT_TRUE(same_bits(layers(h.rtc), as_vector(ref.layers())));
+}
+
+// The real-time calls allocate nothing, their failures (and the messages) included.
+TEST(CApi, RealTimeCallsAllocateNothing) {
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.threads = 2;
+  Handle h("small", &o);
+  ASSERT_NE(h.rtc, nullptr);
+  tomo_rtc* r = h.rtc;
+  const std::size_t ns = tomo_rtc_n_slopes(r), nn = tomo_rtc_science_size(r);
+  std::vector<std::vector<float>> frames;
+  for (int k = 0; k < 8; ++k) frames.push_back(synthetic_frame(ns, k));
+  frames[3][5] = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> huge(ns, 3e38f);
+  std::vector<float> out(tomo_rtc_n_unknowns(r)), sci(nn);
+  tomo_frame_status st;
+  for (int k = 0; k < 5; ++k) tomo_rtc_reconstruct(r, frames[std::size_t(k)].data(), ns, &st);
+  const std::size_t before = test::allocation_count();
+  int failures = 0;
+  for (int k = 0; k < 200; ++k) {
+    if (k % 7 == 0) failures += tomo_rtc_flag_subaperture(r, 0, 1) != TOMO_OK;
+    if (k % 13 == 0) failures += tomo_rtc_flag_wfs(r, 2) != TOMO_OK;
+    failures += tomo_rtc_reconstruct(r, frames[std::size_t(k) % frames.size()].data(), ns, &st) !=
+                TOMO_OK;
+    failures += tomo_rtc_science(r, 0, sci.data(), nn) != TOMO_OK;
+    failures += tomo_rtc_layers(r, out.data(), out.size()) != TOMO_OK;
+  }
+  // Refused calls and a failing solve, with their messages.
+  const int short_frame = tomo_rtc_reconstruct(r, frames[0].data(), ns - 1, &st);
+  const int no_frame = tomo_rtc_reconstruct(r, nullptr, ns, &st);
+  const int bad_wfs = tomo_rtc_flag_wfs(r, 9);
+  const int bad_k = tomo_rtc_science(r, 4, sci.data(), nn);
+  const int solver = tomo_rtc_reconstruct(r, huge.data(), ns, &st);
+  const char* message = tomo_rtc_last_error(r);
+  const std::size_t allocations = test::allocation_count() - before;
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_EQ(failures, 0);
+  EXPECT_EQ(short_frame, TOMO_ERR_SIZE);
+  EXPECT_EQ(no_frame, TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(bad_wfs, TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(bad_k, TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(solver, TOMO_ERR_SOLVER);
+  EXPECT_TRUE(Contains(message, "the solver ended in non_finite"));
+}
+
+// A frame whose right-hand side overflows float: the solver reports a non-finite value,
+// the call returns TOMO_ERR_SOLVER with the status filled, and the solution is kept.
+TEST(CApi, SolverFailureKeepsThePreviousSolution) {
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  const std::vector<float> frame = synthetic_frame(ns, 3);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
+  const std::vector<float> before = layers(h.rtc);
+  const std::vector<float> huge(ns, 3e38f);
+  tomo_frame_status st;
+  EXPECT_EQ(tomo_rtc_reconstruct(h.rtc, huge.data(), ns, &st), TOMO_ERR_SOLVER);
+  EXPECT_EQ(st.frame, 1u);
+  EXPECT_EQ(st.solver, TOMO_SOLVER_NONFINITE);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "frame 1: the solver ended in non_finite"));
+  EXPECT_TRUE(same_bits(layers(h.rtc), before));
+}
+
+}  // namespace
+}  // namespace tomo
