@@ -46,7 +46,7 @@ struct Reconstructor<T>::Model {
   std::unique_ptr<FourierPreconditioner<T>> fourier;
   std::unique_ptr<JacobiPreconditioner<T>> jacobi;
   IdentityPreconditioner<T> identity;
-  Advection<T> advection;
+  Advection<T> advection;  // keeps the accumulated sub-cell displacement between frames
   std::vector<RayTrace<T>> science;
 };
 
@@ -107,6 +107,7 @@ void Reconstructor<T>::flag_wfs(int wfs) noexcept {
 template <class T>
 void Reconstructor<T>::reset() noexcept {
   start_ = frames_;
+  model_->advection.reset();
   x_.setZero();
   history_.setZero();
   std::fill(keep_.begin(), keep_.end(), 0);

@@ -41,7 +41,7 @@ const char* to_string(PreconditionerKind p);
 
 struct ReconstructorOptions {
   int iterations = 2;  // PCG iterations per frame (fixed count)
-  WarmStart warm_start = WarmStart::kAdvected;
+  WarmStart warm_start = WarmStart::kPrevious;  // measured best at ELT scale (docs/solver.md)
   PreconditionerKind preconditioner = PreconditionerKind::kFourier;
   int threads = 0;  // 0: OpenMP's default
   FourierOptions fourier;

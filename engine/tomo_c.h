@@ -73,7 +73,7 @@ const char* tomo_solver_status_name(int solver);
 /* Reconstructor options (tomo::ReconstructorOptions). */
 typedef struct tomo_rtc_options {
   int iterations;      /* PCG iterations per frame, fixed count, >= 1 (default 2) */
-  int warm_start;      /* 0 none, 1 previous solution, 2 previous advected by the wind (default) */
+  int warm_start;      /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
   int threads;         /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
 } tomo_rtc_options;

@@ -1,5 +1,6 @@
 #include "engine/warm_start.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace tomo {
@@ -20,34 +21,40 @@ Advection<T>::Advection(const SystemGeometry& g) {
     LayerShift s;
     s.grid = g.grids[l];
     s.offset = g.layer_offset(l);
-    // Source position in grid units: (i, j) - v dt / dx.
-    const double ux = -g.layers[l].wind_x_ms * dt / s.grid.dx;
-    const double uy = -g.layers[l].wind_y_ms * dt / s.grid.dx;
-    s.di = static_cast<int>(std::floor(ux));
-    s.dj = static_cast<int>(std::floor(uy));
-    s.fx = static_cast<T>(ux - s.di);
-    s.fy = static_cast<T>(uy - s.dj);
+    s.ux = -g.layers[l].wind_x_ms * dt / s.grid.dx;
+    s.uy = -g.layers[l].wind_y_ms * dt / s.grid.dx;
     layers_.push_back(s);
   }
 }
 
 template <class T>
-void Advection<T>::apply(const T* in, T* out) const noexcept {
-  for (const LayerShift& s : layers_) {
+void Advection<T>::reset() noexcept {
+  for (LayerShift& s : layers_) s.ax = s.ay = 0.0;
+}
+
+template <class T>
+void Advection<T>::apply(const T* in, T* out) noexcept {
+  for (LayerShift& s : layers_) {
+    s.ax += s.ux;
+    s.ay += s.uy;
+    const int di = static_cast<int>(std::lround(s.ax));
+    const int dj = static_cast<int>(std::lround(s.ay));
+    s.ax -= di;
+    s.ay -= dj;
+    // out(i, j) = in(i + di, j + dj), zero outside.
     const int nx = s.grid.nx, ny = s.grid.ny;
     const T* src = in + s.offset;
     T* dst = out + s.offset;
-    auto at = [&](int i, int j) -> T {
-      return (i < 0 || j < 0 || i >= nx || j >= ny) ? T(0) : src[Index(j) * nx + i];
-    };
-    const T w00 = (1 - s.fx) * (1 - s.fy), w10 = s.fx * (1 - s.fy), w01 = (1 - s.fx) * s.fy,
-            w11 = s.fx * s.fy;
     for (int j = 0; j < ny; ++j) {
-      const int j0 = j + s.dj;
+      T* row = dst + Index(j) * nx;
+      const int js = j + dj;
+      if (js < 0 || js >= ny) {
+        std::fill(row, row + nx, T(0));
+        continue;
+      }
       for (int i = 0; i < nx; ++i) {
-        const int i0 = i + s.di;
-        dst[Index(j) * nx + i] = w00 * at(i0, j0) + w10 * at(i0 + 1, j0) + w01 * at(i0, j0 + 1) +
-                                 w11 * at(i0 + 1, j0 + 1);
+        const int is = i + di;
+        row[i] = (is < 0 || is >= nx) ? T(0) : src[Index(js) * nx + is];
       }
     }
   }

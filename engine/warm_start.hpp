@@ -3,8 +3,13 @@
 //   kNone:     x0 = 0
 //   kPrevious: x0 = the previous frame's solution
 //   kAdvected: x0 = the previous solution moved by each layer's wind over one frame:
-//              frozen flow phi(X, t + dt) = phi(X - v dt, t), so
-//              x0_l(X) = x_l(X - v_l dt), bilinear, zero where X - v_l dt leaves the grid.
+//              frozen flow phi(X, t + dt) = phi(X - v dt, t), so x0_l(X) = x_l(X - v_l dt).
+//              The shift is applied in whole grid cells: the displacement -v dt / dx is
+//              accumulated frame after frame and the estimate moves by one cell whenever the
+//              accumulated displacement passes half a cell. A sub-cell (bilinear) shift every
+//              frame would low-pass the estimate by up to |1 - 2 f| per frame at Nyquist
+//              (f = v dt / dx, 0.09 for 33 m/s at 800 Hz on 0.46 m cells), which the few
+//              iterations per frame then have to undo. Cells shifted in from outside are 0.
 #pragma once
 
 #include <vector>
@@ -22,15 +27,18 @@ template <class T>
 class Advection {
  public:
   explicit Advection(const SystemGeometry& g);
-  // out = advected in (out must not alias in). Allocates nothing.
-  void apply(const T* in, T* out) const noexcept;
+  // out = advected in (out must not alias in); advances the accumulated displacement by one
+  // frame. Allocates nothing.
+  void apply(const T* in, T* out) noexcept;
+  // Forgets the accumulated sub-cell displacement.
+  void reset() noexcept;
 
  private:
   struct LayerShift {
     Grid grid;
     Index offset = 0;
-    int di = 0, dj = 0;  // integer part of the source displacement -v dt / dx (floor)
-    T fx = 0, fy = 0;    // fractional part
+    double ux = 0, uy = 0;    // source displacement per frame, cells: -v dt / dx
+    double ax = 0, ay = 0;    // accumulated displacement not yet applied, cells
   };
   std::vector<LayerShift> layers_;
 };

@@ -19,8 +19,8 @@ for config in elt_8lgs_narrow elt_8lgs_wide; do
     dt='[0.05]'
     [ "$steps" = single ] && dt='[]'
     build/release/bin/tomo converge "$config" --set "time_offsets.dt_s=$dt" --set "name=$name" \
-      --frames 40 --burn-in 20 --cold-frames 3 --cold-iterations 40 --warm-max-fd 6 \
-      --warm-max 12 --tolerance 1e-5 --out "$out/converge" --json "$@" > "$out/converge_$name.json"
+      --frames 30 --burn-in 15 --cold-frames 2 --cold-iterations 30 --warm-max-fd 5 \
+      --warm-max 8 --tolerance 1e-5 --out "$out/converge" --json "$@" > "$out/converge_$name.json"
     for kind in cold warm; do
       csv="$out/converge/${name}_$kind.csv"
       if [ "$kind" = cold ]; then

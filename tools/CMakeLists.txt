@@ -4,10 +4,11 @@ find_package(nlohmann_json REQUIRED)
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).
 file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
 add_executable(tomo ${TOMO_SUBCOMMANDS})
-target_link_libraries(tomo PRIVATE tomo_engine tomo_sim CLI11::CLI11 nlohmann_json::nlohmann_json
-                      tomo_warnings)
+target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_alloc_counter CLI11::CLI11
+                      nlohmann_json::nlohmann_json tomo_warnings)
 
 # rtc_example: a C99 program driving the reconstructor through the C interface.
 add_executable(rtc_example c_example/rtc_example.c)
 set_target_properties(rtc_example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(rtc_example PRIVATE tomo_c m tomo_warnings)
+target_link_libraries(tomo PRIVATE tomo_analytic)

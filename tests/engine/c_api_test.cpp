@@ -16,7 +16,7 @@
 
 #include "engine/config.hpp"
 #include "engine/reconstructor.hpp"
-#include "tests/support/alloc_counter.hpp"
+#include "engine/alloc_counter.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo {
@@ -76,7 +76,7 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   tomo_rtc_default_options(&o);
   const ReconstructorOptions d;
   EXPECT_EQ(o.iterations, d.iterations);
-  EXPECT_EQ(o.warm_start, 2);      // advected
+  EXPECT_EQ(o.warm_start, 1);      // previous
   EXPECT_EQ(o.preconditioner, 0);  // fd
   EXPECT_EQ(o.threads, d.threads);
   tomo_rtc_default_options(nullptr);  // no-op
@@ -547,7 +547,7 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
   std::vector<float> out(tomo_rtc_n_unknowns(r)), sci(nn);
   tomo_frame_status st;
   for (int k = 0; k < 5; ++k) tomo_rtc_reconstruct(r, frames[std::size_t(k)].data(), ns, &st);
-  const std::size_t before = test::allocation_count();
+  const std::size_t before = allocation_count();
   int failures = 0;
   for (int k = 0; k < 200; ++k) {
     if (k % 7 == 0) failures += tomo_rtc_flag_subaperture(r, 0, 1) != TOMO_OK;
@@ -564,7 +564,7 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
   const int bad_k = tomo_rtc_science(r, 4, sci.data(), nn);
   const int solver = tomo_rtc_reconstruct(r, huge.data(), ns, &st);
   const char* message = tomo_rtc_last_error(r);
-  const std::size_t allocations = test::allocation_count() - before;
+  const std::size_t allocations = allocation_count() - before;
   EXPECT_EQ(allocations, 0u);
   EXPECT_EQ(failures, 0);
   EXPECT_EQ(short_frame, TOMO_ERR_SIZE);

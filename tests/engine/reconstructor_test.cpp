@@ -13,7 +13,7 @@
 #include "operators/normal_operator.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
-#include "tests/support/alloc_counter.hpp"
+#include "engine/alloc_counter.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo {
@@ -47,13 +47,13 @@ TEST(Reconstructor, AllocatesNothingPerFrame) {
       Reconstructor<float> rec(g, o);
       const auto frames = telemetry<float>(g, 20);
       for (int k = 0; k < 5; ++k) rec.reconstruct(frames[k]);  // threads and caches warm
-      const std::size_t before = test::allocation_count();
+      const std::size_t before = allocation_count();
       for (int k = 0; k < 1000; ++k) {
         if (k % 7 == 0) rec.flag_subaperture(0, 1);
         if (k % 13 == 0) rec.flag_wfs(2);
         rec.reconstruct(frames[k % frames.size()]);
       }
-      EXPECT_EQ(test::allocation_count() - before, 0u)
+      EXPECT_EQ(allocation_count() - before, 0u)
           << to_string(p) << " " << to_string(w);
     }
   }

@@ -1,5 +1,5 @@
 // Replaces the global allocation functions with counting ones (malloc underneath).
-#include "tests/support/alloc_counter.hpp"
+#include "engine/alloc_counter.hpp"
 
 #include <atomic>
 #include <cstdlib>
@@ -21,9 +21,9 @@ void* counted_aligned(std::size_t n, std::size_t a) {
 }
 }  // namespace
 
-namespace tomo::test {
+namespace tomo {
 std::size_t allocation_count() noexcept { return g_count.load(std::memory_order_relaxed); }
-}  // namespace tomo::test
+}  // namespace tomo
 
 void* operator new(std::size_t n) { return counted(n); }
 void* operator new[](std::size_t n) { return counted(n); }

@@ -1,0 +1,224 @@
+// tomo run: the real-time reconstructor on frozen-flow telemetry, frame after frame, with the
+// latency distribution, the allocations per frame and the accuracy against the converged
+// solution.
+//
+// The telemetry is simulated once for --telemetry-frames frames (default 200) and replayed
+// cyclically: the latency does not depend on the data (a fixed iteration count), and the
+// accuracy is measured on the simulated frames, in a separate pass after the timed one.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <numeric>
+
+#include "engine/alloc_counter.hpp"
+#include "engine/pcg_solver.hpp"
+#include "engine/reconstructor.hpp"
+#include "operators/normal_operator.hpp"
+#include "preconditioners/fourier.hpp"
+#include "tools/tomo/command.hpp"
+#include "tools/tomo/study.hpp"
+
+namespace tomo::cli {
+namespace {
+
+struct RunOptions {
+  CommonOptions common;
+  int frames = 2000;
+  int telemetry_frames = 200;
+  int threads = 0;
+  int iterations = 2;
+  std::string warm = "previous";
+  std::string preconditioner = "fd";
+  std::string precision = "float";
+  int accuracy_every = 20;  // converged reference every this many frames of the first pass
+  std::uint64_t seed = 1;
+  int sim_oversampling = 2;
+};
+
+double percentile(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  const double pos = p * double(v.size() - 1);
+  const auto i = static_cast<std::size_t>(pos);
+  const double f = pos - double(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
+}
+
+template <class T>
+ReconstructorOptions reconstructor_options(const RunOptions& o) {
+  ReconstructorOptions ro;
+  ro.iterations = o.iterations;
+  ro.threads = o.threads;
+  ro.warm_start = o.warm == "cold"       ? WarmStart::kNone
+                  : o.warm == "previous" ? WarmStart::kPrevious
+                                         : WarmStart::kAdvected;
+  ro.preconditioner = o.preconditioner == "jacobi" ? PreconditionerKind::kJacobi
+                      : o.preconditioner == "none" ? PreconditionerKind::kIdentity
+                                                   : PreconditionerKind::kFourier;
+  return ro;
+}
+
+// Median latency (ms) of `n` frames of a reconstructor, and every latency in `all`.
+template <class T>
+double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int n,
+                   std::vector<double>* all, std::size_t* allocations) {
+  std::vector<double> lat;
+  lat.reserve(std::size_t(n));
+  const std::size_t a0 = allocation_count();
+  for (int k = 0; k < n; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    rec.reconstruct(frames[std::size_t(k) % frames.size()]);
+    lat.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  if (allocations != nullptr) *allocations = allocation_count() - a0;
+  const double median = percentile(lat, 0.5);
+  if (all != nullptr) *all = std::move(lat);
+  return median;
+}
+
+template <class T>
+nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Telemetry& tel) {
+  const ReconstructorOptions ro = reconstructor_options<T>(o);
+  std::vector<Vec<T>> frames;
+  for (const auto& s : tel.slopes) frames.push_back(s.template cast<T>());
+  nlohmann::json j;
+
+  // 1. Latency: nothing but reconstruct() in the loop. The first frames (threads starting,
+  //    caches) are run before the timed ones and before the allocation count.
+  const auto t_build = std::chrono::steady_clock::now();
+  Reconstructor<T> rec(g, ro);
+  j["build_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_build).count();
+  const int warm_up = std::min(10, int(frames.size()));
+  for (int k = 0; k < warm_up; ++k) rec.reconstruct(frames[std::size_t(k)]);
+  std::vector<double> latency;
+  std::size_t allocations = 0;
+  time_frames(rec, frames, o.frames, &latency, &allocations);
+  j["latency_ms"] = {{"median", percentile(latency, 0.5)},
+                     {"p99", percentile(latency, 0.99)},
+                     {"p999", percentile(latency, 0.999)},
+                     {"max", *std::max_element(latency.begin(), latency.end())},
+                     {"mean", std::accumulate(latency.begin(), latency.end(), 0.0) /
+                                  double(latency.size())}};
+  j["allocations_per_frame"] = double(allocations) / o.frames;
+
+  // 2. One iteration's cost: the same frames with 4 more iterations each.
+  {
+    ReconstructorOptions more = ro;
+    more.iterations = ro.iterations + 4;
+    Reconstructor<T> base(g, ro), plus(g, more);
+    const int n = std::min(o.frames, 200);
+    const double m0 = time_frames(base, frames, n, nullptr, nullptr);
+    const double m1 = time_frames(plus, frames, n, nullptr, nullptr);
+    j["iteration_ms"] = (m1 - m0) / 4.0;
+  }
+
+  // 3. Accuracy, on a fresh reconstructor over the simulated frames (its outputs are those of
+  //    the timed run: same inputs, same threads): against the converged solution (double,
+  //    FDPCG to 1e-6, warm-started from the previous reference) and against the truth.
+  Reconstructor<T> acc(g, ro);
+  const NormalOperator<double> a(g, o.threads);
+  const FourierPreconditioner<double> fd(g, {.threads = o.threads});
+  std::vector<RayTrace<double>> rays;
+  for (const Direction& d : g.science) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
+  const PupilMetric metric(g, tel.nodes);
+  PcgWorkspace<double> ws(a.cols());
+  Eigen::VectorXd x_ref = Eigen::VectorXd::Zero(a.cols()), b(a.cols()), p(tel.nodes.size());
+  const int first = g.offsets_frames.back() + 10;
+  double err2 = 0, ref2 = 0, rt_truth2 = 0, conv_truth2 = 0;
+  int evaluated = 0;
+  for (int k = 0; k < int(frames.size()); ++k) {
+    acc.reconstruct(frames[std::size_t(k)]);
+    if (k < first || (k - first) % o.accuracy_every != 0) continue;
+    a.rhs(stacked_slopes(g, tel, k), b);
+    PcgOptions po;
+    po.rel_tolerance = 1e-6;
+    po.max_iterations = 3000;
+    solve_pcg(a, fd, b, x_ref, ws, po);
+    for (int d = 0; d < int(rays.size()); ++d) {
+      rays[d].apply(x_ref, p);
+      const double e = metric.rms_nm_diff(acc.science(d), p), r = metric.rms_nm(p);
+      const double et = metric.rms_nm_diff(acc.science(d), tel.science[k][d]);
+      const double ct = metric.rms_nm_diff(p, tel.science[k][d]);
+      err2 += e * e;
+      ref2 += r * r;
+      rt_truth2 += et * et;
+      conv_truth2 += ct * ct;
+      ++evaluated;
+    }
+  }
+  const double m = std::max(1, evaluated);
+  j["error_rel_converged"] = ref2 > 0 ? std::sqrt(err2 / ref2) : 0.0;
+  j["error_vs_truth_nm"] = {{"realtime", std::sqrt(rt_truth2 / m)},
+                            {"converged", std::sqrt(conv_truth2 / m)}};
+  j["accuracy_evaluations"] = evaluated;
+  j["iterations_per_frame"] = o.iterations;
+  j["frames"] = o.frames;
+  j["precision"] = sizeof(T) == 4 ? "float" : "double";
+  return j;
+}
+
+int run_run(const RunOptions& o) {
+  const SystemGeometry g = o.common.load();
+  const int n_tel = std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every);
+  const Telemetry tel(g, n_tel, o.seed, o.sim_oversampling);
+  nlohmann::json j = o.precision == "double" ? run_frames<double>(o, g, tel)
+                                             : run_frames<float>(o, g, tel);
+  j["config"] = g.name;
+  j["n_unknowns"] = g.n_unknowns();
+  j["n_slopes"] = g.n_slopes();
+  j["time_offsets_frames"] = g.offsets_frames;
+  j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
+  j["warm_start"] = o.warm;
+  j["preconditioner"] = o.preconditioner;
+  j["telemetry_frames"] = n_tel;
+  j["frame_budget_ms"] = 1e3 / g.frame_rate_hz;
+  if (o.common.json) {
+    print_json(j);
+    return 0;
+  }
+  const auto& l = j["latency_ms"];
+  std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name.c_str(), g.n_unknowns(),
+              g.n_slopes());
+  for (int f : g.offsets_frames) std::printf(" %d", f);
+  std::printf(" frames\n%s, %d thread(s), %s preconditioner, %s warm start, %d iterations/frame\n",
+              o.precision.c_str(), j["threads"].get<int>(), o.preconditioner.c_str(),
+              o.warm.c_str(), o.iterations);
+  std::printf("latency over %d frames [ms]: median %.3f  p99 %.3f  p99.9 %.3f  max %.3f"
+              "  (budget %.3f)\n",
+              o.frames, l["median"].get<double>(), l["p99"].get<double>(),
+              l["p999"].get<double>(), l["max"].get<double>(), 1e3 / g.frame_rate_hz);
+  std::printf("one iteration: %.3f ms; allocations per frame: %g\n",
+              j["iteration_ms"].get<double>(), j["allocations_per_frame"].get<double>());
+  std::printf("science error vs converged: %.1f %%; vs truth %.1f nm (converged %.1f nm)\n",
+              100 * j["error_rel_converged"].get<double>(),
+              j["error_vs_truth_nm"]["realtime"].get<double>(),
+              j["error_vs_truth_nm"]["converged"].get<double>());
+  return 0;
+}
+
+void add_run(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<RunOptions>();
+  CLI::App* sub = app.add_subcommand("run", "run the real-time reconstructor on simulated telemetry");
+  o->common.add_to(*sub);
+  sub->add_option("--frames", o->frames, "frames to reconstruct")->check(CLI::PositiveNumber);
+  sub->add_option("--telemetry-frames", o->telemetry_frames, "frames simulated (replayed cyclically)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--iterations", o->iterations, "PCG iterations per frame")->check(CLI::PositiveNumber);
+  sub->add_option("--warm-start", o->warm, "cold, previous or advected")
+      ->check(CLI::IsMember({"cold", "previous", "advected"}));
+  sub->add_option("--preconditioner", o->preconditioner, "fd, jacobi or none")
+      ->check(CLI::IsMember({"fd", "jacobi", "none"}));
+  sub->add_option("--precision", o->precision, "float or double")
+      ->check(CLI::IsMember({"float", "double"}));
+  sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--seed", o->seed, "atmosphere and noise seed");
+  sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side")
+      ->check(CLI::PositiveNumber);
+  sub->callback([o, &exit_code] { exit_code = run_run(*o); });
+}
+const bool registered = register_subcommand(&add_run);
+
+}  // namespace
+}  // namespace tomo::cli
