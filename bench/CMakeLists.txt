@@ -2,3 +2,5 @@
 #   build/release/bin/operators_bench --benchmark_repetitions=5
 add_executable(operators_bench operators_bench.cpp)
 target_link_libraries(operators_bench PRIVATE tomo_operators benchmark::benchmark tomo_warnings)
+add_executable(reconstructor_bench reconstructor_bench.cpp)
+target_link_libraries(reconstructor_bench PRIVATE tomo_engine benchmark::benchmark tomo_warnings)

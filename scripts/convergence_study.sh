@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The convergence study of docs/solver.md: tomo converge on elt_8lgs_narrow and
 # elt_8lgs_wide, single and multi time-step (dt = 50 ms), with JSON, CSV and PNG plots in
-# docs/figures/. Takes about half an hour on 2 cores. Extra arguments go to tomo converge.
+# docs/figures/. Takes about ten minutes on 2 cores; PLOT_ONLY=1 redraws from the stored
+# results. Extra arguments go to tomo converge.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -18,7 +19,7 @@ for config in elt_8lgs_narrow elt_8lgs_wide; do
     name=${config}_${steps}
     dt='[0.05]'
     [ "$steps" = single ] && dt='[]'
-    build/release/bin/tomo converge "$config" --set "time_offsets.dt_s=$dt" --set "name=$name" \
+    [ -n "${PLOT_ONLY:-}" ] || build/release/bin/tomo converge "$config" --set "time_offsets.dt_s=$dt" --set "name=$name" \
       --frames 30 --burn-in 15 --cold-frames 2 --cold-iterations 30 --warm-max-fd 5 \
       --warm-max 8 --tolerance 1e-5 --out "$out/converge" --json "$@" > "$out/converge_$name.json"
     for kind in cold warm; do
@@ -31,7 +32,7 @@ for config in elt_8lgs_narrow elt_8lgs_wide; do
       fi
       conv=$(python3 -c "import json; print(json.load(open('$out/converge_$name.json'))['converged_error_nm'])")
       gnuplot <<GP
-set terminal png size 800,560
+set terminal png size 800,560 noenhanced
 set output "$out/converge_${name}_$kind.png"
 set datafile separator ","
 set title "$name: $title (science error vs truth, piston removed)"
@@ -47,3 +48,4 @@ GP
     done
   done
 done
+scripts/convergence_summary.py "$out" > "$out/converge_summary.md"

@@ -1,0 +1,185 @@
+// Real-time path benchmarks: one frame of the reconstructor and its stages, on the ELT cases.
+//
+//   BM_Frame/<case>/<precision>/threads:T   reconstruct() with 2 FDPCG iterations (warm start)
+//   BM_Rhs, BM_A, BM_FD, BM_Projection     the stages: b = M^T C^-1 s, one A x, one M^-1 r,
+//                                          the science projection
+//   BM_Update                               rebuilding operators and preconditioner (wind update)
+//   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
+//
+// Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
+// and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
+#include <benchmark/benchmark.h>
+#include <fftw3.h>
+
+#include <map>
+#include <memory>
+
+#include "engine/config.hpp"
+#include "engine/reconstructor.hpp"
+#include "operators/normal_operator.hpp"
+#include "preconditioners/fourier.hpp"
+
+namespace tomo {
+namespace {
+
+struct Case {
+  std::string name, preset;
+  std::vector<std::string> overrides;
+};
+
+const std::vector<Case>& cases() {
+  static const std::vector<Case> c = {
+      {"narrow_single", "elt_8lgs_narrow", {"time_offsets.dt_s=[]"}},
+      {"narrow_multi1", "elt_8lgs_narrow", {"time_offsets.dt_s=[0.05]"}},
+      {"narrow_multi4", "elt_8lgs_narrow", {"time_offsets={count: 4, dt_max_s: 0.05}"}},
+      {"wide_single", "elt_8lgs_wide", {"time_offsets.dt_s=[]"}},
+      {"wide_multi1", "elt_8lgs_wide", {"time_offsets.dt_s=[0.05]"}},
+      {"wide_multi4", "elt_8lgs_wide", {"time_offsets={count: 4, dt_max_s: 0.05}"}},
+      {"ring300_single", "elt_8lgs_ring300", {}},
+      {"ring300_multi1", "elt_8lgs_ring300", {"time_offsets.dt_s=[0.05]"}},
+  };
+  return c;
+}
+
+const SystemGeometry& geometry(const Case& c) {
+  static std::map<std::string, SystemGeometry> cache;
+  auto it = cache.find(c.name);
+  if (it == cache.end()) it = cache.emplace(c.name, load_config(c.preset, c.overrides)).first;
+  return it->second;
+}
+
+template <class T>
+Vec<T> smooth_slopes(const SystemGeometry& g) {
+  Vec<T> s(g.n_slopes());
+  for (Index i = 0; i < s.size(); ++i) s[i] = static_cast<T>(1e-7 * std::sin(0.001 * double(i)));
+  return s;
+}
+
+template <class T>
+void bm_frame(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  ReconstructorOptions o;
+  o.threads = threads;
+  o.iterations = 2;
+  Reconstructor<T> rec(g, o);
+  const Vec<T> s = smooth_slopes<T>(g);
+  for (int k = 0; k < 5; ++k) rec.reconstruct(s);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(rec.reconstruct(s));
+  }
+  state.counters["unknowns"] = double(g.n_unknowns());
+}
+
+template <class T>
+void bm_stage(benchmark::State& state, const Case& c, int threads, int stage) {
+  const SystemGeometry& g = geometry(c);
+  const NormalOperator<T> a(g, threads);
+  const FourierPreconditioner<T> fd(g, {.threads = threads});
+  std::vector<RayTrace<T>> rays;
+  for (const Direction& d : g.science)
+    rays.emplace_back(g, g.wfs[0].nodes(g.oversampling), GuideStar{d}, 0.0);
+  Vec<T> x = Vec<T>::Random(a.cols()), y(a.cols());
+  Vec<T> s = Vec<T>::Random(a.model().rows());
+  Vec<T> p(rays[0].rows());
+  for (auto _ : state) {
+    switch (stage) {
+      case 0: a.rhs(s, y); break;
+      case 1: a.apply(x, y); break;
+      case 2: fd.apply(x, y); break;
+      case 3:
+        for (const auto& r : rays) r.apply(x, p);
+        break;
+    }
+    benchmark::ClobberMemory();
+  }
+  state.counters["unknowns"] = double(g.n_unknowns());
+  if (stage == 2) {
+    state.counters["fft_nx"] = fd.fft_nx();
+    state.counters["fft_ny"] = fd.fft_ny();
+  }
+}
+
+void bm_update(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  ReconstructorOptions o;
+  o.threads = threads;
+  Reconstructor<double> rec(g, o);
+  std::vector<double> vx, vy;
+  for (const Layer& l : g.layers) {
+    vx.push_back(l.wind_x_ms * 0.9);
+    vy.push_back(l.wind_y_ms * 0.9);
+  }
+  for (auto _ : state) rec.update_wind(vx, vy);
+}
+
+// Memory throughput: a = b + s c over 3 arrays of 8M doubles (192 MB moved per pass).
+void bm_triad(benchmark::State& state, int threads) {
+  const Index n = Index(1) << 23;
+  Vec<double> a(n), b = Vec<double>::Random(n), c = Vec<double>::Random(n);
+  for (auto _ : state) {
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (Index i = 0; i < n; ++i) a[i] = b[i] + 1.5 * c[i];
+    benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(int64_t(state.iterations()) * n * 3 * 8);
+}
+
+// FFT throughput: a batch of 7 real 2-D transforms, forward and inverse, of the FD size.
+template <class T>
+void bm_fft(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  const FourierPreconditioner<T> probe(g, {.threads = threads});
+  const int nx = probe.fft_nx(), ny = probe.fft_ny(), L = g.n_layers();
+  FftwBuffer<T> real(std::size_t(L) * nx * ny);
+  FftwBuffer<std::complex<T>> spec(std::size_t(L) * (nx / 2 + 1) * ny);
+  FftwPlan2d<T> plan(nx, ny, L, real.data(), spec.data(), threads, false);
+  for (auto _ : state) {
+    plan.forward();
+    plan.inverse();
+  }
+  // 2 transforms of 2.5 N log2 N flops each (the usual real-FFT count).
+  const double n = double(nx) * ny;
+  state.counters["flops"] = benchmark::Counter(
+      2.0 * L * 2.5 * n * std::log2(n) * double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void register_all() {
+  for (int threads : {1, 2}) {
+    const std::string t = "/threads:" + std::to_string(threads);
+    for (const Case& c : cases()) {
+      auto reg = [&](const std::string& name, auto fn) {
+        return benchmark::RegisterBenchmark((name + "/" + c.name + t).c_str(), fn)
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
+      };
+      reg("BM_Frame<float>", [=](benchmark::State& s) { bm_frame<float>(s, c, threads); });
+      reg("BM_Frame<double>", [=](benchmark::State& s) { bm_frame<double>(s, c, threads); });
+      reg("BM_Rhs<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 0); });
+      reg("BM_A<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 1); });
+      reg("BM_FD<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 2); });
+      reg("BM_Projection<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 3); });
+      reg("BM_A<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 1); });
+      reg("BM_FD<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2); });
+      reg("BM_Fft<double>", [=](benchmark::State& s) { bm_fft<double>(s, c, threads); });
+      reg("BM_Fft<float>", [=](benchmark::State& s) { bm_fft<float>(s, c, threads); });
+      if (c.name.rfind("ring300", 0) == 0)
+        reg("BM_Update", [=](benchmark::State& s) { bm_update(s, c, threads); })->Iterations(3);
+    }
+    benchmark::RegisterBenchmark(("BM_Triad" + t).c_str(),
+                                 [=](benchmark::State& s) { bm_triad(s, threads); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+}
+
+}  // namespace
+}  // namespace tomo
+
+int main(int argc, char** argv) {
+  tomo::register_all();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
