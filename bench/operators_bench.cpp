@@ -9,6 +9,8 @@
 //   LtL  per unknown: two 5-point stencils, ~12 flops, 3 values moved
 #include <benchmark/benchmark.h>
 
+#include "bench/main.hpp"
+
 #include <map>
 #include <memory>
 
@@ -182,11 +184,4 @@ void register_all() {
 }  // namespace
 }  // namespace tomo
 
-int main(int argc, char** argv) {
-  tomo::register_all();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return tomo::bench::run(argc, argv, tomo::register_all); }

@@ -9,6 +9,8 @@
 // Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
 // and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
 #include <benchmark/benchmark.h>
+
+#include "bench/main.hpp"
 #include <fftw3.h>
 
 #include <map>
@@ -175,11 +177,4 @@ void register_all() {
 }  // namespace
 }  // namespace tomo
 
-int main(int argc, char** argv) {
-  tomo::register_all();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return tomo::bench::run(argc, argv, tomo::register_all); }

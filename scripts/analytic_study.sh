@@ -28,23 +28,12 @@ THREADS=${THREADS:-0}
 out=docs/figures
 mkdir -p "$out"
 
-# Tools: gnuplot (plots) and jq (JSON to CSV), installed like scripts/setup.sh does.
-missing=()
-command -v gnuplot >/dev/null || missing+=(gnuplot-nox)
-command -v jq >/dev/null || missing+=(jq)
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "analytic_study: installing ${missing[*]}" >&2
-  SUDO=""
-  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  export DEBIAN_FRONTEND=noninteractive
-  $SUDO apt-get update -qq >&2
-  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
-fi
+# Tools: gnuplot (plots) and jq (JSON to CSV).
+scripts/setup.sh gnuplot-nox jq
 
 if [ -z "${TOMO:-}" ]; then
   TOMO=build/release/bin/tomo
   if [ ! -x "$TOMO" ]; then
-    scripts/setup.sh
     cmake --preset release >/dev/null
     cmake --build --preset release -j2 --target tomo >/dev/null
   fi

@@ -5,11 +5,7 @@
 # results. Extra arguments go to tomo converge.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
-if ! command -v gnuplot >/dev/null; then
-  [ "$(id -u)" -eq 0 ] || SUDO=sudo
-  ${SUDO:-} apt-get install -y -qq gnuplot-nox >&2
-fi
+scripts/setup.sh gnuplot-nox
 cmake --preset release >/dev/null
 cmake --build --preset release -j2 --target tomo >/dev/null
 out=docs/figures

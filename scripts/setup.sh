@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian packages the project builds with, when any is missing.
+# Installs the Debian packages the project builds with, when any is missing, plus any package
+# named on the command line (the study scripts ask for gnuplot-nox and jq this way).
 # Silent when everything is already there.
 set -euo pipefail
 
@@ -7,6 +8,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libfftw3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libboost-math-dev libgtest-dev libgmock-dev libbenchmark-dev
+  "$@"
 )
 
 missing=()
