@@ -57,9 +57,6 @@ struct tomo_rtc {
   std::vector<int> n_valid;              // per WFS: valid subapertures
   std::vector<std::size_t> first_slope;  // per WFS: first slope in a frame
   const tomo::Grid science_grid;
-  // update_* read the newest geometry, change it and publish it: serialised so that two
-  // concurrent updates do not lose one another's changes.
-  std::mutex update_mutex;
   mutable std::mutex error_mutex;  // guards error
   mutable char error[kMessageBytes] = {};
 };
@@ -437,7 +434,6 @@ int tomo_rtc_update_wind(tomo_rtc* rtc, const double* wind_x_ms, const double* w
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> wx(wind_x_ms, wind_x_ms + n_layers);
     const std::vector<double> wy(wind_y_ms, wind_y_ms + n_layers);
-    std::lock_guard<std::mutex> lock(rtc->update_mutex);
     rtc->rec.update_wind(wx, wy);
     return int(TOMO_OK);
   });
@@ -456,7 +452,6 @@ int tomo_rtc_update_profile(tomo_rtc* rtc, const double* cn2_fractions, int n_la
                   fn, l, cn2_fractions[l]);
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> f(cn2_fractions, cn2_fractions + n_layers);
-    std::lock_guard<std::mutex> lock(rtc->update_mutex);
     rtc->rec.update_profile(f);
     return int(TOMO_OK);
   });
@@ -476,7 +471,6 @@ int tomo_rtc_update_noise(tomo_rtc* rtc, const double* sigma_rad, int n_wfs) {
                   sigma_rad[w]);
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> s(sigma_rad, sigma_rad + n_wfs);
-    std::lock_guard<std::mutex> lock(rtc->update_mutex);
     rtc->rec.update_noise(s);
     return int(TOMO_OK);
   });
