@@ -1,5 +1,6 @@
 #include "operators/ray_trace.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -58,6 +59,16 @@ RayTrace<T>::RayTrace(const SystemGeometry& g, const Grid& nodes, const GuideSta
                           grid.ny, l);
     t.nx = grid.nx;
     t.offset = g.layer_offset(l);
+    t.c0 = t.x.i0.front();
+    t.span = t.x.i0.back() + 2 - t.c0;
+    t.unit_step = true;
+    for (int i = 0; i < nodes.nx; ++i)
+      t.unit_step = t.unit_step && t.x.i0[i] == t.c0 + i &&
+                    std::abs(double(t.x.w1[i]) - double(t.x.w1[0])) < 1e-9;
+    if (t.unit_step) {  // one weight pair for the whole row, so the fast path is this table
+      std::fill(t.x.w0.begin(), t.x.w0.end(), t.x.w0[0]);
+      std::fill(t.x.w1.begin(), t.x.w1.end(), t.x.w1[0]);
+    }
     layers_.push_back(std::move(t));
   }
 }
@@ -69,17 +80,33 @@ void RayTrace<T>::add_layer(int l, const T* layer, T* nodes) const noexcept {
   const int* ix = t.x.i0.data();
   const T* wx0 = t.x.w0.data();
   const T* wx1 = t.x.w1.data();
+  const bool buffered = t.span <= kMaxSpan;
+  T row[kMaxSpan];
   for (int j = 0; j < nodes_.ny; ++j) {
     const T wy0 = t.y.w0[j];
     const T wy1 = t.y.w1[j];
     const T* r0 = layer + Index(t.y.i0[j]) * t.nx;
     const T* r1 = r0 + t.nx;
     T* out = nodes + Index(j) * nnx;
-    // out(i) += wy0 (wx0 r0[a] + wx1 r0[a+1]) + wy1 (wx0 r1[a] + wx1 r1[a+1])
-    for (int i = 0; i < nnx; ++i) {
-      const int a = ix[i];
-      out[i] += wy0 * (wx0[i] * r0[a] + wx1[i] * r0[a + 1]) +
-                wy1 * (wx0[i] * r1[a] + wx1[i] * r1[a + 1]);
+    if (!buffered) {
+      // out(i) += wy0 (wx0 r0[a] + wx1 r0[a+1]) + wy1 (wx0 r1[a] + wx1 r1[a+1])
+      for (int i = 0; i < nnx; ++i) {
+        const int a = ix[i];
+        out[i] += wy0 * (wx0[i] * r0[a] + wx1[i] * r0[a + 1]) +
+                  wy1 * (wx0[i] * r1[a] + wx1[i] * r1[a + 1]);
+      }
+      continue;
+    }
+    // row(c) = wy0 r0[c0 + c] + wy1 r1[c0 + c], then out(i) += wx0 row(a) + wx1 row(a + 1)
+    for (int c = 0; c < t.span; ++c) row[c] = wy0 * r0[t.c0 + c] + wy1 * r1[t.c0 + c];
+    if (t.unit_step) {
+      const T u0 = wx0[0], u1 = wx1[0];
+      for (int i = 0; i < nnx; ++i) out[i] += u0 * row[i] + u1 * row[i + 1];
+    } else {
+      for (int i = 0; i < nnx; ++i) {
+        const int a = ix[i] - t.c0;
+        out[i] += wx0[i] * row[a] + wx1[i] * row[a + 1];
+      }
     }
   }
 }
@@ -91,21 +118,44 @@ void RayTrace<T>::add_layer_adjoint(int l, const T* nodes, T* layer) const noexc
   const int* ix = t.x.i0.data();
   const T* wx0 = t.x.w0.data();
   const T* wx1 = t.x.w1.data();
+  const bool buffered = t.span <= kMaxSpan;
+  T row[kMaxSpan];
   for (int j = 0; j < nodes_.ny; ++j) {
     const T wy0 = t.y.w0[j];
     const T wy1 = t.y.w1[j];
     T* r0 = layer + Index(t.y.i0[j]) * t.nx;
     T* r1 = r0 + t.nx;
     const T* in = nodes + Index(j) * nnx;
-    // The transpose of add_layer: scatter each node value to its four grid neighbours.
-    for (int i = 0; i < nnx; ++i) {
-      const int a = ix[i];
-      const T v0 = wy0 * in[i];
-      const T v1 = wy1 * in[i];
-      r0[a] += wx0[i] * v0;
-      r0[a + 1] += wx1[i] * v0;
-      r1[a] += wx0[i] * v1;
-      r1[a + 1] += wx1[i] * v1;
+    if (!buffered) {
+      // The transpose of add_layer: scatter each node value to its four grid neighbours.
+      for (int i = 0; i < nnx; ++i) {
+        const int a = ix[i];
+        const T v0 = wy0 * in[i];
+        const T v1 = wy1 * in[i];
+        r0[a] += wx0[i] * v0;
+        r0[a + 1] += wx1[i] * v0;
+        r1[a] += wx0[i] * v1;
+        r1[a + 1] += wx1[i] * v1;
+      }
+      continue;
+    }
+    // The transpose of the two passes: scatter into the row buffer in x, then spread it on
+    // the two grid rows in y.
+    std::fill(row, row + t.span, T(0));
+    if (t.unit_step) {
+      const T u0 = wx0[0], u1 = wx1[0];
+      for (int i = 0; i < nnx; ++i) row[i] += u0 * in[i];
+      for (int i = 0; i < nnx; ++i) row[i + 1] += u1 * in[i];
+    } else {
+      for (int i = 0; i < nnx; ++i) {
+        const int a = ix[i] - t.c0;
+        row[a] += wx0[i] * in[i];
+        row[a + 1] += wx1[i] * in[i];
+      }
+    }
+    for (int c = 0; c < t.span; ++c) {
+      r0[t.c0 + c] += wy0 * row[c];
+      r1[t.c0 + c] += wy1 * row[c];
     }
   }
 }

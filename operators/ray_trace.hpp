@@ -9,8 +9,12 @@
 // Because the nodes form a regular grid and the map a -> p_l(a) is a scaling plus a shift,
 // the interpolation index and weight along x depend only on the node's column and along y only
 // on its row: the tables are (nodes per side) entries per axis and layer, a few kB, computed
-// at construction. Cost per application: 4 multiply-adds per node and layer, reading two grid
-// rows (bilinear stencil) and writing one node row.
+// at construction. The interpolation is done in two passes per node row: the two grid rows
+// are blended in y into a row buffer (contiguous, vectorised), then the buffer is sampled in
+// x. In cone coordinates an LGS at the coordinates' range samples every layer with unit step
+// and one x-weight pair, so the second pass is a contiguous two-tap filter as well
+// (`unit_step`). Cost per application: about 3 multiply-adds per node and layer, plus 2 per
+// grid column touched.
 #pragma once
 
 #include <vector>
@@ -52,7 +56,11 @@ class RayTrace {
     Axis x, y;
     int nx = 0;        // the layer grid's row length
     Index offset = 0;  // first unknown of the layer in the stacked x
+    int c0 = 0;        // first grid column touched
+    int span = 0;      // grid columns touched: c0 .. c0 + span - 1
+    bool unit_step = false;  // x.i0[i] = c0 + i with one weight pair (w0[0], w1[0])
   };
+  static constexpr int kMaxSpan = 4096;  // row buffer on the stack; wider rows take the slow path
   Grid nodes_;
   Index n_unknowns_ = 0;
   std::vector<LayerTable> layers_;

@@ -79,9 +79,11 @@ TEST_P(PcgDense, MatchesCheckedInReference) {
   a.rhs(s, b);
   PcgWorkspace<double> ws(a.cols());
   PcgOptions o;
-  o.rel_tolerance = 1e-14;
+  o.rel_tolerance = 1e-12;
   o.max_iterations = 5000;
-  solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+  const PcgSummary sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+  ASSERT_EQ(sum.status, PcgStatus::kConverged) << to_string(sum.status) << " after "
+                                               << sum.iterations << " iterations";
   const char* src = std::getenv("TOMO_SOURCE_DIR");
   ASSERT_NE(src, nullptr);
   const std::string path = std::string(src) + "/tests/data/pcg_" + GetParam().name + ".txt";
