@@ -34,18 +34,30 @@ void Laplacian<T>::apply_layer(int l, const T* x, T* out) const noexcept {
   const Grid& g = grids_[l];
   const T a = static_cast<T>(alpha_[l]);
   const int nx = g.nx, ny = g.ny;
-  for (int j = 0; j < ny; ++j) {
+  // (D x)_i = sum over the existing neighbours of (x_j - x_i): the general form on the edge
+  // nodes, the 5-point stencil (branch-free, vectorised) inside.
+  auto edge = [&](int i, int j) {
     const T* row = x + Index(j) * nx;
-    T* o = out + Index(j) * nx;
-    for (int i = 0; i < nx; ++i) {
-      // (D x)_i = sum over existing neighbours of (x_j - x_i)
-      T sum = 0;
-      if (i > 0) sum += row[i - 1] - row[i];
-      if (i + 1 < nx) sum += row[i + 1] - row[i];
-      if (j > 0) sum += row[i - nx] - row[i];
-      if (j + 1 < ny) sum += row[i + nx] - row[i];
-      o[i] = a * sum;
+    T sum = 0;
+    if (i > 0) sum += row[i - 1] - row[i];
+    if (i + 1 < nx) sum += row[i + 1] - row[i];
+    if (j > 0) sum += row[i - nx] - row[i];
+    if (j + 1 < ny) sum += row[i + nx] - row[i];
+    out[Index(j) * nx + i] = a * sum;
+  };
+  for (int j = 0; j < ny; ++j) {
+    if (j == 0 || j == ny - 1 || nx < 3) {
+      for (int i = 0; i < nx; ++i) edge(i, j);
+      continue;
     }
+    edge(0, j);
+    const T* row = x + Index(j) * nx;
+    const T* up = row - nx;
+    const T* down = row + nx;
+    T* o = out + Index(j) * nx;
+    for (int i = 1; i < nx - 1; ++i)
+      o[i] = a * (row[i - 1] + row[i + 1] + up[i] + down[i] - T(4) * row[i]);
+    edge(nx - 1, j);
   }
 }
 
