@@ -14,6 +14,7 @@
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
 #include "engine/alloc_counter.hpp"
+#include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo {
@@ -207,6 +208,48 @@ TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   EXPECT_FALSE(rec.reconstruct(frames[7]).model_updated);
   EXPECT_THROW(rec.update_profile({0.5}), std::invalid_argument);
   EXPECT_THROW(rec.update_noise({-1.0, 1.0, 1.0}), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tomo
+
+namespace tomo {
+namespace {
+
+// The advected warm start moves each layer with its wind, in whole cells once the
+// accumulated displacement passes half a cell (warm_start.hpp).
+TEST(Advection, MovesEachLayerByWholeCellsWithItsWind) {
+  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
+  const double dt = 1.0 / g.frame_rate_hz;
+  // Layer 0: 0.35 cells per frame along +x; layer 1: 0.65 cells per frame along -y.
+  g.layers[0].wind_x_ms = 0.35 * g.grids[0].dx / dt;
+  g.layers[0].wind_y_ms = 0.0;
+  g.layers[1].wind_x_ms = 0.0;
+  g.layers[1].wind_y_ms = -0.65 * g.grids[1].dx / dt;
+  Advection<double> adv(g);
+  const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 11);
+  Vec<double> cur = x, next(x.size());
+  for (int k = 0; k < 5; ++k) {
+    adv.apply(cur.data(), next.data());
+    cur = next;
+  }
+  // Accumulated displacement, frame by frame (a shift whenever it rounds to a whole cell):
+  // layer 0: 0.35, 0.7 (shift) -> -0.3, 0.05, 0.4, 0.75 (shift): 2 cells along +x;
+  // layer 1: 0.65 (shift) -> -0.35, 0.3, 0.95 (shift) -> -0.05, 0.6 (shift) -> -0.4, 0.25:
+  // 3 cells along -y.
+  for (int l = 0; l < 2; ++l) {
+    const Grid& gr = g.grids[l];
+    const int di = l == 0 ? 2 : 0, dj = l == 0 ? 0 : -3;
+    for (int j = 0; j < gr.ny; ++j)
+      for (int i = 0; i < gr.nx; ++i) {
+        const int is = i - di, js = j - dj;
+        const double expect = (is < 0 || js < 0 || is >= gr.nx || js >= gr.ny)
+                                  ? 0.0
+                                  : x[g.layer_offset(l) + Index(js) * gr.nx + is];
+        ASSERT_EQ(cur[g.layer_offset(l) + Index(j) * gr.nx + i], expect)
+            << "layer " << l << " node " << i << "," << j;
+      }
+  }
 }
 
 }  // namespace
