@@ -56,3 +56,14 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_analytic_refuses_large PROPERTIES PASS_REGULAR_EXPRESSION
     "too large for dense matrices.*n_unknowns = [0-9]+.*GiB")
 endif()
+
+# tomo run and tomo converge answer with the keys their issues name (tiny runs on `small`).
+if(TOMO_BUILD_TOOLS)
+  add_test(NAME tomo_run_json COMMAND tomo run small --frames 30 --telemetry-frames 30 --json)
+  set_tests_properties(tomo_run_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"allocations_per_frame\": 0.0.*\"error_rel_converged\".*\"iteration_ms\".*\"iterations_per_frame\".*\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"n_unknowns\"")
+  add_test(NAME tomo_converge_json COMMAND tomo converge small --frames 2 --burn-in 1
+           --cold-frames 1 --cold-iterations 3 --warm-max-fd 2 --warm-max 2 --json)
+  set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"fd\".*\"advected\".*\"error_nm\".*\"iterations_to_1pct\".*\"cold\".*\"error_nm\".*\"iterations_to_1pct\".*\"previous\".*\"error_nm\".*\"iterations_to_1pct\".*\"jacobi\".*\"none\"")
+endif()
