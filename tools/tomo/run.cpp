@@ -43,7 +43,6 @@ double percentile(std::vector<double> v, double p) {
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
 }
 
-template <class T>
 ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ReconstructorOptions ro;
   ro.iterations = o.iterations;
@@ -78,7 +77,7 @@ double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int
 
 template <class T>
 nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Telemetry& tel) {
-  const ReconstructorOptions ro = reconstructor_options<T>(o);
+  const ReconstructorOptions ro = reconstructor_options(o);
   std::vector<Vec<T>> frames;
   for (const auto& s : tel.slopes) frames.push_back(s.template cast<T>());
   nlohmann::json j;
