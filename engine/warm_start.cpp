@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "operators/ray_trace.hpp"
 
 namespace tomo {
 
@@ -14,8 +18,35 @@ const char* to_string(WarmStart w) {
   return "unknown";
 }
 
+std::vector<unsigned char> seen_by_wfs(const SystemGeometry& g) {
+  Vec<double> cover = Vec<double>::Zero(g.n_unknowns());
+  Vec<double> c(g.n_unknowns());
+  const int os = g.oversampling;
+  for (int k = 0; k < g.n_offsets(); ++k)
+    for (const Wfs& w : g.wfs) {
+      // The nodes of the valid subapertures (corners and, for os > 1, the inner nodes).
+      const Grid nodes = w.nodes(os);
+      Vec<double> used = Vec<double>::Zero(nodes.size());
+      for (const int s : w.valid_index) {
+        const int si = s % w.n_subap, sj = s / w.n_subap;
+        for (int j = sj * os; j <= (sj + 1) * os; ++j)
+          for (int i = si * os; i <= (si + 1) * os; ++i) used[Index(j) * nodes.nx + i] = 1;
+      }
+      RayTrace<double>(g, nodes, w.star, g.offset_s(k)).apply_adjoint(used, c);
+      cover += c;
+    }
+  std::vector<unsigned char> seen(std::size_t(g.n_unknowns()));
+  for (Index i = 0; i < g.n_unknowns(); ++i) seen[std::size_t(i)] = cover[i] > 0 ? 1 : 0;
+  return seen;
+}
+
 template <class T>
-Advection<T>::Advection(const SystemGeometry& g) {
+Advection<T>::Advection(const SystemGeometry& g, std::vector<unsigned char> seen)
+    : seen_(std::move(seen)) {
+  if (!seen_.empty() && Index(seen_.size()) != g.n_unknowns())
+    throw std::invalid_argument("Advection: seen has " + std::to_string(seen_.size()) +
+                                " flags, expected one per unknown (" +
+                                std::to_string(g.n_unknowns()) + ")");
   const double dt = 1.0 / g.frame_rate_hz;
   for (int l = 0; l < g.n_layers(); ++l) {
     LayerShift s;
@@ -45,6 +76,18 @@ void Advection<T>::apply(const T* in, T* out) noexcept {
     const int nx = s.grid.nx, ny = s.grid.ny;
     const T* src = in + s.offset;
     T* dst = out + s.offset;
+    if (!seen_.empty()) {
+      const unsigned char* m = seen_.data() + s.offset;
+      for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+          const Index d = Index(j) * nx + i;
+          const int is = i + di, js = j + dj;
+          const bool inside = is >= 0 && is < nx && js >= 0 && js < ny;
+          const Index sidx = inside ? Index(js) * nx + is : 0;
+          dst[d] = (m[d] && inside && m[sidx]) ? src[sidx] : src[d];
+        }
+      continue;
+    }
     for (int j = 0; j < ny; ++j) {
       T* row = dst + Index(j) * nx;
       const int js = j + dj;

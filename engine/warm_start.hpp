@@ -10,6 +10,11 @@
 //              frame would low-pass the estimate by up to |1 - 2 f| per frame at Nyquist
 //              (f = v dt / dx, 0.09 for 33 m/s at 800 Hz on 0.46 m cells), which the few
 //              iterations per frame then have to undo. Cells shifted in from outside are 0.
+//              Only the nodes some WFS sees move, and only when their source is seen too;
+//              the others keep their previous value. Nodes no beam sees are set by the
+//              regulariser alone, where FDPCG leaves large smooth residues that cost little
+//              (its blocks assume every beam sees the whole grid); moving them into the seen
+//              region frame after frame makes the warm start diverge (docs/solver.md).
 #pragma once
 
 #include <vector>
@@ -22,11 +27,18 @@ enum class WarmStart { kNone, kPrevious, kAdvected };
 
 const char* to_string(WarmStart w);
 
+// One flag per unknown: 1 where the rays of some WFS beam (any time offset) from the nodes
+// of its valid subapertures reach the node with a non-zero interpolation weight.
+std::vector<unsigned char> seen_by_wfs(const SystemGeometry& g);
+
 // The advection of the stacked layers by one frame of wind, on precomputed shifts.
 template <class T>
 class Advection {
  public:
-  explicit Advection(const SystemGeometry& g);
+  // `seen`: one flag per unknown, non-zero where some WFS beam sees the node (seen_by_wfs);
+  // only seen nodes whose source is seen move, every other node keeps its value. Empty:
+  // every node moves, with zeros shifted in at the grid edges.
+  explicit Advection(const SystemGeometry& g, std::vector<unsigned char> seen = {});
   // out = advected in (out must not alias in); advances the accumulated displacement by one
   // frame. Allocates nothing.
   void apply(const T* in, T* out) noexcept;
@@ -41,6 +53,7 @@ class Advection {
     double ax = 0, ay = 0;    // accumulated displacement not yet applied, cells
   };
   std::vector<LayerShift> layers_;
+  std::vector<unsigned char> seen_;  // empty: every node moves
 };
 
 }  // namespace tomo

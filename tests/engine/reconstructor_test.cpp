@@ -2,6 +2,7 @@
 // determinism, the slope history, updates at frame boundaries, and convergence to the
 // tolerance-mode solution.
 #include "engine/reconstructor.hpp"
+#include "engine/warm_start.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,6 +10,7 @@
 #include <cmath>
 #include <limits>
 
+#include "operators/forward_model.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
 #include "sim/atmosphere.hpp"
@@ -250,6 +252,55 @@ TEST(Advection, MovesEachLayerByWholeCellsWithItsWind) {
             << "layer " << l << " node " << i << "," << j;
       }
   }
+}
+
+// seen_by_wfs marks every node the WFS data depend on: a node it leaves unmarked has a zero
+// column in the stacked forward model (all offsets), so only the regulariser acts there.
+TEST(Advection, SeenByWfsCoversTheSupportOfTheForwardModel) {
+  const SystemGeometry g = test::small_geometry({"science=[{x_arcsec: 0, y_arcsec: 60}]"});
+  const std::vector<unsigned char> seen = seen_by_wfs(g);
+  ASSERT_EQ(Index(seen.size()), g.n_unknowns());
+  const Mat<double> m = to_dense(ForwardModel<double>(g, 1));
+  Index unseen = 0, seen_with_data = 0;
+  for (Index i = 0; i < g.n_unknowns(); ++i) {
+    const bool data = m.col(i).cwiseAbs().maxCoeff() > 0;
+    if (!seen[std::size_t(i)]) {
+      ++unseen;
+      EXPECT_FALSE(data) << "unknown " << i << " feeds the slopes but is not marked seen";
+    } else if (data) {
+      ++seen_with_data;
+    }
+  }
+  // The off-axis science direction widens the grids beyond every WFS footprint.
+  EXPECT_GT(unseen, 0);
+  EXPECT_GT(seen_with_data, 0);
+}
+
+// With a mask, a node moves only when it and its source are seen; the others keep their
+// previous value.
+TEST(Advection, MovesOnlySeenNodesFromSeenSources) {
+  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
+  const double dt = 1.0 / g.frame_rate_hz;
+  const Grid& gr = g.grids[0];
+  for (auto& layer : g.layers) {
+    layer.wind_x_ms = -1.0 * gr.dx / dt;  // layer 0: one cell per frame along -x
+    layer.wind_y_ms = 0.0;
+  }
+  std::vector<unsigned char> seen(std::size_t(g.n_unknowns()), 1);
+  for (int j = 0; j < gr.ny; ++j)  // layer 0: the right half unseen
+    for (int i = gr.nx / 2; i < gr.nx; ++i) seen[std::size_t(Index(j) * gr.nx + i)] = 0;
+  Advection<double> adv(g, seen);
+  const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 5);
+  Vec<double> out(x.size());
+  adv.apply(x.data(), out.data());
+  // Wind along -x: out(i) = x(i + 1), for the seen nodes whose source i + 1 is seen.
+  for (int j = 0; j < gr.ny; ++j)
+    for (int i = 0; i < gr.nx; ++i) {
+      const Index d = Index(j) * gr.nx + i;
+      const bool moves = i + 1 < gr.nx / 2;
+      EXPECT_EQ(out[d], moves ? x[d + 1] : x[d]) << "node " << i << "," << j;
+    }
+  EXPECT_THROW(Advection<double>(g, std::vector<unsigned char>(3, 1)), std::invalid_argument);
 }
 
 }  // namespace

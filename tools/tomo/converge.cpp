@@ -75,7 +75,8 @@ int run_converge(const ConvergeOptions& o) {
   const int n_sci = int(g.science.size());
 
   // Converged solutions (double, FDPCG to the tolerance, warm-started from the previous
-  // frame's converged solution) for every frame with a full history.
+  // frame's converged solution) for the evaluated frames only: the burn-in frames serve the
+  // warm-started reconstructor, which needs a few hundred frames to reach its steady state.
   const auto t0 = std::chrono::steady_clock::now();
   const NormalOperator<double> a(g, o.threads);
   const FourierPreconditioner<double> fd(g, {.threads = o.threads});
@@ -86,7 +87,7 @@ int run_converge(const ConvergeOptions& o) {
   PcgWorkspace<double> ws(a.cols());
   Eigen::VectorXd x = Eigen::VectorXd::Zero(a.cols());
   int conv_iterations = 0;
-  for (int k = depth; k < total; ++k) {
+  for (int k = first; k < total; ++k) {
     rhs[k].resize(a.cols());
     a.rhs(stacked_slopes(g, tel, k), rhs[k]);
     PcgOptions po;
@@ -107,7 +108,7 @@ int run_converge(const ConvergeOptions& o) {
   j["time_offsets_frames"] = g.offsets_frames;
   j["frames_evaluated"] = o.frames;
   j["converged"] = {{"rel_tolerance", o.tolerance},
-                    {"mean_iterations_warm", double(conv_iterations) / (total - depth)},
+                    {"mean_iterations_warm", double(conv_iterations) / o.frames},
                     {"seconds", conv_s}};
 
   // Converged error against truth over the evaluated frames (the 1% reference).
