@@ -35,6 +35,7 @@ struct PcgOptions {
   int max_iterations = 20;
   double rel_tolerance = 0.0;     // 0: fixed count, no norms
   int true_residual_period = 50;  // tolerance mode: recompute r = b - A x this often
+  bool residual_given = false;    // ws.r holds b - A x on entry (saves the first A apply)
 };
 
 struct PcgSummary {
@@ -75,8 +76,10 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   PcgSummary summary;
   const bool tolerance_mode = options.rel_tolerance > 0.0;
   ws.x = x;
-  // r = b - A x (skipping A when the start is zero)
-  if ((ws.x.array() == T(0)).all()) {
+  // r = b - A x (skipping A when the caller gave it, or when the start is zero)
+  if (options.residual_given) {
+    // ws.r is the caller's
+  } else if ((ws.x.array() == T(0)).all()) {
     ws.r = b;
   } else {
     a.apply(ws.x, ws.q);

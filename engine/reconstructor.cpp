@@ -1,5 +1,6 @@
 #include "engine/reconstructor.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -78,6 +79,8 @@ Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions op
   b_ = Vec<T>::Zero(g.n_unknowns());
   x_ = Vec<T>::Zero(g.n_unknowns());
   x_start_ = Vec<T>::Zero(g.n_unknowns());
+  step_ = Vec<T>::Zero(g.n_unknowns());
+  a_step_ = Vec<T>::Zero(g.n_unknowns());
   science_nodes_ = g.wfs[0].nodes(g.oversampling);
   for (int k = 0; k < int(g.science.size()); ++k)
     science_.push_back(Vec<T>::Zero(science_nodes_.size()));
@@ -182,13 +185,30 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   m.a.rhs(stacked_, b_);
 
   // 3. Warm start and a fixed number of iterations.
+  PcgOptions po;
+  po.max_iterations = options_.iterations;
   switch (options_.warm_start) {
     case WarmStart::kNone: x_start_.setZero(); break;
     case WarmStart::kPrevious: x_start_ = x_; break;
-    case WarmStart::kAdvected: m.advection.apply(x_.data(), x_start_.data()); break;
+    case WarmStart::kAdvected: {
+      // x0 = x + beta (S x - x), beta in [0, 1] minimising the energy 1/2 x'Ax - b'x along
+      // the step: never further from the solution in the A-norm than the previous solution.
+      // Done every frame (also when no layer moved this frame), for a stable cost.
+      m.advection.apply(x_.data(), x_start_.data());
+      step_ = x_start_ - x_;
+      m.a.apply(x_, ws_.q);
+      ws_.r = b_ - ws_.q;  // r = b - A x
+      m.a.apply(step_, a_step_);
+      const double curvature = static_cast<double>(step_.dot(a_step_));
+      const double slope = static_cast<double>(step_.dot(ws_.r));
+      const double beta =
+          curvature > 0 && std::isfinite(slope) ? std::clamp(slope / curvature, 0.0, 1.0) : 0.0;
+      x_start_ = x_ + T(beta) * step_;
+      ws_.r -= T(beta) * a_step_;
+      po.residual_given = true;
+      break;
+    }
   }
-  PcgOptions po;
-  po.max_iterations = options_.iterations;
   const PcgSummary sum = m.solve(b_, x_start_, ws_, po);
   status.solver = sum.status;
   status.iterations = sum.iterations;

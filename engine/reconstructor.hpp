@@ -120,6 +120,7 @@ class Reconstructor {
   std::vector<unsigned char> keep_;              // valid-subaperture flags x depth
   std::vector<unsigned char> flag_next_;         // caller flags for the next frame
   Vec<T> stacked_, b_, x_, x_start_;
+  Vec<T> step_, a_step_;  // advected start: S x - x and A (S x - x)
   PcgWorkspace<T> ws_;
   Grid science_nodes_;
   std::vector<Vec<T>> science_;

@@ -15,6 +15,9 @@
 //              regulariser alone, where FDPCG leaves large smooth residues that cost little
 //              (its blocks assume every beam sees the whole grid); moving them into the seen
 //              region frame after frame makes the warm start diverge (docs/solver.md).
+//              The reconstructor then starts from x + beta (S x - x), beta in [0, 1]
+//              minimising the energy along the step (never worse than kPrevious in the
+//              A-norm; one extra A per frame).
 #pragma once
 
 #include <vector>

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The convergence study of docs/solver.md: tomo converge on elt_8lgs_narrow and
 # elt_8lgs_wide, single and multi time-step (dt = 50 ms), with JSON, CSV and PNG plots in
-# docs/figures/. Takes about ten minutes on 2 cores; PLOT_ONLY=1 redraws from the stored
+# docs/figures/. Takes about forty minutes on 2 cores; PLOT_ONLY=1 redraws from the stored
 # results. Extra arguments go to tomo converge.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,8 +16,8 @@ for config in elt_8lgs_narrow elt_8lgs_wide; do
     dt='[0.05]'
     [ "$steps" = single ] && dt='[]'
     [ -n "${PLOT_ONLY:-}" ] || build/release/bin/tomo converge "$config" --set "time_offsets.dt_s=$dt" --set "name=$name" \
-      --frames 30 --burn-in 15 --cold-frames 2 --cold-iterations 30 --warm-max-fd 5 \
-      --warm-max 8 --tolerance 1e-5 --out "$out/converge" --json "$@" > "$out/converge_$name.json"
+      --frames 20 --burn-in 800 --cold-frames 2 --cold-iterations 30 --warm-max-fd 5 \
+      --warm-max 6 --tolerance 1e-5 --out "$out/converge" --json "$@" > "$out/converge_$name.json"
     for kind in cold warm; do
       csv="$out/converge/${name}_$kind.csv"
       if [ "$kind" = cold ]; then

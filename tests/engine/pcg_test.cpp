@@ -161,6 +161,33 @@ TEST(Pcg, FixedCountRunsExactlyThatManyIterationsAndIsRepeatable) {
   EXPECT_EQ((x1 - x2).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+// A residual handed in by the caller (residual_given) replaces the first A x: the same
+// iterates as when the solver computes it, and the given vector is what it starts from.
+TEST(Pcg, GivenResidualReplacesTheFirstProduct) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 1);
+  const FourierPreconditioner<double> m(g, {.threads = 1});
+  const Vec<double> b = test::random_vector<double>(a.cols(), 8);
+  const Vec<double> x0 = test::random_vector<double>(a.cols(), 9);
+  PcgWorkspace<double> ws(a.cols());
+  PcgOptions o;
+  o.max_iterations = 3;
+  Vec<double> x_own = x0;
+  solve_pcg(a, m, b, x_own, ws, o);
+  Vec<double> ax(a.cols());
+  a.apply(x0, ax);
+  ws.r = b - ax;
+  o.residual_given = true;
+  Vec<double> x_given = x0;
+  solve_pcg(a, m, b, x_given, ws, o);
+  EXPECT_LE((x_given - x_own).norm(), 1e-12 * x_own.norm());
+  // A wrong residual changes the result: the solver did use the given vector.
+  ws.r = b;
+  Vec<double> x_wrong = x0;
+  solve_pcg(a, m, b, x_wrong, ws, o);
+  EXPECT_GT((x_wrong - x_own).norm(), 1e-3 * x_own.norm());
+}
+
 TEST(Pcg, NonFiniteInputIsReportedAndLeavesTheSolutionIntact) {
   const SystemGeometry g = test::small_geometry();
   const NormalOperator<double> a(g, 2);
