@@ -2,9 +2,10 @@
 // latency distribution, the allocations per frame and the accuracy against the converged
 // solution.
 //
-// The telemetry is simulated once for --telemetry-frames frames (default 200) and replayed
-// cyclically: the latency does not depend on the data (a fixed iteration count), and the
-// accuracy is measured on the simulated frames, in a separate pass after the timed one.
+// The telemetry is simulated once for --burn-in + --telemetry-frames frames (default 400 +
+// 200) and replayed cyclically: the latency does not depend on the data (a fixed iteration
+// count), and the accuracy is measured on the simulated frames after the burn-in, in a
+// separate pass after the timed one.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -31,6 +32,7 @@ struct RunOptions {
   std::string preconditioner = "fd";
   std::string precision = "float";
   int accuracy_every = 20;  // converged reference every this many frames of the first pass
+  int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
 };
@@ -122,7 +124,9 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   const PupilMetric metric(g, tel.nodes);
   PcgWorkspace<double> ws(a.cols());
   Eigen::VectorXd x_ref = Eigen::VectorXd::Zero(a.cols()), b(a.cols()), p(tel.nodes.size());
-  const int first = g.offsets_frames.back() + 10;
+  // The warm-started solver reaches its steady state over a few hundred frames
+  // (docs/solver.md): the accuracy is evaluated after the burn-in only.
+  const int first = std::max(g.offsets_frames.back() + 10, o.burn_in);
   double err2 = 0, ref2 = 0, rt_truth2 = 0, conv_truth2 = 0;
   int evaluated = 0;
   for (int k = 0; k < int(frames.size()); ++k) {
@@ -158,7 +162,8 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
 
 int run_run(const RunOptions& o) {
   const SystemGeometry g = o.common.load();
-  const int n_tel = std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every);
+  const int n_tel = std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every) +
+                    o.burn_in;
   const Telemetry tel(g, n_tel, o.seed, o.sim_oversampling);
   nlohmann::json j = o.precision == "double" ? run_frames<double>(o, g, tel)
                                              : run_frames<float>(o, g, tel);
@@ -210,6 +215,8 @@ void add_run(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"fd", "jacobi", "none"}));
   sub->add_option("--precision", o->precision, "float or double")
       ->check(CLI::IsMember({"float", "double"}));
+  sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
       ->check(CLI::PositiveNumber);
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
