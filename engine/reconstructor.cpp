@@ -22,7 +22,10 @@ const char* to_string(PreconditionerKind p) {
 template <class T>
 struct Reconstructor<T>::Model {
   Model(const SystemGeometry& geom, const ReconstructorOptions& o)
-      : g(geom), a(geom, o.threads), identity(geom.n_unknowns()), advection(geom, seen_by_wfs(geom)) {
+      : g(geom),
+        a(geom, o.threads),
+        identity(geom.n_unknowns()),
+        advection(geom, seen_by_wfs(geom)) {
     for (int b = 0; b < a.model().n_beams(); ++b) base.push_back(a.model().weight(b));
     if (o.preconditioner == PreconditionerKind::kFourier) {
       FourierOptions fo = o.fourier;
