@@ -5,6 +5,7 @@
 //                                          the science projection
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
+//   BM_PaddedFft                            the preconditioner's pruned transforms alone
 //
 // Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
 // and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
@@ -20,6 +21,7 @@
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
+#include "preconditioners/padded_fft.hpp"
 
 namespace tomo {
 namespace {
@@ -145,6 +147,24 @@ void bm_fft(benchmark::State& state, const Case& c, int threads) {
       2.0 * L * 2.5 * n * std::log2(n) * double(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+// The transforms the preconditioner runs: every layer zero-padded into the same grid, the
+// padding rows pruned (PaddedFft), forward and inverse.
+template <class T>
+void bm_padded_fft(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  const FourierPreconditioner<T> probe(g, {.threads = threads});
+  std::vector<typename PaddedFft<T>::Size> sizes;
+  for (const Grid& grid : g.grids) sizes.push_back({grid.nx, grid.ny});
+  const PaddedFft<T> fft(probe.fft_nx(), probe.fft_ny(), sizes, threads);
+  const Vec<T> in = Vec<T>::Random(g.n_unknowns());
+  Vec<T> out(g.n_unknowns());
+  for (auto _ : state) {
+    fft.forward(in.data());
+    fft.inverse(out.data(), T(1));
+    benchmark::ClobberMemory();
+  }
+}
+
 void register_all() {
   for (int threads : {1, 2}) {
     const std::string t = "/threads:" + std::to_string(threads);
@@ -164,6 +184,9 @@ void register_all() {
       reg("BM_FD<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2); });
       reg("BM_Fft<double>", [=](benchmark::State& s) { bm_fft<double>(s, c, threads); });
       reg("BM_Fft<float>", [=](benchmark::State& s) { bm_fft<float>(s, c, threads); });
+      reg("BM_PaddedFft<double>",
+          [=](benchmark::State& s) { bm_padded_fft<double>(s, c, threads); });
+      reg("BM_PaddedFft<float>", [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads); });
       if (c.name.rfind("ring300", 0) == 0)
         reg("BM_Update", [=](benchmark::State& s) { bm_update(s, c, threads); })->Iterations(3);
     }

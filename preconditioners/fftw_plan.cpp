@@ -22,11 +22,16 @@ void init_threads_once() {
 }
 }  // namespace
 
+std::unique_lock<std::mutex> lock_fftw_planner() {
+  std::unique_lock<std::mutex> lock(planner_mutex());
+  init_threads_once();
+  return lock;
+}
+
 template <class T>
 FftwPlan2d<T>::FftwPlan2d(int nx, int ny, int howmany, T* real, std::complex<T>* spectrum,
                           int threads, bool measure) {
-  std::lock_guard<std::mutex> lock(planner_mutex());
-  init_threads_once();
+  const auto lock = lock_fftw_planner();
   Traits::threads(threads);
   const int n[2] = {ny, nx};
   const int real_dist = nx * ny;
@@ -43,7 +48,7 @@ FftwPlan2d<T>::FftwPlan2d(int nx, int ny, int howmany, T* real, std::complex<T>*
 
 template <class T>
 FftwPlan2d<T>::~FftwPlan2d() {
-  std::lock_guard<std::mutex> lock(planner_mutex());
+  const auto lock = lock_fftw_planner();
   if (forward_ != nullptr) Traits::destroy(forward_);
   if (inverse_ != nullptr) Traits::destroy(inverse_);
 }

@@ -11,6 +11,7 @@
 
 #include <complex>
 #include <cstddef>
+#include <mutex>
 
 namespace tomo {
 
@@ -38,6 +39,17 @@ struct FftwTraits<double> {
     return fftw_plan_many_dft_c2r(rank, n, howmany, in, inembed, istride, idist, out, onembed,
                                   ostride, odist, flags);
   }
+  static Plan many_dft(int rank, const int* n, int howmany, Complex* in, const int* inembed,
+                       int istride, int idist, Complex* out, const int* onembed, int ostride,
+                       int odist, int sign, unsigned flags) {
+    return fftw_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed,
+                              ostride, odist, sign, flags);
+  }
+  // New-array execution (thread-safe; the arrays must match the plan's alignment).
+  static void execute_r2c(Plan p, double* in, Complex* out) { fftw_execute_dft_r2c(p, in, out); }
+  static void execute_c2r(Plan p, Complex* in, double* out) { fftw_execute_dft_c2r(p, in, out); }
+  static void execute_dft(Plan p, Complex* in, Complex* out) { fftw_execute_dft(p, in, out); }
+  static int alignment_of(double* p) { return fftw_alignment_of(p); }
 };
 
 template <>
@@ -61,7 +73,22 @@ struct FftwTraits<float> {
     return fftwf_plan_many_dft_c2r(rank, n, howmany, in, inembed, istride, idist, out, onembed,
                                    ostride, odist, flags);
   }
+  static Plan many_dft(int rank, const int* n, int howmany, Complex* in, const int* inembed,
+                       int istride, int idist, Complex* out, const int* onembed, int ostride,
+                       int odist, int sign, unsigned flags) {
+    return fftwf_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed,
+                              ostride, odist, sign, flags);
+  }
+  // New-array execution (thread-safe; the arrays must match the plan's alignment).
+  static void execute_r2c(Plan p, float* in, Complex* out) { fftwf_execute_dft_r2c(p, in, out); }
+  static void execute_c2r(Plan p, Complex* in, float* out) { fftwf_execute_dft_c2r(p, in, out); }
+  static void execute_dft(Plan p, Complex* in, Complex* out) { fftwf_execute_dft(p, in, out); }
+  static int alignment_of(float* p) { return fftwf_alignment_of(p); }
 };
+
+// FFTW's planner is not thread-safe: every plan is made and destroyed under this lock, which
+// also initialises FFTW's threads once.
+std::unique_lock<std::mutex> lock_fftw_planner();
 
 // An aligned buffer from fftw_malloc, zero-initialised.
 template <class V>

@@ -3,9 +3,11 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
+#include <string>
+#include <utility>
 
 namespace tomo {
 
@@ -20,7 +22,10 @@ int fft_friendly_size(int n) {
 
 namespace {
 
-inline Index packed(int i, int j) { return Index(i) * (i + 1) / 2 + j; }  // j <= i
+constexpr int kMaxLayers = 16;
+constexpr int kLanes = 8;  // frequencies per group of the block solves
+
+constexpr Index packed(int i, int j) { return Index(i) * (i + 1) / 2 + j; }  // j <= i
 
 // |sum_j t_j e^{i k j}|^2 for the trapezoidal edge weights of oversampling os.
 double trapezoid_symbol2(double k, int os) {
@@ -32,6 +37,58 @@ double trapezoid_symbol2(double k, int os) {
   return std::norm(s);
 }
 
+// The block solves of apply(), for L layers: C y = v, then C^H u = y at every frequency f
+// (spectrum of layer l at l * plane + f). kLanes neighbouring frequencies go through together,
+// one per SIMD lane: one frequency's solve is a chain of dependent multiply-adds, too short
+// for the processor to overlap on its own. The factors are stored lane by lane (see chol_).
+template <class T, int L>
+void solve_blocks(const T* chol, std::complex<T>* spec, Index plane, Index n_groups,
+                  int threads) {
+  constexpr int W = kLanes;
+  constexpr Index tri = Index(L) * (L + 1) / 2;
+  using Lanes = Eigen::Array<T, W, 1>;
+  using Values = Eigen::Map<const Lanes>;                               // one value, W lanes
+  using Spectrum = Eigen::Map<Lanes, 0, Eigen::InnerStride<2>>;        // real or imaginary parts
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index group = 0; group < n_groups; ++group) {
+    const T* c = chol + group * tri * 2 * W;
+    auto c_re = [c](Index t) { return Values(c + t * 2 * W); };
+    auto c_im = [c](Index t) { return Values(c + t * 2 * W + W); };
+    Lanes re[L], im[L];
+    for (int l = 0; l < L; ++l) {
+      T* v = reinterpret_cast<T*>(spec + l * plane + group * W);
+      re[l] = Spectrum(v, W);
+      im[l] = Spectrum(v + 1, W);
+    }
+    for (int i = 0; i < L; ++i) {
+      for (int k = 0; k < i; ++k) {
+        re[i] -= c_re(packed(i, k)) * re[k] - c_im(packed(i, k)) * im[k];
+        im[i] -= c_re(packed(i, k)) * im[k] + c_im(packed(i, k)) * re[k];
+      }
+      re[i] *= c_re(packed(i, i));
+      im[i] *= c_re(packed(i, i));
+    }
+    for (int i = L - 1; i >= 0; --i) {
+      for (int k = i + 1; k < L; ++k) {  // conj(C_ki) v_k
+        re[i] -= c_re(packed(k, i)) * re[k] + c_im(packed(k, i)) * im[k];
+        im[i] -= c_re(packed(k, i)) * im[k] - c_im(packed(k, i)) * re[k];
+      }
+      re[i] *= c_re(packed(i, i));
+      im[i] *= c_re(packed(i, i));
+    }
+    for (int l = 0; l < L; ++l) {
+      T* v = reinterpret_cast<T*>(spec + l * plane + group * W);
+      Spectrum(v, W) = re[l];
+      Spectrum(v + 1, W) = im[l];
+    }
+  }
+}
+
+template <class T, int... Ls>
+constexpr auto block_solvers(std::integer_sequence<int, Ls...>) {
+  return std::array{&solve_blocks<T, Ls + 1>...};  // entry L - 1 solves L x L blocks
+}
+
 }  // namespace
 
 template <class T>
@@ -39,22 +96,24 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
     : options_(options),
       threads_(options.threads > 0 ? options.threads : omp_get_max_threads()),
       layers_(g.n_layers()),
-      n_(g.n_unknowns()),
-      grids_(g.grids) {
-  if (layers_ > 16) throw std::invalid_argument("FourierPreconditioner: at most 16 layers");
+      n_(g.n_unknowns()) {
+  if (layers_ < 1 || layers_ > kMaxLayers)
+    throw std::invalid_argument("FourierPreconditioner: " + std::to_string(layers_) +
+                                " layers, expected 1 to " + std::to_string(kMaxLayers));
   int max_nx = 0, max_ny = 0;
+  std::vector<typename PaddedFft<T>::Size> sizes;
   for (int l = 0; l < layers_; ++l) {
-    offset_.push_back(g.layer_offset(l));
-    max_nx = std::max(max_nx, g.grids[l].nx);
-    max_ny = std::max(max_ny, g.grids[l].ny);
+    const Grid& grid = g.grids[l];
+    if (g.layer_offset(l) != (l == 0 ? 0 : g.layer_offset(l - 1) + g.grids[l - 1].size()))
+      throw std::logic_error("FourierPreconditioner: the layers are not stored one after another");
+    sizes.push_back({grid.nx, grid.ny});
+    max_nx = std::max(max_nx, grid.nx);
+    max_ny = std::max(max_ny, grid.ny);
   }
-  nx_ = fft_friendly_size(max_nx);
-  ny_ = fft_friendly_size(max_ny);
-  nxc_ = nx_ / 2 + 1;
-  real_ = FftwBuffer<T>(std::size_t(layers_) * nx_ * ny_);
-  spectrum_ = FftwBuffer<Complex>(std::size_t(layers_) * nxc_ * ny_);
-  plan_ = std::make_unique<FftwPlan2d<T>>(nx_, ny_, layers_, real_.data(), spectrum_.data(),
-                                          threads_, options_.measure);
+  fft_ = std::make_unique<PaddedFft<T>>(fft_friendly_size(max_nx), fft_friendly_size(max_ny),
+                                        std::move(sizes), threads_, options_.measure);
+  if (fft_->plane() % kLanes != 0)
+    throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
   update(g);
 }
 
@@ -64,6 +123,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
     throw std::invalid_argument("FourierPreconditioner::update: the grids changed; rebuild it");
   const int L = layers_;
   const int os = g.oversampling;
+  const int nx = fft_->nx(), ny = fft_->ny(), nxc = fft_->nxc();
   // Per beam: weight and per-layer shift (grid units) and cone factor.
   struct Beam {
     double weight, pitch;
@@ -94,16 +154,20 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
     eps.push_back(g.epsilon * a * a);
   }
 
-  const Index n_freq = Index(ny_) * nxc_;
+  const Index n_freq = Index(ny) * nxc;
   const Index tri = Index(L) * (L + 1) / 2;
-  chol_.assign(std::size_t(n_freq * tri), Complex(0));
+  const Index n_groups = (n_freq + kLanes - 1) / kLanes;
+  // The frequencies past n_freq that fill the last group get the identity.
+  chol_.assign(std::size_t(n_groups * tri * 2 * kLanes), T(0));
+  for (Index f = n_freq; f < n_groups * kLanes; ++f)
+    for (int i = 0; i < L; ++i) chol_[((f / kLanes) * tri + packed(i, i)) * 2 * kLanes + f % kLanes] = 1;
   bool failed = false;
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(|| : failed)
   for (Index f = 0; f < n_freq; ++f) {
-    const int p = int(f % nxc_);
-    const int q = int(f / nxc_);
-    const int qs = q < (ny_ + 1) / 2 ? q : q - ny_;
-    const double kx = 2 * kPi * p / nx_, ky = 2 * kPi * qs / ny_;
+    const int p = int(f % nxc);
+    const int q = int(f / nxc);
+    const int qs = q < (ny + 1) / 2 ? q : q - ny;
+    const double kx = 2 * kPi * p / nx, ky = 2 * kPi * qs / ny;
     std::vector<std::complex<double>> b(std::size_t(L) * L, 0.0), h(L);
     for (const Beam& beam : beams) {
       const double sx = std::sin(0.5 * kx * os), sy = std::sin(0.5 * ky * os);
@@ -135,9 +199,14 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         b[i * L + j] = s / cjj;
       }
     }
-    Complex* c = chol_.data() + f * tri;
-    for (int i = 0; i < L; ++i)
-      for (int j = 0; j <= i; ++j) c[packed(i, j)] = Complex(b[i * L + j]);
+    T* c = chol_.data() + (f / kLanes) * tri * 2 * kLanes + f % kLanes;
+    for (int i = 0; i < L; ++i) {
+      for (int j = 0; j < i; ++j) {
+        c[packed(i, j) * 2 * kLanes] = T(b[i * L + j].real());
+        c[packed(i, j) * 2 * kLanes + kLanes] = T(b[i * L + j].imag());
+      }
+      c[packed(i, i) * 2 * kLanes] = T(1.0 / b[i * L + i].real());
+    }
   }
   if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");
 }
@@ -145,47 +214,14 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
 template <class T>
 void FourierPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noexcept {
   const int L = layers_;
-  const Index plane = Index(nx_) * ny_;
-  const Index n_freq = Index(ny_) * nxc_;
-  const Index tri = Index(L) * (L + 1) / 2;
-  T* real = real_.data();
-  Complex* spec = spectrum_.data();
-  // Embed: every layer at its own origin of the periodic grid, zero elsewhere.
-  std::memset(static_cast<void*>(real), 0, sizeof(T) * std::size_t(plane * L));
-  for (int l = 0; l < L; ++l) {
-    const Grid& g = grids_[l];
-    for (int j = 0; j < g.ny; ++j)
-      std::copy_n(r.data() + offset_[l] + Index(j) * g.nx, g.nx, real + l * plane + Index(j) * nx_);
-  }
-  plan_->forward();
-  // Per frequency: solve C y = v, then C^H u = y (L x L, packed lower factor).
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (Index f = 0; f < n_freq; ++f) {
-    const Complex* c = chol_.data() + f * tri;
-    Complex v[16];
-    for (int l = 0; l < L; ++l) v[l] = spec[l * n_freq + f];
-    for (int i = 0; i < L; ++i) {
-      Complex s = v[i];
-      for (int k = 0; k < i; ++k) s -= c[packed(i, k)] * v[k];
-      v[i] = s / c[packed(i, i)].real();
-    }
-    for (int i = L - 1; i >= 0; --i) {
-      Complex s = v[i];
-      for (int k = i + 1; k < L; ++k) s -= std::conj(c[packed(k, i)]) * v[k];
-      v[i] = s / c[packed(i, i)].real();
-    }
-    for (int l = 0; l < L; ++l) spec[l * n_freq + f] = v[l];
-  }
-  plan_->inverse();
-  const T scale = T(1) / static_cast<T>(plane);
-  for (int l = 0; l < L; ++l) {
-    const Grid& g = grids_[l];
-    for (int j = 0; j < g.ny; ++j) {
-      const T* src = real + l * plane + Index(j) * nx_;
-      T* dst = z.data() + offset_[l] + Index(j) * g.nx;
-      for (int i = 0; i < g.nx; ++i) dst[i] = src[i] * scale;
-    }
-  }
+  const Index plane = fft_->plane();
+  const Index n_freq = Index(fft_->ny()) * fft_->nxc();
+  Complex* spec = fft_->spectrum();
+  fft_->forward(r.data());
+  // The block solves, with L fixed at compile time so that their small loops unroll.
+  static constexpr auto solvers = block_solvers<T>(std::make_integer_sequence<int, kMaxLayers>{});
+  solvers[L - 1](chol_.data(), spec, plane, (n_freq + kLanes - 1) / kLanes, threads_);
+  fft_->inverse(z.data(), T(1) / static_cast<T>(Index(fft_->nx()) * fft_->ny()));
 }
 
 template class FourierPreconditioner<float>;

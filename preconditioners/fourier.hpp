@@ -31,9 +31,9 @@
 //
 // M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer), symmetric positive
 // definite because every B(k) is. Set-up (update) factors each B(k) by Cholesky once per
-// geometry, profile, wind or noise change; apply is two batched FFTs (plans made once on the
-// preconditioner's own buffers) and one L x L triangular solve pair per frequency, with no
-// allocation.
+// geometry, profile, wind or noise change; apply is the forward and inverse transforms of
+// every layer (PaddedFft: plans made once, the padding rows pruned) and one L x L triangular
+// solve pair per frequency, with no allocation.
 #pragma once
 
 #include <complex>
@@ -42,7 +42,7 @@
 
 #include "engine/geometry.hpp"
 #include "operators/laplacian.hpp"
-#include "preconditioners/fftw_plan.hpp"
+#include "preconditioners/padded_fft.hpp"
 
 namespace tomo {
 
@@ -68,8 +68,8 @@ class FourierPreconditioner {
 
   [[nodiscard]] Index rows() const { return n_; }
   [[nodiscard]] Index cols() const { return n_; }
-  [[nodiscard]] int fft_nx() const { return nx_; }
-  [[nodiscard]] int fft_ny() const { return ny_; }
+  [[nodiscard]] int fft_nx() const { return fft_->nx(); }
+  [[nodiscard]] int fft_ny() const { return fft_->ny(); }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
@@ -78,14 +78,12 @@ class FourierPreconditioner {
   FourierOptions options_;
   int threads_ = 1;
   int layers_ = 0;
-  int nx_ = 0, ny_ = 0, nxc_ = 0;  // periodic grid and its half spectrum width
   Index n_ = 0;
-  std::vector<Grid> grids_;
-  std::vector<Index> offset_;
-  FftwBuffer<T> real_;           // layers * nx * ny
-  FftwBuffer<Complex> spectrum_;  // layers * ny * nxc
-  std::unique_ptr<FftwPlan2d<T>> plan_;
-  std::vector<Complex> chol_;  // per frequency: packed lower Cholesky factor, L (L+1)/2
+  std::unique_ptr<PaddedFft<T>> fft_;  // every layer at its origin of the common periodic grid
+  // The packed lower Cholesky factor of every B(k), L (L+1)/2 values, with the reciprocals of
+  // its (real) diagonal in the diagonal slots. Frequency f = q * nxc + p is lane f % 8 of group
+  // f / 8; a group stores, value by value, the 8 real parts and then the 8 imaginary parts.
+  std::vector<T> chol_;
 };
 
 }  // namespace tomo

@@ -1,6 +1,6 @@
 // Preconditioners: symmetric positive definite (dot-product test and dense eigenvalues), the
-// Jacobi diagonal equal to A's, and the Fourier preconditioner close to A^-1 where A is
-// nearly a convolution.
+// Jacobi diagonal equal to A's, the Fourier preconditioner close to A^-1 where A is nearly a
+// convolution, and its pruned transforms equal to full 2-D FFTs of the zero-padded arrays.
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -10,6 +10,7 @@
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
+#include "preconditioners/padded_fft.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 
@@ -66,6 +67,64 @@ TEST(Fourier, FftSizesHaveSmallFactors) {
   EXPECT_EQ(fft_friendly_size(147), 150);
   EXPECT_EQ(fft_friendly_size(121), 126);
   EXPECT_EQ(fft_friendly_size(1), 2);
+}
+
+// The pruned, chunked transforms against FFTW's own 2-D transforms of the zero-padded arrays:
+// the grid's half-spectrum width (16) and the arrays' row counts are not multiples of the
+// chunks, one array fills the grid, one is a single row.
+TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
+  using T = TypeParam;
+  using C = std::complex<T>;
+  const int nx = 30, ny = 22, nxc = nx / 2 + 1;
+  const std::vector<typename PaddedFft<T>::Size> sizes = {{30, 22}, {13, 9}, {21, 17}, {5, 1}};
+  const int L = int(sizes.size());
+  Index n = 0;
+  for (const auto& s : sizes) n += Index(s.nx) * s.ny;
+  const Vec<T> in = Vec<T>::Random(n);
+
+  FftwBuffer<T> real(std::size_t(L) * nx * ny);
+  FftwBuffer<C> full(std::size_t(L) * nxc * ny);
+  const FftwPlan2d<T> plan(nx, ny, L, real.data(), full.data(), 1, false);
+  Index offset = 0;
+  for (int a = 0; a < L; ++a) {
+    for (int j = 0; j < sizes[a].ny; ++j)
+      for (int i = 0; i < sizes[a].nx; ++i)
+        real.data()[Index(a) * nx * ny + j * nx + i] = in[offset + j * sizes[a].nx + i];
+    offset += Index(sizes[a].nx) * sizes[a].ny;
+  }
+  plan.forward();
+
+  const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
+  std::vector<Vec<T>> outs;
+  for (int threads : {1, 2}) {
+    const PaddedFft<T> fft(nx, ny, sizes, threads);
+    for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
+      fft.forward(in.data());
+      double err = 0, ref = 0;
+      for (int a = 0; a < L; ++a)
+        for (Index f = 0; f < Index(ny) * nxc; ++f) {
+          const C want = full.data()[a * ny * nxc + f];
+          err = std::max(err, double(std::abs(fft.spectrum()[a * fft.plane() + f] - want)));
+          ref = std::max(ref, double(std::abs(want)));
+        }
+      EXPECT_LE(err, tol * ref) << threads << " threads, call " << repeat;
+      Vec<T> out(n);
+      fft.inverse(out.data(), T(1) / T(nx * ny));
+      EXPECT_LE((out - in).norm(), tol * in.norm()) << threads << " threads, call " << repeat;
+      outs.push_back(out);
+    }
+  }
+  // Bit-identical whatever the thread count.
+  for (const Vec<T>& out : outs) EXPECT_EQ(out, outs[0]);
+}
+
+TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
+  try {
+    PaddedFft<double> fft(16, 16, {{8, 8}, {17, 4}}, 1);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("array 1 is 17 x 4"), std::string::npos) << e.what();
+  }
 }
 
 // On a single ground layer seen by one on-axis NGS over a periodic-like interior, A is

@@ -1,0 +1,157 @@
+#include "preconditioners/padded_fft.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+namespace tomo {
+
+namespace {
+
+Index round_up(Index n, Index m) { return (n + m - 1) / m * m; }
+
+}  // namespace
+
+template <class T>
+PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bool measure)
+    : nx_(nx), ny_(ny), nxc_(nx / 2 + 1), threads_(std::max(1, threads)),
+      sizes_(std::move(sizes)) {
+  if (nx < 2 || ny < 2 || nx % 2 != 0)
+    throw std::invalid_argument("PaddedFft: the grid must be even in x and at least 2 x 2, got " +
+                                std::to_string(nx) + " x " + std::to_string(ny));
+  Index offset = 0;
+  for (std::size_t a = 0; a < sizes_.size(); ++a) {
+    const Size s = sizes_[a];
+    if (s.nx < 1 || s.ny < 1 || s.nx > nx || s.ny > ny)
+      throw std::invalid_argument("PaddedFft: array " + std::to_string(a) + " is " +
+                                  std::to_string(s.nx) + " x " + std::to_string(s.ny) +
+                                  ", expected 1 x 1 up to the grid's " + std::to_string(nx) +
+                                  " x " + std::to_string(ny));
+    compact_offset_.push_back(offset);
+    offset += Index(s.nx) * s.ny;
+    for (int j = 0; j < s.ny; j += kChunk)
+      row_tasks_.push_back({int(a), j, std::min(kChunk, s.ny - j)});
+    for (int p = 0; p < nxc_; p += kChunk)
+      column_tasks_.push_back({int(a), p, std::min(kChunk, nxc_ - p)});
+  }
+  // 8 complex values are 64 bytes in float: every array's spectrum starts on that boundary.
+  plane_ = round_up(Index(ny_) * nxc_, kChunk);
+  rows_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
+  spectrum_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
+  scratch_ = FftwBuffer<T>(std::size_t(threads_) * kChunk * nx_);
+
+  T* real = scratch_.data();
+  auto* rows = reinterpret_cast<FftwComplex*>(rows_.data());
+  auto* spec = reinterpret_cast<FftwComplex*>(spectrum_.data());
+  // The plans are made on the buffers' starts; every chunk must share their alignment.
+  bool aligned = true;
+  const int a_real = Traits::alignment_of(real);
+  const int a_complex = Traits::alignment_of(reinterpret_cast<T*>(rows));
+  for (int t = 0; t < threads_; ++t)
+    aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real;
+  for (const Task& task : row_tasks_)
+    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
+                             rows_.data() + task.array * plane_ + Index(task.start) * nxc_)) ==
+                             a_complex;
+  for (const Task& task : column_tasks_)
+    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
+                             rows_.data() + task.array * plane_ + task.start)) == a_complex;
+  const unsigned flags = (measure ? FFTW_MEASURE : FFTW_ESTIMATE) | (aligned ? 0u : FFTW_UNALIGNED);
+
+  const auto lock = lock_fftw_planner();
+  Traits::threads(1);
+  const int n_row[1] = {nx_};
+  const int n_column[1] = {ny_};
+  auto plan_for = [&](int count) {
+    if (r2c_[count] != nullptr) return;
+    r2c_[count] = Traits::many_r2c(1, n_row, count, real, nullptr, 1, nx_, rows, nullptr, 1, nxc_,
+                                   flags);
+    c2r_[count] = Traits::many_c2r(1, n_row, count, spec, nullptr, 1, nxc_, real, nullptr, 1, nx_,
+                                   flags | FFTW_DESTROY_INPUT);
+    columns_forward_[count] =
+        Traits::many_dft(1, n_column, count, rows, nullptr, nxc_, 1, spec, nullptr, nxc_, 1,
+                         FFTW_FORWARD, flags | FFTW_PRESERVE_INPUT);
+    columns_inverse_[count] = Traits::many_dft(1, n_column, count, spec, nullptr, nxc_, 1, spec,
+                                               nullptr, nxc_, 1, FFTW_BACKWARD, flags);
+    if (r2c_[count] == nullptr || c2r_[count] == nullptr || columns_forward_[count] == nullptr ||
+        columns_inverse_[count] == nullptr)
+      throw std::runtime_error("PaddedFft: FFTW planning failed");
+  };
+  for (const Task& task : row_tasks_) plan_for(task.count);
+  for (const Task& task : column_tasks_) plan_for(task.count);
+  // FFTW_MEASURE writes into the buffers while planning; the padding must start out zero.
+  std::memset(static_cast<void*>(rows_.data()), 0, sizeof(Complex) * rows_.size());
+}
+
+template <class T>
+PaddedFft<T>::~PaddedFft() {
+  const auto lock = lock_fftw_planner();
+  for (auto* plans : {&r2c_, &c2r_, &columns_forward_, &columns_inverse_})
+    for (Plan p : *plans)
+      if (p != nullptr) Traits::destroy(p);
+}
+
+template <class T>
+void PaddedFft<T>::forward(const T* in) const noexcept {
+  const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
+#pragma omp parallel num_threads(threads_)
+  {
+    T* scratch = scratch_.data() + Index(omp_get_thread_num()) * kChunk * nx_;
+#pragma omp for schedule(static)
+    for (Index t = 0; t < n_rows; ++t) {
+      const Task task = row_tasks_[t];
+      const Size s = sizes_[task.array];
+      const T* src = in + compact_offset_[task.array] + Index(task.start) * s.nx;
+      for (int j = 0; j < task.count; ++j) {
+        T* row = scratch + Index(j) * nx_;
+        std::copy_n(src + Index(j) * s.nx, s.nx, row);
+        std::fill(row + s.nx, row + nx_, T(0));
+      }
+      Complex* out = rows_.data() + task.array * plane_ + Index(task.start) * nxc_;
+      Traits::execute_r2c(r2c_[task.count], scratch, reinterpret_cast<FftwComplex*>(out));
+    }
+#pragma omp for schedule(static)
+    for (Index t = 0; t < n_columns; ++t) {
+      const Task task = column_tasks_[t];
+      const Index at = task.array * plane_ + task.start;
+      Traits::execute_dft(columns_forward_[task.count],
+                          reinterpret_cast<FftwComplex*>(rows_.data() + at),
+                          reinterpret_cast<FftwComplex*>(spectrum_.data() + at));
+    }
+  }
+}
+
+template <class T>
+void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
+  const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
+#pragma omp parallel num_threads(threads_)
+  {
+    T* scratch = scratch_.data() + Index(omp_get_thread_num()) * kChunk * nx_;
+#pragma omp for schedule(static)
+    for (Index t = 0; t < n_columns; ++t) {
+      const Task task = column_tasks_[t];
+      auto* at = reinterpret_cast<FftwComplex*>(spectrum_.data() + task.array * plane_ + task.start);
+      Traits::execute_dft(columns_inverse_[task.count], at, at);
+    }
+#pragma omp for schedule(static)
+    for (Index t = 0; t < n_rows; ++t) {
+      const Task task = row_tasks_[t];
+      const Size s = sizes_[task.array];
+      Complex* src = spectrum_.data() + task.array * plane_ + Index(task.start) * nxc_;
+      Traits::execute_c2r(c2r_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
+      T* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
+      for (int j = 0; j < task.count; ++j) {
+        const T* row = scratch + Index(j) * nx_;
+        for (int i = 0; i < s.nx; ++i) dst[Index(j) * s.nx + i] = row[i] * scale;
+      }
+    }
+  }
+}
+
+template class PaddedFft<float>;
+template class PaddedFft<double>;
+
+}  // namespace tomo

@@ -1,0 +1,79 @@
+// Batched 2-D real FFTs of small arrays zero-padded into one common periodic grid, with the
+// padding pruned from the row pass.
+//
+// The Fourier preconditioner embeds every layer (nx_a x ny_a nodes) at the origin of a common
+// nx x ny grid, which the largest layer sets; on the ELT cases the low layers fill a ninth of
+// it. A 2-D transform is a pass of row transforms (along x) and a pass of column transforms
+// (along y). Here the row pass skips the rows that are all padding: going forward they are zero
+// and transform to zero; coming back they are not wanted. That removes a quarter of the work on
+// `elt_8lgs_ring300`, and the zero padding is never written, so nothing is cleared per call.
+//
+//   forward:  compact arrays -> the ny_a rows, padded to nx, r2c -> every column c2c (forward),
+//             out of place, into the spectrum;
+//   inverse:  every column c2c (backward), in place -> the ny_a rows c2r -> the first nx_a values
+//             of each row, times `scale`, into the compact arrays. Unnormalised, as FFTW's.
+//
+// The work is cut into chunks of 8 rows and 8 columns, each run by a single-threaded FFTW plan
+// (new-array execution) inside one OpenMP loop per pass, so the chunks, and the results, do not
+// depend on the thread count. Every chunk starts on a 64-byte boundary, as the plans were made.
+#pragma once
+
+#include <array>
+#include <complex>
+#include <vector>
+
+#include "engine/types.hpp"
+#include "preconditioners/fftw_plan.hpp"
+
+namespace tomo {
+
+template <class T>
+class PaddedFft {
+ public:
+  using Complex = std::complex<T>;
+  using Traits = FftwTraits<T>;
+  struct Size {
+    int nx, ny;  // one array's extent, x fastest; at most the common grid's
+  };
+
+  // Arrays are given in the order they lie, one after another, in the compact buffers.
+  PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bool measure = false);
+  PaddedFft(const PaddedFft&) = delete;
+  PaddedFft& operator=(const PaddedFft&) = delete;
+  ~PaddedFft();
+
+  [[nodiscard]] int nx() const { return nx_; }
+  [[nodiscard]] int ny() const { return ny_; }
+  [[nodiscard]] int nxc() const { return nxc_; }  // nx / 2 + 1, the half-spectrum width
+  [[nodiscard]] int arrays() const { return int(sizes_.size()); }
+  // Complex values from one array's spectrum to the next: ny * nxc rounded up to a multiple
+  // of 8 (the values past ny * nxc are scratch).
+  [[nodiscard]] Index plane() const { return plane_; }
+  // Array a's frequency (p, q), p < nxc, q < ny, is spectrum()[a * plane() + q * nxc() + p].
+  [[nodiscard]] Complex* spectrum() const { return spectrum_.data(); }
+
+  void forward(const T* in) const noexcept;
+  void inverse(T* out, T scale) const noexcept;
+
+ private:
+  static constexpr int kChunk = 8;
+  struct Task {
+    int array, start, count;  // rows (row pass) or columns (column pass) [start, start + count)
+  };
+  using Plan = typename Traits::Plan;
+  using FftwComplex = typename Traits::Complex;
+
+  int nx_, ny_, nxc_;
+  int threads_;
+  std::vector<Size> sizes_;
+  std::vector<Index> compact_offset_;
+  Index plane_ = 0;
+  FftwBuffer<Complex> rows_;      // after the row pass; rows >= ny_a stay zero
+  FftwBuffer<Complex> spectrum_;  // arrays * plane_
+  FftwBuffer<T> scratch_;         // per thread: kChunk padded rows
+  std::vector<Task> row_tasks_, column_tasks_;
+  // Indexed by the chunk's count (1..kChunk); null where no chunk has that count.
+  std::array<Plan, kChunk + 1> r2c_{}, c2r_{}, columns_forward_{}, columns_inverse_{};
+};
+
+}  // namespace tomo
