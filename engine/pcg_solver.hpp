@@ -12,11 +12,16 @@
 // initial guess on entry. The iteration works on a copy; x is written only when the solve
 // ends without breakdown, so a NaN or a loss of positive curvature leaves the caller's
 // previous solution intact and is reported in the summary.
-// Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys.
+// Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys
+// (two of them fused), the vector work parallel over PcgOptions::threads.
 #pragma once
 
+#include <omp.h>
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "operators/linear_operator.hpp"
 
@@ -33,6 +38,7 @@ const char* to_string(PcgStatus s);
 
 struct PcgOptions {
   int max_iterations = 20;
+  int threads = 0;                // vector updates and inner products (0: OpenMP's default)
   double rel_tolerance = 0.0;     // 0: fixed count, no norms
   int true_residual_period = 50;  // tolerance mode: recompute r = b - A x this often
   bool residual_given = false;    // ws.r holds b - A x on entry (saves the first A apply)
@@ -47,17 +53,61 @@ struct PcgSummary {
   }
 };
 
+namespace detail {
+// The vector kernels work on fixed blocks; an inner product adds its blocks' partial sums in
+// block order, so every result is independent of the thread count.
+inline constexpr Index kBlock = 4096;
+inline Index blocks(Index n) { return (n + kBlock - 1) / kBlock; }
+}  // namespace detail
+
 template <class T>
 struct PcgWorkspace {
-  explicit PcgWorkspace(Index n) : x(n), r(n), z(n), p(n), q(n) {}
+  explicit PcgWorkspace(Index n)
+      : x(n), r(n), z(n), p(n), q(n), partial(std::size_t(detail::blocks(n))) {}
   Vec<T> x, r, z, p, q;
+  std::vector<double> partial;  // one partial inner product per block
 };
 
 namespace detail {
+
+// sum_i a_i b_i, in double across blocks.
 template <class T>
-double dot(const Vec<T>& a, const Vec<T>& b) {
-  return static_cast<double>(a.dot(b));
+double dot(const Vec<T>& a, const Vec<T>& b, std::vector<double>& partial, int threads) {
+  const Index n = a.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    partial[std::size_t(k)] = static_cast<double>(a.segment(i, m).dot(b.segment(i, m)));
+  }
+  double sum = 0.0;
+  for (Index k = 0; k < nb; ++k) sum += partial[std::size_t(k)];
+  return sum;
 }
+
+// x += alpha p and r -= alpha q, in one pass.
+template <class T>
+void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, Vec<T>& x, Vec<T>& r,
+                    int threads) {
+  const Index n = x.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    x.segment(i, m) += alpha * p.segment(i, m);
+    r.segment(i, m) -= alpha * q.segment(i, m);
+  }
+}
+
+// p = z + beta p.
+template <class T>
+void update_direction(T beta, const Vec<T>& z, Vec<T>& p, int threads) {
+  const Index n = p.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    p.segment(i, m) = z.segment(i, m) + beta * p.segment(i, m);
+  }
+}
+
 }  // namespace detail
 
 // Called after every iteration with (iterations done, current iterate); the default does
@@ -72,7 +122,10 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
                      VecView<typename Op::Scalar> x, PcgWorkspace<typename Op::Scalar>& ws,
                      const PcgOptions& options, Observer&& observe = {}) noexcept {
   using T = typename Op::Scalar;
-  using detail::dot;
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  auto dot = [&](const Vec<T>& u, const Vec<T>& v) {
+    return detail::dot(u, v, ws.partial, threads);
+  };
   PcgSummary summary;
   const bool tolerance_mode = options.rel_tolerance > 0.0;
   ws.x = x;
@@ -87,7 +140,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   }
   double b_norm = 0.0;
   if (tolerance_mode) {
-    b_norm = std::sqrt(dot<T>(b, b));
+    b_norm = std::sqrt(static_cast<double>(b.squaredNorm()));
     if (!std::isfinite(b_norm)) {
       summary.status = PcgStatus::kNonFinite;
       return summary;
@@ -98,7 +151,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
       summary.status = PcgStatus::kConverged;
       return summary;
     }
-    summary.rel_residual = std::sqrt(dot<T>(ws.r, ws.r)) / b_norm;
+    summary.rel_residual = std::sqrt(dot(ws.r, ws.r)) / b_norm;
     if (summary.rel_residual <= options.rel_tolerance) {
       summary.status = PcgStatus::kConverged;
       return summary;
@@ -106,10 +159,10 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   }
   m_inv.apply(ws.r, ws.z);
   ws.p = ws.z;
-  double rz = dot<T>(ws.r, ws.z);
+  double rz = dot(ws.r, ws.z);
   for (int k = 0; k < options.max_iterations; ++k) {
     a.apply(ws.p, ws.q);                   // q = A p
-    const double pq = dot<T>(ws.p, ws.q);  // p . A p
+    const double pq = dot(ws.p, ws.q);  // p . A p
     if (!std::isfinite(pq) || !std::isfinite(rz)) {
       summary.status = PcgStatus::kNonFinite;
       return summary;
@@ -120,8 +173,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
       return summary;
     }
     const T alpha = static_cast<T>(rz / pq);
-    ws.x += alpha * ws.p;  // x += alpha p
-    ws.r -= alpha * ws.q;  // r -= alpha A p
+    detail::update_iterate(alpha, ws.p, ws.q, ws.x, ws.r, threads);  // x += alpha p, r -= alpha A p
     summary.iterations = k + 1;
     observe(k + 1, ws.x);
     if (tolerance_mode) {
@@ -129,7 +181,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
         a.apply(ws.x, ws.q);
         ws.r = b - ws.q;  // r = b - A x, against drift
       }
-      summary.rel_residual = std::sqrt(dot<T>(ws.r, ws.r)) / b_norm;
+      summary.rel_residual = std::sqrt(dot(ws.r, ws.r)) / b_norm;
       if (!std::isfinite(summary.rel_residual)) {
         summary.status = PcgStatus::kNonFinite;
         return summary;
@@ -141,10 +193,10 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     }
     if (k + 1 == options.max_iterations) break;  // no use preparing a direction not taken
     m_inv.apply(ws.r, ws.z);  // z = M^-1 r
-    const double rz_next = dot<T>(ws.r, ws.z);
+    const double rz_next = dot(ws.r, ws.z);
     const T beta = static_cast<T>(rz_next / rz);
     rz = rz_next;
-    ws.p = ws.z + beta * ws.p;  // p = z + beta p
+    detail::update_direction(beta, ws.z, ws.p, threads);  // p = z + beta p
   }
   if (!ws.x.allFinite()) {
     summary.status = PcgStatus::kNonFinite;

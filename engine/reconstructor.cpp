@@ -190,6 +190,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   // 3. Warm start and a fixed number of iterations.
   PcgOptions po;
   po.max_iterations = options_.iterations;
+  po.threads = m.a.model().threads();
   switch (options_.warm_start) {
     case WarmStart::kNone: x_start_.setZero(); break;
     case WarmStart::kPrevious: x_start_ = x_; break;

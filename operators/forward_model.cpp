@@ -2,6 +2,8 @@
 
 #include <omp.h>
 
+#include <algorithm>
+
 namespace tomo {
 
 template <class T>
@@ -12,6 +14,9 @@ ForwardModel<T>::ForwardModel(const SystemGeometry& g, int threads)
       n_unknowns_(g.n_unknowns()),
       n_slopes_(g.n_slopes()) {
   for (int l = 0; l < n_layers_; ++l) layer_offset_.push_back(g.layer_offset(l));
+  for (int l = 0; l < n_layers_; ++l) layer_order_.push_back(l);
+  std::stable_sort(layer_order_.begin(), layer_order_.end(),
+                   [this](int a, int b) { return layer_size(a) > layer_size(b); });
   for (const Wfs& w : g.wfs) gradients_.emplace_back(w, g.oversampling);
   for (int k = 0; k < n_offsets_; ++k) {
     for (int w = 0; w < g.n_wfs(); ++w) {
@@ -56,8 +61,9 @@ void ForwardModel<T>::apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const 
       gradients_[beams_[b].wfs].add_adjoint(slopes.data() + beams_[b].slope_offset,
                                             nodes_[b].data());
     }
-#pragma omp for schedule(static)
-    for (int l = 0; l < n_layers_; ++l) {
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < n_layers_; ++i) {
+      const int l = layer_by_size(i);
       const Index n = layer_size(l);
       x.segment(layer_offset_[l], n).setZero();
       gather_layer(l, x.data() + layer_offset_[l], false);
@@ -78,8 +84,9 @@ void ForwardModel<T>::weighted_adjoint(ConstVecView<T> slopes, VecView<T> b) con
       weights_[k].apply(slopes.data() + beam.slope_offset, slopes_[k].data());
       gradients_[beam.wfs].add_adjoint(slopes_[k].data(), nodes_[k].data());
     }
-#pragma omp for schedule(static)
-    for (int l = 0; l < n_layers_; ++l) {
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < n_layers_; ++i) {
+      const int l = layer_by_size(i);
       const Index n = layer_size(l);
       b.segment(layer_offset_[l], n).setZero();
       gather_layer(l, b.data() + layer_offset_[l]);
@@ -111,8 +118,9 @@ void ForwardModel<T>::apply_normal(const T* x, T* out) const noexcept {
 #pragma omp parallel num_threads(threads_)
   {
     beams_forward_weighted(x);
-#pragma omp for schedule(static)
-    for (int l = 0; l < n_layers_; ++l) {
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < n_layers_; ++i) {
+      const int l = layer_by_size(i);
       const Index n = layer_size(l);
       std::fill(out + layer_offset_[l], out + layer_offset_[l] + n, T(0));
       gather_layer(l, out + layer_offset_[l]);

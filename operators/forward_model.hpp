@@ -37,6 +37,10 @@ class ForwardModel {
   [[nodiscard]] Index layer_size(int l) const {
     return (l + 1 < n_layers_ ? layer_offset_[l + 1] : n_unknowns_) - layer_offset_[l];
   }
+  // The layers, largest first: the per-layer loops hand them out dynamically in this order,
+  // which balances the threads when one high layer holds half of the unknowns (each layer is
+  // still computed whole by one thread, so the result does not depend on the thread count).
+  [[nodiscard]] int layer_by_size(int i) const { return layer_order_[i]; }
 
   void apply(ConstVecView<T> x, VecView<T> slopes) const noexcept;
   void apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const noexcept;
@@ -77,6 +81,7 @@ class ForwardModel {
   int n_offsets_;
   Index n_unknowns_, n_slopes_;
   std::vector<Index> layer_offset_;
+  std::vector<int> layer_order_;
   std::vector<Beam> beams_;
   std::vector<ShGradient<T>> gradients_;
   std::vector<NoiseWeight<T>> weights_;    // per beam

@@ -15,8 +15,9 @@ void NormalOperator<T>::apply(ConstVecView<T> x, VecView<T> out) const noexcept 
 #pragma omp parallel num_threads(model_.threads())
   {
     model_.beams_forward_weighted(x.data());
-#pragma omp for schedule(static)
-    for (int l = 0; l < nl; ++l) {
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < nl; ++i) {
+      const int l = model_.layer_by_size(i);
       const Index off = model_.layer_offset(l);
       const Index n = model_.layer_size(l);
       T* o = out.data() + off;
@@ -25,7 +26,7 @@ void NormalOperator<T>::apply(ConstVecView<T> x, VecView<T> out) const noexcept 
       reg_.apply_layer(l, t, o);               // o = L^T L x  (L is symmetric)
       const T eps = eps_[l];
       const T* xl = x.data() + off;
-      for (Index i = 0; i < n; ++i) o[i] += eps * xl[i];
+      for (Index k = 0; k < n; ++k) o[k] += eps * xl[k];
       model_.gather_layer(l, o);               // o += sum_b H_bl^T G^T C^-1 G H_b x
     }
   }

@@ -23,6 +23,7 @@ int fft_friendly_size(int n) {
 namespace {
 
 constexpr int kMaxLayers = 16;
+using Factor = FourierPreconditioner<double>::Factor;
 constexpr int kLanes = 8;  // frequencies per group of the block solves
 
 constexpr Index packed(int i, int j) { return Index(i) * (i + 1) / 2 + j; }  // j <= i
@@ -42,44 +43,66 @@ double trapezoid_symbol2(double k, int os) {
 // one per SIMD lane: one frequency's solve is a chain of dependent multiply-adds, too short
 // for the processor to overlap on its own. The factors are stored lane by lane (see chol_).
 template <class T, int L>
-void solve_blocks(const T* chol, std::complex<T>* spec, Index plane, Index n_groups,
+void solve_blocks(const Factor* chol, std::complex<T>* spec, Index plane, Index n_groups,
                   int threads) {
   constexpr int W = kLanes;
   constexpr Index tri = Index(L) * (L + 1) / 2;
-  using Lanes = Eigen::Array<T, W, 1>;
-  using Values = Eigen::Map<const Lanes>;                               // one value, W lanes
-  using Spectrum = Eigen::Map<Lanes, 0, Eigen::InnerStride<2>>;        // real or imaginary parts
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index group = 0; group < n_groups; ++group) {
-    const T* c = chol + group * tri * 2 * W;
-    auto c_re = [c](Index t) { return Values(c + t * 2 * W); };
-    auto c_im = [c](Index t) { return Values(c + t * 2 * W + W); };
-    Lanes re[L], im[L];
+    const Factor* c = chol + group * tri * 2 * W;
+    // Value t of the factor: real parts at c + 2 W t, imaginary parts W further.
+    auto c_re = [c](Index t) { return c + t * 2 * W; };
+    auto c_im = [c](Index t) { return c + t * 2 * W + W; };
+    T re[L][W], im[L][W];
     for (int l = 0; l < L; ++l) {
-      T* v = reinterpret_cast<T*>(spec + l * plane + group * W);
-      re[l] = Spectrum(v, W);
-      im[l] = Spectrum(v + 1, W);
+      const T* v = reinterpret_cast<const T*>(spec + l * plane + group * W);
+#pragma omp simd
+      for (int w = 0; w < W; ++w) {
+        re[l][w] = v[2 * w];
+        im[l][w] = v[2 * w + 1];
+      }
     }
     for (int i = 0; i < L; ++i) {
       for (int k = 0; k < i; ++k) {
-        re[i] -= c_re(packed(i, k)) * re[k] - c_im(packed(i, k)) * im[k];
-        im[i] -= c_re(packed(i, k)) * im[k] + c_im(packed(i, k)) * re[k];
+        const Factor* mr = c_re(packed(i, k));
+        const Factor* mi = c_im(packed(i, k));
+#pragma omp simd
+        for (int w = 0; w < W; ++w) {
+          re[i][w] -= T(mr[w]) * re[k][w] - T(mi[w]) * im[k][w];
+          im[i][w] -= T(mr[w]) * im[k][w] + T(mi[w]) * re[k][w];
+        }
       }
-      re[i] *= c_re(packed(i, i));
-      im[i] *= c_re(packed(i, i));
+      const Factor* d = c_re(packed(i, i));
+#pragma omp simd
+      for (int w = 0; w < W; ++w) {
+        re[i][w] *= T(d[w]);
+        im[i][w] *= T(d[w]);
+      }
     }
     for (int i = L - 1; i >= 0; --i) {
       for (int k = i + 1; k < L; ++k) {  // conj(C_ki) v_k
-        re[i] -= c_re(packed(k, i)) * re[k] + c_im(packed(k, i)) * im[k];
-        im[i] -= c_re(packed(k, i)) * im[k] - c_im(packed(k, i)) * re[k];
+        const Factor* mr = c_re(packed(k, i));
+        const Factor* mi = c_im(packed(k, i));
+#pragma omp simd
+        for (int w = 0; w < W; ++w) {
+          re[i][w] -= T(mr[w]) * re[k][w] + T(mi[w]) * im[k][w];
+          im[i][w] -= T(mr[w]) * im[k][w] - T(mi[w]) * re[k][w];
+        }
       }
-      re[i] *= c_re(packed(i, i));
-      im[i] *= c_re(packed(i, i));
+      const Factor* d = c_re(packed(i, i));
+#pragma omp simd
+      for (int w = 0; w < W; ++w) {
+        re[i][w] *= T(d[w]);
+        im[i][w] *= T(d[w]);
+      }
     }
     for (int l = 0; l < L; ++l) {
       T* v = reinterpret_cast<T*>(spec + l * plane + group * W);
-      Spectrum(v, W) = re[l];
-      Spectrum(v + 1, W) = im[l];
+#pragma omp simd
+      for (int w = 0; w < W; ++w) {
+        v[2 * w] = re[l][w];
+        v[2 * w + 1] = im[l][w];
+      }
     }
   }
 }
@@ -158,7 +181,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
   const Index tri = Index(L) * (L + 1) / 2;
   const Index n_groups = (n_freq + kLanes - 1) / kLanes;
   // The frequencies past n_freq that fill the last group get the identity.
-  chol_.assign(std::size_t(n_groups * tri * 2 * kLanes), T(0));
+  chol_.assign(std::size_t(n_groups * tri * 2 * kLanes), Factor(0));
   for (Index f = n_freq; f < n_groups * kLanes; ++f)
     for (int i = 0; i < L; ++i) chol_[((f / kLanes) * tri + packed(i, i)) * 2 * kLanes + f % kLanes] = 1;
   bool failed = false;
@@ -167,7 +190,11 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
     const int p = int(f % nxc);
     const int q = int(f / nxc);
     const int qs = q < (ny + 1) / 2 ? q : q - ny;
-    const double kx = 2 * kPi * p / nx, ky = 2 * kPi * qs / ny;
+    // On the columns kx = 0 and kx = pi the half spectrum holds both k and -k; the inverse
+    // real transform is symmetric only if C(-k) = conj C(k) exactly, which rounding the factors
+    // to float would break by an ulp here and there: -k takes the conjugate of k's factor.
+    const bool mirrored = (p == 0 || 2 * p == nx) && qs < 0;
+    const double kx = 2 * kPi * p / nx, ky = 2 * kPi * (mirrored ? -qs : qs) / ny;
     std::vector<std::complex<double>> b(std::size_t(L) * L, 0.0), h(L);
     for (const Beam& beam : beams) {
       const double sx = std::sin(0.5 * kx * os), sy = std::sin(0.5 * ky * os);
@@ -199,13 +226,14 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         b[i * L + j] = s / cjj;
       }
     }
-    T* c = chol_.data() + (f / kLanes) * tri * 2 * kLanes + f % kLanes;
+    Factor* c = chol_.data() + (f / kLanes) * tri * 2 * kLanes + f % kLanes;
     for (int i = 0; i < L; ++i) {
       for (int j = 0; j < i; ++j) {
-        c[packed(i, j) * 2 * kLanes] = T(b[i * L + j].real());
-        c[packed(i, j) * 2 * kLanes + kLanes] = T(b[i * L + j].imag());
+        c[packed(i, j) * 2 * kLanes] = Factor(b[i * L + j].real());
+        c[packed(i, j) * 2 * kLanes + kLanes] = Factor(mirrored ? -b[i * L + j].imag()
+                                                                 : b[i * L + j].imag());
       }
-      c[packed(i, i) * 2 * kLanes] = T(1.0 / b[i * L + i].real());
+      c[packed(i, i) * 2 * kLanes] = Factor(1.0 / b[i * L + i].real());
     }
   }
   if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");

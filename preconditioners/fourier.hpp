@@ -59,6 +59,7 @@ class FourierPreconditioner {
  public:
   using Scalar = T;
   using Complex = std::complex<T>;
+  using Factor = float;
   explicit FourierPreconditioner(const SystemGeometry& g, FourierOptions options = {});
   FourierPreconditioner(const FourierPreconditioner&) = delete;
   FourierPreconditioner& operator=(const FourierPreconditioner&) = delete;
@@ -80,10 +81,14 @@ class FourierPreconditioner {
   int layers_ = 0;
   Index n_ = 0;
   std::unique_ptr<PaddedFft<T>> fft_;  // every layer at its origin of the common periodic grid
-  // The packed lower Cholesky factor of every B(k), L (L+1)/2 values, with the reciprocals of
-  // its (real) diagonal in the diagonal slots. Frequency f = q * nxc + p is lane f % 8 of group
-  // f / 8; a group stores, value by value, the 8 real parts and then the 8 imaginary parts.
-  std::vector<T> chol_;
+  // The packed lower Cholesky factor C of every B(k), L (L+1)/2 values, with the reciprocals
+  // of its (real) diagonal in the diagonal slots. Frequency f = q * nxc + p is lane f % 8 of
+  // group f / 8; a group stores, value by value, the 8 real parts and then the 8 imaginary
+  // parts. Stored in float whatever T: M^-1 is then the exact inverse, applied in T, of the
+  // SPD matrix C C^H of the rounded factor, so double PCG keeps its precision (a preconditioner
+  // changes the convergence rate, not the solution), and the factors, the largest stream of an
+  // apply, take half the bytes.
+  std::vector<Factor> chol_;
 };
 
 }  // namespace tomo
