@@ -6,6 +6,7 @@
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
 //   BM_PaddedFft                            the preconditioner's pruned transforms alone
+//   BM_Frame_measure, BM_FD_measure         the same with FFTW_MEASURE plans
 //
 // Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
 // and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
@@ -60,10 +61,11 @@ Vec<T> smooth_slopes(const SystemGeometry& g) {
 }
 
 template <class T>
-void bm_frame(benchmark::State& state, const Case& c, int threads) {
+void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure = false) {
   const SystemGeometry& g = geometry(c);
   ReconstructorOptions o;
   o.threads = threads;
+  o.fourier.measure = measure;
   o.iterations = 2;
   Reconstructor<T> rec(g, o);
   const Vec<T> s = smooth_slopes<T>(g);
@@ -75,10 +77,11 @@ void bm_frame(benchmark::State& state, const Case& c, int threads) {
 }
 
 template <class T>
-void bm_stage(benchmark::State& state, const Case& c, int threads, int stage) {
+void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
+              bool measure = false) {
   const SystemGeometry& g = geometry(c);
   const NormalOperator<T> a(g, threads);
-  const FourierPreconditioner<T> fd(g, {.threads = threads});
+  const FourierPreconditioner<T> fd(g, {.threads = threads, .measure = measure});
   std::vector<RayTrace<T>> rays;
   for (const Direction& d : g.science)
     rays.emplace_back(g, g.wfs[0].nodes(g.oversampling), GuideStar{d}, 0.0);
@@ -187,6 +190,15 @@ void register_all() {
       reg("BM_PaddedFft<double>",
           [=](benchmark::State& s) { bm_padded_fft<double>(s, c, threads); });
       reg("BM_PaddedFft<float>", [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads); });
+      // FFTW_MEASURE plans for the preconditioner's transforms (reproducible within a process).
+      reg("BM_Frame_measure<float>",
+          [=](benchmark::State& s) { bm_frame<float>(s, c, threads, true); });
+      reg("BM_Frame_measure<double>",
+          [=](benchmark::State& s) { bm_frame<double>(s, c, threads, true); });
+      reg("BM_FD_measure<float>",
+          [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 2, true); });
+      reg("BM_FD_measure<double>",
+          [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2, true); });
       if (c.name.rfind("ring300", 0) == 0)
         reg("BM_Update", [=](benchmark::State& s) { bm_update(s, c, threads); })->Iterations(3);
     }

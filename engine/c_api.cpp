@@ -160,6 +160,11 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->threads: got %d, expected >= 0 (0: OpenMP's default)",
                        function, in->threads);
+  if (in->fft_measure != 0 && in->fft_measure != 1)
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->fft_measure: got %d, expected 0 (FFTW_ESTIMATE) or 1 "
+                       "(FFTW_MEASURE)",
+                       function, in->fft_measure);
   constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
   constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
                                          PreconditionerKind::kIdentity};
@@ -167,6 +172,7 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   out.warm_start = kWarm[in->warm_start];
   out.preconditioner = kPre[in->preconditioner];
   out.threads = in->threads;
+  out.fourier.measure = in->fft_measure == 1;
   return TOMO_OK;
 }
 
@@ -253,6 +259,7 @@ void tomo_rtc_default_options(tomo_rtc_options* options) {
   options->warm_start = to_code(d.warm_start);
   options->preconditioner = to_code(d.preconditioner);
   options->threads = d.threads;
+  options->fft_measure = d.fourier.measure ? 1 : 0;
 }
 
 int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,

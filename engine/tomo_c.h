@@ -76,6 +76,8 @@ typedef struct tomo_rtc_options {
   int warm_start;      /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
   int threads;         /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
+  int fft_measure;     /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
+                          within one process only), 0: FFTW_ESTIMATE (default) */
 } tomo_rtc_options;
 
 /* Fills *options with the defaults (those of tomo::ReconstructorOptions). NULL: no-op. */

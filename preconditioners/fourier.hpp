@@ -48,7 +48,10 @@ namespace tomo {
 
 struct FourierOptions {
   int threads = 0;            // OpenMP and FFTW threads (0: OpenMP's default)
-  bool measure = false;       // FFTW_MEASURE planning (faster, not bit-reproducible)
+  // FFTW_MEASURE planning: FFTW times candidate plans (about 25% off an apply on the ELT
+  // cases). Bit-reproducible within one process (FFTW reuses the plans it measured), not
+  // across processes or machines; the default, FFTW_ESTIMATE, is reproducible everywhere.
+  bool measure = false;
 };
 
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.

@@ -144,6 +144,7 @@ TEST(CApi, CreateChecksItsArguments) {
       {[](tomo_rtc_options& o) { o.warm_start = -1; }, "options->warm_start: got -1"},
       {[](tomo_rtc_options& o) { o.preconditioner = 7; }, "options->preconditioner: got 7"},
       {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
+      {[](tomo_rtc_options& o) { o.fft_measure = 2; }, "options->fft_measure: got 2, expected 0"},
   };
   for (const Case& c : cases) {
     tomo_rtc_options o;

@@ -96,8 +96,8 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
 
   const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
   std::vector<Vec<T>> outs;
-  for (int threads : {1, 2}) {
-    const PaddedFft<T> fft(nx, ny, sizes, threads);
+  for (const auto& [threads, measure] : {std::pair{1, false}, {2, false}, {2, true}}) {
+    const PaddedFft<T> fft(nx, ny, sizes, threads, measure);
     for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
       fft.forward(in.data());
       double err = 0, ref = 0;
@@ -114,8 +114,21 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
       outs.push_back(out);
     }
   }
-  // Bit-identical whatever the thread count.
-  for (const Vec<T>& out : outs) EXPECT_EQ(out, outs[0]);
+  // Bit-identical whatever the thread count (FFTW_ESTIMATE plans).
+  for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]);
+}
+
+// FFTW_MEASURE plans are timed, but FFTW keeps the plans it measured: two preconditioners
+// of one process give the same bits.
+TEST(Fourier, MeasuredPlansAreReproducibleWithinAProcess) {
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const FourierPreconditioner<double> a(g, {.threads = 2, .measure = true});
+  const FourierPreconditioner<double> b(g, {.threads = 2, .measure = true});
+  const Vec<double> r = Vec<double>::Random(a.rows());
+  Vec<double> za(a.rows()), zb(a.rows());
+  a.apply(r, za);
+  b.apply(r, zb);
+  EXPECT_EQ(za, zb);
 }
 
 TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {

@@ -31,6 +31,7 @@ struct RunOptions {
   std::string warm = "previous";
   std::string preconditioner = "fd";
   std::string precision = "float";
+  std::string fft_plan = "estimate";
   int accuracy_every = 20;  // converged reference every this many frames of the first pass
   int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
@@ -55,6 +56,7 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ro.preconditioner = o.preconditioner == "jacobi" ? PreconditionerKind::kJacobi
                       : o.preconditioner == "none" ? PreconditionerKind::kIdentity
                                                    : PreconditionerKind::kFourier;
+  ro.fourier.measure = o.fft_plan == "measure";
   return ro;
 }
 
@@ -174,6 +176,7 @@ int run_run(const RunOptions& o) {
   j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
   j["warm_start"] = o.warm;
   j["preconditioner"] = o.preconditioner;
+  j["fft_plan"] = o.fft_plan;
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz;
   if (o.common.json) {
@@ -215,6 +218,10 @@ void add_run(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"fd", "jacobi", "none"}));
   sub->add_option("--precision", o->precision, "float or double")
       ->check(CLI::IsMember({"float", "double"}));
+  sub->add_option("--fft-plan", o->fft_plan,
+                  "estimate (bit-reproducible) or measure (FFTW times candidate plans: faster, "
+                  "reproducible within one process only)")
+      ->check(CLI::IsMember({"estimate", "measure"}));
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
