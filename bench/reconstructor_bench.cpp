@@ -103,6 +103,7 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
   if (stage == 2) {
     state.counters["fft_nx"] = fd.fft_nx();
     state.counters["fft_ny"] = fd.fft_ny();
+    state.counters["memory_MiB"] = double(fd.memory_bytes()) / (1 << 20);
   }
 }
 

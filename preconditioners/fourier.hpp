@@ -74,6 +74,10 @@ class FourierPreconditioner {
   [[nodiscard]] Index cols() const { return n_; }
   [[nodiscard]] int fft_nx() const { return fft_->nx(); }
   [[nodiscard]] int fft_ny() const { return fft_->ny(); }
+  // Bytes held: the transforms' buffers and the block factors.
+  [[nodiscard]] std::size_t memory_bytes() const {
+    return fft_->memory_bytes() + sizeof(Factor) * chol_.size();
+  }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }

@@ -52,6 +52,11 @@ class PaddedFft {
   // Array a's frequency (p, q), p < nxc, q < ny, is spectrum()[a * plane() + q * nxc() + p].
   [[nodiscard]] Complex* spectrum() const { return spectrum_.data(); }
 
+  // The buffers' bytes (spectra, row-pass output, per-thread scratch).
+  [[nodiscard]] std::size_t memory_bytes() const {
+    return sizeof(Complex) * (rows_.size() + spectrum_.size()) + sizeof(T) * scratch_.size();
+  }
+
   void forward(const T* in) const noexcept;
   void inverse(T* out, T scale) const noexcept;
 
