@@ -5,8 +5,10 @@
 // nx x ny grid, which the largest layer sets; on the ELT cases the low layers fill a ninth of
 // it. A 2-D transform is a pass of row transforms (along x) and a pass of column transforms
 // (along y). Here the row pass skips the rows that are all padding: going forward they are zero
-// and transform to zero; coming back they are not wanted. That removes a quarter of the work on
-// `elt_8lgs_ring300`, and the zero padding is never written, so nothing is cleared per call.
+// and transform to zero; coming back they are not wanted. That removes a quarter of the
+// arithmetic on `elt_8lgs_ring300` (measured: half the time of FFTW's own threaded 2-D
+// transforms of the padded grid, bench/RESULTS.md), and the zero padding is never written,
+// so nothing is cleared per call.
 //
 //   forward:  compact arrays -> the ny_a rows, padded to nx, r2c -> every column c2c (forward),
 //             out of place, into the spectrum;
