@@ -127,6 +127,23 @@ TEST(Reconstructor, SameInputsAndThreadsGiveBitIdenticalOutputs) {
   }
 }
 
+// Every parallel loop has a fixed split of the work (beams, layers, FFT chunks, frequency
+// groups, vector blocks summed in order): the thread count does not change a bit.
+TEST(Reconstructor, OutputsDoNotDependOnTheThreadCount) {
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const auto frames = telemetry<float>(g, 12);
+  std::vector<Vec<float>> layers;
+  for (int threads : {1, 2, 3}) {
+    ReconstructorOptions o;
+    o.threads = threads;
+    Reconstructor<float> rec(g, o);
+    for (const auto& f : frames) rec.reconstruct(f);
+    layers.push_back(rec.layers());
+  }
+  EXPECT_EQ(layers[1], layers[0]);
+  EXPECT_EQ(layers[2], layers[0]);
+}
+
 TEST(Reconstructor, UsesTheOffsetsItHasUntilTheHistoryIsDeepEnough) {
   const SystemGeometry g = test::small_geometry();  // offsets {0, 3}
   Reconstructor<double> rec(g, {});
