@@ -48,9 +48,10 @@ namespace tomo {
 
 struct FourierOptions {
   int threads = 0;            // OpenMP and FFTW threads (0: OpenMP's default)
-  // FFTW_MEASURE planning: FFTW times candidate plans (about 25% off an apply on the ELT
-  // cases). Bit-reproducible within one process (FFTW reuses the plans it measured), not
-  // across processes or machines; the default, FFTW_ESTIMATE, is reproducible everywhere.
+  // FFTW_MEASURE planning: FFTW times candidate plans (a fifth off an apply on
+  // elt_8lgs_ring300, nothing measurable on the smaller cases). Bit-reproducible within one
+  // process (FFTW reuses the plans it measured), not across processes or machines; the
+  // default, FFTW_ESTIMATE, is reproducible everywhere.
   bool measure = false;
 };
 
