@@ -28,6 +28,15 @@ constexpr int kLanes = 8;  // frequencies per group of the block solves
 
 constexpr Index packed(int i, int j) { return Index(i) * (i + 1) / 2 + j; }  // j <= i
 
+// The factors' layout (FourierPreconditioner::chol_): groups of kLanes frequencies, each
+// holding value by value the kLanes real parts and then the kLanes imaginary parts.
+constexpr Index lane_groups(Index n_freq) { return (n_freq + kLanes - 1) / kLanes; }
+// The real part of value t (packed index) of frequency f's factor; the imaginary part is
+// kLanes further.
+inline Factor* factor_value(Factor* chol, Index tri, Index f, Index t) {
+  return chol + ((f / kLanes) * tri + t) * 2 * kLanes + f % kLanes;
+}
+
 // |sum_j t_j e^{i k j}|^2 for the trapezoidal edge weights of oversampling os.
 double trapezoid_symbol2(double k, int os) {
   std::complex<double> s = 0.0;
@@ -179,11 +188,11 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
 
   const Index n_freq = Index(ny) * nxc;
   const Index tri = Index(L) * (L + 1) / 2;
-  const Index n_groups = (n_freq + kLanes - 1) / kLanes;
+  const Index n_groups = lane_groups(n_freq);
   // The frequencies past n_freq that fill the last group get the identity.
   chol_.assign(std::size_t(n_groups * tri * 2 * kLanes), Factor(0));
   for (Index f = n_freq; f < n_groups * kLanes; ++f)
-    for (int i = 0; i < L; ++i) chol_[((f / kLanes) * tri + packed(i, i)) * 2 * kLanes + f % kLanes] = 1;
+    for (int i = 0; i < L; ++i) *factor_value(chol_.data(), tri, f, packed(i, i)) = 1;
   bool failed = false;
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(|| : failed)
   for (Index f = 0; f < n_freq; ++f) {
@@ -226,7 +235,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         b[i * L + j] = s / cjj;
       }
     }
-    Factor* c = chol_.data() + (f / kLanes) * tri * 2 * kLanes + f % kLanes;
+    Factor* c = factor_value(chol_.data(), tri, f, 0);
     for (int i = 0; i < L; ++i) {
       for (int j = 0; j < i; ++j) {
         c[packed(i, j) * 2 * kLanes] = Factor(b[i * L + j].real());
@@ -248,7 +257,7 @@ void FourierPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noex
   fft_->forward(r.data());
   // The block solves, with L fixed at compile time so that their small loops unroll.
   static constexpr auto solvers = block_solvers<T>(std::make_integer_sequence<int, kMaxLayers>{});
-  solvers[L - 1](chol_.data(), spec, plane, (n_freq + kLanes - 1) / kLanes, threads_);
+  solvers[L - 1](chol_.data(), spec, plane, lane_groups(n_freq), threads_);
   fft_->inverse(z.data(), T(1) / static_cast<T>(Index(fft_->nx()) * fft_->ny()));
 }
 
