@@ -9,6 +9,10 @@
 #include <string>
 #include <utility>
 
+#ifdef __F16C__
+#include <immintrin.h>
+#endif
+
 namespace tomo {
 
 int fft_friendly_size(int n) {
@@ -23,18 +27,35 @@ int fft_friendly_size(int n) {
 namespace {
 
 constexpr int kMaxLayers = 16;
-using Factor = FourierPreconditioner<double>::Factor;
 constexpr int kLanes = 8;  // frequencies per group of the block solves
 
-constexpr Index packed(int i, int j) { return Index(i) * (i + 1) / 2 + j; }  // j <= i
+// Index of C_ik, k < i, among the strictly lower values of a row-packed triangle.
+constexpr Index packed(int i, int k) { return Index(i) * (i - 1) / 2 + k; }
+constexpr Index strict_triangle(int L) { return Index(L) * (L - 1) / 2; }
 
-// The factors' layout (FourierPreconditioner::chol_): groups of kLanes frequencies, each
-// holding value by value the kLanes real parts and then the kLanes imaginary parts.
+// Stores x as a factor value (see FactorStorage), and widens kLanes stored values to float.
+inline float to_factor(float, double x) { return float(x); }
+inline void widen(const float* from, float* to) { std::copy(from, from + kLanes, to); }
+#ifdef __F16C__
+static_assert(kLanes == 8, "widen() converts 8 half-precision values at once");
+inline std::uint16_t to_factor(std::uint16_t, double x) {
+  return std::uint16_t(_cvtss_sh(float(x), _MM_FROUND_TO_NEAREST_INT));
+}
+inline void widen(const std::uint16_t* from, float* to) {
+  _mm256_storeu_ps(to, _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(from))));
+}
+#endif
+
+// The factors' layout (FourierPreconditioner::unit_ and pivot_): groups of kLanes frequencies.
 constexpr Index lane_groups(Index n_freq) { return (n_freq + kLanes - 1) / kLanes; }
-// The real part of value t (packed index) of frequency f's factor; the imaginary part is
-// kLanes further.
-inline Factor* factor_value(Factor* chol, Index tri, Index f, Index t) {
-  return chol + ((f / kLanes) * tri + t) * 2 * kLanes + f % kLanes;
+// The real part of the unit factor's value t (packed index) at frequency f; the imaginary part
+// is kLanes further.
+template <class F>
+F* unit_value(F* unit, Index strict, Index f, Index t) {
+  return unit + ((f / kLanes) * strict + t) * 2 * kLanes + f % kLanes;
+}
+inline float* pivot_value(float* pivot, int L, Index f, int l) {
+  return pivot + ((f / kLanes) * L + l) * kLanes + f % kLanes;
 }
 
 // |sum_j t_j e^{i k j}|^2 for the trapezoidal edge weights of oversampling os.
@@ -47,21 +68,20 @@ double trapezoid_symbol2(double k, int os) {
   return std::norm(s);
 }
 
-// The block solves of apply(), for L layers: C y = v, then C^H u = y at every frequency f
-// (spectrum of layer l at l * plane + f). kLanes neighbouring frequencies go through together,
-// one per SIMD lane: one frequency's solve is a chain of dependent multiply-adds, too short
-// for the processor to overlap on its own. The factors are stored lane by lane (see chol_).
-template <class T, int L>
-void solve_blocks(const Factor* chol, std::complex<T>* spec, Index plane, Index n_groups,
-                  int threads) {
+// The block solves of apply(), for L layers: C y = v, y <- D^-2 y, then C^H u = y at every
+// frequency f (spectrum of layer l at l * plane + f). kLanes neighbouring frequencies go
+// through together, one per SIMD lane: one frequency's solve is a chain of dependent
+// multiply-adds, too short for the processor to overlap on its own. The factors are stored
+// lane by lane (see unit_ and pivot_).
+template <class T, class F, int L>
+void solve_blocks(const F* unit, const float* pivot, std::complex<T>* spec, Index plane,
+                  Index n_groups, int threads) {
   constexpr int W = kLanes;
-  constexpr Index tri = Index(L) * (L + 1) / 2;
+  constexpr Index strict = strict_triangle(L);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index group = 0; group < n_groups; ++group) {
-    const Factor* c = chol + group * tri * 2 * W;
-    // Value t of the factor: real parts at c + 2 W t, imaginary parts W further.
-    auto c_re = [c](Index t) { return c + t * 2 * W; };
-    auto c_im = [c](Index t) { return c + t * 2 * W + W; };
+    const F* c = unit + group * strict * 2 * W;
+    const float* d = pivot + group * L * W;
     T re[L][W], im[L][W];
     for (int l = 0; l < L; ++l) {
       const T* v = reinterpret_cast<const T*>(spec + l * plane + group * W);
@@ -71,40 +91,35 @@ void solve_blocks(const Factor* chol, std::complex<T>* spec, Index plane, Index 
         im[l][w] = v[2 * w + 1];
       }
     }
-    for (int i = 0; i < L; ++i) {
-      for (int k = 0; k < i; ++k) {
-        const Factor* mr = c_re(packed(i, k));
-        const Factor* mi = c_im(packed(i, k));
+    for (int i = 1; i < L; ++i)
+      for (int k = 0; k < i; ++k) {  // C_ik v_k
+        float mr[W], mi[W];
+        widen(c + packed(i, k) * 2 * W, mr);
+        widen(c + packed(i, k) * 2 * W + W, mi);
 #pragma omp simd
         for (int w = 0; w < W; ++w) {
           re[i][w] -= T(mr[w]) * re[k][w] - T(mi[w]) * im[k][w];
           im[i][w] -= T(mr[w]) * im[k][w] + T(mi[w]) * re[k][w];
         }
       }
-      const Factor* d = c_re(packed(i, i));
+    for (int l = 0; l < L; ++l) {
 #pragma omp simd
       for (int w = 0; w < W; ++w) {
-        re[i][w] *= T(d[w]);
-        im[i][w] *= T(d[w]);
+        re[l][w] *= T(d[l * W + w]);
+        im[l][w] *= T(d[l * W + w]);
       }
     }
-    for (int i = L - 1; i >= 0; --i) {
+    for (int i = L - 2; i >= 0; --i)
       for (int k = i + 1; k < L; ++k) {  // conj(C_ki) v_k
-        const Factor* mr = c_re(packed(k, i));
-        const Factor* mi = c_im(packed(k, i));
+        float mr[W], mi[W];
+        widen(c + packed(k, i) * 2 * W, mr);
+        widen(c + packed(k, i) * 2 * W + W, mi);
 #pragma omp simd
         for (int w = 0; w < W; ++w) {
           re[i][w] -= T(mr[w]) * re[k][w] + T(mi[w]) * im[k][w];
           im[i][w] -= T(mr[w]) * im[k][w] - T(mi[w]) * re[k][w];
         }
       }
-      const Factor* d = c_re(packed(i, i));
-#pragma omp simd
-      for (int w = 0; w < W; ++w) {
-        re[i][w] *= T(d[w]);
-        im[i][w] *= T(d[w]);
-      }
-    }
     for (int l = 0; l < L; ++l) {
       T* v = reinterpret_cast<T*>(spec + l * plane + group * W);
 #pragma omp simd
@@ -116,9 +131,9 @@ void solve_blocks(const Factor* chol, std::complex<T>* spec, Index plane, Index 
   }
 }
 
-template <class T, int... Ls>
+template <class T, class F, int... Ls>
 constexpr auto block_solvers(std::integer_sequence<int, Ls...>) {
-  return std::array{&solve_blocks<T, Ls + 1>...};  // entry L - 1 solves L x L blocks
+  return std::array{&solve_blocks<T, F, Ls + 1>...};  // entry L - 1 solves L x L blocks
 }
 
 }  // namespace
@@ -187,21 +202,23 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
   }
 
   const Index n_freq = Index(ny) * nxc;
-  const Index tri = Index(L) * (L + 1) / 2;
+  const Index strict = strict_triangle(L);
   const Index n_groups = lane_groups(n_freq);
   // The frequencies past n_freq that fill the last group get the identity.
-  chol_.assign(std::size_t(n_groups * tri * 2 * kLanes), Factor(0));
-  for (Index f = n_freq; f < n_groups * kLanes; ++f)
-    for (int i = 0; i < L; ++i) *factor_value(chol_.data(), tri, f, packed(i, i)) = 1;
-  bool failed = false;
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(|| : failed)
+  unit_.assign(std::size_t(n_groups * strict * 2 * kLanes), Factor(0));
+  pivot_.assign(std::size_t(n_groups * L * kLanes), 1.0f);
+  // The largest unit-factor value that Factor holds with room to spare.
+  const double max_unit = sizeof(Factor) == 2 ? 6.0e4 : 1.0e30;
+  bool failed = false, out_of_range = false;
+#pragma omp parallel for schedule(static) num_threads(threads_) \
+    reduction(|| : failed, out_of_range)
   for (Index f = 0; f < n_freq; ++f) {
     const int p = int(f % nxc);
     const int q = int(f / nxc);
     const int qs = q < (ny + 1) / 2 ? q : q - ny;
     // On the columns kx = 0 and kx = pi the half spectrum holds both k and -k; the inverse
     // real transform is symmetric only if C(-k) = conj C(k) exactly, which rounding the factors
-    // to float would break by an ulp here and there: -k takes the conjugate of k's factor.
+    // would break by an ulp here and there: -k takes the conjugate of k's factor.
     const bool mirrored = (p == 0 || 2 * p == nx) && qs < 0;
     const double kx = 2 * kPi * p / nx, ky = 2 * kPi * (mirrored ? -qs : qs) / ny;
     std::vector<std::complex<double>> b(std::size_t(L) * L, 0.0), h(L);
@@ -235,17 +252,24 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         b[i * L + j] = s / cjj;
       }
     }
-    Factor* c = factor_value(chol_.data(), tri, f, 0);
+    // B = C D^2 C^H with C unit lower triangular: C_ij / C_jj and 1 / C_jj^2.
+    Factor* c = unit_value(unit_.data(), strict, f, 0);
     for (int i = 0; i < L; ++i) {
       for (int j = 0; j < i; ++j) {
-        c[packed(i, j) * 2 * kLanes] = Factor(b[i * L + j].real());
-        c[packed(i, j) * 2 * kLanes + kLanes] = Factor(mirrored ? -b[i * L + j].imag()
-                                                                 : b[i * L + j].imag());
+        const std::complex<double> u = b[i * L + j] / b[j * L + j].real();
+        if (!(std::abs(u.real()) < max_unit && std::abs(u.imag()) < max_unit)) out_of_range = true;
+        c[packed(i, j) * 2 * kLanes] = to_factor(Factor(), u.real());
+        c[packed(i, j) * 2 * kLanes + kLanes] = to_factor(Factor(), mirrored ? -u.imag() : u.imag());
       }
-      c[packed(i, i) * 2 * kLanes] = Factor(1.0 / b[i * L + i].real());
+      const double cii = b[i * L + i].real();
+      *pivot_value(pivot_.data(), L, f, i) = float(1.0 / (cii * cii));
     }
   }
   if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");
+  if (out_of_range)
+    throw std::runtime_error("FourierPreconditioner: a block's unit factor exceeds the range of "
+                             "its storage type (" + std::to_string(sizeof(Factor) * 8) +
+                             "-bit floating point)");
 }
 
 template <class T>
@@ -256,8 +280,9 @@ void FourierPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noex
   Complex* spec = fft_->spectrum();
   fft_->forward(r.data());
   // The block solves, with L fixed at compile time so that their small loops unroll.
-  static constexpr auto solvers = block_solvers<T>(std::make_integer_sequence<int, kMaxLayers>{});
-  solvers[L - 1](chol_.data(), spec, plane, lane_groups(n_freq), threads_);
+  static constexpr auto solvers =
+      block_solvers<T, Factor>(std::make_integer_sequence<int, kMaxLayers>{});
+  solvers[L - 1](unit_.data(), pivot_.data(), spec, plane, lane_groups(n_freq), threads_);
   fft_->inverse(z.data(), T(1) / static_cast<T>(Index(fft_->nx()) * fft_->ny()));
 }
 

@@ -37,6 +37,7 @@
 #pragma once
 
 #include <complex>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -58,12 +59,26 @@ struct FourierOptions {
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.
 int fft_friendly_size(int n);
 
+// The storage of the block factors' off-diagonal values: half the working precision. For
+// float that is IEEE half precision (its bits in a uint16_t), where the processor converts it
+// in hardware (x86 F16C); elsewhere, and for double, float.
+template <class T>
+struct FactorStorage {
+  using type = float;
+};
+#ifdef __F16C__
+template <>
+struct FactorStorage<float> {
+  using type = std::uint16_t;
+};
+#endif
+
 template <class T>
 class FourierPreconditioner {
  public:
   using Scalar = T;
   using Complex = std::complex<T>;
-  using Factor = float;
+  using Factor = typename FactorStorage<T>::type;
   explicit FourierPreconditioner(const SystemGeometry& g, FourierOptions options = {});
   FourierPreconditioner(const FourierPreconditioner&) = delete;
   FourierPreconditioner& operator=(const FourierPreconditioner&) = delete;
@@ -77,7 +92,7 @@ class FourierPreconditioner {
   [[nodiscard]] int fft_ny() const { return fft_->ny(); }
   // Bytes held: the transforms' buffers and the block factors.
   [[nodiscard]] std::size_t memory_bytes() const {
-    return fft_->memory_bytes() + sizeof(Factor) * chol_.size();
+    return fft_->memory_bytes() + sizeof(Factor) * unit_.size() + sizeof(float) * pivot_.size();
   }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
@@ -89,14 +104,17 @@ class FourierPreconditioner {
   int layers_ = 0;
   Index n_ = 0;
   std::unique_ptr<PaddedFft<T>> fft_;  // every layer at its origin of the common periodic grid
-  // The packed lower Cholesky factor C of every B(k), L (L+1)/2 values, with the reciprocals
-  // of its (real) diagonal in the diagonal slots. Frequency f = q * nxc + p is lane f % 8 of
-  // group f / 8; a group stores, value by value, the 8 real parts and then the 8 imaginary
-  // parts. Stored in float whatever T: M^-1 is then the exact inverse, applied in T, of the
-  // SPD matrix C C^H of the rounded factor, so double PCG keeps its precision (a preconditioner
-  // changes the convergence rate, not the solution), and the factors, the largest stream of an
-  // apply, take half the bytes.
-  std::vector<Factor> chol_;
+  // Every B(k) as C D^2 C^H (C unit lower triangular, D real diagonal). Frequency
+  // f = q * nxc + p is lane f % 8 of group f / 8.
+  //  - unit_: the strictly lower values of C, L (L-1)/2 per frequency, in packed row order; a
+  //    group stores, value by value, the 8 real parts and then the 8 imaginary parts;
+  //  - pivot_: 1 / D^2, L per frequency; a group stores, layer by layer, 8 values.
+  // M^-1 is then the exact inverse, applied in T, of the SPD matrix C D^2 C^H of the rounded
+  // values, whatever their precision: a preconditioner changes the convergence rate, not the
+  // solution. The unit factors are stored at half the working precision (FactorStorage): they
+  // are the largest stream of an apply, and with a unit diagonal their range needs no scaling.
+  std::vector<Factor> unit_;
+  std::vector<float> pivot_;
 };
 
 }  // namespace tomo

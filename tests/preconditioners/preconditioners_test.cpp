@@ -131,6 +131,28 @@ TEST(Fourier, MeasuredPlansAreReproducibleWithinAProcess) {
   EXPECT_EQ(za, zb);
 }
 
+// The float preconditioner stores its unit factors in half precision where the processor
+// converts it (FactorStorage), the double one in float: the two applies must agree to the
+// rounding of half precision, amplified by the blocks' conditioning, on every geometry (on
+// elt_8lgs_ring300 they differ by 4e-4; here, with two layers, by 1e-7).
+TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
+  for (const auto& overrides : {std::vector<std::string>{},
+                                std::vector<std::string>{"reconstruction.oversampling=2"},
+                                test::kConeCoordinates}) {
+    const SystemGeometry g = test::small_geometry(overrides);
+    const FourierPreconditioner<float> f(g, {.threads = 2});
+    const FourierPreconditioner<double> d(g, {.threads = 2});
+    const Vec<double> r = Vec<double>::Random(d.rows());
+    Vec<double> zd(d.rows());
+    Vec<float> zf(f.rows());
+    d.apply(r, zd);
+    f.apply(r.cast<float>(), zf);
+    const double mismatch = (zf.cast<double>() - zd).norm() / zd.norm();
+    const bool half = sizeof(FourierPreconditioner<float>::Factor) == 2;
+    EXPECT_LE(mismatch, half ? 2e-3 : 1e-5);
+  }
+}
+
 TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
   try {
     PaddedFft<double> fft(16, 16, {{8, 8}, {17, 4}}, 1);
