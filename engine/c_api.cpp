@@ -405,7 +405,9 @@ int tomo_rtc_flag_subaperture(tomo_rtc* rtc, int wfs, int subap) {
     return fail(rtc, TOMO_ERR_ARGUMENT,
                 "%s: subap: got %d, expected 0 <= subap < %d (valid subapertures of WFS %d)", fn,
                 subap, nv, wfs);
-  rtc->rec.flag_subaperture(wfs, subap);
+  if (!rtc->rec.flag_subaperture(wfs, subap))
+    return fail(rtc, TOMO_ERR_INTERNAL, "%s: the reconstructor refused subaperture %d of WFS %d",
+                fn, subap, wfs);
   return TOMO_OK;
 }
 
@@ -415,7 +417,8 @@ int tomo_rtc_flag_wfs(tomo_rtc* rtc, int wfs) {
   if (wfs < 0 || wfs >= rtc->n_wfs)
     return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
                 fn, wfs, rtc->n_wfs);
-  rtc->rec.flag_wfs(wfs);
+  if (!rtc->rec.flag_wfs(wfs))
+    return fail(rtc, TOMO_ERR_INTERNAL, "%s: the reconstructor refused WFS %d", fn, wfs);
   return TOMO_OK;
 }
 

@@ -98,16 +98,19 @@ const SystemGeometry& Reconstructor<T>::geometry() const {
 }
 
 template <class T>
-void Reconstructor<T>::flag_subaperture(int wfs, int s) noexcept {
-  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return;
+bool Reconstructor<T>::flag_subaperture(int wfs, int s) noexcept {
+  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return false;
   const Index i = wfs_valid_offset_[wfs] + s;
-  if (s >= 0 && i < wfs_valid_offset_[wfs + 1]) flag_next_[i] = 1;
+  if (s < 0 || i >= wfs_valid_offset_[wfs + 1]) return false;
+  flag_next_[i] = 1;
+  return true;
 }
 
 template <class T>
-void Reconstructor<T>::flag_wfs(int wfs) noexcept {
-  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return;
+bool Reconstructor<T>::flag_wfs(int wfs) noexcept {
+  if (wfs < 0 || wfs + 1 >= int(wfs_valid_offset_.size())) return false;
   for (Index i = wfs_valid_offset_[wfs]; i < wfs_valid_offset_[wfs + 1]; ++i) flag_next_[i] = 1;
+  return true;
 }
 
 template <class T>

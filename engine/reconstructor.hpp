@@ -74,10 +74,10 @@ class Reconstructor {
   // Real-time path. `slopes` holds one frame, all WFS (geometry().n_slopes() values); a
   // vector of another length is refused (status.wrong_size) and changes nothing.
   FrameStatus reconstruct(ConstVecView<T> slopes) noexcept;
-  // Flags for the next frame only (cleared by reconstruct). s: index among valid subapertures;
-  // out-of-range indices are ignored (the C interface reports them).
-  void flag_subaperture(int wfs, int s) noexcept;
-  void flag_wfs(int wfs) noexcept;
+  // Flags for the next frame only (cleared by reconstruct). s: index among the valid
+  // subapertures of WFS `wfs`. False, and nothing flagged, when an index is out of range.
+  [[nodiscard]] bool flag_subaperture(int wfs, int s) noexcept;
+  [[nodiscard]] bool flag_wfs(int wfs) noexcept;
 
   [[nodiscard]] const Vec<T>& layers() const { return x_; }
   [[nodiscard]] int n_science() const { return static_cast<int>(science_.size()); }

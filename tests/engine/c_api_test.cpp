@@ -340,11 +340,11 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
       if (k % 4 == 1) frame[std::size_t(k)] = std::numeric_limits<float>::quiet_NaN();
       if (k == 5) {
         ASSERT_EQ(tomo_rtc_flag_wfs(h.rtc, 2), TOMO_OK);
-        ref.flag_wfs(2);
+        EXPECT_TRUE(ref.flag_wfs(2));
       }
       if (k == 6) {
         ASSERT_EQ(tomo_rtc_flag_subaperture(h.rtc, 1, 3), TOMO_OK);
-        ref.flag_subaperture(1, 3);
+        EXPECT_TRUE(ref.flag_subaperture(1, 3));
       }
       if (k == 7) {
         const double wx[2] = {2.0, -4.0}, wy[2] = {1.0, -3.0};

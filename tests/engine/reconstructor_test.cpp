@@ -52,8 +52,12 @@ TEST(Reconstructor, AllocatesNothingPerFrame) {
       for (int k = 0; k < 5; ++k) rec.reconstruct(frames[k]);  // threads and caches warm
       const std::size_t before = allocation_count();
       for (int k = 0; k < 1000; ++k) {
-        if (k % 7 == 0) rec.flag_subaperture(0, 1);
-        if (k % 13 == 0) rec.flag_wfs(2);
+        if (k % 7 == 0) {
+          EXPECT_TRUE(rec.flag_subaperture(0, 1));
+        }
+        if (k % 13 == 0) {
+          EXPECT_TRUE(rec.flag_wfs(2));
+        }
         rec.reconstruct(frames[k % frames.size()]);
       }
       EXPECT_EQ(allocation_count() - before, 0u)
@@ -78,8 +82,8 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
     EXPECT_TRUE(rec.layers().allFinite());
     for (int s = 0; s < rec.n_science(); ++s) EXPECT_TRUE(rec.science(s).allFinite());
     // The same as flagging those two subapertures on clean data.
-    clean.flag_subaperture(0, 2);
-    clean.flag_subaperture(0, 5);
+    EXPECT_TRUE(clean.flag_subaperture(0, 2));
+    EXPECT_TRUE(clean.flag_subaperture(0, 5));
     const FrameStatus cs = clean.reconstruct(frames[k]);
     EXPECT_EQ(cs.flagged_subapertures, 2);
     EXPECT_EQ(rec.layers(), clean.layers());
@@ -91,6 +95,24 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
   EXPECT_TRUE(rec.layers().allFinite());
 }
 
+// Out-of-range flags are refused (false) and flag nothing: the next frame counts none.
+TEST(Reconstructor, OutOfRangeFlagsAreRefused) {
+  const SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
+  Reconstructor<double> rec(g, {});
+  const int n_wfs = int(g.wfs.size());
+  const int nv = g.wfs[0].n_valid();
+  EXPECT_FALSE(rec.flag_wfs(-1));
+  EXPECT_FALSE(rec.flag_wfs(n_wfs));
+  EXPECT_FALSE(rec.flag_subaperture(0, -1));
+  EXPECT_FALSE(rec.flag_subaperture(0, nv));  // would be subaperture 0 of WFS 1
+  EXPECT_FALSE(rec.flag_subaperture(n_wfs, 0));
+  const FrameStatus st = rec.reconstruct(telemetry<double>(g, 1)[0]);
+  EXPECT_EQ(st.flagged_subapertures, 0);
+  EXPECT_EQ(st.flagged_wfs, 0);
+  EXPECT_TRUE(rec.flag_subaperture(0, nv - 1));
+  EXPECT_EQ(rec.reconstruct(telemetry<double>(g, 1)[0]).flagged_subapertures, 1);
+}
+
 TEST(Reconstructor, FlaggedWfsIsLeftOutForThatFrameOnly) {
   const SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
   ReconstructorOptions o;
@@ -98,7 +120,7 @@ TEST(Reconstructor, FlaggedWfsIsLeftOutForThatFrameOnly) {
   o.iterations = 200;
   Reconstructor<double> rec(g, o);
   const auto frames = telemetry<double>(g, 3);
-  rec.flag_wfs(1);
+  EXPECT_TRUE(rec.flag_wfs(1));
   const FrameStatus st = rec.reconstruct(frames[0]);
   EXPECT_EQ(st.flagged_wfs, 1);
   EXPECT_EQ(st.flagged_subapertures, g.wfs[1].n_valid());
@@ -106,7 +128,7 @@ TEST(Reconstructor, FlaggedWfsIsLeftOutForThatFrameOnly) {
   Vec<double> garbage = frames[0];
   garbage.segment(g.wfs_slope_offset(1), g.wfs[1].n_slopes()).setConstant(1.0);
   Reconstructor<double> rec2(g, o);
-  rec2.flag_wfs(1);
+  EXPECT_TRUE(rec2.flag_wfs(1));
   rec2.reconstruct(garbage);
   EXPECT_LE((rec.layers() - rec2.layers()).norm(), 1e-12 * rec.layers().norm());
   const FrameStatus next = rec.reconstruct(frames[1]);

@@ -60,16 +60,17 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
   return ro;
 }
 
-// Median latency (ms) of `n` frames of a reconstructor, and every latency in `all`.
+// Median latency (ms) of `n` frames of a reconstructor (frames first, first + 1, ..., cycling
+// through `frames`), and every latency in `all`.
 template <class T>
 double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int n,
-                   std::vector<double>* all, std::size_t* allocations) {
+                   std::vector<double>* all, std::size_t* allocations, int first = 0) {
   std::vector<double> lat;
   lat.reserve(std::size_t(n));
   const std::size_t a0 = allocation_count();
   for (int k = 0; k < n; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
-    rec.reconstruct(frames[std::size_t(k) % frames.size()]);
+    rec.reconstruct(frames[std::size_t(first + k) % frames.size()]);
     lat.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
@@ -104,15 +105,23 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
                                   double(latency.size())}};
   j["allocations_per_frame"] = double(allocations) / o.frames;
 
-  // 2. One iteration's cost: the same frames with 4 more iterations each.
+  // 2. One iteration's cost: the same frames with 4 more iterations each, the two
+  //    reconstructors taking turns in chunks of 10 frames, so that a slow spell of the machine
+  //    weighs on both medians alike.
   {
     ReconstructorOptions more = ro;
     more.iterations = ro.iterations + 4;
     Reconstructor<T> base(g, ro), plus(g, more);
-    const int n = std::min(o.frames, 200);
-    const double m0 = time_frames(base, frames, n, nullptr, nullptr);
-    const double m1 = time_frames(plus, frames, n, nullptr, nullptr);
-    j["iteration_ms"] = (m1 - m0) / 4.0;
+    const int n = std::min(o.frames, 200), chunk = 10;
+    std::vector<double> t0, t1, lat;
+    for (int k = 0; k < n; k += chunk) {
+      const int m = std::min(chunk, n - k);
+      time_frames(base, frames, m, &lat, nullptr, k);
+      t0.insert(t0.end(), lat.begin(), lat.end());
+      time_frames(plus, frames, m, &lat, nullptr, k);
+      t1.insert(t1.end(), lat.begin(), lat.end());
+    }
+    j["iteration_ms"] = (percentile(t1, 0.5) - percentile(t0, 0.5)) / 4.0;
   }
 
   // 3. Accuracy, on a fresh reconstructor over the simulated frames (its outputs are those of
