@@ -236,7 +236,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
     const double sx = std::sin(0.5 * kx), sy = std::sin(0.5 * ky);
     const double lap = 4 * sx * sx + 4 * sy * sy;
     for (int l = 0; l < L; ++l) b[l * L + l] += alpha2[l] * lap * lap + eps[l];
-    // Cholesky B = C C^H on the lower triangle (B_ml, m >= l).
+    // Cholesky B = K K^H on the lower triangle (B_ml, m >= l), K overwriting B.
     for (int j = 0; j < L; ++j) {
       double d = b[j * L + j].real();
       for (int k = 0; k < j; ++k) d -= std::norm(b[j * L + k]);
@@ -252,7 +252,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         b[i * L + j] = s / cjj;
       }
     }
-    // B = C D^2 C^H with C unit lower triangular: C_ij / C_jj and 1 / C_jj^2.
+    // B = C D^2 C^H with C unit lower triangular: C_ij = K_ij / K_jj, D_j = K_jj.
     Factor* c = unit_value(unit_.data(), strict, f, 0);
     for (int i = 0; i < L; ++i) {
       for (int j = 0; j < i; ++j) {
@@ -261,15 +261,16 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
         c[packed(i, j) * 2 * kLanes] = to_factor(Factor(), u.real());
         c[packed(i, j) * 2 * kLanes + kLanes] = to_factor(Factor(), mirrored ? -u.imag() : u.imag());
       }
-      const double cii = b[i * L + i].real();
-      *pivot_value(pivot_.data(), L, f, i) = float(1.0 / (cii * cii));
+      const float pivot = float(1.0 / (b[i * L + i].real() * b[i * L + i].real()));
+      if (!std::isnormal(pivot)) out_of_range = true;
+      *pivot_value(pivot_.data(), L, f, i) = pivot;
     }
   }
   if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");
   if (out_of_range)
-    throw std::runtime_error("FourierPreconditioner: a block's unit factor exceeds the range of "
-                             "its storage type (" + std::to_string(sizeof(Factor) * 8) +
-                             "-bit floating point)");
+    throw std::runtime_error("FourierPreconditioner: a block's factors leave the range of their "
+                             "storage (unit values in " + std::to_string(sizeof(Factor) * 8) +
+                             "-bit floating point, pivots 1/D^2 in float)");
 }
 
 template <class T>

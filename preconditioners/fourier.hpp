@@ -29,11 +29,13 @@
 //    treated as unknowns.
 
 //
-// M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer), symmetric positive
-// definite because every B(k) is. Set-up (update) factors each B(k) by Cholesky once per
-// geometry, profile, wind or noise change; apply is the forward and inverse transforms of
-// every layer (PaddedFft: plans made once, the padding rows pruned) and one L x L triangular
-// solve pair per frequency, with no allocation.
+// M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer). Set-up (update)
+// factors each B(k) as C D^2 C^H (C unit lower triangular) once per geometry, profile, wind or
+// noise change, and rounds the factors for storage; M^-1 applies the exact inverse of the
+// rounded C D^2 C^H, which is Hermitian positive definite whatever the rounding (positive
+// pivots), so M^-1 is symmetric positive definite. Apply is the forward and inverse
+// transforms of every layer (PaddedFft: plans made once, the padding rows pruned) and, per
+// frequency, two unit triangular solves around a diagonal scaling, with no allocation.
 #pragma once
 
 #include <complex>
@@ -52,16 +54,19 @@ struct FourierOptions {
   // FFTW_MEASURE planning: FFTW times candidate plans (a fifth off an apply on
   // elt_8lgs_ring300, nothing measurable on the smaller cases). Bit-reproducible within one
   // process (FFTW reuses the plans it measured), not across processes or machines; the
-  // default, FFTW_ESTIMATE, is reproducible everywhere.
+  // default, FFTW_ESTIMATE, is reproducible from one run or machine to the next for one build
+  // (float results also depend on whether the build has F16C: see FactorStorage).
   bool measure = false;
 };
 
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.
 int fft_friendly_size(int n);
 
-// The storage of the block factors' off-diagonal values: half the working precision. For
-// float that is IEEE half precision (its bits in a uint16_t), where the processor converts it
-// in hardware (x86 F16C); elsewhere, and for double, float.
+// The storage of the block factors' unit (off-diagonal) values, one precision below the
+// working one: for float, IEEE half precision (its bits in a uint16_t) where the processor
+// converts it in hardware (x86 F16C; float otherwise); for double, float. The type depends on
+// the compiler's target flags: code including this header must be built with the library's
+// (tomo_flags).
 template <class T>
 struct FactorStorage {
   using type = float;
@@ -111,8 +116,9 @@ class FourierPreconditioner {
   //  - pivot_: 1 / D^2, L per frequency; a group stores, layer by layer, 8 values.
   // M^-1 is then the exact inverse, applied in T, of the SPD matrix C D^2 C^H of the rounded
   // values, whatever their precision: a preconditioner changes the convergence rate, not the
-  // solution. The unit factors are stored at half the working precision (FactorStorage): they
-  // are the largest stream of an apply, and with a unit diagonal their range needs no scaling.
+  // solution. The unit values are stored one precision below the working one (FactorStorage):
+  // they were the largest stream of an apply, and with a unit diagonal their range needs no
+  // scaling (update throws if a unit value or a pivot leaves its type's range).
   std::vector<Factor> unit_;
   std::vector<float> pivot_;
 };

@@ -107,7 +107,7 @@ INSTANTIATE_TEST_SUITE_P(Cases, PcgDense, ::testing::ValuesIn(cases()),
 // On the small test geometry the grids are a few nodes wide, mostly edge and outside the
 // footprints, and the Fourier model does not hold; RAVEN's 10x10 system is the smallest
 // preset where it does.
-TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {
+TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {  // 3 layers, 3 NGS + 1 LGS, 2 steps
   const SystemGeometry g = load_config("raven");
   const NormalOperator<double> a(g, 2);
   const Vec<double> s = test_slopes(a);
@@ -126,6 +126,17 @@ TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {
   const int fd = iterations(FourierPreconditioner<double>(g));
   EXPECT_LT(fd, jacobi);
   EXPECT_LT(fd, none);
+  // In float, with the unit factors in half precision where the build has F16C
+  // (FourierPreconditioner<float>::Factor): at most a tenth more iterations than in double
+  // (118 against 115 when this was written; a scrambled factor layout would lose the 3 layers'
+  // coupling and need about as many as Jacobi).
+  const NormalOperator<float> af(g, 2);
+  Vec<float> bf(af.cols());
+  af.rhs(s.cast<float>(), bf);
+  PcgWorkspace<float> wsf(af.cols());
+  Vec<float> xf = Vec<float>::Zero(af.cols());
+  const int fd_float = solve_pcg(af, FourierPreconditioner<float>(g), bf, xf, wsf, o).iterations;
+  EXPECT_LE(fd_float, fd + fd / 10);
 }
 
 TEST(Pcg, WarmStartFromTheSolutionNeedsNoIteration) {
