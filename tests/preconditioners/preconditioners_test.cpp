@@ -153,6 +153,19 @@ TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
   }
 }
 
+// A slope noise of 1e-25 rad puts the blocks near 1e50: their pivots 1/D^2 leave float's
+// range, and update() must say so rather than store zeros.
+TYPED_TEST(PreconditionerTest, FactorsOutOfTheirStorageRangeAreAnError) {
+  using T = TypeParam;
+  const SystemGeometry g = test::small_geometry({"wfs_defaults.noise.sigma_rad=1.0e-25"});
+  try {
+    const FourierPreconditioner<T> fd(g);
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("leave the range"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
   try {
     PaddedFft<double> fft(16, 16, {{8, 8}, {17, 4}}, 1);
