@@ -54,8 +54,7 @@ struct FourierOptions {
   // FFTW_MEASURE planning: FFTW times candidate plans (a fifth off an apply on
   // elt_8lgs_ring300, nothing measurable on the smaller cases). Bit-reproducible within one
   // process (FFTW reuses the plans it measured), not across processes or machines; the
-  // default, FFTW_ESTIMATE, is reproducible from one run or machine to the next for one build
-  // (float results also depend on whether the build has F16C: see FactorStorage).
+  // default, FFTW_ESTIMATE, is reproducible from one run to the next.
   bool measure = false;
 };
 
@@ -63,20 +62,17 @@ struct FourierOptions {
 int fft_friendly_size(int n);
 
 // The storage of the block factors' unit (off-diagonal) values, one precision below the
-// working one: for float, IEEE half precision (its bits in a uint16_t) where the processor
-// converts it in hardware (x86 F16C; float otherwise); for double, float. The type depends on
-// the compiler's target flags: code including this header must be built with the library's
-// (tomo_flags).
+// working one: for float, IEEE half precision (its bits in a uint16_t; widened by the x86
+// F16C instruction where the build has it, by integer operations otherwise, with the same
+// results); for double, float.
 template <class T>
 struct FactorStorage {
   using type = float;
 };
-#ifdef __F16C__
 template <>
 struct FactorStorage<float> {
   using type = std::uint16_t;
 };
-#endif
 
 template <class T>
 class FourierPreconditioner {

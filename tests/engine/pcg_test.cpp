@@ -126,8 +126,8 @@ TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {  // 3 layers, 3 NGS + 1 
   const int fd = iterations(FourierPreconditioner<double>(g));
   EXPECT_LT(fd, jacobi);
   EXPECT_LT(fd, none);
-  // In float, with the unit factors in half precision where the build has F16C
-  // (FourierPreconditioner<float>::Factor): at most a tenth more iterations than in double
+  // In float, with the unit factors in half precision (FourierPreconditioner<float>::Factor):
+  // at most a tenth more iterations than in double
   // (118 against 115 when this was written; a scrambled factor layout would lose the 3 layers'
   // coupling and need about as many as Jacobi).
   const NormalOperator<float> af(g, 2);

@@ -131,8 +131,8 @@ TEST(Fourier, MeasuredPlansAreReproducibleWithinAProcess) {
   EXPECT_EQ(za, zb);
 }
 
-// The float preconditioner stores its unit factors in half precision where the processor
-// converts it (FactorStorage), the double one in float: the two applies must agree to the
+// The float preconditioner stores its unit factors in half precision (FactorStorage), the
+// double one in float: the two applies must agree to the
 // rounding of half precision, amplified by the blocks' conditioning, on every geometry (on
 // elt_8lgs_ring300 they differ by 4e-4; here, with two layers, by 1e-7).
 TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
@@ -147,9 +147,7 @@ TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
     Vec<float> zf(f.rows());
     d.apply(r, zd);
     f.apply(r.cast<float>(), zf);
-    const double mismatch = (zf.cast<double>() - zd).norm() / zd.norm();
-    const bool half = sizeof(FourierPreconditioner<float>::Factor) == 2;
-    EXPECT_LE(mismatch, half ? 2e-3 : 1e-5);
+    EXPECT_LE((zf.cast<double>() - zd).norm(), 2e-3 * zd.norm());
   }
 }
 
