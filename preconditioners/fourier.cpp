@@ -4,15 +4,12 @@
 
 #include <algorithm>
 #include <array>
-#include <bit>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <utility>
 
-#ifdef __F16C__
-#include <immintrin.h>
-#endif
+#include "preconditioners/half.hpp"
 
 namespace tomo {
 
@@ -34,43 +31,14 @@ constexpr int kLanes = 8;  // frequencies per group of the block solves
 constexpr Index packed(int i, int k) { return Index(i) * (i - 1) / 2 + k; }
 constexpr Index strict_triangle(int L) { return Index(L) * (L - 1) / 2; }
 
-// Stores x as a factor value (see FactorStorage), and widens kLanes stored values to float.
+// Stores x as a factor value (see FactorStorage), and widens kLanes stored values to float
+// (half precision: half.hpp).
 inline float to_factor(float, double x) { return float(x); }
 inline void widen(const float* from, float* to) { std::copy(from, from + kLanes, to); }
 
-// IEEE half precision, rounded to nearest even from float(x) as the F16C instruction does,
-// except that magnitudes below 2^-14 (half's subnormals) are stored as zero: the values are
-// those of a unit triangular factor, so that is an absolute error under 6.1e-5, and every
-// stored value is then zero or normal, which the portable widening below relies on. The
-// encoding is the same whatever the build, so float results do not depend on F16C.
-inline std::uint16_t to_factor(std::uint16_t, double x) {
-  const auto bits = std::bit_cast<std::uint32_t>(float(x));
-  const auto sign = std::uint16_t((bits >> 16) & 0x8000u);
-  const int exponent = int((bits >> 23) & 0xffu) - 127 + 15;
-  const std::uint32_t mantissa = bits & 0x7fffffu;
-  if (exponent <= 0) return sign;                          // below 2^-14: zero
-  if (exponent >= 31) return std::uint16_t(sign | 0x7c00u);  // infinity (update's range check)
-  auto half = std::uint32_t(exponent) << 10 | mantissa >> 13;
-  const std::uint32_t rest = mantissa & 0x1fffu;
-  if (rest > 0x1000u || (rest == 0x1000u && (half & 1u) != 0)) ++half;  // carries into the exponent
-  return std::uint16_t(sign | half);
-}
-inline void widen(const std::uint16_t* from, float* to) {
-#ifdef __F16C__
-  static_assert(kLanes == 8, "widen() converts 8 half-precision values at once");
-  _mm256_storeu_ps(to, _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(from))));
-#else
-  // Zero or normal only (to_factor): move the exponent's bias and the significand into place.
-#pragma omp simd
-  for (int w = 0; w < kLanes; ++w) {
-    const std::uint32_t h = from[w];
-    const std::uint32_t magnitude = h & 0x7fffu;
-    const std::uint32_t bits =
-        (h & 0x8000u) << 16 | (magnitude != 0 ? (magnitude << 13) + ((127u - 15u) << 23) : 0u);
-    to[w] = std::bit_cast<float>(bits);
-  }
-#endif
-}
+inline std::uint16_t to_factor(std::uint16_t, double x) { return half::encode(x); }
+static_assert(kLanes == 8, "half::widen8 converts one lane group's values");
+inline void widen(const std::uint16_t* from, float* to) { half::widen8(from, to); }
 
 // The factors' layout (FourierPreconditioner::unit_ and pivot_): groups of kLanes frequencies.
 constexpr Index lane_groups(Index n_freq) { return (n_freq + kLanes - 1) / kLanes; }

@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <bit>
+#include <cstdint>
 
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
+#include "preconditioners/half.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
 #include "preconditioners/padded_fft.hpp"
@@ -162,6 +165,34 @@ TYPED_TEST(PreconditionerTest, FactorsOutOfTheirStorageRangeAreAnError) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("leave the range"), std::string::npos) << e.what();
   }
+}
+
+// The stored factors' half precision: every zero or normal value survives encode(widen(h));
+// a value halfway between two neighbours rounds to the even one; below 2^-14 is zero; and the
+// build's widening (F16C where it has it) gives the same floats as the portable one.
+TEST(Half, EncodeAndWidenAgreeOnEveryZeroOrNormalValue) {
+  std::uint16_t h[8];
+  float wide[8], portable[8];
+  for (std::uint32_t v = 0; v < 0x10000u; v += 8) {
+    for (std::uint32_t w = 0; w < 8; ++w) {
+      const std::uint32_t x = v + w, magnitude = x & 0x7fffu;
+      const bool normal_or_zero = magnitude == 0 || (magnitude >= 0x0400u && magnitude < 0x7c00u);
+      h[w] = std::uint16_t(normal_or_zero ? x : 0u);
+    }
+    half::widen8(h, wide);
+    half::widen8_portable(h, portable);
+    for (int w = 0; w < 8; ++w) {
+      ASSERT_EQ(std::bit_cast<std::uint32_t>(wide[w]), std::bit_cast<std::uint32_t>(portable[w]))
+          << std::hex << h[w];
+      ASSERT_EQ(half::encode(wide[w]), h[w]) << std::hex << h[w];
+    }
+  }
+  EXPECT_EQ(half::encode(1.0 + 0.5 * 0x1p-10), 0x3c00u);  // tie: down to the even 1.0
+  EXPECT_EQ(half::encode(1.0 + 1.5 * 0x1p-10), 0x3c02u);  // tie: up to the even 1 + 2^-9
+  EXPECT_EQ(half::encode(1.0 + 0.6 * 0x1p-10), 0x3c01u);
+  EXPECT_EQ(half::encode(-2.0), 0xc000u);
+  EXPECT_EQ(half::encode(0.9 * 0x1p-14), 0x0000u);  // a subnormal becomes zero
+  EXPECT_EQ(half::encode(65504.0), 0x7bffu);        // the largest half
 }
 
 TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
