@@ -397,29 +397,22 @@ int tomo_rtc_layers(const tomo_rtc* rtc, float* out, size_t n) {
 int tomo_rtc_flag_subaperture(tomo_rtc* rtc, int wfs, int subap) {
   constexpr const char* fn = "tomo_rtc_flag_subaperture";
   if (rtc == nullptr) return null_handle(fn);
+  if (rtc->rec.flag_subaperture(wfs, subap)) return TOMO_OK;
+  // Refused: say which index is out of range.
   if (wfs < 0 || wfs >= rtc->n_wfs)
     return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
                 fn, wfs, rtc->n_wfs);
-  const int nv = rtc->n_valid[std::size_t(wfs)];
-  if (subap < 0 || subap >= nv)
-    return fail(rtc, TOMO_ERR_ARGUMENT,
-                "%s: subap: got %d, expected 0 <= subap < %d (valid subapertures of WFS %d)", fn,
-                subap, nv, wfs);
-  if (!rtc->rec.flag_subaperture(wfs, subap))
-    return fail(rtc, TOMO_ERR_INTERNAL, "%s: the reconstructor refused subaperture %d of WFS %d",
-                fn, subap, wfs);
-  return TOMO_OK;
+  return fail(rtc, TOMO_ERR_ARGUMENT,
+              "%s: subap: got %d, expected 0 <= subap < %d (valid subapertures of WFS %d)", fn,
+              subap, rtc->n_valid[std::size_t(wfs)], wfs);
 }
 
 int tomo_rtc_flag_wfs(tomo_rtc* rtc, int wfs) {
   constexpr const char* fn = "tomo_rtc_flag_wfs";
   if (rtc == nullptr) return null_handle(fn);
-  if (wfs < 0 || wfs >= rtc->n_wfs)
-    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
-                fn, wfs, rtc->n_wfs);
-  if (!rtc->rec.flag_wfs(wfs))
-    return fail(rtc, TOMO_ERR_INTERNAL, "%s: the reconstructor refused WFS %d", fn, wfs);
-  return TOMO_OK;
+  if (rtc->rec.flag_wfs(wfs)) return TOMO_OK;
+  return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wfs: got %d, expected 0 <= wfs < %d (tomo_rtc_n_wfs)",
+              fn, wfs, rtc->n_wfs);
 }
 
 int tomo_rtc_update_wind(tomo_rtc* rtc, const double* wind_x_ms, const double* wind_y_ms,
