@@ -26,7 +26,11 @@ add_library(tomo_warnings INTERFACE)
 target_compile_options(tomo_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
                        -Wno-sign-conversion
                        # GCC 12 reports false positives inside Eigen's AVX-512 kernels:
-                       -Wno-maybe-uninitialized)
+                       -Wno-maybe-uninitialized
+                       # and flags the members that a C++20 designated initializer leaves to
+                       # their defaults (e.g. `{.threads = 2}` of an options struct) when they
+                       # are of class type:
+                       -Wno-missing-field-initializers)
 add_library(tomo_flags INTERFACE)
 target_compile_features(tomo_flags INTERFACE cxx_std_20)
 target_compile_options(tomo_flags INTERFACE $<$<CONFIG:Release>:-O3>)

@@ -65,7 +65,7 @@ void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure 
   const SystemGeometry& g = geometry(c);
   ReconstructorOptions o;
   o.threads = threads;
-  o.fourier.measure = measure;
+  o.fourier.planning.measure = measure;
   o.iterations = 2;
   Reconstructor<T> rec(g, o);
   const Vec<T> s = smooth_slopes<T>(g);
@@ -81,7 +81,7 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
               bool measure = false) {
   const SystemGeometry& g = geometry(c);
   const NormalOperator<T> a(g, threads);
-  const FourierPreconditioner<T> fd(g, {.threads = threads, .measure = measure});
+  const FourierPreconditioner<T> fd(g, {.threads = threads, .planning = {.measure = measure}});
   std::vector<RayTrace<T>> rays;
   for (const Direction& d : g.science)
     rays.emplace_back(g, g.wfs[0].nodes(g.oversampling), GuideStar{d}, 0.0);
@@ -140,7 +140,7 @@ void bm_fft(benchmark::State& state, const Case& c, int threads) {
   const int nx = probe.fft_nx(), ny = probe.fft_ny(), L = g.n_layers();
   FftwBuffer<T> real(std::size_t(L) * nx * ny);
   FftwBuffer<std::complex<T>> spec(std::size_t(L) * (nx / 2 + 1) * ny);
-  FftwPlan2d<T> plan(nx, ny, L, real.data(), spec.data(), threads, false);
+  FftwPlan2d<T> plan(nx, ny, L, real.data(), spec.data(), threads);
   for (auto _ : state) {
     plan.forward();
     plan.inverse();

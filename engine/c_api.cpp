@@ -165,6 +165,11 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                        "%s: options->fft_measure: got %d, expected 0 (FFTW_ESTIMATE) or 1 "
                        "(FFTW_MEASURE)",
                        function, in->fft_measure);
+  if (in->fft_wisdom != nullptr && in->fft_wisdom[0] == '\0')
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->fft_wisdom: got an empty path, expected a wisdom file's "
+                       "path or NULL",
+                       function);
   constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
   constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
                                          PreconditionerKind::kIdentity};
@@ -172,7 +177,8 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   out.warm_start = kWarm[in->warm_start];
   out.preconditioner = kPre[in->preconditioner];
   out.threads = in->threads;
-  out.fourier.measure = in->fft_measure == 1;
+  out.fourier.planning.measure = in->fft_measure == 1;
+  if (in->fft_wisdom != nullptr) out.fourier.planning.wisdom_file = in->fft_wisdom;
   return TOMO_OK;
 }
 
@@ -259,7 +265,8 @@ void tomo_rtc_default_options(tomo_rtc_options* options) {
   options->warm_start = to_code(d.warm_start);
   options->preconditioner = to_code(d.preconditioner);
   options->threads = d.threads;
-  options->fft_measure = d.fourier.measure ? 1 : 0;
+  options->fft_measure = d.fourier.planning.measure ? 1 : 0;
+  options->fft_wisdom = nullptr;
 }
 
 int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,

@@ -78,6 +78,10 @@ typedef struct tomo_rtc_options {
   int threads;         /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
   int fft_measure;     /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
                           within one process only), 0: FFTW_ESTIMATE (default) */
+  const char* fft_wisdom; /* an FFTW wisdom file (float) for the preconditioner's plans: those
+                             it lacks are measured and added to it; every instance planning
+                             from it, in any process, gets the same plans (FFTW_MEASURE speed,
+                             reproducible bits). NULL: none (default). Copied at creation. */
 } tomo_rtc_options;
 
 /* Fills *options with the defaults (those of tomo::ReconstructorOptions). NULL: no-op. */

@@ -1,9 +1,19 @@
 #include "preconditioners/fftw_plan.hpp"
 
 #include <fftw3.h>
+#include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace tomo {
 
@@ -20,7 +30,70 @@ void init_threads_once() {
   }();
   (void)done;
 }
+// The plans the engine measured in this process (FFTW wisdom text), one per precision;
+// guarded by the planner lock.
+template <class T>
+std::string& engine_wisdom() {
+  static std::string w;
+  return w;
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    if (!std::filesystem::exists(path)) return {};
+    throw std::runtime_error("FFT wisdom file '" + path + "': cannot be read: " +
+                             std::strerror(errno));
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// Writes `text` to `path` through a temporary file and a rename, so that a reader never sees
+// half a file.
+void write_file(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.close();
+    if (!out)
+      throw std::runtime_error("FFT wisdom file '" + path + "': cannot write '" + tmp +
+                               "': " + std::strerror(errno));
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error("FFT wisdom file '" + path + "': cannot replace it: " +
+                             ec.message());
+  }
+}
+
+struct FreeWisdom {
+  void operator()(char* p) const { std::free(p); }
+};
+
+template <class T>
+std::string exported_wisdom() {
+  const std::unique_ptr<char, FreeWisdom> w(FftwTraits<T>::export_wisdom());
+  return w ? canonical_wisdom(w.get()) : std::string();
+}
+
 }  // namespace
+
+std::string canonical_wisdom(const std::string& text) {
+  // "(fftw-3.x fftw_wisdom #x.. ..\n  (entry)\n  (entry)\n)\n": sort the entry lines.
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  if (lines.size() < 3) return text;
+  std::sort(lines.begin() + 1, lines.end() - 1);
+  std::string out;
+  for (const std::string& line : lines) out += line + '\n';
+  return out;
+}
 
 std::unique_lock<std::mutex> lock_fftw_planner() {
   std::unique_lock<std::mutex> lock(planner_mutex());
@@ -29,28 +102,87 @@ std::unique_lock<std::mutex> lock_fftw_planner() {
 }
 
 template <class T>
+FftwPlanningSession<T>::FftwPlanningSession(const FftPlanning& planning)
+    : lock_(lock_fftw_planner()), planning_(planning),
+      flags_(planning.measure || !planning.wisdom_file.empty() ? FFTW_MEASURE : FFTW_ESTIMATE) {
+  using Traits = FftwTraits<T>;
+  if (!planning_.wisdom_file.empty()) file_wisdom_ = read_file(planning_.wisdom_file);
+  saved_ = Traits::export_wisdom();
+  Traits::forget_wisdom();
+  bool ok = true;
+  if (!planning_.wisdom_file.empty()) {
+    ok = file_wisdom_.empty() || Traits::import_wisdom(file_wisdom_.c_str());
+  } else if (planning_.measure && !engine_wisdom<T>().empty()) {
+    ok = Traits::import_wisdom(engine_wisdom<T>().c_str());
+  }
+  if (!ok) {
+    Traits::forget_wisdom();
+    if (saved_ != nullptr) Traits::import_wisdom(saved_);
+    std::free(saved_);
+    throw std::invalid_argument("FFT wisdom file '" + planning_.wisdom_file +
+                                "': not FFTW wisdom for " + Traits::kName +
+                                " precision (float and double need a file each)");
+  }
+}
+
+template <class T>
+void FftwPlanningSession<T>::commit() {
+  if (flags_ != FFTW_MEASURE) return;
+  std::string now = exported_wisdom<T>();
+  if (!planning_.wisdom_file.empty()) {
+    if (now != canonical_wisdom(file_wisdom_)) write_file(planning_.wisdom_file, now);
+    file_wisdom_ = std::move(now);
+  } else {
+    engine_wisdom<T>() = std::move(now);
+  }
+}
+
+template <class T>
+FftwPlanningSession<T>::~FftwPlanningSession() {
+  using Traits = FftwTraits<T>;
+  Traits::forget_wisdom();
+  if (saved_ != nullptr) Traits::import_wisdom(saved_);
+  std::free(saved_);
+}
+
+template class FftwPlanningSession<float>;
+template class FftwPlanningSession<double>;
+
+template <class T>
 FftwPlan2d<T>::FftwPlan2d(int nx, int ny, int howmany, T* real, std::complex<T>* spectrum,
-                          int threads, bool measure) {
-  const auto lock = lock_fftw_planner();
+                          int threads, const FftPlanning& planning) {
+  FftwPlanningSession<T> session(planning);
   Traits::threads(threads);
   const int n[2] = {ny, nx};
   const int real_dist = nx * ny;
   const int spec_dist = (nx / 2 + 1) * ny;
   auto* c = reinterpret_cast<typename Traits::Complex*>(spectrum);
   // FFTW_MEASURE overwrites the arrays while planning: callers plan before filling them.
-  const unsigned flags = (measure ? FFTW_MEASURE : FFTW_ESTIMATE);
+  const unsigned flags = session.flags();
   forward_ = Traits::many_r2c(2, n, howmany, real, nullptr, 1, real_dist, c, nullptr, 1, spec_dist,
                               flags);
   inverse_ = Traits::many_c2r(2, n, howmany, c, nullptr, 1, spec_dist, real, nullptr, 1, real_dist,
                               flags | FFTW_DESTROY_INPUT);
-  if (forward_ == nullptr || inverse_ == nullptr) throw std::runtime_error("FFTW planning failed");
+  try {
+    if (forward_ == nullptr || inverse_ == nullptr) throw std::runtime_error("FFTW planning failed");
+    session.commit();
+  } catch (...) {
+    destroy_plans();  // the session still holds the planner lock
+    throw;
+  }
+}
+
+template <class T>
+void FftwPlan2d<T>::destroy_plans() noexcept {
+  if (forward_ != nullptr) Traits::destroy(forward_);
+  if (inverse_ != nullptr) Traits::destroy(inverse_);
+  forward_ = inverse_ = nullptr;
 }
 
 template <class T>
 FftwPlan2d<T>::~FftwPlan2d() {
   const auto lock = lock_fftw_planner();
-  if (forward_ != nullptr) Traits::destroy(forward_);
-  if (inverse_ != nullptr) Traits::destroy(inverse_);
+  destroy_plans();
 }
 
 template class FftwPlan2d<float>;

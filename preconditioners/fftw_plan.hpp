@@ -4,7 +4,8 @@
 // Planning is done once, from one thread, at construction (FFTW's planner is not thread-safe;
 // execution is). FFTW_ESTIMATE is the default: its plans do not depend on timing, so two
 // instances built from the same geometry give bit-identical results. FFTW_MEASURE may be
-// asked for when speed matters more than run-to-run reproducibility.
+// asked for when speed matters more than run-to-run reproducibility, and a wisdom file gives
+// both (FftPlanning).
 #pragma once
 
 #include <fftw3.h>
@@ -12,6 +13,7 @@
 #include <complex>
 #include <cstddef>
 #include <mutex>
+#include <string>
 
 namespace tomo {
 
@@ -50,6 +52,10 @@ struct FftwTraits<double> {
   static void execute_c2r(Plan p, Complex* in, double* out) { fftw_execute_dft_c2r(p, in, out); }
   static void execute_dft(Plan p, Complex* in, Complex* out) { fftw_execute_dft(p, in, out); }
   static int alignment_of(double* p) { return fftw_alignment_of(p); }
+  static constexpr const char* kName = "double";
+  static char* export_wisdom() { return fftw_export_wisdom_to_string(); }
+  static bool import_wisdom(const char* w) { return fftw_import_wisdom_from_string(w) != 0; }
+  static void forget_wisdom() { fftw_forget_wisdom(); }
 };
 
 template <>
@@ -84,11 +90,65 @@ struct FftwTraits<float> {
   static void execute_c2r(Plan p, Complex* in, float* out) { fftwf_execute_dft_c2r(p, in, out); }
   static void execute_dft(Plan p, Complex* in, Complex* out) { fftwf_execute_dft(p, in, out); }
   static int alignment_of(float* p) { return fftwf_alignment_of(p); }
+  static constexpr const char* kName = "float";
+  static char* export_wisdom() { return fftwf_export_wisdom_to_string(); }
+  static bool import_wisdom(const char* w) { return fftwf_import_wisdom_from_string(w) != 0; }
+  static void forget_wisdom() { fftwf_forget_wisdom(); }
 };
 
 // FFTW's planner is not thread-safe: every plan is made and destroyed under this lock, which
 // also initialises FFTW's threads once.
 std::unique_lock<std::mutex> lock_fftw_planner();
+
+// FFTW wisdom text with its entries (one per line) sorted: FFTW exports them in the order of
+// its hash table, which changes when the same wisdom is imported again.
+std::string canonical_wisdom(const std::string& text);
+
+// How the engine's transforms are planned.
+struct FftPlanning {
+  // FFTW_MEASURE: FFTW times candidate plans and keeps the fastest (slower to plan, faster to
+  // run). The engine remembers the plans it measured, for the rest of the process, so a
+  // second instance of one geometry (or the rebuild after a wind update) gets the same plans
+  // without measuring again; another process may measure different ones.
+  bool measure = false;
+  // An FFTW wisdom file (one precision each): the plans come from it, and those it lacks are
+  // measured and added to it (the file is rewritten only then). Every instance, in any
+  // process, that plans from the same file gets the same plans, so FFTW_MEASURE speed with
+  // FFTW_ESTIMATE's reproducibility. Implies measure. Empty: none.
+  std::string wisdom_file;
+};
+
+// One planning pass under the planner lock, with FFTW's wisdom (its process-wide memory of
+// plans) set aside: only the options decide the plans. FFTW uses any wisdom it holds, even
+// under FFTW_ESTIMATE, so without this a measured instance, or wisdom loaded by the program
+// that embeds the engine, would change the plans, and the last bits, of every later
+// estimated instance. The process's own wisdom is restored, unchanged, at the end.
+//   estimate: no wisdom at all;
+//   measure: the plans this process's engine measured before;
+//   wisdom file: that file's (std::invalid_argument if it exists but is not FFTW wisdom for
+//   T, std::runtime_error if it cannot be read).
+template <class T>
+class FftwPlanningSession {
+ public:
+  explicit FftwPlanningSession(const FftPlanning& planning);
+  FftwPlanningSession(const FftwPlanningSession&) = delete;
+  FftwPlanningSession& operator=(const FftwPlanningSession&) = delete;
+  ~FftwPlanningSession();
+
+  // The planner flags of this pass (FFTW_MEASURE or FFTW_ESTIMATE).
+  [[nodiscard]] unsigned flags() const { return flags_; }
+  // Keeps what was measured: in the engine's memory, or in the wisdom file (rewritten if it
+  // gained plans, with its entries sorted; std::runtime_error if it cannot be written). Call
+  // once every plan is made.
+  void commit();
+
+ private:
+  std::unique_lock<std::mutex> lock_;
+  FftPlanning planning_;
+  unsigned flags_;
+  std::string file_wisdom_;  // the file's text as read (empty: no file yet)
+  char* saved_ = nullptr;    // the process's wisdom before this pass
+};
 
 // An aligned buffer from fftw_malloc, zero-initialised.
 template <class V>
@@ -123,7 +183,7 @@ class FftwPlan2d {
  public:
   using Traits = FftwTraits<T>;
   FftwPlan2d(int nx, int ny, int howmany, T* real, std::complex<T>* spectrum, int threads,
-             bool measure);
+             const FftPlanning& planning = {});
   FftwPlan2d(const FftwPlan2d&) = delete;
   FftwPlan2d& operator=(const FftwPlan2d&) = delete;
   ~FftwPlan2d();
@@ -131,6 +191,7 @@ class FftwPlan2d {
   void inverse() const noexcept { Traits::execute(inverse_); }
 
  private:
+  void destroy_plans() noexcept;  // under the planner lock
   typename Traits::Plan forward_ = nullptr, inverse_ = nullptr;
 };
 

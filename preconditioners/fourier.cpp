@@ -152,7 +152,7 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
     max_ny = std::max(max_ny, grid.ny);
   }
   fft_ = std::make_unique<PaddedFft<T>>(fft_friendly_size(max_nx), fft_friendly_size(max_ny),
-                                        std::move(sizes), threads_, options_.measure);
+                                        std::move(sizes), threads_, options_.planning);
   if (fft_->plane() % kLanes != 0)
     throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
   update(g);

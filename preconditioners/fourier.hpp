@@ -50,12 +50,10 @@
 namespace tomo {
 
 struct FourierOptions {
-  int threads = 0;            // OpenMP and FFTW threads (0: OpenMP's default)
-  // FFTW_MEASURE planning: FFTW times candidate plans (a fifth off an apply on
-  // elt_8lgs_ring300, nothing measurable on the smaller cases). Bit-reproducible within one
-  // process (FFTW reuses the plans it measured), not across processes or machines; the
-  // default, FFTW_ESTIMATE, is reproducible from one run to the next.
-  bool measure = false;
+  int threads = 0;        // OpenMP and FFTW threads (0: OpenMP's default)
+  FftPlanning planning;   // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans take a
+                          // fifth off an apply on elt_8lgs_ring300, nothing measurable on
+                          // the smaller cases
 };
 
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.

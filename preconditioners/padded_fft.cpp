@@ -16,7 +16,8 @@ Index round_up(Index n, Index m) { return (n + m - 1) / m * m; }
 }  // namespace
 
 template <class T>
-PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bool measure)
+PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
+                        const FftPlanning& planning)
     : nx_(nx), ny_(ny), nxc_(nx / 2 + 1), threads_(std::max(1, threads)),
       sizes_(std::move(sizes)) {
   if (nx < 2 || ny < 2 || nx % 2 != 0)
@@ -59,9 +60,8 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bo
   for (const Task& task : column_tasks_)
     aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
                              rows_.data() + task.array * plane_ + task.start)) == a_complex;
-  const unsigned flags = (measure ? FFTW_MEASURE : FFTW_ESTIMATE) | (aligned ? 0u : FFTW_UNALIGNED);
-
-  const auto lock = lock_fftw_planner();
+  FftwPlanningSession<T> session(planning);
+  const unsigned flags = session.flags() | (aligned ? 0u : FFTW_UNALIGNED);
   Traits::threads(1);
   const int n_row[1] = {nx_};
   const int n_column[1] = {ny_};
@@ -80,18 +80,31 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bo
         columns_inverse_[count] == nullptr)
       throw std::runtime_error("PaddedFft: FFTW planning failed");
   };
-  for (const Task& task : row_tasks_) plan_for(task.count);
-  for (const Task& task : column_tasks_) plan_for(task.count);
+  try {
+    for (const Task& task : row_tasks_) plan_for(task.count);
+    for (const Task& task : column_tasks_) plan_for(task.count);
+    session.commit();
+  } catch (...) {
+    destroy_plans();  // the session still holds the planner lock
+    throw;
+  }
   // FFTW_MEASURE writes into the buffers while planning; the padding must start out zero.
   std::memset(static_cast<void*>(rows_.data()), 0, sizeof(Complex) * rows_.size());
 }
 
 template <class T>
+void PaddedFft<T>::destroy_plans() noexcept {
+  for (auto* plans : {&r2c_, &c2r_, &columns_forward_, &columns_inverse_})
+    for (Plan& p : *plans) {
+      if (p != nullptr) Traits::destroy(p);
+      p = nullptr;
+    }
+}
+
+template <class T>
 PaddedFft<T>::~PaddedFft() {
   const auto lock = lock_fftw_planner();
-  for (auto* plans : {&r2c_, &c2r_, &columns_forward_, &columns_inverse_})
-    for (Plan p : *plans)
-      if (p != nullptr) Traits::destroy(p);
+  destroy_plans();
 }
 
 template <class T>

@@ -39,7 +39,8 @@ class PaddedFft {
   };
 
   // Arrays are given in the order they lie, one after another, in the compact buffers.
-  PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, bool measure = false);
+  PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
+            const FftPlanning& planning = {});
   PaddedFft(const PaddedFft&) = delete;
   PaddedFft& operator=(const PaddedFft&) = delete;
   ~PaddedFft();
@@ -69,6 +70,7 @@ class PaddedFft {
   };
   using Plan = typename Traits::Plan;
   using FftwComplex = typename Traits::Complex;
+  void destroy_plans() noexcept;  // under the planner lock
 
   int nx_, ny_, nxc_;
   int threads_;

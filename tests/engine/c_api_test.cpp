@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <string>
 #include <thread>
@@ -79,6 +81,8 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   EXPECT_EQ(o.warm_start, 1);      // previous
   EXPECT_EQ(o.preconditioner, 0);  // fd
   EXPECT_EQ(o.threads, d.threads);
+  EXPECT_EQ(o.fft_measure, 0);
+  EXPECT_EQ(o.fft_wisdom, nullptr);
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
@@ -145,6 +149,7 @@ TEST(CApi, CreateChecksItsArguments) {
       {[](tomo_rtc_options& o) { o.preconditioner = 7; }, "options->preconditioner: got 7"},
       {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
       {[](tomo_rtc_options& o) { o.fft_measure = 2; }, "options->fft_measure: got 2, expected 0"},
+      {[](tomo_rtc_options& o) { o.fft_wisdom = ""; }, "options->fft_wisdom: got an empty path"},
   };
   for (const Case& c : cases) {
     tomo_rtc_options o;
@@ -308,6 +313,38 @@ TEST(CApi, ErrorNames) {
   for (PcgStatus s : {PcgStatus::kConverged, PcgStatus::kIterationLimit, PcgStatus::kBreakdown,
                       PcgStatus::kNonFinite})
     EXPECT_STREQ(tomo_solver_status_name(int(s)), to_string(s));
+}
+
+// options.fft_wisdom: the first handle measures its plans into the file, a second one plans
+// from it and reconstructs the same bits; a file that is not float wisdom is refused.
+TEST(CApi, WisdomFileGivesTheSameReconstruction) {
+  const std::string file = ::testing::TempDir() + "tomo_c_api_wisdom";
+  std::filesystem::remove(file);
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.threads = 2;
+  o.fft_wisdom = file.c_str();
+  std::vector<std::vector<float>> outs;
+  for (int handle = 0; handle < 2; ++handle) {
+    Handle h("small", &o);
+    ASSERT_NE(h.rtc, nullptr);
+    EXPECT_TRUE(std::filesystem::exists(file));
+    const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+    for (int k = 0; k < 4; ++k) {
+      const std::vector<float> frame = synthetic_frame(ns, k);
+      ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
+    }
+    outs.push_back(layers(h.rtc));
+  }
+  EXPECT_TRUE(same_bits(outs[0], outs[1]));
+
+  std::ofstream(file) << "(not wisdom)\n";
+  tomo_rtc* out = nullptr;
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_CONFIG);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "'" + file + "': not FFTW wisdom for float"))
+      << tomo_last_create_error();
+  EXPECT_EQ(out, nullptr);
+  std::filesystem::remove(file);
 }
 
 // The C handle and a Reconstructor<float> built from the same geometry and options, given the

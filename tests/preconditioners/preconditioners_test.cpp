@@ -5,7 +5,13 @@
 
 #include <Eigen/Eigenvalues>
 #include <bit>
+#include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
@@ -87,7 +93,7 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
 
   FftwBuffer<T> real(std::size_t(L) * nx * ny);
   FftwBuffer<C> full(std::size_t(L) * nxc * ny);
-  const FftwPlan2d<T> plan(nx, ny, L, real.data(), full.data(), 1, false);
+  const FftwPlan2d<T> plan(nx, ny, L, real.data(), full.data(), 1);
   Index offset = 0;
   for (int a = 0; a < L; ++a) {
     for (int j = 0; j < sizes[a].ny; ++j)
@@ -100,7 +106,7 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
   const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
   std::vector<Vec<T>> outs;
   for (const auto& [threads, measure] : {std::pair{1, false}, {2, false}, {2, true}}) {
-    const PaddedFft<T> fft(nx, ny, sizes, threads, measure);
+    const PaddedFft<T> fft(nx, ny, sizes, threads, {.measure = measure});
     for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
       fft.forward(in.data());
       double err = 0, ref = 0;
@@ -125,13 +131,131 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
 // of one process give the same bits.
 TEST(Fourier, MeasuredPlansAreReproducibleWithinAProcess) {
   const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
-  const FourierPreconditioner<double> a(g, {.threads = 2, .measure = true});
-  const FourierPreconditioner<double> b(g, {.threads = 2, .measure = true});
+  const FourierPreconditioner<double> a(g, {.threads = 2, .planning = {.measure = true}});
+  const FourierPreconditioner<double> b(g, {.threads = 2, .planning = {.measure = true}});
   const Vec<double> r = Vec<double>::Random(a.rows());
   Vec<double> za(a.rows()), zb(a.rows());
   a.apply(r, za);
   b.apply(r, zb);
   EXPECT_EQ(za, zb);
+}
+
+// What FFTW's planner remembers (its wisdom), as text.
+template <class T>
+std::string process_wisdom() {
+  const auto lock = lock_fftw_planner();
+  char* w = FftwTraits<T>::export_wisdom();
+  std::string text = w != nullptr ? w : "";
+  std::free(w);
+  return canonical_wisdom(text);
+}
+
+template <class T>
+Vec<T> fd_apply(const SystemGeometry& g, const FftPlanning& planning) {
+  const FourierPreconditioner<T> fd(g, {.threads = 2, .planning = planning});
+  Vec<T> r(fd.rows());
+  for (Index i = 0; i < r.size(); ++i) r[i] = T(std::sin(0.37 * double(i)));
+  Vec<T> z(fd.rows());
+  fd.apply(r, z);
+  return z;
+}
+
+std::string temp_path(const std::string& name) {
+  const std::string path = ::testing::TempDir() + "tomo_" + name;
+  std::filesystem::remove(path);
+  return path;
+}
+
+// Planning sets FFTW's wisdom aside: the wisdom of the program that embeds the engine
+// (here, a measured plan of the test's own) is neither used nor changed by any planning mode,
+// and plans measured by one instance do not reach a later estimated one.
+TYPED_TEST(PreconditionerTest, PlanningLeavesTheProcessWisdomAsItFoundIt) {
+  using T = TypeParam;
+  using Traits = FftwTraits<T>;
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const Vec<T> estimated = fd_apply<T>(g, {});
+  {
+    FftwBuffer<std::complex<T>> buf(64);
+    auto* data = reinterpret_cast<typename Traits::Complex*>(buf.data());
+    const auto lock = lock_fftw_planner();
+    const int n[1] = {64};
+    auto plan = Traits::many_dft(1, n, 1, data, nullptr, 1, 64, data, nullptr, 1, 64,
+                                 FFTW_FORWARD, FFTW_MEASURE);
+    ASSERT_NE(plan, nullptr);
+    Traits::destroy(plan);
+  }
+  const std::string host = process_wisdom<T>();
+  ASSERT_FALSE(host.empty());
+  const std::string file = temp_path(std::string("isolation_") + Traits::kName);
+  fd_apply<T>(g, {.measure = true});
+  EXPECT_EQ(process_wisdom<T>(), host);
+  fd_apply<T>(g, {.wisdom_file = file});
+  EXPECT_EQ(process_wisdom<T>(), host);
+  // The file's measured plans loaded into the process: estimated instances still ignore them.
+  {
+    const auto lock = lock_fftw_planner();
+    std::ifstream in(file);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_TRUE(Traits::import_wisdom(text.c_str()));
+  }
+  EXPECT_EQ(fd_apply<T>(g, {}), estimated);
+  {
+    const auto lock = lock_fftw_planner();
+    Traits::forget_wisdom();
+  }
+  std::filesystem::remove(file);
+}
+
+// A wisdom file gives every instance the plans measured when the file was made: the same
+// bits each time (in another process too: nothing else reaches the planner). A geometry whose
+// plans the file lacks adds them; the file is not rewritten otherwise.
+TYPED_TEST(PreconditionerTest, AWisdomFileGivesTheSamePlansEveryTime) {
+  using T = TypeParam;
+  const std::string file = temp_path(std::string("wisdom_") + FftwTraits<T>::kName);
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const Vec<T> first = fd_apply<T>(g, {.wisdom_file = file});
+  ASSERT_TRUE(std::filesystem::exists(file));
+  const auto read = [&] {
+    std::ifstream in(file);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  const std::string made = read();
+  EXPECT_EQ(made.rfind("(fftw-3", 0), 0u) << made.substr(0, 40);
+  const auto written = std::filesystem::last_write_time(file);
+  EXPECT_EQ(fd_apply<T>(g, {.wisdom_file = file}), first);
+  EXPECT_EQ(read(), made);
+  EXPECT_EQ(std::filesystem::last_write_time(file), written);
+
+  const SystemGeometry other = test::small_geometry({"reconstruction.oversampling=2"});
+  fd_apply<T>(other, {.wisdom_file = file});
+  EXPECT_GT(read().size(), made.size());
+  EXPECT_EQ(fd_apply<T>(g, {.wisdom_file = file}), first);
+  std::filesystem::remove(file);
+}
+
+TEST(Fourier, AFileThatIsNotWisdomOfItsPrecisionIsAnError) {
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const std::string junk = temp_path("junk_wisdom");
+  std::ofstream(junk) << "not wisdom\n";
+  const std::string doubles = temp_path("double_wisdom");
+  fd_apply<double>(g, {.wisdom_file = doubles});
+  const std::string before = process_wisdom<double>();
+  const auto message = [&](auto scalar, const std::string& file) {
+    try {
+      fd_apply<decltype(scalar)>(g, {.wisdom_file = file});
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message(0.0, junk),
+            "FFT wisdom file '" + junk +
+                "': not FFTW wisdom for double precision (float and double need a file each)");
+  EXPECT_NE(message(0.0f, doubles).find("'" + doubles + "': not FFTW wisdom for float"),
+            std::string::npos);
+  EXPECT_EQ(process_wisdom<double>(), before);  // restored after the failure too
+  std::filesystem::remove(junk);
+  std::filesystem::remove(doubles);
 }
 
 // The float preconditioner stores its unit factors in half precision (FactorStorage), the

@@ -32,6 +32,7 @@ struct RunOptions {
   std::string preconditioner = "fd";
   std::string precision = "float";
   std::string fft_plan = "estimate";
+  std::string fft_wisdom;  // FFTW wisdom file (empty: none)
   int accuracy_every = 20;  // converged reference every this many frames of the first pass
   int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
@@ -56,7 +57,7 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ro.preconditioner = o.preconditioner == "jacobi" ? PreconditionerKind::kJacobi
                       : o.preconditioner == "none" ? PreconditionerKind::kIdentity
                                                    : PreconditionerKind::kFourier;
-  ro.fourier.measure = o.fft_plan == "measure";
+  ro.fourier.planning = {.measure = o.fft_plan == "measure", .wisdom_file = o.fft_wisdom};
   return ro;
 }
 
@@ -185,7 +186,8 @@ int run_run(const RunOptions& o) {
   j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
   j["warm_start"] = o.warm;
   j["preconditioner"] = o.preconditioner;
-  j["fft_plan"] = o.fft_plan;
+  j["fft_plan"] = o.fft_wisdom.empty() ? o.fft_plan : "wisdom";
+  j["fft_wisdom"] = o.fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(o.fft_wisdom);
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz;
   if (o.common.json) {
@@ -231,6 +233,10 @@ void add_run(CLI::App& app, int& exit_code) {
                   "estimate (bit-reproducible) or measure (FFTW times candidate plans: faster, "
                   "reproducible within one process only)")
       ->check(CLI::IsMember({"estimate", "measure"}));
+  sub->add_option("--fft-wisdom", o->fft_wisdom,
+                  "FFTW wisdom file for the preconditioner's plans (one per precision): plans "
+                  "it lacks are measured and added; any run planning from it gets the same "
+                  "plans, so measured speed with reproducible bits");
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
