@@ -178,7 +178,14 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   out.preconditioner = kPre[in->preconditioner];
   out.threads = in->threads;
   out.fourier.planning.measure = in->fft_measure == 1;
-  if (in->fft_wisdom != nullptr) out.fourier.planning.wisdom_file = in->fft_wisdom;
+  if (in->fft_wisdom != nullptr) {
+    out.fourier.planning.wisdom_file = in->fft_wisdom;
+    try {  // a file that is there must be float wisdom of this FFTW (read, not planned from)
+      const tomo::FftwPlanningSession<float> probe({.wisdom_file = in->fft_wisdom});
+    } catch (const std::exception& e) {
+      return fail_create(TOMO_ERR_ARGUMENT, "%s: options->fft_wisdom: %s", function, e.what());
+    }
+  }
   return TOMO_OK;
 }
 

@@ -81,7 +81,8 @@ typedef struct tomo_rtc_options {
   const char* fft_wisdom; /* an FFTW wisdom file (float) for the preconditioner's plans: those
                              it lacks are measured and added to it; every instance planning
                              from it, in any process, gets the same plans (FFTW_MEASURE speed,
-                             reproducible bits). NULL: none (default). Copied at creation. */
+                             reproducible bits). NULL: none (default). The path is copied at
+                             creation; the updates' rebuilds plan from the file again. */
 } tomo_rtc_options;
 
 /* Fills *options with the defaults (those of tomo::ReconstructorOptions). NULL: no-op. */

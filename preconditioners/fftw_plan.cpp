@@ -1,6 +1,8 @@
 #include "preconditioners/fftw_plan.hpp"
 
+#include <fcntl.h>
 #include <fftw3.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -101,27 +103,62 @@ std::unique_lock<std::mutex> lock_fftw_planner() {
   return lock;
 }
 
+namespace {
+
+// An exclusive advisory lock on `path` + ".lock" (created if need be): processes planning
+// from one wisdom file take turns reading, measuring and rewriting it.
+int lock_wisdom_file(const std::string& path) {
+  const std::string lock_path = path + ".lock";
+  const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0)
+    throw std::runtime_error("FFT wisdom file '" + path + "': cannot open its lock file '" +
+                             lock_path + "': " + std::strerror(errno));
+  while (::flock(fd, LOCK_EX) != 0) {
+    if (errno == EINTR) continue;
+    const int e = errno;
+    ::close(fd);
+    throw std::runtime_error("FFT wisdom file '" + path + "': cannot lock '" + lock_path +
+                             "': " + std::strerror(e));
+  }
+  return fd;
+}
+
+std::string first_line(const std::string& text) {
+  const std::string line = text.substr(0, text.find('\n'));
+  return line.size() > 80 ? line.substr(0, 80) + "..." : line;
+}
+
+}  // namespace
+
 template <class T>
 FftwPlanningSession<T>::FftwPlanningSession(const FftPlanning& planning)
     : lock_(lock_fftw_planner()), planning_(planning),
       flags_(planning.measure || !planning.wisdom_file.empty() ? FFTW_MEASURE : FFTW_ESTIMATE) {
   using Traits = FftwTraits<T>;
-  if (!planning_.wisdom_file.empty()) file_wisdom_ = read_file(planning_.wisdom_file);
-  saved_ = Traits::export_wisdom();
-  Traits::forget_wisdom();
-  bool ok = true;
   if (!planning_.wisdom_file.empty()) {
-    ok = file_wisdom_.empty() || Traits::import_wisdom(file_wisdom_.c_str());
-  } else if (planning_.measure && !engine_wisdom<T>().empty()) {
-    ok = Traits::import_wisdom(engine_wisdom<T>().c_str());
+    file_lock_ = lock_wisdom_file(planning_.wisdom_file);
+    try {
+      file_wisdom_ = read_file(planning_.wisdom_file);
+    } catch (...) {
+      ::close(file_lock_);
+      throw;
+    }
   }
-  if (!ok) {
-    Traits::forget_wisdom();
-    if (saved_ != nullptr) Traits::import_wisdom(saved_);
-    std::free(saved_);
-    throw std::invalid_argument("FFT wisdom file '" + planning_.wisdom_file +
-                                "': not FFTW wisdom for " + Traits::kName +
-                                " precision (float and double need a file each)");
+  saved_ = Traits::export_wisdom();
+  saved_threads_ = Traits::planner_threads();
+  Traits::forget_wisdom();
+  if (!planning_.wisdom_file.empty()) {
+    if (!file_wisdom_.empty() && !Traits::import_wisdom(file_wisdom_.c_str())) {
+      restore();
+      throw std::invalid_argument(
+          "FFT wisdom file '" + planning_.wisdom_file + "': not FFTW wisdom for " +
+          Traits::kName + " precision from this FFTW (" + Traits::version() +
+          "; float and double need a file each): it begins '" + first_line(file_wisdom_) + "'");
+    }
+  } else if (planning_.measure && !engine_wisdom<T>().empty() &&
+             !Traits::import_wisdom(engine_wisdom<T>().c_str())) {
+    restore();
+    throw std::logic_error("FftwPlanningSession: the engine's own measured plans do not import");
   }
 }
 
@@ -138,11 +175,20 @@ void FftwPlanningSession<T>::commit() {
 }
 
 template <class T>
-FftwPlanningSession<T>::~FftwPlanningSession() {
+void FftwPlanningSession<T>::restore() noexcept {
   using Traits = FftwTraits<T>;
   Traits::forget_wisdom();
   if (saved_ != nullptr) Traits::import_wisdom(saved_);
   std::free(saved_);
+  saved_ = nullptr;
+  Traits::threads(saved_threads_);
+  if (file_lock_ >= 0) ::close(file_lock_);  // releases the advisory lock
+  file_lock_ = -1;
+}
+
+template <class T>
+FftwPlanningSession<T>::~FftwPlanningSession() {
+  restore();
 }
 
 template class FftwPlanningSession<float>;

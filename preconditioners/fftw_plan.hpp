@@ -56,6 +56,8 @@ struct FftwTraits<double> {
   static char* export_wisdom() { return fftw_export_wisdom_to_string(); }
   static bool import_wisdom(const char* w) { return fftw_import_wisdom_from_string(w) != 0; }
   static void forget_wisdom() { fftw_forget_wisdom(); }
+  static int planner_threads() { return fftw_planner_nthreads(); }
+  static const char* version() { return fftw_version; }
 };
 
 template <>
@@ -94,6 +96,8 @@ struct FftwTraits<float> {
   static char* export_wisdom() { return fftwf_export_wisdom_to_string(); }
   static bool import_wisdom(const char* w) { return fftwf_import_wisdom_from_string(w) != 0; }
   static void forget_wisdom() { fftwf_forget_wisdom(); }
+  static int planner_threads() { return fftwf_planner_nthreads(); }
+  static const char* version() { return fftwf_version; }
 };
 
 // FFTW's planner is not thread-safe: every plan is made and destroyed under this lock, which
@@ -114,7 +118,8 @@ struct FftPlanning {
   // An FFTW wisdom file (one precision each): the plans come from it, and those it lacks are
   // measured and added to it (the file is rewritten only then). Every instance, in any
   // process, that plans from the same file gets the same plans, so FFTW_MEASURE speed with
-  // FFTW_ESTIMATE's reproducibility. Implies measure. Empty: none.
+  // FFTW_ESTIMATE's reproducibility. Processes planning from one file at once take turns
+  // (an advisory lock on FILE.lock). Implies measure. Empty: none.
   std::string wisdom_file;
 };
 
@@ -122,11 +127,13 @@ struct FftPlanning {
 // plans) set aside: only the options decide the plans. FFTW uses any wisdom it holds, even
 // under FFTW_ESTIMATE, so without this a measured instance, or wisdom loaded by the program
 // that embeds the engine, would change the plans, and the last bits, of every later
-// estimated instance. The process's own wisdom is restored, unchanged, at the end.
+// estimated instance. The process's own wisdom, and FFTW's planner thread count, are
+// restored at the end. This holds against the embedding program's planning only if that
+// program does not plan on another thread meanwhile (FFTW's planner is not thread-safe).
 //   estimate: no wisdom at all;
 //   measure: the plans this process's engine measured before;
 //   wisdom file: that file's (std::invalid_argument if it exists but is not FFTW wisdom for
-//   T, std::runtime_error if it cannot be read).
+//   T of this FFTW version, std::runtime_error if it cannot be read or locked).
 template <class T>
 class FftwPlanningSession {
  public:
@@ -146,8 +153,11 @@ class FftwPlanningSession {
   std::unique_lock<std::mutex> lock_;
   FftPlanning planning_;
   unsigned flags_;
+  int file_lock_ = -1;       // descriptor holding the advisory lock on wisdom_file + ".lock"
   std::string file_wisdom_;  // the file's text as read (empty: no file yet)
   char* saved_ = nullptr;    // the process's wisdom before this pass
+  int saved_threads_ = 1;    // and its planner thread count
+  void restore() noexcept;
 };
 
 // An aligned buffer from fftw_malloc, zero-initialised.

@@ -14,6 +14,10 @@
 // ((1/d^2)[4 sin^2(kx os/2) |T(ky)|^2 + 4 sin^2(ky os/2) |T(kx)|^2], T the trapezoidal edge
 // weights); the layer shifts towards each guide star and the frozen-flow shifts v_l tau of the
 // past frames are the phase factors, so multi time-step terms cost nothing extra per apply.
+// The half spectrum (kx = 2 pi p / nx, 0 <= p <= nx/2; ky signed) holds, on its columns
+// kx = 0 and pi, both k and -k: there the negative ky take conj B(kx, -ky) = B(-kx, ky), so
+// that the two are exactly conjugate, as a real inverse transform needs. At kx = pi that is
+// B(-pi, ky), which equals B(pi, ky) only when every shift is a whole number of grid steps.
 //
 // Approximations (docs/solver.md measures what each costs in iterations):
 //  - aperture mask: the measurements are taken to cover the whole periodic grid (with the

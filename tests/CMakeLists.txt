@@ -64,17 +64,21 @@ if(TOMO_BUILD_TOOLS)
     "\"allocations_per_frame\": 0.0.*\"error_rel_converged\".*\"iteration_ms\".*\"iterations_per_frame\".*\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"n_unknowns\"")
   # A wisdom file: made by the first run, read by the second; a file of another kind refused.
   set(wisdom "${CMAKE_CURRENT_BINARY_DIR}/tomo_run_wisdom_float")
-  file(REMOVE "${wisdom}")
+  add_test(NAME tomo_run_wisdom_clean COMMAND ${CMAKE_COMMAND} -E rm -f "${wisdom}")
+  set_tests_properties(tomo_run_wisdom_clean PROPERTIES FIXTURES_SETUP run_wisdom_clean)
   add_test(NAME tomo_run_wisdom COMMAND tomo run small --frames 5 --telemetry-frames 5
            --burn-in 0 --fft-wisdom "${wisdom}" --json)
   set_tests_properties(tomo_run_wisdom PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fft_plan\": \"wisdom\".*\"fft_wisdom\": \"[^\"]*tomo_run_wisdom_float\""
-    FIXTURES_SETUP run_wisdom)
+    FIXTURES_SETUP run_wisdom FIXTURES_REQUIRED run_wisdom_clean)
   add_test(NAME tomo_run_wisdom_wrong_precision COMMAND tomo run small --frames 5
            --telemetry-frames 5 --burn-in 0 --precision double --fft-wisdom "${wisdom}")
   set_tests_properties(tomo_run_wisdom_wrong_precision PROPERTIES
     FIXTURES_REQUIRED run_wisdom
     PASS_REGULAR_EXPRESSION "tomo_run_wisdom_float': not FFTW wisdom for double precision")
+  add_test(NAME tomo_jitter_json COMMAND tomo jitter --frames 50 --work-ms 0.2 --threads 2 --json)
+  set_tests_properties(tomo_jitter_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"p999_over_median\"")
   add_test(NAME tomo_converge_json COMMAND tomo converge small --frames 2 --burn-in 1
            --cold-frames 1 --cold-iterations 3 --warm-max-fd 2 --warm-max 2 --json)
   set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION

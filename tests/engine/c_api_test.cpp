@@ -328,7 +328,7 @@ TEST(CApi, WisdomFileGivesTheSameReconstruction) {
   for (int handle = 0; handle < 2; ++handle) {
     Handle h("small", &o);
     ASSERT_NE(h.rtc, nullptr);
-    EXPECT_TRUE(std::filesystem::exists(file));
+    EXPECT_GT(std::filesystem::file_size(file), 100u);  // measured plans, not just a header
     const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
     for (int k = 0; k < 4; ++k) {
       const std::vector<float> frame = synthetic_frame(ns, k);
@@ -340,9 +340,12 @@ TEST(CApi, WisdomFileGivesTheSameReconstruction) {
 
   std::ofstream(file) << "(not wisdom)\n";
   tomo_rtc* out = nullptr;
-  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_CONFIG);
-  EXPECT_TRUE(Contains(tomo_last_create_error(), "'" + file + "': not FFTW wisdom for float"))
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(),
+                       "options->fft_wisdom: FFT wisdom file '" + file + "': not FFTW wisdom for "
+                       "float precision from this FFTW"))
       << tomo_last_create_error();
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "it begins '(not wisdom)'"));
   EXPECT_EQ(out, nullptr);
   std::filesystem::remove(file);
 }

@@ -13,6 +13,8 @@
 #include <iterator>
 #include <string>
 
+#include <sys/stat.h>
+
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
@@ -160,6 +162,29 @@ Vec<T> fd_apply(const SystemGeometry& g, const FftPlanning& planning) {
   return z;
 }
 
+// Plans a 1-D transform of n points (FFTW_MEASURE, or only from wisdom), under the planner
+// lock unless the caller holds it; true if FFTW made a plan.
+template <class T>
+bool plan_1d(int n, unsigned flags, bool lock = true) {
+  using Traits = FftwTraits<T>;
+  FftwBuffer<std::complex<T>> buf{std::size_t(n)};
+  auto* data = reinterpret_cast<typename Traits::Complex*>(buf.data());
+  std::unique_lock<std::mutex> guard;
+  if (lock) guard = lock_fftw_planner();
+  const int dims[1] = {n};
+  auto plan = Traits::many_dft(1, dims, 1, data, nullptr, 1, n, data, nullptr, 1, n, FFTW_FORWARD,
+                               flags);
+  if (plan == nullptr) return false;
+  Traits::destroy(plan);
+  return true;
+}
+
+// The inode of a file: a rewrite goes through a rename, so it changes the inode.
+ino_t inode(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 ? st.st_ino : 0;
+}
+
 std::string temp_path(const std::string& name) {
   const std::string path = ::testing::TempDir() + "tomo_" + name;
   std::filesystem::remove(path);
@@ -174,18 +199,19 @@ TYPED_TEST(PreconditionerTest, PlanningLeavesTheProcessWisdomAsItFoundIt) {
   using Traits = FftwTraits<T>;
   const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
   const Vec<T> estimated = fd_apply<T>(g, {});
+  ASSERT_TRUE(plan_1d<T>(64, FFTW_MEASURE));
+  ASSERT_TRUE(plan_1d<T>(64, FFTW_ESTIMATE | FFTW_WISDOM_ONLY));  // the wisdom is there
   {
-    FftwBuffer<std::complex<T>> buf(64);
-    auto* data = reinterpret_cast<typename Traits::Complex*>(buf.data());
+    // Inside an estimate session no wisdom is: FFTW would plan only from wisdom, and can't.
+    const FftwPlanningSession<T> session({});
+    EXPECT_FALSE(plan_1d<T>(64, FFTW_ESTIMATE | FFTW_WISDOM_ONLY, false));
+  }
+  ASSERT_TRUE(plan_1d<T>(64, FFTW_ESTIMATE | FFTW_WISDOM_ONLY));  // and back after it
+  {
     const auto lock = lock_fftw_planner();
-    const int n[1] = {64};
-    auto plan = Traits::many_dft(1, n, 1, data, nullptr, 1, 64, data, nullptr, 1, 64,
-                                 FFTW_FORWARD, FFTW_MEASURE);
-    ASSERT_NE(plan, nullptr);
-    Traits::destroy(plan);
+    Traits::threads(3);
   }
   const std::string host = process_wisdom<T>();
-  ASSERT_FALSE(host.empty());
   const std::string file = temp_path(std::string("isolation_") + Traits::kName);
   fd_apply<T>(g, {.measure = true});
   EXPECT_EQ(process_wisdom<T>(), host);
@@ -201,6 +227,8 @@ TYPED_TEST(PreconditionerTest, PlanningLeavesTheProcessWisdomAsItFoundIt) {
   EXPECT_EQ(fd_apply<T>(g, {}), estimated);
   {
     const auto lock = lock_fftw_planner();
+    EXPECT_EQ(Traits::planner_threads(), 3);  // FFTW's thread count restored too
+    Traits::threads(1);
     Traits::forget_wisdom();
   }
   std::filesystem::remove(file);
@@ -221,10 +249,10 @@ TYPED_TEST(PreconditionerTest, AWisdomFileGivesTheSamePlansEveryTime) {
   };
   const std::string made = read();
   EXPECT_EQ(made.rfind("(fftw-3", 0), 0u) << made.substr(0, 40);
-  const auto written = std::filesystem::last_write_time(file);
+  const ino_t written = inode(file);
   EXPECT_EQ(fd_apply<T>(g, {.wisdom_file = file}), first);
   EXPECT_EQ(read(), made);
-  EXPECT_EQ(std::filesystem::last_write_time(file), written);
+  EXPECT_EQ(inode(file), written);  // not rewritten
 
   const SystemGeometry other = test::small_geometry({"reconstruction.oversampling=2"});
   fd_apply<T>(other, {.wisdom_file = file});
@@ -239,6 +267,7 @@ TEST(Fourier, AFileThatIsNotWisdomOfItsPrecisionIsAnError) {
   std::ofstream(junk) << "not wisdom\n";
   const std::string doubles = temp_path("double_wisdom");
   fd_apply<double>(g, {.wisdom_file = doubles});
+  ASSERT_TRUE(plan_1d<double>(48, FFTW_MEASURE));  // the process's own wisdom
   const std::string before = process_wisdom<double>();
   const auto message = [&](auto scalar, const std::string& file) {
     try {
@@ -248,11 +277,14 @@ TEST(Fourier, AFileThatIsNotWisdomOfItsPrecisionIsAnError) {
     }
     return std::string("no error");
   };
-  EXPECT_EQ(message(0.0, junk),
-            "FFT wisdom file '" + junk +
-                "': not FFTW wisdom for double precision (float and double need a file each)");
+  EXPECT_EQ(message(0.0, junk), "FFT wisdom file '" + junk +
+                                    "': not FFTW wisdom for double precision from this FFTW (" +
+                                    fftw_version +
+                                    "; float and double need a file each): it begins 'not "
+                                    "wisdom'");
   EXPECT_NE(message(0.0f, doubles).find("'" + doubles + "': not FFTW wisdom for float"),
             std::string::npos);
+  EXPECT_NE(message(0.0f, doubles).find("it begins '(fftw-3"), std::string::npos);
   EXPECT_EQ(process_wisdom<double>(), before);  // restored after the failure too
   std::filesystem::remove(junk);
   std::filesystem::remove(doubles);
@@ -325,6 +357,134 @@ TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
     FAIL() << "no error";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("array 1 is 17 x 4"), std::string::npos) << e.what();
+  }
+}
+
+// M^-1 = P^T F^-1 B(k)^-1 F P against a dense evaluation: the blocks B(k) of fourier.hpp's
+// formula written out again here, naive DFTs of the zero-padded layers and a dense solve per
+// frequency. Four layers, three LGS and one previous step with wind, oversampling 1 and 2:
+// the layer coupling at L > 2, every beam's and time offset's shifts, the gradient and
+// regulariser symbols, the factor storage and the pruned transforms. The half spectrum's
+// columns kx = 0 and pi count once and the others twice, as a real inverse transform counts
+// them; on those two columns the negative ky take the conjugate of the positive ky's block,
+// B(-kx, ky) (fourier.hpp), which at kx = pi differs from B(pi, ky) when the shifts are not
+// whole grid steps. With oversampling 1 the beams' terms do not vanish there.
+TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
+  using T = TypeParam;
+  using Cd = std::complex<double>;
+  for (const int os : {1, 2}) {
+    const SystemGeometry g = parse_config(R"(
+telescope: {diameter_m: 4.0, central_obstruction_m: 0.6}
+frame_rate_hz: 100
+atmosphere:
+  r0_m: 0.15
+  outer_scale_m: 30.0
+  layers:
+    - {altitude_m: 0,    cn2_fraction: 0.5, wind_speed_ms: 5.3,  wind_direction_deg: 30}
+    - {altitude_m: 2300, cn2_fraction: 0.2, wind_speed_ms: 9.1,  wind_direction_deg: 110}
+    - {altitude_m: 5100, cn2_fraction: 0.2, wind_speed_ms: 12.7, wind_direction_deg: 200}
+    - {altitude_m: 9700, cn2_fraction: 0.1, wind_speed_ms: 21.4, wind_direction_deg: 290}
+wfs_defaults:
+  subapertures: 4
+  range_m: 20000
+wfs:
+  - {radius_arcsec: 21.3, angle_deg: 10, noise: {sigma_rad: 1.0e-7}}
+  - {radius_arcsec: 17.9, angle_deg: 130, noise: {sigma_rad: 2.0e-7}}
+  - {radius_arcsec: 19.1, angle_deg: 250, noise: {sigma_rad: 1.5e-7}}
+time_offsets: {dt_s: [0.03]}
+reconstruction: {cone_coordinates: true}
+)",
+                                          {"reconstruction.oversampling=" + std::to_string(os)});
+    const int L = g.n_layers();
+    ASSERT_EQ(L, 4);
+    const FourierPreconditioner<T> fd(g, {.threads = 2});
+    const int nx = fd.fft_nx(), ny = fd.fft_ny(), nxc = nx / 2 + 1;
+    std::vector<Index> first(std::size_t(L) + 1, 0);
+    for (int l = 0; l < L; ++l) first[l + 1] = first[l] + g.grids[l].size();
+    ASSERT_EQ(first[L], fd.rows());
+
+    Vec<double> r(fd.rows());
+    for (Index i = 0; i < r.size(); ++i)
+      r[i] = std::sin(1.7 * double(i)) + 0.3 * std::cos(0.11 * double(i));
+    Vec<T> z(fd.rows());
+    fd.apply(r.cast<T>(), z);
+
+    // The beams: one per WFS and time offset, weight 1/(sigma os)^2, a shift per layer.
+    struct Beam {
+      double weight, pitch;
+      std::vector<double> sx, sy;
+    };
+    std::vector<Beam> beams;
+    for (int k = 0; k < g.n_offsets(); ++k)
+      for (const Wfs& w : g.wfs) {
+        Beam b{1.0 / std::pow(w.noise.sigma_rad * os, 2), w.pitch_m, {}, {}};
+        for (int l = 0; l < L; ++l) {
+          const Layer& layer = g.layers[l];
+          const Grid& grid = g.grids[l];
+          b.sx.push_back((layer.altitude_m * w.star.direction.x_rad +
+                          layer.wind_x_ms * g.offset_s(k) - grid.x0) / grid.dx);
+          b.sy.push_back((layer.altitude_m * w.star.direction.y_rad +
+                          layer.wind_y_ms * g.offset_s(k) - grid.y0) / grid.dx);
+        }
+        beams.push_back(b);
+      }
+    const auto trapezoid2 = [&](double k) {  // |sum_j t_j e^{ikj}|^2, t = (1/2, 1, .., 1/2) / os
+      Cd s = 0.5 * (1.0 + std::exp(Cd(0, k * os)));
+      for (int j = 1; j < os; ++j) s += std::exp(Cd(0, k * j));
+      return std::norm(s / double(os));
+    };
+    const auto block = [&](double kx, double ky) {
+      Eigen::MatrixXcd b = Eigen::MatrixXcd::Zero(L, L);
+      for (const Beam& beam : beams) {
+        const double g2 = (4 * std::pow(std::sin(0.5 * kx * os), 2) * trapezoid2(ky) +
+                           4 * std::pow(std::sin(0.5 * ky * os), 2) * trapezoid2(kx)) /
+                          (beam.pitch * beam.pitch);
+        Eigen::VectorXcd h(L);
+        for (int l = 0; l < L; ++l) h[l] = std::exp(Cd(0, kx * beam.sx[l] + ky * beam.sy[l]));
+        b += beam.weight * g2 * h.conjugate() * h.transpose();
+      }
+      const double lap =
+          4 * std::pow(std::sin(0.5 * kx), 2) + 4 * std::pow(std::sin(0.5 * ky), 2);
+      for (int l = 0; l < L; ++l) {
+        const double a = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx);
+        b(l, l) += a * a * (lap * lap + g.epsilon);
+      }
+      return b;
+    };
+    const double two_pi = 2 * std::acos(-1.0);
+    Vec<double> want = Vec<double>::Zero(fd.rows());
+    for (int q = 0; q < ny; ++q)
+      for (int p = 0; p < nxc; ++p) {
+        const int qs = q < (ny + 1) / 2 ? q : q - ny;
+        const double kx = two_pi * p / nx, ky = two_pi * qs / ny;
+        const bool mirrored = (p == 0 || 2 * p == nx) && qs < 0;
+        const Eigen::MatrixXcd b = mirrored ? block(kx, -ky).conjugate().eval() : block(kx, ky);
+        Eigen::VectorXcd rk(L);  // F P r at k
+        for (int l = 0; l < L; ++l) {
+          const Grid& grid = g.grids[l];
+          rk[l] = 0;
+          for (int j = 0; j < grid.ny; ++j)
+            for (int i = 0; i < grid.nx; ++i)
+              rk[l] += r[first[l] + Index(j) * grid.nx + i] *
+                       std::exp(Cd(0, -two_pi * (double(p) * i / nx + double(q) * j / ny)));
+        }
+        const Eigen::VectorXcd zk = b.ldlt().solve(rk);
+        const double weight = (p == 0 || 2 * p == nx ? 1.0 : 2.0) / (double(nx) * ny);
+        for (int l = 0; l < L; ++l) {
+          const Grid& grid = g.grids[l];
+          for (int j = 0; j < grid.ny; ++j)
+            for (int i = 0; i < grid.nx; ++i)
+              want[first[l] + Index(j) * grid.nx + i] +=
+                  weight * (zk[l] * std::exp(Cd(0, two_pi * (double(p) * i / nx +
+                                                              double(q) * j / ny)))).real();
+        }
+      }
+    // Measured: 2.6e-8 (double, factors stored in float) and 6e-7 to 9e-6 (float, unit values
+    // in half precision). In double, leaving out the mirroring above gives 5.7e-7, and 1% off
+    // one layer's value at one frequency 3.7e-6.
+    const double err = (z.template cast<double>() - want).norm() / want.norm();
+    EXPECT_LE(err, sizeof(T) == 8 ? 1e-7 : 5e-5)
+        << "oversampling " << os << ", FFT grid " << nx << " x " << ny;
   }
 }
 

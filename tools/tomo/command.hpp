@@ -37,4 +37,10 @@ const std::vector<AddSubcommand>& subcommands();
 // Prints a JSON document on standard output (the --json summaries).
 void print_json(const nlohmann::json& j);
 
+// The p-quantile (0 <= p <= 1) of `v`, linearly interpolated between order statistics.
+double percentile(std::vector<double> v, double p);
+
+// {"median", "p99", "p999", "max"} of latencies.
+nlohmann::json latency_summary(const std::vector<double>& latency);
+
 }  // namespace tomo::cli

@@ -1,4 +1,5 @@
 // tomo: the command-line front end of the tomography engine.
+#include <algorithm>
 #include <iostream>
 
 #include "tools/tomo/command.hpp"
@@ -16,6 +17,21 @@ bool register_subcommand(AddSubcommand add) {
 }
 const std::vector<AddSubcommand>& subcommands() { return registry(); }
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << "\n"; }
+
+double percentile(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  const double pos = p * double(v.size() - 1);
+  const auto i = static_cast<std::size_t>(pos);
+  const double f = pos - double(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
+}
+
+nlohmann::json latency_summary(const std::vector<double>& latency) {
+  return {{"median", percentile(latency, 0.5)},
+          {"p99", percentile(latency, 0.99)},
+          {"p999", percentile(latency, 0.999)},
+          {"max", *std::max_element(latency.begin(), latency.end())}};
+}
 }  // namespace tomo::cli
 
 int main(int argc, char** argv) {

@@ -39,14 +39,6 @@ struct RunOptions {
   int sim_oversampling = 2;
 };
 
-double percentile(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  const double pos = p * double(v.size() - 1);
-  const auto i = static_cast<std::size_t>(pos);
-  const double f = pos - double(i);
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
-}
-
 ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ReconstructorOptions ro;
   ro.iterations = o.iterations;
@@ -98,12 +90,9 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   std::vector<double> latency;
   std::size_t allocations = 0;
   time_frames(rec, frames, o.frames, &latency, &allocations);
-  j["latency_ms"] = {{"median", percentile(latency, 0.5)},
-                     {"p99", percentile(latency, 0.99)},
-                     {"p999", percentile(latency, 0.999)},
-                     {"max", *std::max_element(latency.begin(), latency.end())},
-                     {"mean", std::accumulate(latency.begin(), latency.end(), 0.0) /
-                                  double(latency.size())}};
+  j["latency_ms"] = latency_summary(latency);
+  j["latency_ms"]["mean"] =
+      std::accumulate(latency.begin(), latency.end(), 0.0) / double(latency.size());
   j["allocations_per_frame"] = double(allocations) / o.frames;
 
   // 2. One iteration's cost: the same frames with 4 more iterations each, the two
@@ -236,7 +225,11 @@ void add_run(CLI::App& app, int& exit_code) {
   sub->add_option("--fft-wisdom", o->fft_wisdom,
                   "FFTW wisdom file for the preconditioner's plans (one per precision): plans "
                   "it lacks are measured and added; any run planning from it gets the same "
-                  "plans, so measured speed with reproducible bits");
+                  "plans, so measured speed with reproducible bits")
+      ->check([](const std::string& path) {
+        return path.empty() ? std::string("expected the path of a wisdom file, got ''")
+                            : std::string();
+      });
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
