@@ -9,6 +9,7 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
+#include <new>
 
 #include "operators/forward_model.hpp"
 #include "operators/linear_operator.hpp"
@@ -36,6 +37,25 @@ std::vector<Vec<T>> telemetry(const SystemGeometry& g, int frames, std::uint64_t
     out.push_back(s.cast<T>());
   }
   return out;
+}
+
+// The counter behind the allocation tests sees every form of operator new, the
+// non-throwing and the aligned ones included.
+TEST(AllocationCounter, CountsEveryFormOfNew) {
+  const std::size_t before = allocation_count();
+  void* p[6] = {::operator new(8),
+                ::operator new[](8),
+                ::operator new(8, std::nothrow),
+                ::operator new[](8, std::nothrow),
+                ::operator new(64, std::align_val_t(64)),
+                ::operator new(64, std::align_val_t(64), std::nothrow)};
+  EXPECT_EQ(allocation_count() - before, 6u);
+  ::operator delete(p[0]);
+  ::operator delete[](p[1]);
+  ::operator delete(p[2], std::nothrow);
+  ::operator delete[](p[3], std::nothrow);
+  ::operator delete(p[4], std::align_val_t(64));
+  ::operator delete(p[5], std::align_val_t(64), std::nothrow);
 }
 
 TEST(Reconstructor, AllocatesNothingPerFrame) {
