@@ -154,11 +154,16 @@ TEST(Analytic, DenseReconstructorEqualsPcgSolution) {
     a.rhs(s, rhs);
     PcgWorkspace<double> ws(a.cols());
     PcgOptions o;
-    o.rel_tolerance = 1e-14;
+    // An optimised build reaches 1e-14; a Debug build (no FMA contraction, other summation
+    // orders) stalls at 2.7e-12 on the multi-step case. 1e-11 still catches the 1e-6 stall of
+    // an unsymmetric M^-1 (docs/solver.md).
+    o.rel_tolerance = 1e-11;
     o.max_iterations = 5000;
     const FourierPreconditioner<double> fd(gm, kSerial);
     const PcgSummary sum = solve_pcg(a, fd, rhs, sol, ws, o);
-    EXPECT_EQ(sum.status, PcgStatus::kConverged);
+    EXPECT_EQ(sum.status, PcgStatus::kConverged)
+        << "multi " << multi << ": relative residual " << sum.rel_residual << " after "
+        << sum.iterations << " iterations";
     EXPECT_LE((sol - dense).norm(), 1e-8 * dense.norm())
         << "multi " << multi << ", " << sum.iterations << " iterations";
   }

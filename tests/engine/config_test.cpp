@@ -645,7 +645,7 @@ TEST(ConfigNoise, PhotonModel) {
   EXPECT_GT(n.sigma_rad, 0.0);
 
   // Defaults: no read noise, 1 arcsec spot, 0.5 arcsec pixels, 6 x 6 window.
-  const SlopeNoise& d = parse_config(kBase, {"wfs_defaults.noise={photons: 500}"}).wfs[1].noise;
+  const SlopeNoise d = parse_config(kBase, {"wfs_defaults.noise={photons: 500}"}).wfs[1].noise;
   EXPECT_DOUBLE_EQ(d.read_noise_e, 0.0);
   EXPECT_NEAR(d.spot_fwhm_rad, 1.0 * kArcsecRad, 1e-18);
   EXPECT_NEAR(d.pixel_rad, 0.5 * kArcsecRad, 1e-18);
