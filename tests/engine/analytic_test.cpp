@@ -154,10 +154,11 @@ TEST(Analytic, DenseReconstructorEqualsPcgSolution) {
     a.rhs(s, rhs);
     PcgWorkspace<double> ws(a.cols());
     PcgOptions o;
-    // An optimised build reaches 1e-14; a Debug build (no FMA contraction, other summation
-    // orders) stalls at 2.7e-12 on the multi-step case. 1e-11 still catches the 1e-6 stall of
-    // an unsymmetric M^-1 (docs/solver.md).
-    o.rel_tolerance = 1e-11;
+    // 1e-14 is this case's floor: on the multi-step case the residual bottoms out near 800
+    // iterations (4e-15 in a Release build, 1.7e-14 in a Debug one, which then never meets
+    // 1e-14) and then drifts back up. 1e-12 still catches the 1e-6 stall of an unsymmetric
+    // M^-1 (docs/solver.md).
+    o.rel_tolerance = 1e-12;
     o.max_iterations = 5000;
     const FourierPreconditioner<double> fd(gm, kSerial);
     const PcgSummary sum = solve_pcg(a, fd, rhs, sol, ws, o);
