@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "engine/types.hpp"
+#include "preconditioners/fftw_plan.hpp"
 
 namespace tomo::sim {
 
@@ -88,10 +89,23 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
       c[std::size_t(j) * n + i][1] = amp * b;
     }
   }
-  // Row-major with the last index (x) fastest: FFTW's n0 = ny, n1 = nx.
-  fftw_plan plan = fftw_plan_dft_2d(n, n, c, c, FFTW_BACKWARD, FFTW_ESTIMATE);
+  // Row-major with the last index (x) fastest: FFTW's n0 = ny, n1 = nx. Planned like the
+  // engine's transforms (under its planner lock, with no wisdom: the same screen whatever
+  // wisdom the process holds).
+  fftw_plan plan = nullptr;
+  {
+    const FftwPlanningSession<double> session({});
+    plan = fftw_plan_dft_2d(n, n, c, c, FFTW_BACKWARD, session.flags());
+  }
+  if (plan == nullptr) {
+    fftw_free(c);
+    throw std::runtime_error("make_von_karman_screen: FFTW planning failed");
+  }
   fftw_execute(plan);
-  fftw_destroy_plan(plan);
+  {
+    const auto lock = lock_fftw_planner();
+    fftw_destroy_plan(plan);
+  }
 
   PhaseScreen s;
   s.n = n;
