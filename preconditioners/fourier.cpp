@@ -22,6 +22,15 @@ int fft_friendly_size(int n) {
   }
 }
 
+std::array<int, 2> fourier_grid(const SystemGeometry& g) {
+  int max_nx = 0, max_ny = 0;
+  for (const Grid& grid : g.grids) {
+    max_nx = std::max(max_nx, grid.nx);
+    max_ny = std::max(max_ny, grid.ny);
+  }
+  return {fft_friendly_size(max_nx), fft_friendly_size(max_ny)};
+}
+
 namespace {
 
 constexpr int kMaxLayers = 16;
@@ -141,18 +150,15 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
   if (layers_ < 1 || layers_ > kMaxLayers)
     throw std::invalid_argument("FourierPreconditioner: " + std::to_string(layers_) +
                                 " layers, expected 1 to " + std::to_string(kMaxLayers));
-  int max_nx = 0, max_ny = 0;
   std::vector<typename PaddedFft<T>::Size> sizes;
   for (int l = 0; l < layers_; ++l) {
     const Grid& grid = g.grids[l];
     if (g.layer_offset(l) != (l == 0 ? 0 : g.layer_offset(l - 1) + g.grids[l - 1].size()))
       throw std::logic_error("FourierPreconditioner: the layers are not stored one after another");
     sizes.push_back({grid.nx, grid.ny});
-    max_nx = std::max(max_nx, grid.nx);
-    max_ny = std::max(max_ny, grid.ny);
   }
-  fft_ = std::make_unique<PaddedFft<T>>(fft_friendly_size(max_nx), fft_friendly_size(max_ny),
-                                        std::move(sizes), threads_, options_.planning);
+  const auto [nx, ny] = fourier_grid(g);
+  fft_ = std::make_unique<PaddedFft<T>>(nx, ny, std::move(sizes), threads_, options_.planning);
   if (fft_->plane() % kLanes != 0)
     throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
   update(g);

@@ -42,6 +42,7 @@
 // frequency, two unit triangular solves around a diagonal scaling, with no allocation.
 #pragma once
 
+#include <array>
 #include <complex>
 #include <cstdint>
 #include <memory>
@@ -62,6 +63,10 @@ struct FourierOptions {
 
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.
 int fft_friendly_size(int n);
+
+// The common periodic grid of the preconditioner for a geometry, {nx, ny}: the FFT-friendly
+// sizes that hold its largest layer.
+std::array<int, 2> fourier_grid(const SystemGeometry& g);
 
 // The storage of the block factors' unit (off-diagonal) values, one precision below the
 // working one: for float, IEEE half precision (its bits in a uint16_t; widened by the x86

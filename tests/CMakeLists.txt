@@ -34,6 +34,9 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_info_json COMMAND tomo info small --json)
   set_tests_properties(tomo_info_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"layers\".*\"altitude_m\".*\"dx_m\".*\"nx\".*\"ny\".*\"n_slopes\".*\"n_unknowns\".*\"time_offsets_frames\".*\"wfs\".*\"n_valid_subapertures\"")
+  add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
+  set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
   add_test(NAME tomo_info_bad_key COMMAND tomo info small --set telescope.diamter_m=3)
   set_tests_properties(tomo_info_bad_key PROPERTIES WILL_FAIL TRUE)
   add_test(NAME tomo_info_bad_key_message COMMAND tomo info small --set telescope.diamter_m=3)

@@ -399,6 +399,7 @@ reconstruction: {cone_coordinates: true}
     ASSERT_EQ(L, 4);
     const FourierPreconditioner<T> fd(g, {.threads = 2});
     const int nx = fd.fft_nx(), ny = fd.fft_ny(), nxc = nx / 2 + 1;
+    EXPECT_EQ(fourier_grid(g), (std::array<int, 2>{nx, ny}));
     std::vector<Index> first(std::size_t(L) + 1, 0);
     for (int l = 0; l < L; ++l) first[l + 1] = first[l] + g.grids[l].size();
     ASSERT_EQ(first[L], fd.rows());

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "operators/normal_operator.hpp"
+#include "preconditioners/fourier.hpp"
 #include "tools/tomo/command.hpp"
 
 namespace tomo::cli {
@@ -71,6 +72,8 @@ int run_info(const InfoOptions& o) {
   }
   for (const Direction& d : g.science)
     j["science_arcsec"].push_back({arcsec(d.x_rad), arcsec(d.y_rad)});
+  const auto [fft_nx, fft_ny] = fourier_grid(g);
+  j["fourier_grid"] = {fft_nx, fft_ny};
   j["memory_bytes"] = {{"double", solver_memory_bytes(g, sizeof(double))},
                        {"float", solver_memory_bytes(g, sizeof(float))}};
   if (o.time) {
@@ -109,6 +112,7 @@ int run_info(const InfoOptions& o) {
   for (int f : g.offsets_frames) std::printf(" %d", f);
   std::printf("\nunknowns: %td   slopes per frame: %td   stacked slopes: %td\n", g.n_unknowns(),
               g.n_slopes(), g.n_slopes() * g.n_offsets());
+  std::printf("FD preconditioner grid: %d x %d (the layers zero-padded to it)\n", fft_nx, fft_ny);
   std::printf("solver memory: %.1f MiB (double), %.1f MiB (float)\n",
               static_cast<double>(solver_memory_bytes(g, 8)) / 1048576.0,
               static_cast<double>(solver_memory_bytes(g, 4)) / 1048576.0);
