@@ -6,6 +6,8 @@
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
 //   BM_PaddedFft                            the preconditioner's pruned transforms alone
+//   BM_FftRows, BM_FftColumns               its two passes' FFTW plans alone (measured plans):
+//                                          the real rows (r2c + c2r), the complex columns
 //   BM_Frame_measure, BM_FD_measure         the same with FFTW_MEASURE plans
 //
 // Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
@@ -169,6 +171,56 @@ void bm_padded_fft(benchmark::State& state, const Case& c, int threads) {
   }
 }
 
+// One pass of the preconditioner's transforms on the whole FD grid, with the shapes PaddedFft
+// plans (8 transforms per plan; measured plans): the real row transforms, r2c and c2r, of every
+// row (rows = true), or the complex column transforms, forward and backward, of every column
+// of the half spectrum.
+template <class T>
+void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
+  using Traits = FftwTraits<T>;
+  using C = typename Traits::Complex;
+  const auto [nx, ny] = fourier_grid(geometry(c));
+  const int nxc = nx / 2 + 1, chunk = 8;
+  FftwBuffer<T> real(std::size_t(chunk) * nx);
+  FftwBuffer<std::complex<T>> a(std::size_t(nxc) * ny), b(std::size_t(nxc) * ny);
+  auto* ca = reinterpret_cast<C*>(a.data());
+  auto* cb = reinterpret_cast<C*>(b.data());
+  const int n_row[1] = {nx}, n_column[1] = {ny};
+  typename Traits::Plan forward = nullptr, inverse = nullptr;
+  {
+    FftwPlanningSession<T> session({.measure = true});
+    const unsigned f = session.flags();
+    if (rows) {
+      forward = Traits::many_r2c(1, n_row, chunk, real.data(), nullptr, 1, nx, ca, nullptr, 1, nxc, f);
+      inverse = Traits::many_c2r(1, n_row, chunk, cb, nullptr, 1, nxc, real.data(), nullptr, 1, nx,
+                                 f | FFTW_DESTROY_INPUT);
+    } else {
+      forward = Traits::many_dft(1, n_column, chunk, ca, nullptr, nxc, 1, cb, nullptr, nxc, 1,
+                                 FFTW_FORWARD, f | FFTW_PRESERVE_INPUT);
+      inverse = Traits::many_dft(1, n_column, chunk, cb, nullptr, nxc, 1, cb, nullptr, nxc, 1,
+                                 FFTW_BACKWARD, f);
+    }
+    session.commit();
+  }
+  for (auto _ : state) {
+    if (rows) {
+      for (int j = 0; j + chunk <= ny; j += chunk) {
+        Traits::execute_r2c(forward, real.data(), ca + Index(j) * nxc);
+        Traits::execute_c2r(inverse, cb + Index(j) * nxc, real.data());
+      }
+    } else {
+      for (int p = 0; p + chunk <= nxc; p += chunk) {
+        Traits::execute_dft(forward, ca + p, cb + p);
+        Traits::execute_dft(inverse, cb + p, cb + p);
+      }
+    }
+    benchmark::ClobberMemory();
+  }
+  const auto lock = lock_fftw_planner();
+  Traits::destroy(forward);
+  Traits::destroy(inverse);
+}
+
 void register_all() {
   for (int threads : {1, 2}) {
     const std::string t = "/threads:" + std::to_string(threads);
@@ -202,6 +254,14 @@ void register_all() {
           [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2, true); });
       if (c.name.rfind("ring300", 0) == 0)
         reg("BM_Update", [=](benchmark::State& s) { bm_update(s, c, threads); })->Iterations(3);
+      if (threads == 1) {  // single-threaded plans, as PaddedFft's
+        reg("BM_FftRows<float>", [=](benchmark::State& s) { bm_fft_pass<float>(s, c, true); });
+        reg("BM_FftRows<double>", [=](benchmark::State& s) { bm_fft_pass<double>(s, c, true); });
+        reg("BM_FftColumns<float>",
+            [=](benchmark::State& s) { bm_fft_pass<float>(s, c, false); });
+        reg("BM_FftColumns<double>",
+            [=](benchmark::State& s) { bm_fft_pass<double>(s, c, false); });
+      }
     }
     benchmark::RegisterBenchmark(("BM_Triad" + t).c_str(),
                                  [=](benchmark::State& s) { bm_triad(s, threads); })
