@@ -6,6 +6,8 @@
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
 //   BM_PaddedFft                            the preconditioner's pruned transforms alone
+//   BM_PaddedFft_rows, BM_FD_rows, ..._columns  the same and M^-1 with the spectra stored by
+//                                           rows or by columns (SpectrumLayout)
 //   BM_FftRows, BM_FftColumns               its two passes' FFTW plans alone (measured plans):
 //                                          the real rows (r2c + c2r), the complex columns
 //   BM_Frame_measure, BM_FD_measure         the same with FFTW_MEASURE plans
@@ -80,10 +82,11 @@ void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure 
 
 template <class T>
 void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
-              bool measure = false) {
+              bool measure = false, SpectrumLayout layout = SpectrumLayout::automatic) {
   const SystemGeometry& g = geometry(c);
   const NormalOperator<T> a(g, threads);
-  const FourierPreconditioner<T> fd(g, {.threads = threads, .planning = {.measure = measure}});
+  const FourierPreconditioner<T> fd(
+      g, {.threads = threads, .planning = {.measure = measure}, .layout = layout});
   std::vector<RayTrace<T>> rays;
   for (const Direction& d : g.science)
     rays.emplace_back(g, g.wfs[0].nodes(g.oversampling), GuideStar{d}, 0.0);
@@ -156,12 +159,13 @@ void bm_fft(benchmark::State& state, const Case& c, int threads) {
 // The transforms the preconditioner runs: every layer zero-padded into the same grid, the
 // padding rows pruned (PaddedFft), forward and inverse.
 template <class T>
-void bm_padded_fft(benchmark::State& state, const Case& c, int threads) {
+void bm_padded_fft(benchmark::State& state, const Case& c, int threads,
+                   SpectrumLayout layout = SpectrumLayout::automatic) {
   const SystemGeometry& g = geometry(c);
   const FourierPreconditioner<T> probe(g, {.threads = threads});
   std::vector<typename PaddedFft<T>::Size> sizes;
   for (const Grid& grid : g.grids) sizes.push_back({grid.nx, grid.ny});
-  const PaddedFft<T> fft(probe.fft_nx(), probe.fft_ny(), sizes, threads);
+  const PaddedFft<T> fft(probe.fft_nx(), probe.fft_ny(), sizes, threads, {}, layout);
   const Vec<T> in = Vec<T>::Random(g.n_unknowns());
   Vec<T> out(g.n_unknowns());
   for (auto _ : state) {
@@ -195,9 +199,10 @@ void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
       inverse = Traits::many_c2r(1, n_row, chunk, cb, nullptr, 1, nxc, real.data(), nullptr, 1, nx,
                                  f | FFTW_DESTROY_INPUT);
     } else {
-      forward = Traits::many_dft(1, n_column, chunk, ca, nullptr, nxc, 1, cb, nullptr, nxc, 1,
+      // The spectra are stored column by column: contiguous columns.
+      forward = Traits::many_dft(1, n_column, chunk, ca, nullptr, 1, ny, cb, nullptr, 1, ny,
                                  FFTW_FORWARD, f | FFTW_PRESERVE_INPUT);
-      inverse = Traits::many_dft(1, n_column, chunk, cb, nullptr, nxc, 1, cb, nullptr, nxc, 1,
+      inverse = Traits::many_dft(1, n_column, chunk, cb, nullptr, 1, ny, cb, nullptr, 1, ny,
                                  FFTW_BACKWARD, f);
     }
     session.commit();
@@ -210,8 +215,8 @@ void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
       }
     } else {
       for (int p = 0; p + chunk <= nxc; p += chunk) {
-        Traits::execute_dft(forward, ca + p, cb + p);
-        Traits::execute_dft(inverse, cb + p, cb + p);
+        Traits::execute_dft(forward, ca + Index(p) * ny, cb + Index(p) * ny);
+        Traits::execute_dft(inverse, cb + Index(p) * ny, cb + Index(p) * ny);
       }
     }
     benchmark::ClobberMemory();
@@ -243,6 +248,18 @@ void register_all() {
       reg("BM_PaddedFft<double>",
           [=](benchmark::State& s) { bm_padded_fft<double>(s, c, threads); });
       reg("BM_PaddedFft<float>", [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads); });
+      for (const auto& [name, layout] : {std::pair{"_rows", SpectrumLayout::rows},
+                                         {"_columns", SpectrumLayout::columns}}) {
+        const std::string n = name;
+        reg("BM_PaddedFft" + n + "<float>",
+            [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads, layout); });
+        reg("BM_PaddedFft" + n + "<double>",
+            [=](benchmark::State& s) { bm_padded_fft<double>(s, c, threads, layout); });
+        reg("BM_FD" + n + "<float>",
+            [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 2, false, layout); });
+        reg("BM_FD" + n + "<double>",
+            [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2, false, layout); });
+      }
       // FFTW_MEASURE plans for the preconditioner's transforms (reproducible within a process).
       reg("BM_Frame_measure<float>",
           [=](benchmark::State& s) { bm_frame<float>(s, c, threads, true); });

@@ -158,7 +158,8 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
     sizes.push_back({grid.nx, grid.ny});
   }
   const auto [nx, ny] = fourier_grid(g);
-  fft_ = std::make_unique<PaddedFft<T>>(nx, ny, std::move(sizes), threads_, options_.planning);
+  fft_ = std::make_unique<PaddedFft<T>>(nx, ny, std::move(sizes), threads_, options_.planning,
+                                        options_.layout);
   if (fft_->plane() % kLanes != 0)
     throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
   update(g);
@@ -213,8 +214,7 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
 #pragma omp parallel for schedule(static) num_threads(threads_) \
     reduction(|| : failed, out_of_range)
   for (Index f = 0; f < n_freq; ++f) {
-    const int p = int(f % nxc);
-    const int q = int(f / nxc);
+    const auto [p, q] = fft_->frequency(f);
     const int qs = q < (ny + 1) / 2 ? q : q - ny;
     // On the columns kx = 0 and kx = pi the half spectrum holds both k and -k; the inverse
     // real transform is symmetric only if C(-k) = conj C(k) exactly, which rounding the factors

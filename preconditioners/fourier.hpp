@@ -59,6 +59,7 @@ struct FourierOptions {
   FftPlanning planning;   // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans take a
                           // fifth off an apply on elt_8lgs_ring300, nothing measurable on
                           // the smaller cases
+  SpectrumLayout layout = SpectrumLayout::automatic;  // how the spectra are stored (padded_fft.hpp)
 };
 
 // The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.

@@ -17,8 +17,8 @@ Index round_up(Index n, Index m) { return (n + m - 1) / m * m; }
 
 template <class T>
 PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
-                        const FftPlanning& planning)
-    : nx_(nx), ny_(ny), nxc_(nx / 2 + 1), threads_(std::max(1, threads)),
+                        const FftPlanning& planning, SpectrumLayout layout)
+    : nx_(nx), ny_(ny), nxc_(nx / 2 + 1), threads_(std::max(1, threads)), layout_(layout),
       sizes_(std::move(sizes)) {
   if (nx < 2 || ny < 2 || nx % 2 != 0)
     throw std::invalid_argument("PaddedFft: the grid must be even in x and at least 2 x 2, got " +
@@ -38,46 +38,61 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
     for (int p = 0; p < nxc_; p += kChunk)
       column_tasks_.push_back({int(a), p, std::min(kChunk, nxc_ - p)});
   }
-  // 8 complex values are 64 bytes in float: every array's spectrum starts on that boundary.
+  if (layout_ == SpectrumLayout::automatic)
+    layout_ = Index(ny_) * nxc_ > kColumnsAbove ? SpectrumLayout::columns : SpectrumLayout::rows;
+  const bool by_columns = layout_ == SpectrumLayout::columns;
+  // 8 complex values are 64 bytes in float: every array's spectrum, every chunk of 8 columns
+  // and every per-thread buffer starts on that boundary.
   plane_ = round_up(Index(ny_) * nxc_, kChunk);
+  row_stride_ = by_columns ? round_up(Index(kChunk) * nxc_, kChunk) : 0;
   rows_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
   spectrum_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
   scratch_ = FftwBuffer<T>(std::size_t(threads_) * kChunk * nx_);
+  row_spectra_ = FftwBuffer<Complex>(std::size_t(threads_ * row_stride_));
 
   T* real = scratch_.data();
   auto* rows = reinterpret_cast<FftwComplex*>(rows_.data());
   auto* spec = reinterpret_cast<FftwComplex*>(spectrum_.data());
+  // Where the row transforms write and read their spectra.
+  auto* row_out = by_columns ? reinterpret_cast<FftwComplex*>(row_spectra_.data()) : rows;
+  auto* row_in = by_columns ? row_out : spec;
   // The plans are made on the buffers' starts; every chunk must share their alignment.
   bool aligned = true;
   const int a_real = Traits::alignment_of(real);
   const int a_complex = Traits::alignment_of(reinterpret_cast<T*>(rows));
   for (int t = 0; t < threads_; ++t)
-    aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real;
-  for (const Task& task : row_tasks_)
-    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
-                             rows_.data() + task.array * plane_ + Index(task.start) * nxc_)) ==
-                             a_complex;
+    aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real &&
+              (!by_columns || Traits::alignment_of(reinterpret_cast<T*>(
+                                  row_spectra_.data() + t * row_stride_)) == a_complex);
+  if (!by_columns)
+    for (const Task& task : row_tasks_)
+      aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
+                               rows_.data() + task.array * plane_ + Index(task.start) * nxc_)) ==
+                               a_complex;
   for (const Task& task : column_tasks_)
     aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
-                             rows_.data() + task.array * plane_ + task.start)) == a_complex;
+                             rows_.data() + task.array * plane_ + column_start(task.start))) ==
+                             a_complex;
   FftwPlanningSession<T> session(planning);
   const unsigned flags = session.flags() | (aligned ? 0u : FFTW_UNALIGNED);
   Traits::threads(1);
   const int n_row[1] = {nx_};
   const int n_column[1] = {ny_};
   auto plan_for = [&](int count) {
-    if (r2c_[count] != nullptr) return;
-    r2c_[count] = Traits::many_r2c(1, n_row, count, real, nullptr, 1, nx_, rows, nullptr, 1, nxc_,
-                                   flags);
-    c2r_[count] = Traits::many_c2r(1, n_row, count, spec, nullptr, 1, nxc_, real, nullptr, 1, nx_,
-                                   flags | FFTW_DESTROY_INPUT);
+    if (row_forward_[count] != nullptr) return;
+    row_forward_[count] = Traits::many_r2c(1, n_row, count, real, nullptr, 1, nx_, row_out,
+                                           nullptr, 1, nxc_, flags);
+    row_inverse_[count] = Traits::many_c2r(1, n_row, count, row_in, nullptr, 1, nxc_, real,
+                                           nullptr, 1, nx_, flags | FFTW_DESTROY_INPUT);
+    // A column's values are `stride` apart, the chunk's columns `dist` apart.
+    const int stride = by_columns ? 1 : nxc_, dist = by_columns ? ny_ : 1;
     columns_forward_[count] =
-        Traits::many_dft(1, n_column, count, rows, nullptr, nxc_, 1, spec, nullptr, nxc_, 1,
-                         FFTW_FORWARD, flags | FFTW_PRESERVE_INPUT);
-    columns_inverse_[count] = Traits::many_dft(1, n_column, count, spec, nullptr, nxc_, 1, spec,
-                                               nullptr, nxc_, 1, FFTW_BACKWARD, flags);
-    if (r2c_[count] == nullptr || c2r_[count] == nullptr || columns_forward_[count] == nullptr ||
-        columns_inverse_[count] == nullptr)
+        Traits::many_dft(1, n_column, count, rows, nullptr, stride, dist, spec, nullptr, stride,
+                         dist, FFTW_FORWARD, flags | FFTW_PRESERVE_INPUT);
+    columns_inverse_[count] = Traits::many_dft(1, n_column, count, spec, nullptr, stride, dist,
+                                               spec, nullptr, stride, dist, FFTW_BACKWARD, flags);
+    if (row_forward_[count] == nullptr || row_inverse_[count] == nullptr ||
+        columns_forward_[count] == nullptr || columns_inverse_[count] == nullptr)
       throw std::runtime_error("PaddedFft: FFTW planning failed");
   };
   try {
@@ -94,7 +109,7 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
 
 template <class T>
 void PaddedFft<T>::destroy_plans() noexcept {
-  for (auto* plans : {&r2c_, &c2r_, &columns_forward_, &columns_inverse_})
+  for (auto* plans : {&row_forward_, &row_inverse_, &columns_forward_, &columns_inverse_})
     for (Plan& p : *plans) {
       if (p != nullptr) Traits::destroy(p);
       p = nullptr;
@@ -112,7 +127,9 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
   const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
 #pragma omp parallel num_threads(threads_)
   {
-    T* scratch = scratch_.data() + Index(omp_get_thread_num()) * kChunk * nx_;
+    const int thread = omp_get_thread_num();
+    T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
+    Complex* row_spectra = row_spectra_.data() + thread * row_stride_;
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_rows; ++t) {
       const Task task = row_tasks_[t];
@@ -123,13 +140,24 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
         std::copy_n(src + Index(j) * s.nx, s.nx, row);
         std::fill(row + s.nx, row + nx_, T(0));
       }
-      Complex* out = rows_.data() + task.array * plane_ + Index(task.start) * nxc_;
-      Traits::execute_r2c(r2c_[task.count], scratch, reinterpret_cast<FftwComplex*>(out));
+      Complex* rows = rows_.data() + task.array * plane_;
+      if (layout_ == SpectrumLayout::rows) {
+        Traits::execute_r2c(row_forward_[task.count], scratch,
+                            reinterpret_cast<FftwComplex*>(rows + Index(task.start) * nxc_));
+      } else {
+        Traits::execute_r2c(row_forward_[task.count], scratch,
+                            reinterpret_cast<FftwComplex*>(row_spectra));
+        // Into the columns: frequency p of the chunk's rows at p * ny + row.
+        Complex* out = rows + task.start;
+        for (int p = 0; p < nxc_; ++p)
+          for (int j = 0; j < task.count; ++j)
+            out[Index(p) * ny_ + j] = row_spectra[Index(j) * nxc_ + p];
+      }
     }
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_columns; ++t) {
       const Task task = column_tasks_[t];
-      const Index at = task.array * plane_ + task.start;
+      const Index at = task.array * plane_ + column_start(task.start);
       Traits::execute_dft(columns_forward_[task.count],
                           reinterpret_cast<FftwComplex*>(rows_.data() + at),
                           reinterpret_cast<FftwComplex*>(spectrum_.data() + at));
@@ -142,19 +170,33 @@ void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
   const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
 #pragma omp parallel num_threads(threads_)
   {
-    T* scratch = scratch_.data() + Index(omp_get_thread_num()) * kChunk * nx_;
+    const int thread = omp_get_thread_num();
+    T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
+    Complex* row_spectra = row_spectra_.data() + thread * row_stride_;
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_columns; ++t) {
       const Task task = column_tasks_[t];
-      auto* at = reinterpret_cast<FftwComplex*>(spectrum_.data() + task.array * plane_ + task.start);
+      auto* at = reinterpret_cast<FftwComplex*>(spectrum_.data() + task.array * plane_ +
+                                                column_start(task.start));
       Traits::execute_dft(columns_inverse_[task.count], at, at);
     }
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_rows; ++t) {
       const Task task = row_tasks_[t];
       const Size s = sizes_[task.array];
-      Complex* src = spectrum_.data() + task.array * plane_ + Index(task.start) * nxc_;
-      Traits::execute_c2r(c2r_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
+      Complex* spec = spectrum_.data() + task.array * plane_;
+      if (layout_ == SpectrumLayout::rows) {
+        Traits::execute_c2r(row_inverse_[task.count],
+                            reinterpret_cast<FftwComplex*>(spec + Index(task.start) * nxc_),
+                            scratch);
+      } else {
+        const Complex* src = spec + task.start;
+        for (int p = 0; p < nxc_; ++p)
+          for (int j = 0; j < task.count; ++j)
+            row_spectra[Index(j) * nxc_ + p] = src[Index(p) * ny_ + j];
+        Traits::execute_c2r(row_inverse_[task.count],
+                            reinterpret_cast<FftwComplex*>(row_spectra), scratch);
+      }
       T* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
       for (int j = 0; j < task.count; ++j) {
         const T* row = scratch + Index(j) * nx_;

@@ -15,6 +15,12 @@
 //   inverse:  every column c2c (backward), in place -> the ny_a rows c2r -> the first nx_a values
 //             of each row, times `scale`, into the compact arrays. Unnormalised, as FFTW's.
 //
+// The spectra are stored row by row or column by column (SpectrumLayout). By rows, the column
+// transforms run on strided data; by columns they run on contiguous data, and the row pass
+// transposes each chunk of 8 rows in cache on its way in and out. Which is faster depends on
+// the grid (FFTW copies long strided columns through buffers): on `elt_8lgs_ring300` columns
+// take a fifth off the transforms, on `elt_8lgs_narrow` they add as much (bench/RESULTS.md).
+//
 // The work is cut into chunks of 8 rows and 8 columns, each run by a single-threaded FFTW plan
 // (new-array execution) inside one OpenMP loop per pass, so the chunks, and the results, do not
 // depend on the thread count. Every chunk starts on a 64-byte boundary, as the plans were made.
@@ -22,12 +28,19 @@
 
 #include <array>
 #include <complex>
+#include <utility>
 #include <vector>
 
 #include "engine/types.hpp"
 #include "preconditioners/fftw_plan.hpp"
 
 namespace tomo {
+
+enum class SpectrumLayout {
+  automatic,  // columns where the half spectrum holds more than kColumnsAbove values, else rows
+  rows,       // frequency (p, q) at q * nxc + p
+  columns,    // frequency (p, q) at p * ny + q
+};
 
 template <class T>
 class PaddedFft {
@@ -39,8 +52,14 @@ class PaddedFft {
   };
 
   // Arrays are given in the order they lie, one after another, in the compact buffers.
+  // From `BM_PaddedFft_rows` and `BM_PaddedFft_columns` (bench/RESULTS.md): ring300's
+  // 360 x 181 half spectrum is faster by columns, wide's 180 x 91 the same either way (float),
+  // narrow's 128 x 76 faster by rows.
+  static constexpr Index kColumnsAbove = Index(1) << 15;
+
   PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
-            const FftPlanning& planning = {});
+            const FftPlanning& planning = {},
+            SpectrumLayout layout = SpectrumLayout::automatic);
   PaddedFft(const PaddedFft&) = delete;
   PaddedFft& operator=(const PaddedFft&) = delete;
   ~PaddedFft();
@@ -49,15 +68,25 @@ class PaddedFft {
   [[nodiscard]] int ny() const { return ny_; }
   [[nodiscard]] int nxc() const { return nxc_; }  // nx / 2 + 1, the half-spectrum width
   [[nodiscard]] int arrays() const { return int(sizes_.size()); }
+  [[nodiscard]] SpectrumLayout layout() const { return layout_; }  // rows or columns
   // Complex values from one array's spectrum to the next: ny * nxc rounded up to a multiple
   // of 8 (the values past ny * nxc are scratch).
   [[nodiscard]] Index plane() const { return plane_; }
-  // Array a's frequency (p, q), p < nxc, q < ny, is spectrum()[a * plane() + q * nxc() + p].
+  // Array a's frequency (p, q), p < nxc, q < ny, is spectrum()[a * plane() + at(p, q)].
   [[nodiscard]] Complex* spectrum() const { return spectrum_.data(); }
+  [[nodiscard]] Index at(int p, int q) const {
+    return layout_ == SpectrumLayout::columns ? Index(p) * ny_ + q : Index(q) * nxc_ + p;
+  }
+  // The frequency (p, q) stored at offset f < ny * nxc of an array's spectrum.
+  [[nodiscard]] std::pair<int, int> frequency(Index f) const {
+    if (layout_ == SpectrumLayout::columns) return {int(f / ny_), int(f % ny_)};
+    return {int(f % nxc_), int(f / nxc_)};
+  }
 
   // The buffers' bytes (spectra, row-pass output, per-thread scratch).
   [[nodiscard]] std::size_t memory_bytes() const {
-    return sizeof(Complex) * (rows_.size() + spectrum_.size()) + sizeof(T) * scratch_.size();
+    return sizeof(Complex) * (rows_.size() + spectrum_.size() + row_spectra_.size()) +
+           sizeof(T) * scratch_.size();
   }
 
   void forward(const T* in) const noexcept;
@@ -71,18 +100,28 @@ class PaddedFft {
   using Plan = typename Traits::Plan;
   using FftwComplex = typename Traits::Complex;
   void destroy_plans() noexcept;  // under the planner lock
+  // Where column p's values start in an array's spectrum.
+  [[nodiscard]] Index column_start(int p) const {
+    return layout_ == SpectrumLayout::columns ? Index(p) * ny_ : Index(p);
+  }
 
   int nx_, ny_, nxc_;
   int threads_;
+  SpectrumLayout layout_;
   std::vector<Size> sizes_;
   std::vector<Index> compact_offset_;
   Index plane_ = 0;
-  FftwBuffer<Complex> rows_;      // after the row pass; rows >= ny_a stay zero
+  FftwBuffer<Complex> rows_;      // after the row pass; rows q >= ny_a stay zero
   FftwBuffer<Complex> spectrum_;  // arrays * plane_
   FftwBuffer<T> scratch_;         // per thread: kChunk padded rows
+  // By columns, per thread, row_stride_ apart: kChunk rows' spectra, before their transposition.
+  FftwBuffer<Complex> row_spectra_;
+  Index row_stride_ = 0;
   std::vector<Task> row_tasks_, column_tasks_;
   // Indexed by the chunk's count (1..kChunk); null where no chunk has that count.
-  std::array<Plan, kChunk + 1> r2c_{}, c2r_{}, columns_forward_{}, columns_inverse_{};
+  // By columns, the row plans' spectra are the row spectra, transposed from or to the columns.
+  std::array<Plan, kChunk + 1> row_forward_{}, row_inverse_{}, columns_forward_{},
+      columns_inverse_{};
 };
 
 }  // namespace tomo

@@ -80,7 +80,8 @@ TEST(Fourier, FftSizesHaveSmallFactors) {
   EXPECT_EQ(fft_friendly_size(1), 2);
 }
 
-// The pruned, chunked transforms against FFTW's own 2-D transforms of the zero-padded arrays:
+// The pruned, chunked transforms against FFTW's own 2-D transforms of the zero-padded arrays,
+// with the spectra stored by rows and by columns:
 // the grid's half-spectrum width (16) and the arrays' row counts are not multiples of the
 // chunks, one array fills the grid, one is a single row.
 TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
@@ -106,27 +107,43 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
   plan.forward();
 
   const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
-  std::vector<Vec<T>> outs;
-  for (const auto& [threads, measure] : {std::pair{1, false}, {2, false}, {2, true}}) {
-    const PaddedFft<T> fft(nx, ny, sizes, threads, {.measure = measure});
-    for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
-      fft.forward(in.data());
-      double err = 0, ref = 0;
-      for (int a = 0; a < L; ++a)
-        for (Index f = 0; f < Index(ny) * nxc; ++f) {
-          const C want = full.data()[a * ny * nxc + f];
-          err = std::max(err, double(std::abs(fft.spectrum()[a * fft.plane() + f] - want)));
-          ref = std::max(ref, double(std::abs(want)));
-        }
-      EXPECT_LE(err, tol * ref) << threads << " threads, call " << repeat;
-      Vec<T> out(n);
-      fft.inverse(out.data(), T(1) / T(nx * ny));
-      EXPECT_LE((out - in).norm(), tol * in.norm()) << threads << " threads, call " << repeat;
-      outs.push_back(out);
+  for (const SpectrumLayout layout : {SpectrumLayout::rows, SpectrumLayout::columns}) {
+    SCOPED_TRACE(layout == SpectrumLayout::rows ? "by rows" : "by columns");
+    std::vector<Vec<T>> outs;
+    for (const auto& [threads, measure] : {std::pair{1, false}, {2, false}, {2, true}}) {
+      const PaddedFft<T> fft(nx, ny, sizes, threads, {.measure = measure}, layout);
+      ASSERT_EQ(fft.layout(), layout);
+      for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
+        fft.forward(in.data());
+        double err = 0, ref = 0;
+        for (int a = 0; a < L; ++a)
+          for (int q = 0; q < ny; ++q)
+            for (int p = 0; p < nxc; ++p) {
+              const C want = full.data()[a * ny * nxc + q * nxc + p];  // FFTW's: row by row
+              const C got = fft.spectrum()[a * fft.plane() + fft.at(p, q)];
+              err = std::max(err, double(std::abs(got - want)));
+              ref = std::max(ref, double(std::abs(want)));
+            }
+        EXPECT_LE(err, tol * ref) << threads << " threads, call " << repeat;
+        Vec<T> out(n);
+        fft.inverse(out.data(), T(1) / T(nx * ny));
+        EXPECT_LE((out - in).norm(), tol * in.norm()) << threads << " threads, call " << repeat;
+        outs.push_back(out);
+      }
+    }
+    // Bit-identical whatever the thread count (FFTW_ESTIMATE plans).
+    for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]);
+    // The layout and the index agree.
+    const PaddedFft<T> fft(nx, ny, sizes, 1, {}, layout);
+    for (Index f = 0; f < Index(ny) * nxc; ++f) {
+      const auto [p, q] = fft.frequency(f);
+      ASSERT_TRUE(p >= 0 && p < nxc && q >= 0 && q < ny) << f;
+      EXPECT_EQ(fft.at(p, q), f);
     }
   }
-  // Bit-identical whatever the thread count (FFTW_ESTIMATE plans).
-  for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]);
+  // Automatic: rows on small grids, columns on large ones.
+  EXPECT_EQ(PaddedFft<T>(nx, ny, sizes, 1).layout(), SpectrumLayout::rows);
+  EXPECT_EQ(PaddedFft<T>(512, 160, {{300, 100}}, 1).layout(), SpectrumLayout::columns);
 }
 
 // FFTW_MEASURE plans are timed, but FFTW keeps the plans it measured: two preconditioners
@@ -372,7 +389,10 @@ TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
 TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
   using T = TypeParam;
   using Cd = std::complex<double>;
-  for (const int os : {1, 2}) {
+  for (const auto& [os, layout] : {std::pair{1, SpectrumLayout::rows}, {2, SpectrumLayout::rows},
+                                   {1, SpectrumLayout::columns}, {2, SpectrumLayout::columns}}) {
+    SCOPED_TRACE("oversampling " + std::to_string(os) +
+                 (layout == SpectrumLayout::rows ? ", spectra by rows" : ", spectra by columns"));
     const SystemGeometry g = parse_config(R"(
 telescope: {diameter_m: 4.0, central_obstruction_m: 0.6}
 frame_rate_hz: 100
@@ -397,7 +417,7 @@ reconstruction: {cone_coordinates: true}
                                           {"reconstruction.oversampling=" + std::to_string(os)});
     const int L = g.n_layers();
     ASSERT_EQ(L, 4);
-    const FourierPreconditioner<T> fd(g, {.threads = 2});
+    const FourierPreconditioner<T> fd(g, {.threads = 2, .layout = layout});
     const int nx = fd.fft_nx(), ny = fd.fft_ny(), nxc = nx / 2 + 1;
     EXPECT_EQ(fourier_grid(g), (std::array<int, 2>{nx, ny}));
     std::vector<Index> first(std::size_t(L) + 1, 0);
