@@ -178,7 +178,8 @@ void bm_padded_fft(benchmark::State& state, const Case& c, int threads,
 // One pass of the preconditioner's transforms on the whole FD grid, with the shapes PaddedFft
 // plans (8 transforms per plan; measured plans): the real row transforms, r2c and c2r, of every
 // row (rows = true), or the complex column transforms, forward and backward, of every column
-// of the half spectrum.
+// of the half spectrum, contiguous, as the spectra stored by columns have them (before commit
+// d24bc7c this timed strided columns).
 template <class T>
 void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
   using Traits = FftwTraits<T>;

@@ -41,34 +41,26 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
   if (layout_ == SpectrumLayout::automatic)
     layout_ = Index(ny_) * nxc_ > kColumnsAbove ? SpectrumLayout::columns : SpectrumLayout::rows;
   const bool by_columns = layout_ == SpectrumLayout::columns;
-  // 8 complex values are 64 bytes in float: every array's spectrum, every chunk of 8 columns
-  // and every per-thread buffer starts on that boundary.
+  // 8 complex values are 64 bytes in float: every array's spectrum, and every chunk of 8 rows
+  // or columns, starts on that boundary.
   plane_ = round_up(Index(ny_) * nxc_, kChunk);
-  row_stride_ = by_columns ? round_up(Index(kChunk) * nxc_, kChunk) : 0;
   rows_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
   spectrum_ = FftwBuffer<Complex>(std::size_t(plane_ * arrays()));
   scratch_ = FftwBuffer<T>(std::size_t(threads_) * kChunk * nx_);
-  row_spectra_ = FftwBuffer<Complex>(std::size_t(threads_ * row_stride_));
 
   T* real = scratch_.data();
   auto* rows = reinterpret_cast<FftwComplex*>(rows_.data());
   auto* spec = reinterpret_cast<FftwComplex*>(spectrum_.data());
-  // Where the row transforms write and read their spectra.
-  auto* row_out = by_columns ? reinterpret_cast<FftwComplex*>(row_spectra_.data()) : rows;
-  auto* row_in = by_columns ? row_out : spec;
   // The plans are made on the buffers' starts; every chunk must share their alignment.
   bool aligned = true;
   const int a_real = Traits::alignment_of(real);
   const int a_complex = Traits::alignment_of(reinterpret_cast<T*>(rows));
   for (int t = 0; t < threads_; ++t)
-    aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real &&
-              (!by_columns || Traits::alignment_of(reinterpret_cast<T*>(
-                                  row_spectra_.data() + t * row_stride_)) == a_complex);
-  if (!by_columns)
-    for (const Task& task : row_tasks_)
-      aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
-                               rows_.data() + task.array * plane_ + Index(task.start) * nxc_)) ==
-                               a_complex;
+    aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real;
+  for (const Task& task : row_tasks_)
+    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
+                             rows_.data() + task.array * plane_ + row_start(task.start))) ==
+                             a_complex;
   for (const Task& task : column_tasks_)
     aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
                              rows_.data() + task.array * plane_ + column_start(task.start))) ==
@@ -80,12 +72,14 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
   const int n_column[1] = {ny_};
   auto plan_for = [&](int count) {
     if (row_forward_[count] != nullptr) return;
-    row_forward_[count] = Traits::many_r2c(1, n_row, count, real, nullptr, 1, nx_, row_out,
-                                           nullptr, 1, nxc_, flags);
-    row_inverse_[count] = Traits::many_c2r(1, n_row, count, row_in, nullptr, 1, nxc_, real,
-                                           nullptr, 1, nx_, flags | FFTW_DESTROY_INPUT);
-    // A column's values are `stride` apart, the chunk's columns `dist` apart.
+    // A row's frequencies are `row_stride` apart, the chunk's rows `row_dist`; a column's
+    // values `stride` apart, the chunk's columns `dist`.
+    const int row_stride = by_columns ? ny_ : 1, row_dist = by_columns ? 1 : nxc_;
     const int stride = by_columns ? 1 : nxc_, dist = by_columns ? ny_ : 1;
+    row_forward_[count] = Traits::many_r2c(1, n_row, count, real, nullptr, 1, nx_, rows, nullptr,
+                                           row_stride, row_dist, flags);
+    row_inverse_[count] = Traits::many_c2r(1, n_row, count, spec, nullptr, row_stride, row_dist,
+                                           real, nullptr, 1, nx_, flags | FFTW_DESTROY_INPUT);
     columns_forward_[count] =
         Traits::many_dft(1, n_column, count, rows, nullptr, stride, dist, spec, nullptr, stride,
                          dist, FFTW_FORWARD, flags | FFTW_PRESERVE_INPUT);
@@ -129,7 +123,6 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-    Complex* row_spectra = row_spectra_.data() + thread * row_stride_;
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_rows; ++t) {
       const Task task = row_tasks_[t];
@@ -140,19 +133,8 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
         std::copy_n(src + Index(j) * s.nx, s.nx, row);
         std::fill(row + s.nx, row + nx_, T(0));
       }
-      Complex* rows = rows_.data() + task.array * plane_;
-      if (layout_ == SpectrumLayout::rows) {
-        Traits::execute_r2c(row_forward_[task.count], scratch,
-                            reinterpret_cast<FftwComplex*>(rows + Index(task.start) * nxc_));
-      } else {
-        Traits::execute_r2c(row_forward_[task.count], scratch,
-                            reinterpret_cast<FftwComplex*>(row_spectra));
-        // Into the columns: frequency p of the chunk's rows at p * ny + row.
-        Complex* out = rows + task.start;
-        for (int p = 0; p < nxc_; ++p)
-          for (int j = 0; j < task.count; ++j)
-            out[Index(p) * ny_ + j] = row_spectra[Index(j) * nxc_ + p];
-      }
+      Complex* out = rows_.data() + task.array * plane_ + row_start(task.start);
+      Traits::execute_r2c(row_forward_[task.count], scratch, reinterpret_cast<FftwComplex*>(out));
     }
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_columns; ++t) {
@@ -172,7 +154,6 @@ void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-    Complex* row_spectra = row_spectra_.data() + thread * row_stride_;
 #pragma omp for schedule(static)
     for (Index t = 0; t < n_columns; ++t) {
       const Task task = column_tasks_[t];
@@ -184,19 +165,8 @@ void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
     for (Index t = 0; t < n_rows; ++t) {
       const Task task = row_tasks_[t];
       const Size s = sizes_[task.array];
-      Complex* spec = spectrum_.data() + task.array * plane_;
-      if (layout_ == SpectrumLayout::rows) {
-        Traits::execute_c2r(row_inverse_[task.count],
-                            reinterpret_cast<FftwComplex*>(spec + Index(task.start) * nxc_),
-                            scratch);
-      } else {
-        const Complex* src = spec + task.start;
-        for (int p = 0; p < nxc_; ++p)
-          for (int j = 0; j < task.count; ++j)
-            row_spectra[Index(j) * nxc_ + p] = src[Index(p) * ny_ + j];
-        Traits::execute_c2r(row_inverse_[task.count],
-                            reinterpret_cast<FftwComplex*>(row_spectra), scratch);
-      }
+      Complex* src = spectrum_.data() + task.array * plane_ + row_start(task.start);
+      Traits::execute_c2r(row_inverse_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
       T* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
       for (int j = 0; j < task.count; ++j) {
         const T* row = scratch + Index(j) * nx_;

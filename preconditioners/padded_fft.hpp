@@ -15,11 +15,11 @@
 //   inverse:  every column c2c (backward), in place -> the ny_a rows c2r -> the first nx_a values
 //             of each row, times `scale`, into the compact arrays. Unnormalised, as FFTW's.
 //
-// The spectra are stored row by row or column by column (SpectrumLayout). By rows, the column
-// transforms run on strided data; by columns they run on contiguous data, and the row pass
-// transposes each chunk of 8 rows in cache on its way in and out. Which is faster depends on
-// the grid (FFTW copies long strided columns through buffers): on `elt_8lgs_ring300` columns
-// take a fifth off the transforms, on `elt_8lgs_narrow` they add as much (bench/RESULTS.md).
+// The spectra are stored row by row or column by column (SpectrumLayout): by rows the column
+// transforms run on strided data, by columns the row transforms do (each row's frequencies
+// ny apart). Which is faster depends on the grid: FFTW copies long strided columns through
+// buffers, and on `elt_8lgs_ring300` columns take a fifth off the transforms; on
+// `elt_8lgs_narrow`, whose columns are 128 points, they add half (bench/RESULTS.md).
 //
 // The work is cut into chunks of 8 rows and 8 columns, each run by a single-threaded FFTW plan
 // (new-array execution) inside one OpenMP loop per pass, so the chunks, and the results, do not
@@ -52,10 +52,10 @@ class PaddedFft {
   };
 
   // Arrays are given in the order they lie, one after another, in the compact buffers.
-  // From `BM_PaddedFft_rows` and `BM_PaddedFft_columns` (bench/RESULTS.md): ring300's
-  // 360 x 181 half spectrum is faster by columns, wide's 180 x 91 the same either way (float),
-  // narrow's 128 x 76 faster by rows.
-  static constexpr Index kColumnsAbove = Index(1) << 15;
+  // Between the grids measured (`BM_PaddedFft_rows` against `BM_PaddedFft_columns`,
+  // bench/RESULTS.md): ring300's 360 x 181 half spectrum and wide's 180 x 91 (16,380 values)
+  // are faster by columns, narrow's 128 x 76 (9,728) by rows.
+  static constexpr Index kColumnsAbove = 12000;
 
   PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
             const FftPlanning& planning = {},
@@ -85,8 +85,7 @@ class PaddedFft {
 
   // The buffers' bytes (spectra, row-pass output, per-thread scratch).
   [[nodiscard]] std::size_t memory_bytes() const {
-    return sizeof(Complex) * (rows_.size() + spectrum_.size() + row_spectra_.size()) +
-           sizeof(T) * scratch_.size();
+    return sizeof(Complex) * (rows_.size() + spectrum_.size()) + sizeof(T) * scratch_.size();
   }
 
   void forward(const T* in) const noexcept;
@@ -100,7 +99,10 @@ class PaddedFft {
   using Plan = typename Traits::Plan;
   using FftwComplex = typename Traits::Complex;
   void destroy_plans() noexcept;  // under the planner lock
-  // Where column p's values start in an array's spectrum.
+  // Where row q's and column p's values start in an array's spectrum.
+  [[nodiscard]] Index row_start(int q) const {
+    return layout_ == SpectrumLayout::columns ? Index(q) : Index(q) * nxc_;
+  }
   [[nodiscard]] Index column_start(int p) const {
     return layout_ == SpectrumLayout::columns ? Index(p) * ny_ : Index(p);
   }
@@ -114,12 +116,8 @@ class PaddedFft {
   FftwBuffer<Complex> rows_;      // after the row pass; rows q >= ny_a stay zero
   FftwBuffer<Complex> spectrum_;  // arrays * plane_
   FftwBuffer<T> scratch_;         // per thread: kChunk padded rows
-  // By columns, per thread, row_stride_ apart: kChunk rows' spectra, before their transposition.
-  FftwBuffer<Complex> row_spectra_;
-  Index row_stride_ = 0;
   std::vector<Task> row_tasks_, column_tasks_;
   // Indexed by the chunk's count (1..kChunk); null where no chunk has that count.
-  // By columns, the row plans' spectra are the row spectra, transposed from or to the columns.
   std::array<Plan, kChunk + 1> row_forward_{}, row_inverse_{}, columns_forward_{},
       columns_inverse_{};
 };
