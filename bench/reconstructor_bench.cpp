@@ -176,10 +176,11 @@ void bm_padded_fft(benchmark::State& state, const Case& c, int threads,
 }
 
 // One pass of the preconditioner's transforms on the whole FD grid, with the shapes PaddedFft
-// plans (8 transforms per plan; measured plans): the real row transforms, r2c and c2r, of every
-// row (rows = true), or the complex column transforms, forward and backward, of every column
-// of the half spectrum, contiguous, as the spectra stored by columns have them (before commit
-// d24bc7c this timed strided columns).
+// plans for spectra stored by columns (8 transforms per plan; measured plans): the real row
+// transforms, r2c and c2r, of every row, their frequencies ny apart (rows = true), or the
+// complex column transforms, forward and backward, of every column of the half spectrum,
+// contiguous. (Before commit d24bc7c: the row-major shapes, contiguous rows and strided
+// columns.)
 template <class T>
 void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
   using Traits = FftwTraits<T>;
@@ -196,11 +197,12 @@ void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
     FftwPlanningSession<T> session({.measure = true});
     const unsigned f = session.flags();
     if (rows) {
-      forward = Traits::many_r2c(1, n_row, chunk, real.data(), nullptr, 1, nx, ca, nullptr, 1, nxc, f);
-      inverse = Traits::many_c2r(1, n_row, chunk, cb, nullptr, 1, nxc, real.data(), nullptr, 1, nx,
+      // The spectra are stored column by column: each row's frequencies ny apart.
+      forward = Traits::many_r2c(1, n_row, chunk, real.data(), nullptr, 1, nx, ca, nullptr, ny, 1, f);
+      inverse = Traits::many_c2r(1, n_row, chunk, cb, nullptr, ny, 1, real.data(), nullptr, 1, nx,
                                  f | FFTW_DESTROY_INPUT);
     } else {
-      // The spectra are stored column by column: contiguous columns.
+      // and contiguous columns.
       forward = Traits::many_dft(1, n_column, chunk, ca, nullptr, 1, ny, cb, nullptr, 1, ny,
                                  FFTW_FORWARD, f | FFTW_PRESERVE_INPUT);
       inverse = Traits::many_dft(1, n_column, chunk, cb, nullptr, 1, ny, cb, nullptr, 1, ny,
@@ -211,8 +213,8 @@ void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
   for (auto _ : state) {
     if (rows) {
       for (int j = 0; j + chunk <= ny; j += chunk) {
-        Traits::execute_r2c(forward, real.data(), ca + Index(j) * nxc);
-        Traits::execute_c2r(inverse, cb + Index(j) * nxc, real.data());
+        Traits::execute_r2c(forward, real.data(), ca + j);
+        Traits::execute_c2r(inverse, cb + j, real.data());
       }
     } else {
       for (int p = 0; p + chunk <= nxc; p += chunk) {
