@@ -19,7 +19,7 @@
 // transforms run on strided data, by columns the row transforms do (each row's frequencies
 // ny apart). Which is faster depends on the grid: FFTW copies long strided columns through
 // buffers, and on `elt_8lgs_ring300` columns take a fifth off the transforms; on
-// `elt_8lgs_narrow`, whose columns are 128 points, they add half (bench/RESULTS.md).
+// `elt_8lgs_narrow`, whose columns are 128 points, they add 20-65% (bench/RESULTS.md).
 //
 // The work is cut into chunks of 8 rows and 8 columns, each run by a single-threaded FFTW plan
 // (new-array execution) inside one OpenMP loop per pass, so the chunks, and the results, do not
