@@ -120,6 +120,18 @@ int guarded(const tomo_rtc* rtc, const char* function, int invalid_code, F&& bod
   }
 }
 
+// The struct sizes of TOMO_API_VERSION 1, the smallest struct_size this library accepts. A
+// version that appends fields keeps these, reads or writes each new field only when the
+// caller's struct_size covers it, and gives it its default otherwise.
+constexpr std::size_t kOptionsFirstSize = sizeof(tomo_rtc_options);
+constexpr std::size_t kStatusFirstSize = sizeof(tomo_frame_status);
+
+// Whether a caller's struct_size is one this library can read and write: from the first
+// published layout up to its own (a larger one comes from a header newer than the library).
+constexpr bool struct_size_ok(std::size_t got, std::size_t first, std::size_t own) {
+  return got >= first && got <= own;
+}
+
 int to_code(WarmStart w) {
   switch (w) {
     case WarmStart::kNone: return 0;
@@ -142,6 +154,11 @@ int to_code(PreconditionerKind p) {
 int to_options(const char* function, const tomo_rtc_options* in, tomo::ReconstructorOptions& out) {
   out = tomo::ReconstructorOptions{};
   if (in == nullptr) return TOMO_OK;
+  if (!struct_size_ok(in->struct_size, kOptionsFirstSize, sizeof(tomo_rtc_options)))
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "%s: options->struct_size: got %zu, expected %zu (sizeof(tomo_rtc_options) "
+                       "of interface version %d; set by tomo_rtc_default_options)",
+                       function, in->struct_size, sizeof(tomo_rtc_options), TOMO_API_VERSION);
   if (in->iterations < 1)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->iterations: got %d, expected a PCG iteration count >= 1",
@@ -265,15 +282,24 @@ const char* tomo_solver_status_name(int solver) {
   }
 }
 
+int tomo_api_version(void) { return TOMO_API_VERSION; }
+
 void tomo_rtc_default_options(tomo_rtc_options* options) {
   if (options == nullptr) return;
   const tomo::ReconstructorOptions d;
+  options->struct_size = sizeof(tomo_rtc_options);
   options->iterations = d.iterations;
   options->warm_start = to_code(d.warm_start);
   options->preconditioner = to_code(d.preconditioner);
   options->threads = d.threads;
   options->fft_measure = d.fourier.planning.measure ? 1 : 0;
   options->fft_wisdom = nullptr;
+}
+
+void tomo_frame_status_init(tomo_frame_status* status) {
+  if (status == nullptr) return;
+  *status = tomo_frame_status{};
+  status->struct_size = sizeof(tomo_frame_status);
 }
 
 int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,
@@ -357,6 +383,12 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
   if (n_slopes != rtc->n_slopes)
     return fail(rtc, TOMO_ERR_SIZE, "%s: n_slopes: got %zu, expected %zu (tomo_rtc_n_slopes)", fn,
                 n_slopes, rtc->n_slopes);
+  if (status != nullptr &&
+      !struct_size_ok(status->struct_size, kStatusFirstSize, sizeof(tomo_frame_status)))
+    return fail(rtc, TOMO_ERR_ARGUMENT,
+                "%s: status->struct_size: got %zu, expected %zu (sizeof(tomo_frame_status) of "
+                "interface version %d; set by tomo_frame_status_init)",
+                fn, status->struct_size, sizeof(tomo_frame_status), TOMO_API_VERSION);
   std::copy_n(slopes, n_slopes, rtc->slopes.data());
   const tomo::FrameStatus st = rtc->rec.reconstruct(rtc->slopes);  // noexcept, no allocation
   if (status != nullptr) {

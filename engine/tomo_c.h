@@ -6,7 +6,8 @@
  *   tomo_rtc* rtc;
  *   if (tomo_rtc_create_from_file("small", NULL, 0, &o, &rtc) != TOMO_OK)
  *     fprintf(stderr, "%s\n", tomo_last_create_error());
- *   per frame: tomo_rtc_flag_*() (optional), tomo_rtc_reconstruct(), tomo_rtc_science();
+ *   tomo_frame_status st;  tomo_frame_status_init(&st);   (once)
+ *   per frame: tomo_rtc_flag_*() (optional), tomo_rtc_reconstruct(..., &st), tomo_rtc_science();
  *   from an estimator thread: tomo_rtc_update_wind / _profile / _noise;
  *   tomo_rtc_destroy(rtc);
  *
@@ -31,6 +32,14 @@
  * of its valid subapertures (row-major subaperture order), then all y slopes; the layers
  * vector is layer after layer, each grid row-major with x fastest; a science output is the
  * aperture-plane OPD on the science grid (tomo_rtc_science_grid), row-major, x fastest.
+ *
+ * Versions: TOMO_API_VERSION is the version of this header, tomo_api_version() that of the
+ * library linked. Later versions only add: functions, enum values, and fields at the end of
+ * the structs, never removing or reordering any. The two structs passed in and out
+ * (tomo_rtc_options, tomo_frame_status) begin with struct_size, the caller's
+ * sizeof: a library reads and writes only the fields that fit in it, gives the fields a
+ * smaller struct lacks their defaults, and refuses (TOMO_ERR_ARGUMENT) a struct larger
+ * than its own, i.e. one from a newer header than the library.
  */
 #ifndef TOMO_ENGINE_TOMO_C_H
 #define TOMO_ENGINE_TOMO_C_H
@@ -41,6 +50,13 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Version of this header (see "Versions" above). */
+#define TOMO_API_VERSION 1
+
+/* Version of the library linked: a program built against header version V runs with any
+ * library whose tomo_api_version() >= V. */
+int tomo_api_version(void);
 
 /* The reconstructor, its buffers and its last error message. */
 typedef struct tomo_rtc tomo_rtc;
@@ -72,6 +88,7 @@ const char* tomo_solver_status_name(int solver);
 
 /* Reconstructor options (tomo::ReconstructorOptions). */
 typedef struct tomo_rtc_options {
+  size_t struct_size;  /* the caller's sizeof(tomo_rtc_options); set by tomo_rtc_default_options */
   int iterations;      /* PCG iterations per frame, fixed count, >= 1 (default 2) */
   int warm_start;      /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
@@ -85,11 +102,14 @@ typedef struct tomo_rtc_options {
                              creation; the updates' rebuilds plan from the file again. */
 } tomo_rtc_options;
 
-/* Fills *options with the defaults (those of tomo::ReconstructorOptions). NULL: no-op. */
+/* Fills *options with the defaults (those of tomo::ReconstructorOptions) and sets its
+ * struct_size. NULL: no-op. */
 void tomo_rtc_default_options(tomo_rtc_options* options);
 
 /* What happened in one frame (tomo::FrameStatus). */
 typedef struct tomo_frame_status {
+  size_t struct_size;          /* the caller's sizeof(tomo_frame_status); set it with
+                                  tomo_frame_status_init (reconstruct keeps it) */
   uint64_t frame;              /* index of the frame since creation, from 0 */
   int solver;                  /* tomo_solver_status */
   int iterations;              /* PCG iterations run */
@@ -99,6 +119,9 @@ typedef struct tomo_frame_status {
   int flagged_wfs;             /* WFS with every valid subaperture flagged */
   int model_updated;           /* 1: a pending update took effect at this frame */
 } tomo_frame_status;
+
+/* Zeroes *status and sets its struct_size. NULL: no-op. */
+void tomo_frame_status_init(tomo_frame_status* status);
 
 /* Creation. `config_path_or_preset`: a YAML file, or the name of an embedded preset
  * (configs/NAME.yaml, e.g. "small", "raven"); `yaml`: the YAML text itself. `overrides`:
@@ -134,7 +157,8 @@ int tomo_rtc_science_grid(const tomo_rtc* rtc, int* nx, int* ny, double* x0_m, d
 
 /* Real-time path: reconstructs one frame. `slopes`: n_slopes floats (== tomo_rtc_n_slopes),
  * radians; a subaperture with a NaN or Inf x or y slope gets zero weight for this frame.
- * `status`: NULL, or filled with the frame's status (also when the solver fails). Returns
+ * `status`: NULL, or filled with the frame's status (also when the solver fails); its
+ * struct_size must be set (tomo_frame_status_init), the call keeps it. Returns
  * TOMO_ERR_SOLVER when the solve broke down (the previous solution is kept and the science
  * outputs recomputed from it; the frame still counts). Allocates nothing. */
 int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,

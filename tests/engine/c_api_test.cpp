@@ -86,6 +86,40 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
+TEST(CApi, VersionAndStructSizes) {
+  EXPECT_EQ(tomo_api_version(), TOMO_API_VERSION);
+  tomo_rtc_options o;
+  std::memset(&o, 0x7f, sizeof o);
+  tomo_rtc_default_options(&o);
+  EXPECT_EQ(o.struct_size, sizeof o);
+  tomo_frame_status st;
+  std::memset(&st, 0x7f, sizeof st);
+  tomo_frame_status_init(&st);
+  EXPECT_EQ(st.struct_size, sizeof st);
+  EXPECT_EQ(st.frame, 0u);
+  EXPECT_EQ(st.iterations, 0);
+  EXPECT_EQ(st.model_updated, 0);
+  tomo_frame_status_init(nullptr);  // no-op
+
+  // A status whose struct_size is not this header's is refused before the frame is used;
+  // a good one keeps its struct_size through the call.
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  const std::vector<float> frame = synthetic_frame(tomo_rtc_n_slopes(h.rtc), 0);
+  for (const std::size_t bad : {std::size_t(0), sizeof st - 8, sizeof st + 8}) {
+    st.struct_size = bad;
+    EXPECT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), frame.size(), &st), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc),
+                         "tomo_rtc_reconstruct: status->struct_size: got " + std::to_string(bad) +
+                             ", expected " + std::to_string(sizeof st)));
+  }
+  st.struct_size = sizeof st;
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), frame.size(), &st), TOMO_OK);
+  EXPECT_EQ(st.struct_size, sizeof st);
+  EXPECT_EQ(st.frame, 0u);  // the refused calls consumed no frame
+  EXPECT_EQ(st.iterations, ReconstructorOptions{}.iterations);
+}
+
 TEST(CApi, SizesAreThoseOfTheGeometry) {
   const SystemGeometry g = load_config("small");
   Handle h("small");
@@ -150,6 +184,9 @@ TEST(CApi, CreateChecksItsArguments) {
       {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
       {[](tomo_rtc_options& o) { o.fft_measure = 2; }, "options->fft_measure: got 2, expected 0"},
       {[](tomo_rtc_options& o) { o.fft_wisdom = ""; }, "options->fft_wisdom: got an empty path"},
+      // Never set, or a struct from a newer header than the library.
+      {[](tomo_rtc_options& o) { o.struct_size = 0; }, "options->struct_size: got 0, expected"},
+      {[](tomo_rtc_options& o) { o.struct_size += 8; }, "options->struct_size: got"},
   };
   for (const Case& c : cases) {
     tomo_rtc_options o;
@@ -296,6 +333,7 @@ TEST(CApi, EveryCallChecksItsArguments) {
 
   // None of the failures changed anything: the first frame is frame 0, with no update.
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   ASSERT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns, &st), TOMO_OK);
   EXPECT_EQ(st.frame, 0u);
   EXPECT_EQ(st.model_updated, 0);
@@ -399,6 +437,7 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
         ref.update_noise({2e-7, 1e-7, 3e-7});
       }
       tomo_frame_status cs;
+      tomo_frame_status_init(&cs);
       ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &cs), TOMO_OK);
       const FrameStatus rs =
           ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
@@ -436,6 +475,7 @@ TEST(CApi, NonFiniteSlopesAreRejectedLikeFlaggedOnes) {
     poisoned[std::size_t(nv0) + 5] = std::numeric_limits<float>::infinity();  // y, subap 5
     poisoned[first2 + 1] = -std::numeric_limits<float>::infinity();  // WFS 2, subap 1
     tomo_frame_status st;
+    tomo_frame_status_init(&st);
     ASSERT_EQ(tomo_rtc_reconstruct(bad.rtc, poisoned.data(), ns, &st), TOMO_OK);
     EXPECT_EQ(st.nonfinite_subapertures, 3);
     EXPECT_EQ(st.flagged_subapertures, 0);
@@ -443,6 +483,7 @@ TEST(CApi, NonFiniteSlopesAreRejectedLikeFlaggedOnes) {
     ASSERT_EQ(tomo_rtc_flag_subaperture(clean.rtc, 0, 5), TOMO_OK);
     ASSERT_EQ(tomo_rtc_flag_subaperture(clean.rtc, 2, 1), TOMO_OK);
     tomo_frame_status cs;
+    tomo_frame_status_init(&cs);
     ASSERT_EQ(tomo_rtc_reconstruct(clean.rtc, frame.data(), ns, &cs), TOMO_OK);
     EXPECT_EQ(cs.flagged_subapertures, 3);
     EXPECT_EQ(cs.nonfinite_subapertures, 0);
@@ -454,6 +495,7 @@ TEST(CApi, NonFiniteSlopesAreRejectedLikeFlaggedOnes) {
   // An all-NaN frame: every subaperture rejected, the outputs stay finite.
   const std::vector<float> nan(ns, std::numeric_limits<float>::quiet_NaN());
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   ASSERT_EQ(tomo_rtc_reconstruct(bad.rtc, nan.data(), ns, &st), TOMO_OK);
   EXPECT_EQ(std::size_t(st.nonfinite_subapertures), ns / 2);
   for (float v : layers(bad.rtc)) ASSERT_TRUE(std::isfinite(v));
@@ -469,6 +511,7 @@ TEST(CApi, FlaggedWfsCountsAndLastsOneFrame) {
   ASSERT_EQ(tomo_rtc_flag_wfs(h.rtc, 1), TOMO_OK);
   ASSERT_EQ(tomo_rtc_flag_subaperture(h.rtc, 0, 0), TOMO_OK);
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
   EXPECT_EQ(st.flagged_wfs, 1);
   EXPECT_EQ(st.flagged_subapertures, nv1 + 1);
@@ -496,6 +539,7 @@ TEST(CApi, UpdatesTakeEffectAtTheNextFrame) {
   ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
   EXPECT_EQ(wx[0], g.layers[0].wind_x_ms);  // not yet
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
   EXPECT_EQ(st.model_updated, 1);
   ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
@@ -587,6 +631,7 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
   const std::vector<float> huge(ns, 3e38f);
   std::vector<float> out(tomo_rtc_n_unknowns(r)), sci(nn);
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   for (int k = 0; k < 5; ++k) tomo_rtc_reconstruct(r, frames[std::size_t(k)].data(), ns, &st);
   const std::size_t before = allocation_count();
   int failures = 0;
@@ -627,6 +672,7 @@ TEST(CApi, SolverFailureKeepsThePreviousSolution) {
   const std::vector<float> before = layers(h.rtc);
   const std::vector<float> huge(ns, 3e38f);
   tomo_frame_status st;
+  tomo_frame_status_init(&st);
   EXPECT_EQ(tomo_rtc_reconstruct(h.rtc, huge.data(), ns, &st), TOMO_ERR_SOLVER);
   EXPECT_EQ(st.frame, 1u);
   EXPECT_EQ(st.solver, TOMO_SOLVER_NONFINITE);

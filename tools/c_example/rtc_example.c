@@ -99,9 +99,15 @@ int main(int argc, char** argv) {
     fprintf(stderr, "usage: rtc_example [PRESET_OR_FILE [FRAMES >= 1]]\n");
     return 2;
   }
+  if (tomo_api_version() < TOMO_API_VERSION) {
+    fprintf(stderr, "rtc_example: built against tomo_c.h version %d, linked with version %d\n",
+            TOMO_API_VERSION, tomo_api_version());
+    return 1;
+  }
   if (!show_config_error()) return 1;
 
   tomo_rtc_default_options(&options);
+  tomo_frame_status_init(&st);
   options.threads = 2;
   rc = tomo_rtc_create_from_file(source, NULL, 0, &options, &rtc);
   if (rc != TOMO_OK) {
