@@ -11,6 +11,8 @@
 //   BM_FftRows, BM_FftColumns               its two passes' FFTW plans alone (measured plans):
 //                                          the real rows (r2c + c2r), the complex columns
 //   BM_Frame_measure, BM_FD_measure         the same with FFTW_MEASURE plans
+//   BM_Frame_fd_in_float<double>, BM_FD_in_float<double>  a double frame with its FD
+//                                          preconditioner in float, and that M^-1 alone
 //
 // Cases: narrow/wide x single/multi1 (one previous step, 50 ms)/multi4 (4 steps up to 50 ms),
 // and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
@@ -65,11 +67,13 @@ Vec<T> smooth_slopes(const SystemGeometry& g) {
 }
 
 template <class T>
-void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure = false) {
+void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure = false,
+              bool fd_in_float = false) {
   const SystemGeometry& g = geometry(c);
   ReconstructorOptions o;
   o.threads = threads;
   o.fourier.planning.measure = measure;
+  o.fourier_in_float = fd_in_float;
   o.iterations = 2;
   Reconstructor<T> rec(g, o);
   const Vec<T> s = smooth_slopes<T>(g);
@@ -110,6 +114,18 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
     state.counters["fft_ny"] = fd.fft_ny();
     state.counters["memory_MiB"] = double(fd.memory_bytes()) / (1 << 20);
   }
+}
+
+// M^-1 r for a double solver, in float (FourierPreconditionerInFloat).
+void bm_fd_in_float(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  const FourierPreconditionerInFloat fd(g, {.threads = threads});
+  Vec<double> x = Vec<double>::Random(fd.cols()), y(fd.cols());
+  for (auto _ : state) {
+    fd.apply(x, y);
+    benchmark::ClobberMemory();
+  }
+  state.counters["memory_MiB"] = double(fd.memory_bytes()) / (1 << 20);
 }
 
 void bm_update(benchmark::State& state, const Case& c, int threads) {
@@ -246,6 +262,9 @@ void register_all() {
       reg("BM_Projection<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 3); });
       reg("BM_A<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 1); });
       reg("BM_FD<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2); });
+      reg("BM_FD_in_float<double>", [=](benchmark::State& s) { bm_fd_in_float(s, c, threads); });
+      reg("BM_Frame_fd_in_float<double>",
+          [=](benchmark::State& s) { bm_frame<double>(s, c, threads, false, true); });
       reg("BM_Fft<double>", [=](benchmark::State& s) { bm_fft<double>(s, c, threads); });
       reg("BM_Fft<float>", [=](benchmark::State& s) { bm_fft<float>(s, c, threads); });
       reg("BM_PaddedFft<double>",

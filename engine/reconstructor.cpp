@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <type_traits>
 
 #include "operators/normal_operator.hpp"
 #include "preconditioners/identity.hpp"
@@ -30,7 +31,11 @@ struct Reconstructor<T>::Model {
     if (o.preconditioner == PreconditionerKind::kFourier) {
       FourierOptions fo = o.fourier;
       fo.threads = o.threads;
-      fourier = std::make_unique<FourierPreconditioner<T>>(geom, fo);
+      if constexpr (std::is_same_v<T, double>) {
+        if (o.fourier_in_float)
+          fourier_in_float = std::make_unique<FourierPreconditionerInFloat>(geom, fo);
+      }
+      if (!fourier_in_float) fourier = std::make_unique<FourierPreconditioner<T>>(geom, fo);
     } else if (o.preconditioner == PreconditionerKind::kJacobi) {
       jacobi = std::make_unique<JacobiPreconditioner<T>>(geom, a);
     }
@@ -40,6 +45,9 @@ struct Reconstructor<T>::Model {
   PcgSummary solve(ConstVecView<T> b, VecView<T> x, PcgWorkspace<T>& ws,
                    const PcgOptions& po) const noexcept {
     if (fourier) return solve_pcg(a, *fourier, b, x, ws, po);
+    if constexpr (std::is_same_v<T, double>) {
+      if (fourier_in_float) return solve_pcg(a, *fourier_in_float, b, x, ws, po);
+    }
     if (jacobi) return solve_pcg(a, *jacobi, b, x, ws, po);
     return solve_pcg(a, identity, b, x, ws, po);
   }
@@ -48,6 +56,7 @@ struct Reconstructor<T>::Model {
   NormalOperator<T> a;
   std::vector<NoiseWeight<T>> base;  // per beam, before masking
   std::unique_ptr<FourierPreconditioner<T>> fourier;
+  std::unique_ptr<FourierPreconditionerInFloat> fourier_in_float;  // double only
   std::unique_ptr<JacobiPreconditioner<T>> jacobi;
   IdentityPreconditioner<T> identity;
   Advection<T> advection;  // keeps the accumulated sub-cell displacement between frames

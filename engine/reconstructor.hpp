@@ -45,6 +45,10 @@ struct ReconstructorOptions {
   PreconditionerKind preconditioner = PreconditionerKind::kFourier;
   int threads = 0;  // 0: OpenMP's default
   FourierOptions fourier;
+  // Reconstructor<double> with the Fourier preconditioner only: run it in float
+  // (FourierPreconditionerInFloat; the right-hand side, A and the iterations stay double).
+  // Float reconstructors always do, so there it changes nothing.
+  bool fourier_in_float = false;
 };
 
 struct FrameStatus {

@@ -274,7 +274,8 @@ void FourierPreconditioner<T>::update(const SystemGeometry& g) {
 }
 
 template <class T>
-void FourierPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noexcept {
+template <class U>
+void FourierPreconditioner<T>::apply_as(ConstVecView<U> r, VecView<U> z) const noexcept {
   const int L = layers_;
   const Index plane = fft_->plane();
   const Index n_freq = Index(fft_->ny()) * fft_->nxc();
@@ -289,5 +290,11 @@ void FourierPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noex
 
 template class FourierPreconditioner<float>;
 template class FourierPreconditioner<double>;
+template void FourierPreconditioner<float>::apply_as(ConstVecView<float>, VecView<float>)
+    const noexcept;
+template void FourierPreconditioner<float>::apply_as(ConstVecView<double>, VecView<double>)
+    const noexcept;
+template void FourierPreconditioner<double>::apply_as(ConstVecView<double>, VecView<double>)
+    const noexcept;
 
 }  // namespace tomo

@@ -46,6 +46,7 @@
 #include <complex>
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "engine/geometry.hpp"
@@ -104,8 +105,12 @@ class FourierPreconditioner {
     return fft_->memory_bytes() + sizeof(Factor) * unit_.size() + sizeof(float) * pivot_.size();
   }
 
-  void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
+  void apply(ConstVecView<T> r, VecView<T> z) const noexcept { apply_as<T>(r, z); }
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
+  // The same on vectors of precision U (T, or double): r is rounded to T and z widened from
+  // it where they are copied into and out of the transforms (PaddedFft), with no extra pass.
+  template <class U>
+  void apply_as(ConstVecView<U> r, VecView<U> z) const noexcept;
 
  private:
   FourierOptions options_;
@@ -125,6 +130,31 @@ class FourierPreconditioner {
   // scaling (update throws if a unit value or a pivot leaves its type's range).
   std::vector<Factor> unit_;
   std::vector<float> pivot_;
+};
+
+// The Fourier preconditioner in float for a solver in double: the transforms, spectra and
+// block solves (half-precision unit factors) of FourierPreconditioner<float>, the double
+// vectors rounded and widened at the copies in and out. M^-1 r is then linear in r only to
+// float rounding, which PCG tolerates: the solution stays the double one, as A and the
+// iterations are double (tests/engine/pcg_test.cpp, to 1e-13 against dense solves; tight
+// tolerances take more iterations, docs/solver.md), and on elt_8lgs_ring300 an apply costs
+// what the float one does (bench/RESULTS.md).
+class FourierPreconditionerInFloat {
+ public:
+  using Scalar = double;
+  explicit FourierPreconditionerInFloat(const SystemGeometry& g, FourierOptions options = {})
+      : inner_(g, std::move(options)) {}
+  void update(const SystemGeometry& g) { inner_.update(g); }
+  [[nodiscard]] Index rows() const { return inner_.rows(); }
+  [[nodiscard]] Index cols() const { return inner_.cols(); }
+  [[nodiscard]] std::size_t memory_bytes() const { return inner_.memory_bytes(); }
+  void apply(ConstVecView<double> r, VecView<double> z) const noexcept {
+    inner_.apply_as<double>(r, z);
+  }
+  void apply_adjoint(ConstVecView<double> r, VecView<double> z) const noexcept { apply(r, z); }
+
+ private:
+  FourierPreconditioner<float> inner_;
 };
 
 }  // namespace tomo

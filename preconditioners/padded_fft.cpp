@@ -117,7 +117,8 @@ PaddedFft<T>::~PaddedFft() {
 }
 
 template <class T>
-void PaddedFft<T>::forward(const T* in) const noexcept {
+template <class U>
+void PaddedFft<T>::forward(const U* in) const noexcept {
   const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
 #pragma omp parallel num_threads(threads_)
   {
@@ -127,10 +128,10 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
     for (Index t = 0; t < n_rows; ++t) {
       const Task task = row_tasks_[t];
       const Size s = sizes_[task.array];
-      const T* src = in + compact_offset_[task.array] + Index(task.start) * s.nx;
+      const U* src = in + compact_offset_[task.array] + Index(task.start) * s.nx;
       for (int j = 0; j < task.count; ++j) {
         T* row = scratch + Index(j) * nx_;
-        std::copy_n(src + Index(j) * s.nx, s.nx, row);
+        for (int i = 0; i < s.nx; ++i) row[i] = static_cast<T>(src[Index(j) * s.nx + i]);
         std::fill(row + s.nx, row + nx_, T(0));
       }
       Complex* out = rows_.data() + task.array * plane_ + row_start(task.start);
@@ -148,7 +149,8 @@ void PaddedFft<T>::forward(const T* in) const noexcept {
 }
 
 template <class T>
-void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
+template <class U>
+void PaddedFft<T>::inverse(U* out, T scale) const noexcept {
   const Index n_rows = Index(row_tasks_.size()), n_columns = Index(column_tasks_.size());
 #pragma omp parallel num_threads(threads_)
   {
@@ -167,10 +169,10 @@ void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
       const Size s = sizes_[task.array];
       Complex* src = spectrum_.data() + task.array * plane_ + row_start(task.start);
       Traits::execute_c2r(row_inverse_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
-      T* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
+      U* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
       for (int j = 0; j < task.count; ++j) {
         const T* row = scratch + Index(j) * nx_;
-        for (int i = 0; i < s.nx; ++i) dst[Index(j) * s.nx + i] = row[i] * scale;
+        for (int i = 0; i < s.nx; ++i) dst[Index(j) * s.nx + i] = static_cast<U>(row[i] * scale);
       }
     }
   }
@@ -178,5 +180,11 @@ void PaddedFft<T>::inverse(T* out, T scale) const noexcept {
 
 template class PaddedFft<float>;
 template class PaddedFft<double>;
+template void PaddedFft<float>::forward(const float*) const noexcept;
+template void PaddedFft<float>::forward(const double*) const noexcept;
+template void PaddedFft<float>::inverse(float*, float) const noexcept;
+template void PaddedFft<float>::inverse(double*, float) const noexcept;
+template void PaddedFft<double>::forward(const double*) const noexcept;
+template void PaddedFft<double>::inverse(double*, double) const noexcept;
 
 }  // namespace tomo

@@ -15,6 +15,10 @@
 //   inverse:  every column c2c (backward), in place -> the ny_a rows c2r -> the first nx_a values
 //             of each row, times `scale`, into the compact arrays. Unnormalised, as FFTW's.
 //
+// The compact arrays may be of another precision than the transforms (U = double for
+// PaddedFft<float>: a double solver's vectors with float transforms). They are converted
+// where they are copied into and out of the padded rows, which the transforms do anyway.
+//
 // The spectra are stored row by row or column by column (SpectrumLayout): by rows the column
 // transforms run on strided data, by columns the row transforms do (each row's frequencies
 // ny apart). Which is faster depends on the grid: FFTW copies long strided columns through
@@ -88,8 +92,11 @@ class PaddedFft {
     return sizeof(Complex) * (rows_.size() + spectrum_.size()) + sizeof(T) * scratch_.size();
   }
 
-  void forward(const T* in) const noexcept;
-  void inverse(T* out, T scale) const noexcept;
+  // U: T, or double (explicitly instantiated for both).
+  template <class U>
+  void forward(const U* in) const noexcept;
+  template <class U>
+  void inverse(U* out, T scale) const noexcept;
 
  private:
   static constexpr int kChunk = 8;

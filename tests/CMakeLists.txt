@@ -79,6 +79,16 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_run_wisdom_wrong_precision PROPERTIES
     FIXTURES_REQUIRED run_wisdom
     PASS_REGULAR_EXPRESSION "tomo_run_wisdom_float': not FFTW wisdom for double precision")
+  # A double run with the FD preconditioner in float: float plans, so the float wisdom file.
+  add_test(NAME tomo_run_fd_in_float COMMAND tomo run small --frames 5 --telemetry-frames 5
+           --burn-in 0 --precision double --fd-in-float --fft-wisdom "${wisdom}" --json)
+  set_tests_properties(tomo_run_fd_in_float PROPERTIES FIXTURES_REQUIRED run_wisdom
+    PASS_REGULAR_EXPRESSION "\"fd_precision\": \"float\".*\"precision\": \"double\"")
+  add_test(NAME tomo_run_fd_in_float_needs_fd COMMAND tomo run small --frames 5
+           --telemetry-frames 5 --burn-in 0 --precision double --fd-in-float
+           --preconditioner jacobi)
+  set_tests_properties(tomo_run_fd_in_float_needs_fd PROPERTIES PASS_REGULAR_EXPRESSION
+    "'--fd-in-float': got '--preconditioner jacobi', expected --preconditioner fd")
   add_test(NAME tomo_jitter_json COMMAND tomo jitter --frames 50 --work-ms 0.2 --threads 2 --json)
   set_tests_properties(tomo_jitter_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"p999_over_median\"")

@@ -53,7 +53,7 @@ TEST_P(PcgDense, ToleranceModeMatchesDenseCholesky) {
   Vec<double> b(a.cols());
   a.rhs(s, b);
   const Vec<double> dense = to_dense(a).llt().solve(b);
-  for (int which = 0; which < 3; ++which) {
+  for (int which = 0; which < 4; ++which) {
     PcgWorkspace<double> ws(a.cols());
     Vec<double> x = Vec<double>::Zero(a.cols());
     PcgOptions o;
@@ -63,6 +63,8 @@ TEST_P(PcgDense, ToleranceModeMatchesDenseCholesky) {
     if (which == 0) sum = solve_pcg(a, IdentityPreconditioner<double>(a.cols()), b, x, ws, o);
     if (which == 1) sum = solve_pcg(a, JacobiPreconditioner<double>(g, a), b, x, ws, o);
     if (which == 2) sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
+    // in float: M^-1 is linear only to float rounding, the solution is still the double one
+    if (which == 3) sum = solve_pcg(a, FourierPreconditionerInFloat(g), b, x, ws, o);
     EXPECT_EQ(sum.status, PcgStatus::kConverged) << which;
     EXPECT_LE((x - dense).norm(), 1e-8 * dense.norm())
         << GetParam().name << " preconditioner " << which << " iterations " << sum.iterations;
@@ -137,6 +139,9 @@ TEST(Pcg, FourierNeedsFewerIterationsThanJacobiAndCg) {  // 3 layers, 3 NGS + 1 
   Vec<float> xf = Vec<float>::Zero(af.cols());
   const int fd_float = solve_pcg(af, FourierPreconditioner<float>(g), bf, xf, wsf, o).iterations;
   EXPECT_LE(fd_float, fd + fd / 10);
+  // Double PCG with that float preconditioner: the same bound.
+  const int fd_in_float = iterations(FourierPreconditionerInFloat(g));
+  EXPECT_LE(fd_in_float, fd + fd / 10);
 }
 
 TEST(Pcg, WarmStartFromTheSolutionNeedsNoIteration) {

@@ -86,6 +86,37 @@ TEST(Reconstructor, AllocatesNothingPerFrame) {
   }
 }
 
+// ReconstructorOptions::fourier_in_float: a double reconstructor with its FD preconditioner
+// in float stays close to the all-double one (the preconditioners differ by their factors'
+// rounding and the transforms' precision, not in the solution they lead to), allocates
+// nothing per frame; in a float reconstructor the option changes nothing.
+TEST(Reconstructor, FourierInFloatTracksTheDoubleReconstructor) {
+  const SystemGeometry g = test::small_geometry();
+  ReconstructorOptions o;
+  o.threads = 2;
+  o.iterations = 4;
+  ReconstructorOptions in_float = o;
+  in_float.fourier_in_float = true;
+  Reconstructor<double> dd(g, o), df(g, in_float);
+  Reconstructor<float> ff(g, o), ff_option(g, in_float);
+  const auto frames = telemetry<double>(g, 40);
+  double worst = 0.0;
+  for (const Vec<double>& s : frames) {
+    ASSERT_TRUE(dd.reconstruct(s).ok());
+    ASSERT_TRUE(df.reconstruct(s).ok());
+    worst = std::max(worst, (df.layers() - dd.layers()).norm() / dd.layers().norm());
+    const Vec<float> sf = s.cast<float>();
+    ff.reconstruct(sf);
+    ff_option.reconstruct(sf);
+    EXPECT_EQ(ff.layers(), ff_option.layers());
+  }
+  EXPECT_GT(worst, 0.0);  // it is another preconditioner
+  EXPECT_LT(worst, 1e-2);
+  const std::size_t before = allocation_count();
+  for (const Vec<double>& s : frames) df.reconstruct(s);
+  EXPECT_EQ(allocation_count() - before, 0u);
+}
+
 TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
   const SystemGeometry g = test::small_geometry();
   ReconstructorOptions o;

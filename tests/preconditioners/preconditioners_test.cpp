@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -324,6 +325,26 @@ TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
     d.apply(r, zd);
     f.apply(r.cast<float>(), zf);
     EXPECT_LE((zf.cast<double>() - zd).norm(), 2e-3 * zd.norm());
+  }
+}
+
+// The preconditioner in float for a double solver is the float one on the input rounded to
+// float, widened: bit for bit, with both layouts of the spectra.
+TEST(Fourier, InFloatIsTheFloatApplyOnTheRoundedInput) {
+  const SystemGeometry g = test::small_geometry({"reconstruction.oversampling=2"});
+  for (const SpectrumLayout layout : {SpectrumLayout::rows, SpectrumLayout::columns}) {
+    const FourierPreconditionerInFloat mixed(g, {.threads = 2, .layout = layout});
+    const FourierPreconditioner<float> f(g, {.threads = 2, .layout = layout});
+    ASSERT_EQ(mixed.rows(), f.rows());
+    EXPECT_EQ(mixed.memory_bytes(), f.memory_bytes());
+    const Vec<double> r = Vec<double>::Random(f.rows());
+    Vec<double> z = Vec<double>::Constant(f.rows(), std::nan(""));
+    Vec<float> zf(f.rows());
+    mixed.apply(r, z);
+    f.apply(r.cast<float>(), zf);
+    const Vec<double> widened = zf.cast<double>();
+    EXPECT_EQ(std::memcmp(z.data(), widened.data(), sizeof(double) * std::size_t(z.size())), 0);
+    EXPECT_GT(z.norm(), 0.0);
   }
 }
 

@@ -12,6 +12,7 @@
 #include <numeric>
 
 #include "engine/alloc_counter.hpp"
+#include "engine/config.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
@@ -33,6 +34,7 @@ struct RunOptions {
   std::string precision = "float";
   std::string fft_plan = "estimate";
   std::string fft_wisdom;  // FFTW wisdom file (empty: none)
+  bool fd_in_float = false;  // double: the FD preconditioner in float
   int accuracy_every = 20;  // converged reference every this many frames of the first pass
   int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
@@ -50,6 +52,7 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
                       : o.preconditioner == "none" ? PreconditionerKind::kIdentity
                                                    : PreconditionerKind::kFourier;
   ro.fourier.planning = {.measure = o.fft_plan == "measure", .wisdom_file = o.fft_wisdom};
+  ro.fourier_in_float = o.fd_in_float;
   return ro;
 }
 
@@ -162,6 +165,9 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
 }
 
 int run_run(const RunOptions& o) {
+  if (o.fd_in_float && o.preconditioner != "fd")
+    throw ConfigError("--fd-in-float", "'--preconditioner " + o.preconditioner + "'",
+                      "--preconditioner fd");
   const SystemGeometry g = o.common.load();
   const int n_tel = std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every) +
                     o.burn_in;
@@ -175,6 +181,9 @@ int run_run(const RunOptions& o) {
   j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
   j["warm_start"] = o.warm;
   j["preconditioner"] = o.preconditioner;
+  j["fd_precision"] = o.preconditioner != "fd" ? nlohmann::json()
+                      : o.fd_in_float           ? nlohmann::json("float")
+                                                : nlohmann::json(o.precision);
   j["fft_plan"] = o.fft_wisdom.empty() ? o.fft_plan : "wisdom";
   j["fft_wisdom"] = o.fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(o.fft_wisdom);
   j["telemetry_frames"] = n_tel;
@@ -187,9 +196,10 @@ int run_run(const RunOptions& o) {
   std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name.c_str(), g.n_unknowns(),
               g.n_slopes());
   for (int f : g.offsets_frames) std::printf(" %d", f);
-  std::printf(" frames\n%s, %d thread(s), %s preconditioner, %s warm start, %d iterations/frame\n",
+  std::printf(" frames\n%s, %d thread(s), %s preconditioner%s, %s warm start, %d iterations/frame\n",
               o.precision.c_str(), j["threads"].get<int>(), o.preconditioner.c_str(),
-              o.warm.c_str(), o.iterations);
+              o.fd_in_float && o.precision == "double" ? " (in float)" : "", o.warm.c_str(),
+              o.iterations);
   std::printf("latency over %d frames [ms]: median %.3f  p99 %.3f  p99.9 %.3f  max %.3f"
               "  (budget %.3f)\n",
               o.frames, l["median"].get<double>(), l["p99"].get<double>(),
@@ -230,6 +240,9 @@ void add_run(CLI::App& app, int& exit_code) {
         return path.empty() ? std::string("expected the path of a wisdom file, got ''")
                             : std::string();
       });
+  sub->add_flag("--fd-in-float", o->fd_in_float,
+               "run the FD preconditioner in float (with --precision double; float runs always "
+               "do): the right-hand side, A and the iterations stay double");
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
