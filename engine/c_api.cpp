@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdarg>
+#include <cstddef>
 #include <cstdio>
 #include <exception>
 #include <memory>
@@ -120,16 +121,34 @@ int guarded(const tomo_rtc* rtc, const char* function, int invalid_code, F&& bod
   }
 }
 
-// The struct sizes of TOMO_API_VERSION 1, the smallest struct_size this library accepts. A
-// version that appends fields keeps these, reads or writes each new field only when the
-// caller's struct_size covers it, and gives it its default otherwise.
-constexpr std::size_t kOptionsFirstSize = sizeof(tomo_rtc_options);
-constexpr std::size_t kStatusFirstSize = sizeof(tomo_frame_status);
+// The struct sizes of TOMO_API_VERSION 1, up to the end of its last field: the smallest
+// struct_size this library accepts. A version that appends fields keeps these, reads or
+// writes each new field only when the caller's struct_size covers it, and gives it its
+// default otherwise. Every version-1 field lies below these sizes, so a struct_size that
+// passes struct_size_ok covers all of them.
+constexpr std::size_t kOptionsFirstSize =
+    offsetof(tomo_rtc_options, fft_wisdom) + sizeof(tomo_rtc_options::fft_wisdom);
+constexpr std::size_t kStatusFirstSize =
+    offsetof(tomo_frame_status, model_updated) + sizeof(tomo_frame_status::model_updated);
+static_assert(sizeof(void*) != 8 || (kOptionsFirstSize == 40 && kStatusFirstSize == 44),
+              "the version-1 layouts of tomo_rtc_options and tomo_frame_status moved: fields "
+              "may only be appended");
 
 // Whether a caller's struct_size is one this library can read and write: from the first
 // published layout up to its own (a larger one comes from a header newer than the library).
 constexpr bool struct_size_ok(std::size_t got, std::size_t first, std::size_t own) {
   return got >= first && got <= own;
+}
+
+// The struct sizes this library serves, as text: "N" or "N to M".
+struct SizeRange {
+  char text[48];
+};
+SizeRange served(std::size_t first, std::size_t own) noexcept {
+  SizeRange r{};
+  if (first == own) std::snprintf(r.text, sizeof r.text, "%zu", own);
+  else std::snprintf(r.text, sizeof r.text, "%zu to %zu", first, own);
+  return r;
 }
 
 int to_code(WarmStart w) {
@@ -156,9 +175,10 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   if (in == nullptr) return TOMO_OK;
   if (!struct_size_ok(in->struct_size, kOptionsFirstSize, sizeof(tomo_rtc_options)))
     return fail_create(TOMO_ERR_ARGUMENT,
-                       "%s: options->struct_size: got %zu, expected %zu (sizeof(tomo_rtc_options) "
-                       "of interface version %d; set by tomo_rtc_default_options)",
-                       function, in->struct_size, sizeof(tomo_rtc_options), TOMO_API_VERSION);
+                       "%s: options->struct_size: got %zu, expected %s (sizeof(tomo_rtc_options) "
+                       "of interface versions 1 to %d; set by tomo_rtc_default_options)",
+                       function, in->struct_size,
+                       served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text, TOMO_API_VERSION);
   if (in->iterations < 1)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->iterations: got %d, expected a PCG iteration count >= 1",
@@ -284,22 +304,44 @@ const char* tomo_solver_status_name(int solver) {
 
 int tomo_api_version(void) { return TOMO_API_VERSION; }
 
-void tomo_rtc_default_options(tomo_rtc_options* options) {
-  if (options == nullptr) return;
+int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size) {
+  if (options == nullptr) return TOMO_OK;
+  if (!struct_size_ok(struct_size, kOptionsFirstSize, sizeof(tomo_rtc_options)))
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "tomo_rtc_default_options_sized: struct_size: got %zu, expected %s "
+                       "(sizeof(tomo_rtc_options) of interface versions 1 to %d)",
+                       struct_size, served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text,
+                       TOMO_API_VERSION);
+  // Field by field (never the whole struct): nothing at or past struct_size is written.
   const tomo::ReconstructorOptions d;
-  options->struct_size = sizeof(tomo_rtc_options);
+  options->struct_size = struct_size;
   options->iterations = d.iterations;
   options->warm_start = to_code(d.warm_start);
   options->preconditioner = to_code(d.preconditioner);
   options->threads = d.threads;
   options->fft_measure = d.fourier.planning.measure ? 1 : 0;
   options->fft_wisdom = nullptr;
+  return TOMO_OK;
 }
 
-void tomo_frame_status_init(tomo_frame_status* status) {
-  if (status == nullptr) return;
-  *status = tomo_frame_status{};
-  status->struct_size = sizeof(tomo_frame_status);
+int tomo_frame_status_init_sized(tomo_frame_status* status, size_t struct_size) {
+  if (status == nullptr) return TOMO_OK;
+  if (!struct_size_ok(struct_size, kStatusFirstSize, sizeof(tomo_frame_status)))
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "tomo_frame_status_init_sized: struct_size: got %zu, expected %s "
+                       "(sizeof(tomo_frame_status) of interface versions 1 to %d)",
+                       struct_size, served(kStatusFirstSize, sizeof(tomo_frame_status)).text,
+                       TOMO_API_VERSION);
+  status->struct_size = struct_size;
+  status->frame = 0;
+  status->solver = 0;
+  status->iterations = 0;
+  status->offsets_used = 0;
+  status->nonfinite_subapertures = 0;
+  status->flagged_subapertures = 0;
+  status->flagged_wfs = 0;
+  status->model_updated = 0;
+  return TOMO_OK;
 }
 
 int tomo_rtc_create_from_file(const char* config_path_or_preset, const char* const* overrides,
@@ -386,12 +428,13 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
   if (status != nullptr &&
       !struct_size_ok(status->struct_size, kStatusFirstSize, sizeof(tomo_frame_status)))
     return fail(rtc, TOMO_ERR_ARGUMENT,
-                "%s: status->struct_size: got %zu, expected %zu (sizeof(tomo_frame_status) of "
-                "interface version %d; set by tomo_frame_status_init)",
-                fn, status->struct_size, sizeof(tomo_frame_status), TOMO_API_VERSION);
+                "%s: status->struct_size: got %zu, expected %s (sizeof(tomo_frame_status) of "
+                "interface versions 1 to %d; set by tomo_frame_status_init)",
+                fn, status->struct_size, served(kStatusFirstSize, sizeof(tomo_frame_status)).text,
+                TOMO_API_VERSION);
   std::copy_n(slopes, n_slopes, rtc->slopes.data());
   const tomo::FrameStatus st = rtc->rec.reconstruct(rtc->slopes);  // noexcept, no allocation
-  if (status != nullptr) {
+  if (status != nullptr) {  // the version-1 fields, all below any struct_size accepted
     status->frame = st.frame;
     status->solver = int(st.solver);
     status->iterations = st.iterations;

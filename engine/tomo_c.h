@@ -36,10 +36,11 @@
  * Versions: TOMO_API_VERSION is the version of this header, tomo_api_version() that of the
  * library linked. Later versions only add: functions, enum values, and fields at the end of
  * the structs, never removing or reordering any. The two structs passed in and out
- * (tomo_rtc_options, tomo_frame_status) begin with struct_size, the caller's
- * sizeof: a library reads and writes only the fields that fit in it, gives the fields a
- * smaller struct lacks their defaults, and refuses (TOMO_ERR_ARGUMENT) a struct larger
- * than its own, i.e. one from a newer header than the library.
+ * (tomo_rtc_options, tomo_frame_status) begin with struct_size, the caller's sizeof, which
+ * the inline init functions below set from the header the caller was compiled with: a
+ * library reads and writes only the bytes below it, gives the fields a smaller (older)
+ * struct lacks their defaults, and refuses (TOMO_ERR_ARGUMENT) a struct larger than its own,
+ * i.e. one from a newer header than the library, or smaller than the first version's.
  */
 #ifndef TOMO_ENGINE_TOMO_C_H
 #define TOMO_ENGINE_TOMO_C_H
@@ -88,7 +89,7 @@ const char* tomo_solver_status_name(int solver);
 
 /* Reconstructor options (tomo::ReconstructorOptions). */
 typedef struct tomo_rtc_options {
-  size_t struct_size;  /* the caller's sizeof(tomo_rtc_options); set by tomo_rtc_default_options */
+  size_t struct_size;  /* the caller's sizeof(tomo_rtc_options) (tomo_rtc_default_options) */
   int iterations;      /* PCG iterations per frame, fixed count, >= 1 (default 2) */
   int warm_start;      /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
@@ -102,9 +103,16 @@ typedef struct tomo_rtc_options {
                              creation; the updates' rebuilds plan from the file again. */
 } tomo_rtc_options;
 
-/* Fills *options with the defaults (those of tomo::ReconstructorOptions) and sets its
- * struct_size. NULL: no-op. */
-void tomo_rtc_default_options(tomo_rtc_options* options);
+/* Sets options->struct_size to `struct_size` and fills the fields that fit in it with the
+ * defaults (those of tomo::ReconstructorOptions), writing nothing at or past that size.
+ * Returns TOMO_ERR_ARGUMENT, writing nothing, for a size this library cannot serve (smaller
+ * than the first version's struct, or larger than its own; the message is in
+ * tomo_last_create_error()). NULL: no-op, TOMO_OK. */
+int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size);
+/* The same with the caller's own sizeof (inline, so compiled with the caller's header). */
+static inline int tomo_rtc_default_options(tomo_rtc_options* options) {
+  return tomo_rtc_default_options_sized(options, sizeof *options);
+}
 
 /* What happened in one frame (tomo::FrameStatus). */
 typedef struct tomo_frame_status {
@@ -120,8 +128,12 @@ typedef struct tomo_frame_status {
   int model_updated;           /* 1: a pending update took effect at this frame */
 } tomo_frame_status;
 
-/* Zeroes *status and sets its struct_size. NULL: no-op. */
-void tomo_frame_status_init(tomo_frame_status* status);
+/* Sets status->struct_size to `struct_size` and zeroes the fields that fit in it, as
+ * tomo_rtc_default_options_sized does. */
+int tomo_frame_status_init_sized(tomo_frame_status* status, size_t struct_size);
+static inline int tomo_frame_status_init(tomo_frame_status* status) {
+  return tomo_frame_status_init_sized(status, sizeof *status);
+}
 
 /* Creation. `config_path_or_preset`: a YAML file, or the name of an embedded preset
  * (configs/NAME.yaml, e.g. "small", "raven"); `yaml`: the YAML text itself. `overrides`:

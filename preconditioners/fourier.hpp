@@ -135,10 +135,10 @@ class FourierPreconditioner {
 // The Fourier preconditioner in float for a solver in double: the transforms, spectra and
 // block solves (half-precision unit factors) of FourierPreconditioner<float>, the double
 // vectors rounded and widened at the copies in and out. M^-1 r is then linear in r only to
-// float rounding, which PCG tolerates: the solution stays the double one, as A and the
-// iterations are double (tests/engine/pcg_test.cpp, to 1e-13 against dense solves; tight
-// tolerances take more iterations, docs/solver.md), and on elt_8lgs_ring300 an apply costs
-// what the float one does (bench/RESULTS.md).
+// float rounding, which PCG tolerates: it converges to the double solution, as A and the
+// iterations are double (tests/engine/pcg_test.cpp: to a relative residual of 1e-13, matching
+// the dense solves; such tolerances take more iterations, docs/solver.md), and on
+// elt_8lgs_ring300 an apply costs what the float one does (bench/RESULTS.md).
 class FourierPreconditionerInFloat {
  public:
   using Scalar = double;

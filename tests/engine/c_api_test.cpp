@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -86,38 +87,85 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
+// The version-1 struct sizes, up to the end of their last fields: the smallest the library
+// accepts (sizeof may add padding past them).
+constexpr std::size_t kOptionsFirst = offsetof(tomo_rtc_options, fft_wisdom) + sizeof(char*);
+constexpr std::size_t kStatusFirst = offsetof(tomo_frame_status, model_updated) + sizeof(int);
+
+std::string served(std::size_t first, std::size_t own) {
+  return first == own ? std::to_string(own) : std::to_string(first) + " to " + std::to_string(own);
+}
+
 TEST(CApi, VersionAndStructSizes) {
   EXPECT_EQ(tomo_api_version(), TOMO_API_VERSION);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
-  tomo_rtc_default_options(&o);
+  EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
   EXPECT_EQ(o.struct_size, sizeof o);
   tomo_frame_status st;
   std::memset(&st, 0x7f, sizeof st);
-  tomo_frame_status_init(&st);
+  EXPECT_EQ(tomo_frame_status_init(&st), TOMO_OK);
   EXPECT_EQ(st.struct_size, sizeof st);
   EXPECT_EQ(st.frame, 0u);
   EXPECT_EQ(st.iterations, 0);
   EXPECT_EQ(st.model_updated, 0);
-  tomo_frame_status_init(nullptr);  // no-op
+  EXPECT_EQ(tomo_frame_status_init(nullptr), TOMO_OK);  // no-op
+  EXPECT_EQ(tomo_rtc_default_options(nullptr), TOMO_OK);
 
-  // A status whose struct_size is not this header's is refused before the frame is used;
+  // Options whose struct_size was left at 0, is smaller than version 1's or larger than the
+  // library's own (a newer header) are refused, naming the size.
+  const std::string options_range = served(kOptionsFirst, sizeof(tomo_rtc_options));
+  for (const std::size_t bad : {std::size_t(0), kOptionsFirst - 8, sizeof o + 8}) {
+    tomo_rtc_options b;
+    tomo_rtc_default_options(&b);
+    b.struct_size = bad;
+    tomo_rtc* out = nullptr;
+    EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &b, &out), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_last_create_error(), "options->struct_size: got " +
+                                                       std::to_string(bad) + ", expected " +
+                                                       options_range));
+    EXPECT_EQ(out, nullptr);
+  }
+  // The init functions refuse such sizes too, writing nothing.
+  tomo_rtc_options before = o, after = o;
+  EXPECT_EQ(tomo_rtc_default_options_sized(&after, sizeof o + 8), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "struct_size: got " +
+                                                     std::to_string(sizeof o + 8)));
+  EXPECT_EQ(std::memcmp(&before, &after, sizeof o), 0);
+  tomo_frame_status st_before = st, st_after = st;
+  EXPECT_EQ(tomo_frame_status_init_sized(&st_after, kStatusFirst - 4), TOMO_ERR_ARGUMENT);
+  EXPECT_EQ(std::memcmp(&st_before, &st_after, sizeof st), 0);
+
+  // A status whose struct_size the library cannot serve is refused before the frame is used;
   // a good one keeps its struct_size through the call.
   Handle h("small");
   ASSERT_NE(h.rtc, nullptr);
   const std::vector<float> frame = synthetic_frame(tomo_rtc_n_slopes(h.rtc), 0);
-  for (const std::size_t bad : {std::size_t(0), sizeof st - 8, sizeof st + 8}) {
+  const std::string status_range = served(kStatusFirst, sizeof st);
+  for (const std::size_t bad : {std::size_t(0), kStatusFirst - 4, sizeof st + 8}) {
     st.struct_size = bad;
     EXPECT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), frame.size(), &st), TOMO_ERR_ARGUMENT);
     EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc),
                          "tomo_rtc_reconstruct: status->struct_size: got " + std::to_string(bad) +
-                             ", expected " + std::to_string(sizeof st)));
+                             ", expected " + status_range));
   }
   st.struct_size = sizeof st;
   ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), frame.size(), &st), TOMO_OK);
   EXPECT_EQ(st.struct_size, sizeof st);
   EXPECT_EQ(st.frame, 0u);  // the refused calls consumed no frame
   EXPECT_EQ(st.iterations, ReconstructorOptions{}.iterations);
+
+  // A caller whose struct ends at the last version-1 field (a struct_size below sizeof, as an
+  // older header's would be): nothing past struct_size is written, by the init or the frame.
+  tomo_frame_status small;
+  std::memset(&small, 0xAB, sizeof small);
+  ASSERT_EQ(tomo_frame_status_init_sized(&small, kStatusFirst), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), frame.size(), &small), TOMO_OK);
+  EXPECT_EQ(small.struct_size, kStatusFirst);
+  EXPECT_EQ(small.frame, 1u);
+  unsigned char bytes[sizeof small];
+  std::memcpy(bytes, &small, sizeof small);
+  for (std::size_t i = kStatusFirst; i < sizeof bytes; ++i) EXPECT_EQ(bytes[i], 0xAB) << i;
 }
 
 TEST(CApi, SizesAreThoseOfTheGeometry) {
@@ -184,9 +232,6 @@ TEST(CApi, CreateChecksItsArguments) {
       {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
       {[](tomo_rtc_options& o) { o.fft_measure = 2; }, "options->fft_measure: got 2, expected 0"},
       {[](tomo_rtc_options& o) { o.fft_wisdom = ""; }, "options->fft_wisdom: got an empty path"},
-      // Never set, or a struct from a newer header than the library.
-      {[](tomo_rtc_options& o) { o.struct_size = 0; }, "options->struct_size: got 0, expected"},
-      {[](tomo_rtc_options& o) { o.struct_size += 8; }, "options->struct_size: got"},
   };
   for (const Case& c : cases) {
     tomo_rtc_options o;

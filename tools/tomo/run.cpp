@@ -196,7 +196,8 @@ int run_run(const RunOptions& o) {
   std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name.c_str(), g.n_unknowns(),
               g.n_slopes());
   for (int f : g.offsets_frames) std::printf(" %d", f);
-  std::printf(" frames\n%s, %d thread(s), %s preconditioner%s, %s warm start, %d iterations/frame\n",
+  std::printf(" frames\n%s, %d thread(s), %s preconditioner%s, %s warm start, "
+              "%d iterations/frame\n",
               o.precision.c_str(), j["threads"].get<int>(), o.preconditioner.c_str(),
               o.fd_in_float && o.precision == "double" ? " (in float)" : "", o.warm.c_str(),
               o.iterations);
