@@ -216,13 +216,17 @@ int run_run(const RunOptions& o) {
 
 void add_run(CLI::App& app, int& exit_code) {
   auto o = std::make_shared<RunOptions>();
-  CLI::App* sub = app.add_subcommand("run", "run the real-time reconstructor on simulated telemetry");
+  CLI::App* sub =
+      app.add_subcommand("run", "run the real-time reconstructor on simulated telemetry");
   o->common.add_to(*sub);
   sub->add_option("--frames", o->frames, "frames to reconstruct")->check(CLI::PositiveNumber);
-  sub->add_option("--telemetry-frames", o->telemetry_frames, "frames simulated (replayed cyclically)")
+  sub->add_option("--telemetry-frames", o->telemetry_frames,
+                  "frames simulated (replayed cyclically)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
-  sub->add_option("--iterations", o->iterations, "PCG iterations per frame")->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--iterations", o->iterations, "PCG iterations per frame")
+      ->check(CLI::PositiveNumber);
   sub->add_option("--warm-start", o->warm, "cold, previous or advected")
       ->check(CLI::IsMember({"cold", "previous", "advected"}));
   sub->add_option("--preconditioner", o->preconditioner, "fd, jacobi or none")
