@@ -13,7 +13,8 @@
 // ends without breakdown, so a NaN or a loss of positive curvature leaves the caller's
 // previous solution intact and is reported in the summary.
 // Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys
-// (two of them fused), the vector work parallel over PcgOptions::threads.
+// (two of them fused), the vector work parallel over PcgOptions::threads, as are the copies
+// and checks at the start and the end of a solve.
 #pragma once
 
 #include <omp.h>
@@ -108,6 +109,41 @@ void update_direction(T beta, const Vec<T>& z, Vec<T>& p, int threads) {
   }
 }
 
+// out = in (an exact copy, parallel: on the ELT grids a vector is megabytes).
+template <class In, class Out>
+void copy(const In& in, Out& out, int threads) {
+  const Index n = in.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    out.segment(i, m) = in.segment(i, m);
+  }
+}
+
+// r = b - q.
+template <class B, class T>
+void residual(const B& b, const Vec<T>& q, Vec<T>& r, int threads) {
+  const Index n = r.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    r.segment(i, m) = b.segment(i, m) - q.segment(i, m);
+  }
+}
+
+// Whether every value is finite.
+template <class T>
+bool all_finite(const Vec<T>& v, int threads) {
+  const Index n = v.size(), nb = blocks(n);
+  bool finite = true;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(&& : finite)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    finite = finite && v.segment(i, m).allFinite();
+  }
+  return finite;
+}
+
 }  // namespace detail
 
 // Called after every iteration with (iterations done, current iterate); the default does
@@ -128,15 +164,15 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   };
   PcgSummary summary;
   const bool tolerance_mode = options.rel_tolerance > 0.0;
-  ws.x = x;
+  detail::copy(x, ws.x, threads);
   // r = b - A x (skipping A when the caller gave it, or when the start is zero)
   if (options.residual_given) {
     // ws.r is the caller's
   } else if ((ws.x.array() == T(0)).all()) {
-    ws.r = b;
+    detail::copy(b, ws.r, threads);
   } else {
     a.apply(ws.x, ws.q);
-    ws.r = b - ws.q;
+    detail::residual(b, ws.q, ws.r, threads);
   }
   double b_norm = 0.0;
   if (tolerance_mode) {
@@ -158,7 +194,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     }
   }
   m_inv.apply(ws.r, ws.z);
-  ws.p = ws.z;
+  detail::copy(ws.z, ws.p, threads);
   double rz = dot(ws.r, ws.z);
   for (int k = 0; k < options.max_iterations; ++k) {
     a.apply(ws.p, ws.q);                   // q = A p
@@ -179,7 +215,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     if (tolerance_mode) {
       if (options.true_residual_period > 0 && (k + 1) % options.true_residual_period == 0) {
         a.apply(ws.x, ws.q);
-        ws.r = b - ws.q;  // r = b - A x, against drift
+        detail::residual(b, ws.q, ws.r, threads);  // r = b - A x, against drift
       }
       summary.rel_residual = std::sqrt(dot(ws.r, ws.r)) / b_norm;
       if (!std::isfinite(summary.rel_residual)) {
@@ -198,11 +234,11 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     rz = rz_next;
     detail::update_direction(beta, ws.z, ws.p, threads);  // p = z + beta p
   }
-  if (!ws.x.allFinite()) {
+  if (!detail::all_finite(ws.x, threads)) {
     summary.status = PcgStatus::kNonFinite;
     return summary;
   }
-  x = ws.x;
+  detail::copy(ws.x, x, threads);
   return summary;
 }
 

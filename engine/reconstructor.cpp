@@ -203,9 +203,12 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   PcgOptions po;
   po.max_iterations = options_.iterations;
   po.threads = m.a.model().threads();
+  // The previous-solution start solves x_ in place: solve_pcg writes its x only when the
+  // solve ends sound, so a failed frame keeps the previous solution, with no copies.
+  const bool in_place = options_.warm_start == WarmStart::kPrevious;
   switch (options_.warm_start) {
     case WarmStart::kNone: x_start_.setZero(); break;
-    case WarmStart::kPrevious: x_start_ = x_; break;
+    case WarmStart::kPrevious: break;
     case WarmStart::kAdvected: {
       // x0 = x + beta (S x - x), beta in [0, 1] minimising the energy 1/2 x'Ax - b'x along
       // the step: never further from the solution in the A-norm than the previous solution.
@@ -225,12 +228,12 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
       break;
     }
   }
-  const PcgSummary sum = m.solve(b_, x_start_, ws_, po);
+  const PcgSummary sum = m.solve(b_, in_place ? x_ : x_start_, ws_, po);
   status.solver = sum.status;
   status.iterations = sum.iterations;
 
   // 4. Keep the solution only when it is sound; project it to the science directions.
-  if (sum.ok()) x_ = x_start_;
+  if (sum.ok() && !in_place) x_ = x_start_;
   for (int k = 0; k < n_science(); ++k) m.science[k].apply(x_, science_[k]);
   ++frames_;
   return status;
