@@ -92,6 +92,10 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_jitter_json COMMAND tomo jitter --frames 50 --work-ms 0.2 --threads 2 --json)
   set_tests_properties(tomo_jitter_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"p999_over_median\"")
+  add_test(NAME tomo_jitter_memory_json COMMAND tomo jitter --frames 50 --work-ms 0.2 --threads 2
+           --memory-mib 1 --json)
+  set_tests_properties(tomo_jitter_memory_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"latency_ms\".*\"median\".*\"memory_mib\": 1.0.*\"p999_over_median\"")
   add_test(NAME tomo_converge_json COMMAND tomo converge small --frames 2 --burn-in 1
            --cold-frames 1 --cold-iterations 3 --warm-max-fd 2 --warm-max 2 --json)
   set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION
