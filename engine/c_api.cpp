@@ -140,14 +140,21 @@ constexpr bool struct_size_ok(std::size_t got, std::size_t first, std::size_t ow
   return got >= first && got <= own;
 }
 
-// The struct sizes this library serves, as text: "N" or "N to M".
-struct SizeRange {
+// What this library serves, as text: the struct sizes ("N" or "N to M") and the interface
+// versions ("version 1" or "versions 1 to V").
+struct Text {
   char text[48];
 };
-SizeRange served(std::size_t first, std::size_t own) noexcept {
-  SizeRange r{};
+Text served(std::size_t first, std::size_t own) noexcept {
+  Text r{};
   if (first == own) std::snprintf(r.text, sizeof r.text, "%zu", own);
   else std::snprintf(r.text, sizeof r.text, "%zu to %zu", first, own);
+  return r;
+}
+Text versions() noexcept {
+  Text r{};
+  if (TOMO_API_VERSION == 1) std::snprintf(r.text, sizeof r.text, "version 1");
+  else std::snprintf(r.text, sizeof r.text, "versions 1 to %d", TOMO_API_VERSION);
   return r;
 }
 
@@ -175,10 +182,10 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   if (in == nullptr) return TOMO_OK;
   if (!struct_size_ok(in->struct_size, kOptionsFirstSize, sizeof(tomo_rtc_options)))
     return fail_create(TOMO_ERR_ARGUMENT,
-                       "%s: options->struct_size: got %zu, expected %s (sizeof(tomo_rtc_options) "
-                       "of interface versions 1 to %d; set by tomo_rtc_default_options)",
+                       "%s: options->struct_size: got %zu, expected %s (a tomo_rtc_options of "
+                       "interface %s; set by tomo_rtc_default_options)",
                        function, in->struct_size,
-                       served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text, TOMO_API_VERSION);
+                       served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text, versions().text);
   if (in->iterations < 1)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->iterations: got %d, expected a PCG iteration count >= 1",
@@ -309,9 +316,9 @@ int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size
   if (!struct_size_ok(struct_size, kOptionsFirstSize, sizeof(tomo_rtc_options)))
     return fail_create(TOMO_ERR_ARGUMENT,
                        "tomo_rtc_default_options_sized: struct_size: got %zu, expected %s "
-                       "(sizeof(tomo_rtc_options) of interface versions 1 to %d)",
+                       "(a tomo_rtc_options of interface %s)",
                        struct_size, served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text,
-                       TOMO_API_VERSION);
+                       versions().text);
   // Field by field (never the whole struct): nothing at or past struct_size is written.
   const tomo::ReconstructorOptions d;
   options->struct_size = struct_size;
@@ -329,9 +336,9 @@ int tomo_frame_status_init_sized(tomo_frame_status* status, size_t struct_size) 
   if (!struct_size_ok(struct_size, kStatusFirstSize, sizeof(tomo_frame_status)))
     return fail_create(TOMO_ERR_ARGUMENT,
                        "tomo_frame_status_init_sized: struct_size: got %zu, expected %s "
-                       "(sizeof(tomo_frame_status) of interface versions 1 to %d)",
+                       "(a tomo_frame_status of interface %s)",
                        struct_size, served(kStatusFirstSize, sizeof(tomo_frame_status)).text,
-                       TOMO_API_VERSION);
+                       versions().text);
   status->struct_size = struct_size;
   status->frame = 0;
   status->solver = 0;
@@ -428,10 +435,10 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
   if (status != nullptr &&
       !struct_size_ok(status->struct_size, kStatusFirstSize, sizeof(tomo_frame_status)))
     return fail(rtc, TOMO_ERR_ARGUMENT,
-                "%s: status->struct_size: got %zu, expected %s (sizeof(tomo_frame_status) of "
-                "interface versions 1 to %d; set by tomo_frame_status_init)",
+                "%s: status->struct_size: got %zu, expected %s (a tomo_frame_status of "
+                "interface %s; set by tomo_frame_status_init)",
                 fn, status->struct_size, served(kStatusFirstSize, sizeof(tomo_frame_status)).text,
-                TOMO_API_VERSION);
+                versions().text);
   std::copy_n(slopes, n_slopes, rtc->slopes.data());
   const tomo::FrameStatus st = rtc->rec.reconstruct(rtc->slopes);  // noexcept, no allocation
   if (status != nullptr) {  // the version-1 fields, all below any struct_size accepted

@@ -13,8 +13,8 @@
 // ends without breakdown, so a NaN or a loss of positive curvature leaves the caller's
 // previous solution intact and is reported in the summary.
 // Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys
-// (two of them fused), the vector work parallel over PcgOptions::threads, as are the copies
-// and checks at the start and the end of a solve.
+// (two of them fused), the vector work parallel over PcgOptions::threads, as are the copies,
+// the first residual and the final finiteness check of a solve.
 #pragma once
 
 #include <omp.h>
@@ -112,6 +112,7 @@ void update_direction(T beta, const Vec<T>& z, Vec<T>& p, int threads) {
 // out = in (an exact copy, parallel: on the ELT grids a vector is megabytes).
 template <class In, class Out>
 void copy(const In& in, Out& out, int threads) {
+  eigen_assert(out.size() == in.size());
   const Index n = in.size(), nb = blocks(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index k = 0; k < nb; ++k) {

@@ -241,11 +241,17 @@ TEST(Pcg, LossOfPositiveCurvatureIsABreakdown) {
   const NormalOperator<double> a(g, 2);
   const Negated neg{&a};
   const Vec<double> b = test::random_vector<double>(a.cols(), 8);
-  Vec<double> x = Vec<double>::Zero(a.cols());
-  PcgWorkspace<double> ws(a.cols());
-  const PcgSummary sum = solve_pcg(neg, IdentityPreconditioner<double>(a.cols()), b, x, ws, {});
-  EXPECT_EQ(sum.status, PcgStatus::kBreakdown);
-  EXPECT_EQ(x, Vec<double>::Zero(a.cols()));
+  // From zero and from a previous solution (the reconstructor solves that in place): the
+  // caller's x is left as it was.
+  for (const Vec<double>& start :
+       {Vec<double>(Vec<double>::Zero(a.cols())), test::random_vector<double>(a.cols(), 9)}) {
+    Vec<double> x = start;
+    PcgWorkspace<double> ws(a.cols());
+    const PcgSummary sum =
+        solve_pcg(neg, IdentityPreconditioner<double>(a.cols()), b, x, ws, {});
+    EXPECT_EQ(sum.status, PcgStatus::kBreakdown);
+    EXPECT_EQ(x, start);
+  }
 }
 
 }  // namespace

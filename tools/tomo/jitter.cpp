@@ -89,8 +89,9 @@ int run_jitter(const JitterOptions& o) {
   double sink = 0;
   Stream stream;
   if (o.memory_mib > 0) {
+    // At least a cache line per thread, so that no two threads write the same line.
     stream.part = std::max<std::size_t>(
-        1, std::size_t(o.memory_mib * 1024 * 1024 / sizeof(double)) / std::size_t(o.threads));
+        8, std::size_t(o.memory_mib * 1024 * 1024 / sizeof(double)) / std::size_t(o.threads));
     stream.values.assign(stream.part * std::size_t(o.threads), 1.0);
     stream.next.assign(std::size_t(o.threads), 0);
   }
@@ -145,7 +146,7 @@ void add_jitter(CLI::App& app, int& exit_code) {
   sub->add_option("--memory-mib", o->memory_mib,
                   "stream through a buffer of this many MiB instead of working on registers "
                   "(0: registers)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 65536.0));
   sub->add_flag("--json", o->json, "print a machine-readable summary on standard output");
   sub->callback([o, &exit_code] { exit_code = run_jitter(*o); });
 }
