@@ -144,7 +144,6 @@ class FourierPreconditionerInFloat {
   using Scalar = double;
   explicit FourierPreconditionerInFloat(const SystemGeometry& g, FourierOptions options = {})
       : inner_(g, std::move(options)) {}
-  void update(const SystemGeometry& g) { inner_.update(g); }
   [[nodiscard]] Index rows() const { return inner_.rows(); }
   [[nodiscard]] Index cols() const { return inner_.cols(); }
   [[nodiscard]] std::size_t memory_bytes() const { return inner_.memory_bytes(); }
