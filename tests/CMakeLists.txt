@@ -101,3 +101,15 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fd\".*\"advected\".*\"error_nm\".*\"iterations_to_1pct\".*\"cold\".*\"error_nm\".*\"iterations_to_1pct\".*\"previous\".*\"error_nm\".*\"iterations_to_1pct\".*\"jacobi\".*\"none\"")
 endif()
+
+# The end-to-end MOAO simulation (tools/moao) and tomo moao.
+if(TOMO_BUILD_TOOLS)
+  tomo_add_test(tools/moao tomo_moao tomo_sim)
+  add_test(NAME tomo_moao_json COMMAND tomo moao small --frames 10 --burn-in 5 --radii 0,10
+           --threads 2 --json)
+  set_tests_properties(tomo_moao_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"field\".*\"k_sr\".*\"radius_arcsec\".*\"strehl_multi\".*\"strehl_single\".*\"mean\".*\"k_sr\".*\"strehl_multi\".*\"strehl_single\".*\"time_offsets_frames\"")
+  add_test(NAME tomo_moao_needs_a_past_offset COMMAND tomo moao small --set time_offsets.dt_s=[])
+  set_tests_properties(tomo_moao_needs_a_past_offset PROPERTIES PASS_REGULAR_EXPRESSION
+    "time_offsets.dt_s.*at least one past time offset")
+endif()

@@ -1,0 +1,187 @@
+// The end-to-end MOAO simulation: the Strehl ratio and the DM-surface residual against exact
+// values, and the simulation against physical limits (a longer loop delay and a wrong wind
+// model lower the Strehl; the truth and the single time-step reconstructor do not depend on
+// the multi one's model).
+#include "tools/moao/moao.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/support/test_geometry.hpp"
+
+namespace tomo::moao {
+namespace {
+
+TEST(Strehl, IsOneForAFlatOrPistonResidual) {
+  EXPECT_EQ(strehl(Eigen::VectorXd::Zero(50), 1.65e-6), 1.0);
+  EXPECT_NEAR(strehl(Eigen::VectorXd::Constant(50, 3.1e-7), 1.65e-6), 1.0, 1e-12);
+}
+
+TEST(Strehl, IsTheSquaredCosineOfATwoLevelResidual) {
+  // Half the pupil at +a, half at -a: <exp(i k r)> = cos(k a).
+  const double lambda = 1.65e-6, a = 0.11e-6;
+  Eigen::VectorXd r(40);
+  for (Index i = 0; i < r.size(); ++i) r[i] = (i % 2 == 0 ? a : -a) + 2e-7;
+  const double c = std::cos(2 * kPi * a / lambda);
+  EXPECT_NEAR(strehl(r, lambda), c * c, 1e-12);
+  EXPECT_NEAR(rms_nm(r), a * 1e9, 1e-6);
+}
+
+TEST(Strehl, FollowsMarechalForSmallResiduals) {
+  // A smooth residual of 0.1 rad rms: S = exp(-sigma^2) to O(sigma^4).
+  const double lambda = 1e-6;
+  Eigen::VectorXd r(1000);
+  for (Index i = 0; i < r.size(); ++i) r[i] = std::sin(0.37 * double(i)) * 1e-6 / (2 * kPi) * 0.1 * std::sqrt(2.0);
+  const double sigma = rms_nm(r) * 1e-9 * 2 * kPi / lambda;
+  EXPECT_NEAR(sigma, 0.1, 2e-3);
+  EXPECT_NEAR(strehl(r, lambda), std::exp(-sigma * sigma), 1e-4);
+}
+
+Grid square_nodes(int n, double dx) {
+  Grid g;
+  g.nx = g.ny = n;
+  g.dx = dx;
+  g.x0 = g.y0 = -0.5 * (n - 1) * dx;
+  return g;
+}
+
+// Samples f on every point of `grid`, row-major.
+template <class F>
+Eigen::VectorXd sample(const Grid& grid, F f) {
+  Eigen::VectorXd v(grid.size());
+  for (int j = 0; j < grid.ny; ++j)
+    for (int i = 0; i < grid.nx; ++i) v[Index(j) * grid.nx + i] = f(grid.x(i), grid.y(j));
+  return v;
+}
+
+TEST(FinePupil, InterpolatesBilinearSurfacesExactly) {
+  const Telescope tel{4.0, 0.8};
+  const Grid nodes = square_nodes(9, 0.5);
+  auto f = [](double x, double y) { return 1e-7 * (1 + 3 * x - 2 * y + 0.7 * x * y); };
+  for (int sampling : {1, 2, 3, 5}) {
+    const FinePupil pupil(tel, nodes, sampling);
+    EXPECT_EQ(pupil.grid().nx, 8 * sampling + 1);
+    EXPECT_DOUBLE_EQ(pupil.grid().dx, 0.5 / sampling);
+    Eigen::VectorXd r;
+    pupil.residual(sample(pupil.grid(), f), sample(nodes, f), r);
+    ASSERT_EQ(r.size(), pupil.n_points());
+    EXPECT_LT(r.cwiseAbs().maxCoeff(), 1e-20) << "sampling " << sampling;
+  }
+}
+
+TEST(FinePupil, KeepsTheAnnulusOnly) {
+  const Telescope tel{4.0, 1.0};
+  const Grid nodes = square_nodes(9, 0.5);
+  const FinePupil pupil(tel, nodes, 4);
+  Index inside = 0;
+  for (int j = 0; j < pupil.grid().ny; ++j)
+    for (int i = 0; i < pupil.grid().nx; ++i) {
+      const double r = std::hypot(pupil.grid().x(i), pupil.grid().y(j));
+      inside += (r <= 2.0 && r >= 0.5) ? 1 : 0;
+    }
+  EXPECT_EQ(pupil.n_points(), inside);
+}
+
+TEST(FinePupil, SeesTheFittingErrorBetweenActuators) {
+  // A curved surface: exact at the nodes, not between them.
+  const Telescope tel{4.0, 0.0};
+  const Grid nodes = square_nodes(9, 0.5);
+  auto f = [](double x, double y) { return 1e-7 * (x * x + y * y); };
+  Eigen::VectorXd r1, r2;
+  const FinePupil at_nodes(tel, nodes, 1), fine(tel, nodes, 2);
+  at_nodes.residual(sample(at_nodes.grid(), f), sample(nodes, f), r1);
+  fine.residual(sample(fine.grid(), f), sample(nodes, f), r2);
+  EXPECT_LT(r1.cwiseAbs().maxCoeff(), 1e-20);
+  // Midway between two nodes on a row, bilinear overestimates x^2 by (dx/2)^2 = 0.0625.
+  EXPECT_NEAR(r2.cwiseAbs().maxCoeff(), 1e-7 * 2 * 0.0625, 1e-12);
+  EXPECT_GT(rms_nm(r2), 1.0);
+}
+
+TEST(WindError, IsAlongAndAcrossEachLayersWind) {
+  std::vector<Layer> l(2);
+  l[0].wind_x_ms = 3;
+  l[0].wind_y_ms = 4;
+  const auto along = wind_with_error(l, 5, 0), across = wind_with_error(l, 0, 5);
+  EXPECT_NEAR(along[0].wind_x_ms, 6, 1e-12);
+  EXPECT_NEAR(along[0].wind_y_ms, 8, 1e-12);
+  EXPECT_NEAR(across[0].wind_x_ms, -1, 1e-12);
+  EXPECT_NEAR(across[0].wind_y_ms, 7, 1e-12);
+  // No wind: +x is its direction.
+  EXPECT_NEAR(along[1].wind_x_ms, 5, 1e-12);
+  EXPECT_NEAR(across[1].wind_y_ms, 5, 1e-12);
+}
+
+// The test geometry with a few science directions inside the guide-star field.
+SystemGeometry field_geometry() {
+  SystemGeometry g = test::small_geometry();
+  g.science = {{}, {10 * kArcsec, 0}, {0, -15 * kArcsec}};
+  complete_geometry(g);
+  return g;
+}
+
+Options quick() {
+  Options o;
+  o.frames = 30;
+  o.burn_in = 20;
+  o.threads = 2;
+  o.noise = false;
+  return o;
+}
+
+double mean_strehl(const Result& r, bool multi) {
+  double s = 0;
+  for (const DirectionResult& d : r.directions) s += multi ? d.strehl_multi : d.strehl_single;
+  return s / double(r.directions.size());
+}
+
+TEST(Simulate, ALongerLoopDelayLowersTheStrehl) {
+  const SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.lag_frames = 0;
+  const Result now = simulate(g, o);
+  o.lag_frames = 4;
+  const Result late = simulate(g, o);
+  ASSERT_EQ(now.directions.size(), 3u);
+  for (const DirectionResult& d : now.directions) {
+    EXPECT_GT(d.strehl_single, 0.0);
+    EXPECT_LE(d.strehl_single, 1.0);
+  }
+  EXPECT_GT(mean_strehl(now, false), mean_strehl(late, false) + 0.02);
+  EXPECT_GT(mean_strehl(now, true), mean_strehl(late, true) + 0.02);
+}
+
+TEST(Simulate, AWrongWindModelLowersTheMultiStrehlOnly) {
+  // Without a loop delay, and near convergence: a model wind faster than the truth partly
+  // predicts the turbulence, which makes up for a loop delay (the DM meets the turbulence of
+  // a later frame) and for the lag of a warm-started solver that is not converged (its
+  // estimate trails the turbulence), so that there the best model wind is not the true one.
+  // The paper's tolerance to wind errors is asymmetric in the same sense.
+  const SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.frames = 100;
+  o.iterations = 20;
+  o.lag_frames = 0;
+  const Result right = simulate(g, o);
+  for (double e : {-15.0, 15.0}) {
+    o.wind_error_parallel_ms = e;
+    const Result wrong = simulate(g, o);
+    EXPECT_LT(mean_strehl(wrong, true), mean_strehl(right, true) - 0.005)
+        << e << " m/s: " << mean_strehl(wrong, true) << " against " << mean_strehl(right, true);
+    for (std::size_t d = 0; d < right.directions.size(); ++d)
+      EXPECT_EQ(right.directions[d].strehl_single, wrong.directions[d].strehl_single);
+  }
+  EXPECT_EQ(right.multi_offsets_frames, (std::vector<int>{0, 3}));
+}
+
+TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
+  SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.frames = 0;
+  EXPECT_THROW(simulate(g, o), std::invalid_argument);
+  g.offsets_frames = {0};
+  EXPECT_THROW(simulate(g, quick()), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tomo::moao

@@ -1,0 +1,168 @@
+#include "tools/moao/moao.hpp"
+
+#include <omp.h>
+
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <stdexcept>
+#include <string>
+
+#include "engine/reconstructor.hpp"
+#include "sim/atmosphere.hpp"
+#include "sim/telemetry.hpp"
+
+namespace tomo::moao {
+
+FinePupil::FinePupil(const Telescope& telescope, const Grid& nodes, int sampling)
+    : nodes_(nodes) {
+  if (sampling < 1 || nodes.nx < 2 || nodes.ny < 2)
+    throw std::invalid_argument("moao: fine sampling must be >= 1 on a grid of 2 x 2 nodes or more");
+  fine_.dx = nodes.dx / sampling;
+  fine_.x0 = nodes.x0;
+  fine_.y0 = nodes.y0;
+  fine_.nx = (nodes.nx - 1) * sampling + 1;
+  fine_.ny = (nodes.ny - 1) * sampling + 1;
+  const double r_out = 0.5 * telescope.diameter_m, r_in = 0.5 * telescope.obstruction_m;
+  for (int j = 0; j < fine_.ny; ++j)
+    for (int i = 0; i < fine_.nx; ++i) {
+      const double r = std::hypot(fine_.x(i), fine_.y(j));
+      if (r > r_out || r < r_in) continue;
+      // The cell of fine point (i, j): nodes (ci, cj) to (ci + 1, cj + 1); the last row and
+      // column of points sit on the far edge of the last cell (weight 1).
+      const int ci = std::min(i / sampling, nodes.nx - 2), cj = std::min(j / sampling, nodes.ny - 2);
+      points_.push_back({Index(j) * fine_.nx + i, Index(cj) * nodes.nx + ci,
+                         double(i - ci * sampling) / sampling, double(j - cj * sampling) / sampling});
+    }
+  if (points_.empty()) throw std::invalid_argument("moao: no fine point inside the pupil");
+}
+
+template <class V>
+void FinePupil::residual(const Eigen::VectorXd& truth, const V& dm, Eigen::VectorXd& out) const {
+  if (truth.size() != fine_.size() || dm.size() != nodes_.size())
+    throw std::invalid_argument("moao: wrong truth or DM vector size");
+  out.resize(n_points());
+  const Index nx = nodes_.nx;
+  for (Index p = 0; p < n_points(); ++p) {
+    const Point& q = points_[std::size_t(p)];
+    const double a = double(dm[q.node]), b = double(dm[q.node + 1]);
+    const double c = double(dm[q.node + nx]), d = double(dm[q.node + nx + 1]);
+    const double shape = (1 - q.wy) * ((1 - q.wx) * a + q.wx * b) + q.wy * ((1 - q.wx) * c + q.wx * d);
+    out[p] = truth[q.fine] - shape;
+  }
+}
+template void FinePupil::residual(const Eigen::VectorXd&, const Vec<float>&, Eigen::VectorXd&) const;
+template void FinePupil::residual(const Eigen::VectorXd&, const Vec<double>&, Eigen::VectorXd&) const;
+
+double strehl(const Eigen::VectorXd& residual_m, double wavelength_m) {
+  const double k = 2 * kPi / wavelength_m;
+  double re = 0, im = 0;
+  for (Index i = 0; i < residual_m.size(); ++i) {
+    re += std::cos(k * residual_m[i]);
+    im += std::sin(k * residual_m[i]);
+  }
+  const double n = double(residual_m.size());
+  return (re * re + im * im) / (n * n);
+}
+
+double rms_nm(const Eigen::VectorXd& residual_m) {
+  const double mean = residual_m.mean();
+  return std::sqrt((residual_m.array() - mean).square().mean()) * 1e9;
+}
+
+std::vector<Layer> wind_with_error(std::vector<Layer> layers, double parallel,
+                                   double perpendicular) {
+  for (Layer& l : layers) {
+    const double speed = std::hypot(l.wind_x_ms, l.wind_y_ms);
+    const double ux = speed > 0 ? l.wind_x_ms / speed : 1.0, uy = speed > 0 ? l.wind_y_ms / speed : 0.0;
+    l.wind_x_ms += parallel * ux - perpendicular * uy;
+    l.wind_y_ms += parallel * uy + perpendicular * ux;
+  }
+  return layers;
+}
+
+namespace {
+
+void check(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument("moao: " + what);
+}
+
+template <class T>
+Result run(const SystemGeometry& g, const Options& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  SystemGeometry single = g;
+  single.offsets_frames = {0};
+  complete_geometry(single);
+  SystemGeometry multi = g;
+  multi.layers = wind_with_error(g.layers, o.wind_error_parallel_ms, o.wind_error_perpendicular_ms);
+  complete_geometry(multi);
+
+  ReconstructorOptions ro;
+  ro.iterations = o.iterations;
+  ro.threads = o.threads;
+  Reconstructor<T> rec_single(single, ro), rec_multi(multi, ro);
+
+  const int n_frames = o.burn_in + o.frames;
+  sim::ScreenOptions so;
+  so.duration_s = (n_frames + o.lag_frames) / g.frame_rate_hz;
+  const sim::FrozenFlowAtmosphere atm(g, o.seed, so);
+  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
+  const FinePupil pupil(g.telescope, rec_single.science_nodes(), o.fine_sampling);
+
+  const int n_dir = int(g.science.size());
+  struct Sums {
+    double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0;
+  };
+  std::vector<Sums> sums(static_cast<std::size_t>(n_dir));
+  Eigen::VectorXd slopes(g.n_slopes());
+  Vec<T> frame(g.n_slopes());
+  const int threads = o.threads > 0 ? o.threads : omp_get_max_threads();
+  for (int k = 0; k < n_frames; ++k) {
+    wfs.frame(wfs.frame_time(k), slopes);
+    frame = slopes.cast<T>();
+    rec_single.reconstruct(frame);
+    rec_multi.reconstruct(frame);
+    if (k < o.burn_in) continue;
+    const double t = wfs.frame_time(k + o.lag_frames);
+#pragma omp parallel num_threads(threads)
+    {
+      Eigen::VectorXd truth(pupil.grid().size()), r;
+#pragma omp for schedule(dynamic)
+      for (int d = 0; d < n_dir; ++d) {
+        wfs.science_phase(g.science[std::size_t(d)], t, pupil.grid(), truth);
+        Sums& s = sums[std::size_t(d)];
+        pupil.residual(truth, rec_single.science(d), r);
+        s.s_single += strehl(r, o.wavelength_m);
+        s.v_single += std::pow(rms_nm(r), 2);
+        pupil.residual(truth, rec_multi.science(d), r);
+        s.s_multi += strehl(r, o.wavelength_m);
+        s.v_multi += std::pow(rms_nm(r), 2);
+      }
+    }
+  }
+  Result result;
+  result.multi_offsets_frames = g.offsets_frames;
+  for (int d = 0; d < n_dir; ++d) {
+    const Sums& s = sums[std::size_t(d)];
+    result.directions.push_back({g.science[std::size_t(d)], s.s_single / o.frames,
+                                 s.s_multi / o.frames, std::sqrt(s.v_single / o.frames),
+                                 std::sqrt(s.v_multi / o.frames)});
+  }
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace
+
+Result simulate(const SystemGeometry& g, const Options& o) {
+  check(g.n_offsets() >= 2, "the multi time-step reconstructor needs at least one past time offset");
+  check(o.frames >= 1 && o.burn_in >= 0 && o.lag_frames >= 0, "frames >= 1, burn-in >= 0, lag >= 0");
+  check(o.wavelength_m > 0 && std::isfinite(o.wavelength_m), "a wavelength > 0");
+  check(o.iterations >= 1 && o.fine_sampling >= 1 && o.sim_oversampling >= 1,
+        "iterations, fine sampling and WFS oversampling >= 1");
+  check(std::isfinite(o.wind_error_parallel_ms) && std::isfinite(o.wind_error_perpendicular_ms),
+        "finite wind errors");
+  return o.single_precision ? run<float>(g, o) : run<double>(g, o);
+}
+
+}  // namespace tomo::moao

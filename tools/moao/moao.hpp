@@ -1,0 +1,100 @@
+// End-to-end MOAO simulation: the Strehl ratio over the field of a single and of a multi
+// time-step reconstructor run side by side on the same frozen-flow telemetry (the paper's
+// Section 4), in the open loop of an MOAO system.
+//
+// Per frame k: the SH-WFS slopes of the true atmosphere at t_k (sim/telemetry.hpp, with
+// noise) go to both real-time reconstructors (engine/reconstructor.hpp: warm-started FDPCG,
+// a fixed iteration count); each science direction's output (the aperture-plane OPD on the
+// pupil nodes) is the shape of that direction's DM, applied `lag_frames` frames later
+// (the paper's 2-frame loop delay). The residual is evaluated against the true OPD at
+// t_{k + lag} on a grid `fine_sampling` times finer than the DM's actuators (the nodes),
+// the DM surface between actuators being the bilinear interpolation of the actuator values,
+// so that the residual holds the DM's fitting error as well as the tomographic, temporal
+// and noise errors.
+//
+// Strehl ratio: for each frame the exact on-axis intensity of the sampled pupil,
+// S_k = |<exp(i 2 pi r / lambda)>|^2 (mean over the pupil points, r the residual OPD), and
+// the long-exposure Strehl is the mean of S_k over the evaluated frames (the long-exposure
+// PSF's peak, the image centred on the mean tilt of zero). k_SR = S_multi / S_single.
+//
+// The multi time-step reconstructor's model may be given wrong winds (the same error on all
+// layers, along and across each layer's wind), to study the tolerance to wind-estimation
+// errors; the truth keeps the configured winds.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "engine/geometry.hpp"
+
+namespace tomo::moao {
+
+// The pupil on a grid `sampling` times finer than `nodes`, and the bilinear interpolation of
+// node values (the DM's actuators) onto it.
+class FinePupil {
+ public:
+  FinePupil(const Telescope& telescope, const Grid& nodes, int sampling);
+
+  [[nodiscard]] const Grid& grid() const { return fine_; }  // the whole fine rectangle
+  [[nodiscard]] Index n_points() const { return Index(points_.size()); }  // inside the pupil
+  // The residual OPD (metres) at the pupil points: truth (on grid()) minus the bilinear
+  // interpolation of `dm` (on the nodes). residual.size() == n_points().
+  template <class V>
+  void residual(const Eigen::VectorXd& truth, const V& dm, Eigen::VectorXd& residual) const;
+
+ private:
+  struct Point {
+    Index fine;   // index in grid()
+    Index node;   // lower-left node of its cell
+    double wx, wy;  // bilinear weights of the next node in x and in y
+  };
+  Grid nodes_, fine_;
+  std::vector<Point> points_;
+};
+
+// |<exp(i 2 pi r / lambda)>|^2 over the entries of r (OPD, metres): the on-axis intensity of a
+// uniformly sampled pupil with residual r, relative to a perfect one.
+double strehl(const Eigen::VectorXd& residual_m, double wavelength_m);
+// Piston-removed rms of r, nm.
+double rms_nm(const Eigen::VectorXd& residual_m);
+
+struct Options {
+  int frames = 400;          // evaluated frames (after the burn-in)
+  int burn_in = 400;         // frames reconstructed before the evaluation starts (the
+                             // warm-started solver needs a few hundred to reach its steady state)
+  int lag_frames = 2;        // the DM shape from frame k meets the turbulence of frame k + lag
+  double wavelength_m = 1.65e-6;
+  int fine_sampling = 2;     // residual points per actuator pitch
+  int iterations = 4;        // PCG iterations per frame, both reconstructors
+  bool single_precision = true;
+  int threads = 0;           // 0: OpenMP's default
+  double wind_error_parallel_ms = 0.0;       // multi model: wind speed error along the wind
+  double wind_error_perpendicular_ms = 0.0;  // ... and across it (90 deg counter-clockwise)
+  std::uint64_t seed = 1;
+  int sim_oversampling = 2;  // WFS phase samples per subaperture side
+  bool noise = true;
+};
+
+struct DirectionResult {
+  Direction direction;
+  double strehl_single = 0.0, strehl_multi = 0.0;
+  double residual_nm_single = 0.0, residual_nm_multi = 0.0;  // rms over the frames
+};
+
+struct Result {
+  std::vector<DirectionResult> directions;  // in the order of g.science
+  std::vector<int> multi_offsets_frames;
+  double seconds = 0.0;
+};
+
+// Runs the simulation on `g` (completed; its science directions are the evaluated ones and its
+// time offsets the multi time-step reconstructor's; the single one uses offset 0 only).
+// Throws std::invalid_argument when g has no past offset or an option is out of range.
+Result simulate(const SystemGeometry& g, const Options& options);
+
+// The model winds of the multi time-step reconstructor: each layer's wind plus `parallel` m/s
+// along it and `perpendicular` m/s across it (a layer without wind takes +x as its direction).
+std::vector<Layer> wind_with_error(std::vector<Layer> layers, double parallel,
+                                   double perpendicular);
+
+}  // namespace tomo::moao

@@ -1,0 +1,176 @@
+// tomo moao: end-to-end MOAO simulation, the Strehl ratio over the field of the single and the
+// multi time-step reconstructors on the same frozen-flow telemetry, and their ratio k_SR
+// (tools/moao/moao.hpp; the paper's Section 4).
+//
+// The field: one direction on axis and, for each radius > 0 of --radii, --azimuths directions
+// evenly spaced in angle from --angle0-deg (the paper averages its profiles over six radial
+// directions). These replace the configuration's science directions. The multi time-step
+// reconstructor uses the configuration's time offsets (change them with
+// --set time_offsets.dt_s=[...]); the single one offset 0 only.
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include "tools/moao/moao.hpp"
+#include "tools/tomo/command.hpp"
+
+namespace tomo::cli {
+namespace {
+
+struct MoaoCliOptions {
+  CommonOptions common;
+  moao::Options sim;
+  double wavelength_um = 1.65;
+  std::string precision = "float";
+  std::vector<double> radii_arcsec = {0, 50, 100, 150, 200, 250, 300};
+  int azimuths = 6;
+  double angle0_deg = 0.0;
+};
+
+std::vector<Direction> field(const MoaoCliOptions& o) {
+  std::vector<Direction> d;
+  for (double r : o.radii_arcsec) {
+    if (r == 0) {
+      d.push_back({});
+      continue;
+    }
+    for (int k = 0; k < o.azimuths; ++k) {
+      const double a = (o.angle0_deg + 360.0 * k / o.azimuths) * kDeg;
+      d.push_back({r * kArcsec * std::cos(a), r * kArcsec * std::sin(a)});
+    }
+  }
+  return d;
+}
+
+int run_moao(MoaoCliOptions o) {
+  SystemGeometry g = o.common.load();
+  if (g.n_offsets() < 2)
+    throw ConfigError("time_offsets.dt_s", "no past time offset",
+                      "at least one past time offset for the multi time-step reconstructor");
+  g.science = field(o);
+  complete_geometry(g);
+  o.sim.wavelength_m = o.wavelength_um * 1e-6;
+  o.sim.single_precision = o.precision == "float";
+  const moao::Result r = moao::simulate(g, o.sim);
+
+  nlohmann::json j;
+  j["config"] = g.name;
+  j["frames"] = o.sim.frames;
+  j["burn_in"] = o.sim.burn_in;
+  j["lag_frames"] = o.sim.lag_frames;
+  j["wavelength_m"] = o.sim.wavelength_m;
+  j["fine_sampling"] = o.sim.fine_sampling;
+  j["iterations_per_frame"] = o.sim.iterations;
+  j["precision"] = o.precision;
+  j["noise"] = o.sim.noise;
+  j["seed"] = o.sim.seed;
+  j["time_offsets_frames"] = r.multi_offsets_frames;
+  std::vector<double> dt;
+  for (int f : r.multi_offsets_frames) dt.push_back(f / g.frame_rate_hz);
+  j["time_offsets_s"] = dt;
+  j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
+                        {"perpendicular", o.sim.wind_error_perpendicular_ms}};
+  // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
+  std::map<long long, std::vector<const moao::DirectionResult*>> by_radius;
+  nlohmann::json dirs = nlohmann::json::array();
+  double s1 = 0, sm = 0;
+  for (const moao::DirectionResult& d : r.directions) {
+    const double x = d.direction.x_rad / kArcsec, y = d.direction.y_rad / kArcsec;
+    by_radius[std::llround(std::hypot(x, y) * 1e9)].push_back(&d);
+    dirs.push_back({{"x_arcsec", x}, {"y_arcsec", y}, {"strehl_single", d.strehl_single},
+                    {"strehl_multi", d.strehl_multi}, {"residual_nm_single", d.residual_nm_single},
+                    {"residual_nm_multi", d.residual_nm_multi}});
+    s1 += d.strehl_single;
+    sm += d.strehl_multi;
+  }
+  nlohmann::json profile = nlohmann::json::array();
+  for (const auto& [key, list] : by_radius) {
+    double a = 0, b = 0, va = 0, vb = 0;
+    for (const moao::DirectionResult* d : list) {
+      a += d->strehl_single;
+      b += d->strehl_multi;
+      va += d->residual_nm_single * d->residual_nm_single;
+      vb += d->residual_nm_multi * d->residual_nm_multi;
+    }
+    const double n = double(list.size());
+    profile.push_back({{"radius_arcsec", double(key) / 1e9},
+                       {"directions", list.size()},
+                       {"strehl_single", a / n},
+                       {"strehl_multi", b / n},
+                       {"k_sr", a > 0 ? nlohmann::json(b / a) : nlohmann::json()},
+                       {"residual_nm_single", std::sqrt(va / n)},
+                       {"residual_nm_multi", std::sqrt(vb / n)}});
+  }
+  const double n = double(r.directions.size());
+  j["field"] = profile;
+  j["mean"] = {{"strehl_single", s1 / n},
+               {"strehl_multi", sm / n},
+               {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()}};
+  j["directions"] = dirs;
+  j["seconds"] = r.seconds;
+  if (o.common.json) {
+    print_json(j);
+    return 0;
+  }
+  std::printf("%s: MOAO over %d frames (after %d), lag %d frames, Strehl at %.3g um; "
+              "multi time-step offsets",
+              g.name.c_str(), o.sim.frames, o.sim.burn_in, o.sim.lag_frames, o.wavelength_um);
+  for (int f : r.multi_offsets_frames) std::printf(" %d", f);
+  std::printf(" frames\n%10s %14s %14s %8s\n", "radius [\"]", "Strehl single", "Strehl multi",
+              "k_SR");
+  for (const auto& p : profile)
+    std::printf("%10.1f %14.4f %14.4f %8.3f\n", p["radius_arcsec"].get<double>(),
+                p["strehl_single"].get<double>(), p["strehl_multi"].get<double>(),
+                p["k_sr"].is_null() ? 0.0 : p["k_sr"].get<double>());
+  std::printf("%10s %14.4f %14.4f %8.3f   (%.0f s)\n", "field", s1 / n, sm / n,
+              s1 > 0 ? sm / s1 : 0.0, r.seconds);
+  return 0;
+}
+
+void add_moao(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<MoaoCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "moao", "end-to-end MOAO simulation: Strehl over the field, single vs multi time-step");
+  o->common.add_to(*sub);
+  moao::Options& s = o->sim;
+  sub->add_option("--frames", s.frames, "frames evaluated (after the burn-in)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--burn-in", s.burn_in, "frames reconstructed before the evaluation")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--lag-frames", s.lag_frames,
+                  "frames between the slopes and the DM shape they give meeting the turbulence")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--wavelength-um", o->wavelength_um, "Strehl wavelength, micrometres")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--radii", o->radii_arcsec, "field radii, arcsec (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::Range(0.0, 3600.0));
+  sub->add_option("--azimuths", o->azimuths, "directions per radius > 0")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--angle0-deg", o->angle0_deg, "position angle of the first azimuth, deg")
+      ->check(CLI::Range(-360.0, 360.0));
+  sub->add_option("--fine-sampling", s.fine_sampling,
+                  "residual points per actuator pitch (the DM's fitting error)")
+      ->check(CLI::Range(1, 16));
+  sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--precision", o->precision, "float or double")
+      ->check(CLI::IsMember({"float", "double"}));
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--wind-error-parallel", s.wind_error_parallel_ms,
+                  "m/s added to every layer's wind speed in the multi time-step model")
+      ->check(CLI::Range(-100.0, 100.0));
+  sub->add_option("--wind-error-perpendicular", s.wind_error_perpendicular_ms,
+                  "m/s added across every layer's wind (90 deg counter-clockwise) in that model")
+      ->check(CLI::Range(-100.0, 100.0));
+  sub->add_option("--seed", s.seed, "atmosphere and noise seed");
+  sub->add_option("--sim-oversampling", s.sim_oversampling, "WFS phase samples per subaperture side")
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
+  sub->callback([o, &exit_code] { exit_code = run_moao(*o); });
+}
+const bool registered = register_subcommand(&add_moao);
+
+}  // namespace
+}  // namespace tomo::cli
