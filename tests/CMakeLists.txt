@@ -113,3 +113,15 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_moao_needs_a_past_offset PROPERTIES PASS_REGULAR_EXPRESSION
     "time_offsets.dt_s.*at least one past time offset")
 endif()
+
+# Wind estimation (tools/wind) and tomo wind.
+if(TOMO_BUILD_TOOLS)
+  tomo_add_test(tools/wind tomo_wind tomo_sim)
+  add_test(NAME tomo_wind_json COMMAND tomo wind small --frames 40 --burn-in 5 --delays-ms 10,20
+           --threads 2 --json)
+  set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\"")
+  add_test(NAME tomo_wind_bad_delay COMMAND tomo wind small --frames 40 --delays-ms 1)
+  set_tests_properties(tomo_wind_bad_delay PROPERTIES PASS_REGULAR_EXPRESSION
+    "--delays-ms.*expected delays of 1 to --frames - 1 whole frames")
+endif()

@@ -5,6 +5,10 @@ find_package(nlohmann_json REQUIRED)
 add_library(tomo_moao moao/moao.cpp)
 target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
 
+# tomo_wind: wind estimation from the temporal correlation of the reconstructed layers.
+add_library(tomo_wind wind/wind.cpp)
+target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim PkgConfig::FFTW3 tomo_warnings)
+
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).
 file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
 add_executable(tomo ${TOMO_SUBCOMMANDS})
@@ -15,4 +19,4 @@ target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_alloc_counter CLI11
 add_executable(rtc_example c_example/rtc_example.c)
 set_target_properties(rtc_example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(rtc_example PRIVATE tomo_c m tomo_warnings)
-target_link_libraries(tomo PRIVATE tomo_analytic tomo_moao)
+target_link_libraries(tomo PRIVATE tomo_analytic tomo_moao tomo_wind)

@@ -1,0 +1,131 @@
+// Wind estimation: the correlation-peak velocity of patterns moving at known velocities, and
+// the winds estimated end to end from reconstructed layers against the simulated ones.
+#include "tools/wind/wind.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "engine/config.hpp"
+#include "sim/phase_screen.hpp"
+
+namespace tomo::wind {
+namespace {
+
+// Frames of an n x n window with nodes `dx` apart over a von Karman screen moving at
+// (vx, vy): frame k sees opd(x - v t_k). With `integer_nodes`, samples fall on screen nodes.
+void feed(PatternVelocity& est, int n, double dx, double rate, double vx, double vy, int frames,
+          std::uint64_t seed = 3) {
+  const sim::PhaseScreen screen = sim::make_von_karman_screen(256, 0.25, 0.15, 30.0, 1.0, seed);
+  std::vector<double> w(std::size_t(n) * n);
+  for (int k = 0; k < frames; ++k) {
+    const double t = k / rate;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        w[std::size_t(j) * n + i] = screen.sample(10.0 + i * dx - vx * t, 12.0 + j * dx - vy * t);
+    est.add(w.data());
+  }
+}
+
+TEST(PatternVelocity, FindsTheVelocityOfAMovingScreen) {
+  for (auto [vx, vy] : {std::pair{7.3, -4.1}, std::pair{-12.0, 20.5}, std::pair{0.4, 3.0}}) {
+    PatternVelocity est(32, 0.5, 100.0, {5, 10, 20, 40});
+    feed(est, 32, 0.5, 100.0, vx, vy, 200);
+    const auto e = est.estimate();
+    // Within 2% of the speed (the bilinear sampling of the screen smooths it by an amount
+    // that depends on the sub-node position) plus 0.1 m/s (a tenth of a node over the 40
+    // frames of the longest delay: the parabola's own bias).
+    const double tol = 0.02 * std::hypot(vx, vy) + 0.1;
+    EXPECT_NEAR(e.vx_ms, vx, tol) << vx << ", " << vy;
+    EXPECT_NEAR(e.vy_ms, vy, tol) << vx << ", " << vy;
+    ASSERT_EQ(e.delays_frames, (std::vector<int>{5, 10, 20, 40}));
+    // A frozen pattern keeps its correlation; the fit uses the delays that moved 2 nodes
+    // (1 m) but less than the search region's half-width (16 nodes, 8 m).
+    for (std::size_t k = 0; k < e.used.size(); ++k) {
+      const double tau = e.delays_frames[k] / 100.0;
+      const bool inside = std::abs(vx * tau) < 7.75 && std::abs(vy * tau) < 7.75;
+      EXPECT_EQ(e.used[k], inside && std::hypot(vx, vy) * tau >= 1.0) << k;
+      if (inside) {
+        EXPECT_GT(e.peak_correlation[k], 0.8);
+      }
+    }
+  }
+}
+
+TEST(PatternVelocity, IsZeroForAStaticPatternAndExactOnWholeNodes) {
+  PatternVelocity still(24, 0.5, 100.0, {4, 8});
+  feed(still, 24, 0.5, 100.0, 0.0, 0.0, 50);
+  const auto s = still.estimate();
+  EXPECT_NEAR(s.vx_ms, 0.0, 1e-9);
+  EXPECT_NEAR(s.vy_ms, 0.0, 1e-9);
+  EXPECT_NEAR(s.peak_correlation[0], 1.0, 1e-9);
+  // One node (0.25 m, on the screen's own nodes) per frame along -y: 25 m/s at 100 Hz.
+  PatternVelocity moving(24, 0.25, 100.0, {3, 6});
+  feed(moving, 24, 0.25, 100.0, 0.0, -25.0, 60);
+  const auto m = moving.estimate();
+  EXPECT_NEAR(m.vx_ms, 0.0, 0.05 * 0.25 * 100);
+  EXPECT_NEAR(m.vy_ms, -25.0, 0.05 * 0.25 * 100);
+}
+
+TEST(PatternVelocity, RefusesBadSetUpsAndTooFewFrames) {
+  EXPECT_THROW(PatternVelocity(3, 0.5, 100, {1}), std::invalid_argument);
+  EXPECT_THROW(PatternVelocity(8, 0.0, 100, {1}), std::invalid_argument);
+  EXPECT_THROW(PatternVelocity(8, 0.5, 100, {}), std::invalid_argument);
+  EXPECT_THROW(PatternVelocity(8, 0.5, 100, {0, 2}), std::invalid_argument);
+  EXPECT_THROW(PatternVelocity(8, 0.5, 100, {2, 2}), std::invalid_argument);
+  PatternVelocity est(8, 0.5, 100, {3});
+  feed(est, 8, 0.5, 100, 1.0, 0.0, 3);
+  EXPECT_THROW((void)est.estimate(), std::logic_error);
+  feed(est, 8, 0.5, 100, 1.0, 0.0, 1);
+  EXPECT_NO_THROW((void)est.estimate());
+}
+
+TEST(WindError, IsAlongAndAcrossTheTrueWind) {
+  const WindError a = wind_error(6, 8, 3, 4), b = wind_error(-1, 7, 3, 4), c = wind_error(1, 2, 0, 0);
+  EXPECT_NEAR(a.parallel_ms, 5, 1e-12);
+  EXPECT_NEAR(a.perpendicular_ms, 0, 1e-12);
+  EXPECT_NEAR(b.parallel_ms, 0, 1e-12);
+  EXPECT_NEAR(b.perpendicular_ms, 5, 1e-12);
+  EXPECT_NEAR(c.parallel_ms, 1, 1e-12);
+  EXPECT_NEAR(c.perpendicular_ms, 2, 1e-12);
+}
+
+// 8 m, 16 x 16 subapertures, 4 NGS on a 30 arcsec ring, two layers with different winds.
+const char* kTwoLayers = R"(
+name: wind_two_layers
+telescope: {diameter_m: 8.0, central_obstruction_m: 0.0}
+frame_rate_hz: 400
+atmosphere:
+  r0_m: 0.15
+  outer_scale_m: 30.0
+  layers:
+    - {altitude_m: 0,    cn2_fraction: 0.6, wind_speed_ms: 6.0,  wind_direction_deg: 30}
+    - {altitude_m: 6000, cn2_fraction: 0.4, wind_speed_ms: 15.0, wind_direction_deg: 200}
+wfs_defaults:
+  subapertures: 16
+  noise: {sigma_rad: 1.0e-7}
+wfs:
+  - ring: {count: 4, radius_arcsec: 30, angle0_deg: 0}
+)";
+
+TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
+  const SystemGeometry g = parse_config(kTwoLayers);
+  Options o;
+  o.frames = 400;
+  o.burn_in = 50;
+  o.delays_s = {0.01, 0.02, 0.04, 0.08, 0.16};
+  o.threads = 2;
+  const std::vector<LayerWind> w = estimate_winds(g, o);
+  ASSERT_EQ(w.size(), 2u);
+  for (const LayerWind& l : w) {
+    ASSERT_TRUE(l.has_truth);
+    EXPECT_EQ(l.window_nodes, 17);
+    const WindError e = wind_error(l.estimate.vx_ms, l.estimate.vy_ms, l.true_x_ms, l.true_y_ms);
+    EXPECT_LT(std::hypot(e.parallel_ms, e.perpendicular_ms), 0.8) << l.altitude_m << " m";
+  }
+  o.delays_s = {0.001};  // less than a frame
+  EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tomo::wind

@@ -1,0 +1,122 @@
+// tomo wind: estimates each reconstruction layer's wind from the temporal correlation of the
+// reconstructed layers on simulated frozen-flow telemetry (tools/wind/wind.hpp; the paper's
+// Section 4), and compares it with the simulated wind, along (e_par) and across (e_perp) it.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "tools/tomo/command.hpp"
+#include "tools/wind/wind.hpp"
+
+namespace tomo::cli {
+namespace {
+
+struct WindCliOptions {
+  CommonOptions common;
+  wind::Options est;
+  std::vector<double> delays_ms = {25, 50, 100, 200};
+};
+
+int run_wind(WindCliOptions o) {
+  const SystemGeometry g = o.common.load();
+  o.est.delays_s.clear();
+  for (double ms : o.delays_ms) o.est.delays_s.push_back(ms * 1e-3);
+  for (double s : o.est.delays_s) {
+    const double f = s * g.frame_rate_hz;
+    if (std::lround(f) < 1 || std::lround(f) >= o.est.frames)
+      throw ConfigError("--delays-ms", std::to_string(s * 1e3) + " (" + std::to_string(f) +
+                                           " frames at " + std::to_string(g.frame_rate_hz) + " Hz)",
+                        "delays of 1 to --frames - 1 whole frames");
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<wind::LayerWind> winds = wind::estimate_winds(g, o.est);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  nlohmann::json j, layers = nlohmann::json::array();
+  double e2 = 0;
+  int with_truth = 0;
+  for (const wind::LayerWind& w : winds) {
+    const auto& e = w.estimate;
+    nlohmann::json l = {{"altitude_m", w.altitude_m},
+                        {"wind_x_ms", e.vx_ms},
+                        {"wind_y_ms", e.vy_ms},
+                        {"speed_ms", std::hypot(e.vx_ms, e.vy_ms)},
+                        {"direction_deg", std::atan2(e.vy_ms, e.vx_ms) / kDeg},
+                        {"window_nodes", w.window_nodes},
+                        {"dx_m", w.dx_m},
+                        {"shift_x_m", e.shift_x_m},
+                        {"shift_y_m", e.shift_y_m},
+                        {"peak_correlation", e.peak_correlation},
+                        {"delay_used", e.used}};
+    if (w.has_truth) {
+      const wind::WindError err = wind::wind_error(e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
+      l["true_wind_x_ms"] = w.true_x_ms;
+      l["true_wind_y_ms"] = w.true_y_ms;
+      l["error_parallel_ms"] = err.parallel_ms;
+      l["error_perpendicular_ms"] = err.perpendicular_ms;
+      e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
+      ++with_truth;
+    }
+    layers.push_back(l);
+  }
+  j["config"] = g.name;
+  j["frames"] = o.est.frames;
+  j["burn_in"] = o.est.burn_in;
+  j["delays_s"] = o.est.delays_s;
+  j["iterations_per_frame"] = o.est.iterations;
+  j["noise"] = o.est.noise;
+  j["seed"] = o.est.seed;
+  j["layers"] = layers;
+  j["rms_error_ms"] = with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+  j["seconds"] = seconds;
+  if (o.common.json) {
+    print_json(j);
+    return 0;
+  }
+  std::printf("%s: winds from %d reconstructed frames (after %d), delays", g.name.c_str(),
+              o.est.frames, o.est.burn_in);
+  for (double ms : o.delays_ms) std::printf(" %g", ms);
+  std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]",
+              "e_par", "e_perp");
+  for (const auto& l : layers) {
+    std::printf("%10.0f %8.2f %8.2f ", l["altitude_m"].get<double>(), l["wind_x_ms"].get<double>(),
+                l["wind_y_ms"].get<double>());
+    if (l.contains("true_wind_x_ms"))
+      std::printf(" %8.2f %8.2f  %8.2f %8.2f\n", l["true_wind_x_ms"].get<double>(),
+                  l["true_wind_y_ms"].get<double>(), l["error_parallel_ms"].get<double>(),
+                  l["error_perpendicular_ms"].get<double>());
+    else
+      std::printf(" %18s\n", "(not simulated)");
+  }
+  if (with_truth > 0) std::printf("rms error %.2f m/s  (%.0f s)\n", std::sqrt(e2 / with_truth), seconds);
+  return 0;
+}
+
+void add_wind(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<WindCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "wind", "estimate each layer's wind from the temporal correlation of the reconstructed layers");
+  o->common.add_to(*sub);
+  wind::Options& s = o->est;
+  sub->add_option("--frames", s.frames, "frames correlated (after the burn-in)")
+      ->check(CLI::Range(2, 1000000));
+  sub->add_option("--burn-in", s.burn_in, "frames reconstructed before the correlation starts")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--delays-ms", o->delays_ms, "correlation delays, ms (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--seed", s.seed, "atmosphere and noise seed");
+  sub->add_option("--sim-oversampling", s.sim_oversampling, "WFS phase samples per subaperture side")
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
+  sub->callback([o, &exit_code] { exit_code = run_wind(*o); });
+}
+const bool registered = register_subcommand(&add_wind);
+
+}  // namespace
+}  // namespace tomo::cli

@@ -1,0 +1,258 @@
+#include "tools/wind/wind.hpp"
+
+#include <fftw3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "engine/reconstructor.hpp"
+#include "sim/atmosphere.hpp"
+#include "sim/telemetry.hpp"
+
+namespace tomo::wind {
+
+// One real pad x pad transform each way, planned once on our own buffers (FFTW_ESTIMATE).
+struct PatternVelocity::Fft {
+  int pad;
+  double* real;
+  fftw_complex* spectrum;
+  fftw_plan forward, backward;
+  explicit Fft(int p) : pad(p) {
+    real = fftw_alloc_real(std::size_t(p) * p);
+    spectrum = fftw_alloc_complex(std::size_t(p) * (p / 2 + 1));
+    forward = fftw_plan_dft_r2c_2d(p, p, real, spectrum, FFTW_ESTIMATE);
+    backward = fftw_plan_dft_c2r_2d(p, p, spectrum, real, FFTW_ESTIMATE);
+  }
+  ~Fft() {
+    fftw_destroy_plan(forward);
+    fftw_destroy_plan(backward);
+    fftw_free(real);
+    fftw_free(spectrum);
+  }
+  Fft(const Fft&) = delete;
+  Fft& operator=(const Fft&) = delete;
+  [[nodiscard]] std::size_t n_spectrum() const { return std::size_t(pad) * (pad / 2 + 1); }
+};
+
+PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
+                                 std::vector<int> delays_frames)
+    : n_(n), pad_(2 * n), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
+  if (n < 4) throw std::invalid_argument("wind: a window of at least 4 x 4 nodes");
+  if (!(dx_m > 0) || !(frame_rate_hz > 0))
+    throw std::invalid_argument("wind: a node spacing and a frame rate > 0");
+  if (delays_.empty()) throw std::invalid_argument("wind: at least one delay");
+  std::sort(delays_.begin(), delays_.end());
+  if (delays_.front() < 1 || std::adjacent_find(delays_.begin(), delays_.end()) != delays_.end())
+    throw std::invalid_argument("wind: distinct delays of at least one frame");
+  fft_ = std::make_unique<Fft>(pad_);
+  const std::size_t m = fft_->n_spectrum();
+  ring_.assign(std::size_t(delays_.back()) + 1, std::vector<std::complex<double>>(2 * m));
+  cross_.assign(delays_.size() + 1, std::vector<std::complex<double>>(m));
+  pairs_.assign(delays_.size() + 1, 0);
+}
+
+PatternVelocity::~PatternVelocity() = default;
+
+void PatternVelocity::add(const double* w) {
+  const std::size_t m = fft_->n_spectrum();
+  std::vector<std::complex<double>>& slot = ring_[std::size_t(frames_ % long(ring_.size()))];
+  // x gradients ((n - 1) x n) and y gradients (n x (n - 1)), each less its mean (the window's
+  // tilt, which would only add a pedestal to the maps), zero-padded to pad x pad.
+  for (int axis = 0; axis < 2; ++axis) {
+    const int nx = axis == 0 ? n_ - 1 : n_, ny = axis == 0 ? n_ : n_ - 1;
+    const int step = axis == 0 ? 1 : n_;
+    double mean = 0;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) mean += w[j * n_ + i + step] - w[j * n_ + i];
+    mean /= double(nx) * ny;
+    std::fill(fft_->real, fft_->real + std::size_t(pad_) * pad_, 0.0);
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i)
+        fft_->real[std::size_t(j) * pad_ + i] = w[j * n_ + i + step] - w[j * n_ + i] - mean;
+    fftw_execute(fft_->forward);
+    for (std::size_t k = 0; k < m; ++k)
+      slot[axis * m + k] = {fft_->spectrum[k][0], fft_->spectrum[k][1]};
+  }
+  // Cross-spectra with the frame `delay` before (index 0: with itself).
+  for (std::size_t d = 0; d <= delays_.size(); ++d) {
+    const long delay = d == 0 ? 0 : delays_[d - 1];
+    if (frames_ < delay) continue;
+    const auto& past = ring_[std::size_t((frames_ - delay) % long(ring_.size()))];
+    for (std::size_t k = 0; k < m; ++k)
+      cross_[d][k] += std::conj(past[k]) * slot[k] + std::conj(past[m + k]) * slot[m + k];
+    ++pairs_[d];
+  }
+  ++frames_;
+}
+
+PatternVelocity::Estimate PatternVelocity::estimate() const {
+  if (pairs_[1] == 0)
+    throw std::logic_error("wind: fewer frames than the shortest delay plus one");
+  const std::size_t m = fft_->n_spectrum();
+  const int half = n_ / 2;
+  // The normalised map C(D) for |Dx|, |Dy| <= n/2 (side 2 half + 1, D = 0 at the centre).
+  const int side = 2 * half + 1;
+  auto map = [&](std::size_t d) {
+    for (std::size_t k = 0; k < m; ++k) {
+      fft_->spectrum[k][0] = cross_[d][k].real();
+      fft_->spectrum[k][1] = cross_[d][k].imag();
+    }
+    fftw_execute(fft_->backward);
+    std::vector<double> c(std::size_t(side) * side);
+    for (int dy = -half; dy <= half; ++dy)
+      for (int dx = -half; dx <= half; ++dx) {
+        const double count = double(n_ - 1 - std::abs(dx)) * (n_ - std::abs(dy)) +
+                             double(n_ - std::abs(dx)) * (n_ - 1 - std::abs(dy));
+        const double v = fft_->real[std::size_t((dy + pad_) % pad_) * pad_ + (dx + pad_) % pad_];
+        c[std::size_t(dy + half) * side + (dx + half)] =
+            v / (double(pad_) * pad_ * count * double(pairs_[d]));
+      }
+    return c;
+  };
+  const double zero = map(0)[std::size_t(half) * side + half];
+  Estimate e;
+  std::vector<bool> inside;
+  for (std::size_t d = 1; d <= delays_.size(); ++d) {
+    if (pairs_[d] == 0) continue;
+    const std::vector<double> c = map(d);
+    const auto best = std::size_t(std::max_element(c.begin(), c.end()) - c.begin());
+    const int bx = int(best % side), by = int(best / side);
+    // A parabola through the peak and its two neighbours, on each axis.
+    auto refine = [&](int i, int j, int di, int dj) {
+      const int i0 = i - di, j0 = j - dj, i1 = i + di, j1 = j + dj;
+      if (i0 < 0 || j0 < 0 || i1 >= side || j1 >= side) return 0.0;
+      const double a = c[std::size_t(j0) * side + i0], b = c[std::size_t(j) * side + i];
+      const double f = c[std::size_t(j1) * side + i1];
+      const double curvature = a - 2 * b + f;
+      return curvature < 0 ? 0.5 * (a - f) / curvature : 0.0;
+    };
+    const double px = bx - half + refine(bx, by, 1, 0), py = by - half + refine(bx, by, 0, 1);
+    e.delays_frames.push_back(delays_[d - 1]);
+    e.shift_x_m.push_back(px * dx_);
+    e.shift_y_m.push_back(py * dx_);
+    e.peak_correlation.push_back(zero > 0 ? c[best] / zero : 0.0);
+    // A peak on the edge of the search region may belong to a shift beyond it.
+    const bool edge = std::abs(bx - half) >= half || std::abs(by - half) >= half;
+    inside.push_back(!edge);
+    e.used.push_back(!edge && std::hypot(px, py) >= kMinShiftNodes);
+  }
+  // The fit: the delays whose peak moved far enough inside the search region; if none did,
+  // the longest delay whose peak is inside, or else the shortest.
+  if (std::find(e.used.begin(), e.used.end(), true) == e.used.end()) {
+    const auto last_inside = std::find(inside.rbegin(), inside.rend(), true);
+    if (last_inside != inside.rend())
+      e.used[std::size_t(inside.rend() - last_inside) - 1] = true;
+    else
+      e.used.front() = true;
+  }
+  double stt = 0, stx = 0, sty = 0;
+  for (std::size_t k = 0; k < e.used.size(); ++k) {
+    if (!e.used[k]) continue;
+    const double tau = e.delays_frames[k] / rate_;
+    stt += tau * tau;
+    stx += tau * e.shift_x_m[k];
+    sty += tau * e.shift_y_m[k];
+  }
+  e.vx_ms = stx / stt;
+  e.vy_ms = sty / stt;
+  return e;
+}
+
+WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
+  const double speed = std::hypot(true_x, true_y);
+  const double ux = speed > 0 ? true_x / speed : 1.0, uy = speed > 0 ? true_y / speed : 0.0;
+  const double ex = est_x - true_x, ey = est_y - true_y;
+  return {ex * ux + ey * uy, -ex * uy + ey * ux};
+}
+
+std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options& o) {
+  if (o.frames < 2 || o.burn_in < 0 || o.iterations < 1 || o.sim_oversampling < 1)
+    throw std::invalid_argument("wind: frames >= 2, burn-in >= 0, iterations and oversampling >= 1");
+  std::vector<int> delays;
+  for (double s : o.delays_s) {
+    const double f = s * g_in.frame_rate_hz;
+    if (!std::isfinite(f) || std::lround(f) < 1 || std::lround(f) >= o.frames)
+      throw std::invalid_argument("wind: delay " + std::to_string(s) +
+                                  " s: expected a whole number of frames from 1 to frames - 1");
+    delays.push_back(int(std::lround(f)));
+  }
+  // The single time-step reconstructor: it needs no wind.
+  SystemGeometry g = g_in;
+  g.offsets_frames = {0};
+  complete_geometry(g);
+  ReconstructorOptions ro;
+  ro.iterations = o.iterations;
+  ro.threads = o.threads;
+  Reconstructor<float> rec(g, ro);
+
+  Direction centre;
+  for (const Wfs& w : g.wfs) {
+    centre.x_rad += w.star.direction.x_rad / g.n_wfs();
+    centre.y_rad += w.star.direction.y_rad / g.n_wfs();
+  }
+  // Per layer: the window of one WFS beam's footprint (the narrowest), centred on the
+  // asterism's centre.
+  struct Window {
+    int i0, j0, n;
+  };
+  std::vector<Window> windows;
+  std::vector<std::unique_ptr<PatternVelocity>> est;
+  std::vector<LayerWind> out;
+  for (int l = 0; l < g.n_layers(); ++l) {
+    const Grid& grid = g.grids[std::size_t(l)];
+    const double h = g.layers[std::size_t(l)].altitude_m;
+    double cone = 1.0;
+    for (const Wfs& w : g.wfs) cone = std::min(cone, w.star.cone(h));
+    const double width = g.telescope.diameter_m * cone;
+    const int n = std::min({int(std::lround(width / grid.dx)) + 1, grid.nx, grid.ny});
+    const auto start = [&](double c, double x0, int size) {
+      return std::clamp(int(std::lround((c - 0.5 * width - x0) / grid.dx)), 0, size - n);
+    };
+    windows.push_back({start(h * centre.x_rad, grid.x0, grid.nx),
+                       start(h * centre.y_rad, grid.y0, grid.ny), n});
+    est.push_back(std::make_unique<PatternVelocity>(n, grid.dx, g.frame_rate_hz, delays));
+    LayerWind lw;
+    lw.altitude_m = h;
+    lw.window_nodes = n;
+    lw.dx_m = grid.dx;
+    for (const Layer& a : g.atmosphere)
+      if (std::abs(a.altitude_m - h) < 1e-6) {
+        lw.has_truth = true;
+        lw.true_x_ms = a.wind_x_ms;
+        lw.true_y_ms = a.wind_y_ms;
+      }
+    out.push_back(lw);
+  }
+
+  sim::ScreenOptions so;
+  so.duration_s = (o.burn_in + o.frames) / g.frame_rate_hz;
+  const sim::FrozenFlowAtmosphere atm(g, o.seed, so);
+  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
+  Eigen::VectorXd slopes(g.n_slopes());
+  Vec<float> frame(g.n_slopes());
+  std::vector<double> buffer;
+  for (int k = 0; k < o.burn_in + o.frames; ++k) {
+    wfs.frame(wfs.frame_time(k), slopes);
+    frame = slopes.cast<float>();
+    rec.reconstruct(frame);
+    if (k < o.burn_in) continue;
+    const Vec<float>& x = rec.layers();
+    for (int l = 0; l < g.n_layers(); ++l) {
+      const Window& w = windows[std::size_t(l)];
+      const Grid& grid = g.grids[std::size_t(l)];
+      const Index first = g.layer_offset(l);
+      buffer.resize(std::size_t(w.n) * w.n);
+      for (int j = 0; j < w.n; ++j)
+        for (int i = 0; i < w.n; ++i)
+          buffer[std::size_t(j) * w.n + i] =
+              double(x[first + Index(w.j0 + j) * grid.nx + (w.i0 + i)]);
+      est[std::size_t(l)]->add(buffer.data());
+    }
+  }
+  for (int l = 0; l < g.n_layers(); ++l) out[std::size_t(l)].estimate = est[std::size_t(l)]->estimate();
+  return out;
+}
+
+}  // namespace tomo::wind

@@ -1,0 +1,105 @@
+// Wind estimation from the reconstructed layers (the paper's Section 4): the tomographic
+// reconstruction separates the turbulence by altitude, and the temporal correlation of each
+// reconstructed layer, seen through an aperture-size window, has one peak that moves with the
+// layer's wind.
+//
+// For each layer: per frame, the gradients of the layer's phase in the window (x and y
+// differences of neighbouring nodes, which whiten the phase's steep spectrum and so sharpen
+// the peak); for each delay dt, the correlation map
+//
+//   C_dt(D) = sum_t sum_x g_{t - dt}(x) . g_t(x + D) / (pairs at shift D),
+//
+// accumulated in the Fourier domain (zero-padded, so without wrap-around); its peak, refined
+// to a fraction of a node by a parabola through its neighbours in x and in y, is the
+// displacement v dt of the pattern (frozen flow: phi(x + v dt, t + dt) = phi(x, t)). The
+// velocity is the least-squares fit D(dt) = v dt over the delays whose peak moved at least
+// kMinShiftNodes nodes and stays off the edge of the search region |D| <= n/2 nodes (beyond
+// which the true peak may lie). Below kMinShiftNodes the refined peak is biased towards zero
+// shift, where patterns fixed to the grid (the reconstruction's own errors) add a peak of
+// their own. If no delay qualifies: the longest whose peak is off the edge, else the shortest.
+#pragma once
+
+#include <complex>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "engine/geometry.hpp"
+
+namespace tomo::wind {
+
+inline constexpr double kMinShiftNodes = 2.0;
+
+// The velocity of a pattern seen through a fixed n x n window, frame after frame.
+class PatternVelocity {
+ public:
+  // delays_frames: distinct delays >= 1, in frames; dx_m: node spacing in the pattern's plane.
+  PatternVelocity(int n, double dx_m, double frame_rate_hz, std::vector<int> delays_frames);
+  ~PatternVelocity();
+  PatternVelocity(const PatternVelocity&) = delete;
+  PatternVelocity& operator=(const PatternVelocity&) = delete;
+
+  // One frame: n x n values, row-major, x fastest.
+  void add(const double* window);
+
+  struct Estimate {
+    double vx_ms = 0.0, vy_ms = 0.0;  // the least-squares velocity
+    // Per delay: the peak's displacement (metres) and its height relative to the zero-delay
+    // correlation at zero shift (1: the pattern moved without change).
+    std::vector<double> shift_x_m, shift_y_m, peak_correlation;
+    std::vector<int> delays_frames;  // the delays with at least one frame pair
+    std::vector<bool> used;          // ... and whether the fit used each
+  };
+  // Throws std::logic_error before two frames `delays.front()` apart have been added.
+  [[nodiscard]] Estimate estimate() const;
+
+ private:
+  struct Fft;
+  int n_, pad_;
+  double dx_, rate_;
+  std::vector<int> delays_;
+  std::unique_ptr<Fft> fft_;
+  // Ring of the last max_delay + 1 frames' spectra (x gradients then y gradients), and per
+  // delay (index 0: zero delay) the accumulated cross-spectrum and pair count.
+  std::vector<std::vector<std::complex<double>>> ring_;
+  std::vector<std::vector<std::complex<double>>> cross_;
+  std::vector<long> pairs_;
+  long frames_ = 0;
+};
+
+struct Options {
+  int frames = 800;       // frames correlated (after the burn-in)
+  int burn_in = 200;      // frames reconstructed first (the warm-started solver settles)
+  std::vector<double> delays_s = {0.025, 0.05, 0.1, 0.2};
+  int iterations = 4;     // PCG iterations per frame of the (single time-step) reconstructor
+  int threads = 0;
+  std::uint64_t seed = 1;
+  int sim_oversampling = 2;
+  bool noise = true;
+};
+
+struct LayerWind {
+  double altitude_m = 0.0;
+  PatternVelocity::Estimate estimate;
+  bool has_truth = false;  // a simulated layer at this altitude
+  double true_x_ms = 0.0, true_y_ms = 0.0;
+  int window_nodes = 0;    // the window's side, nodes
+  double dx_m = 0.0;       // the layer's node spacing
+};
+
+// Simulates frozen-flow telemetry for g (its atmosphere is the truth), reconstructs it frame
+// after frame with a single time-step reconstructor (which needs no wind) on g's
+// reconstruction layers, and estimates each layer's wind through the window of the aperture's
+// footprint in the direction of the centre of the guide-star asterism (the mean of the WFS
+// directions), where the layers are best separated. Throws std::invalid_argument on bad
+// options (a delay that rounds to no whole frame, or longer than the frames).
+std::vector<LayerWind> estimate_winds(const SystemGeometry& g, const Options& options);
+
+// The error of an estimated wind, along and across the true wind (the paper's e_par and
+// e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
+struct WindError {
+  double parallel_ms = 0.0, perpendicular_ms = 0.0;
+};
+WindError wind_error(double est_x, double est_y, double true_x, double true_y);
+
+}  // namespace tomo::wind
