@@ -78,7 +78,7 @@ r2() { echo "*1000|round/1000"; }
 {
   echo "<!-- written by scripts/moao_study.sh: tomo moao, $FRAMES frames after $BURN_IN, lag 2 frames, H band (1.65 um) -->"
   echo
-  echo "**(a) Strehl over the field, dt = 50 ms** (mean over six azimuths; single / multi, k_SR)"
+  echo "**(a) Strehl over the field, dt = 50 ms** (mean over six azimuths; single / multi, k_SR; the field row: mean over all directions)"
   echo
   echo "| radius [arcsec] | $(for c in $CASES; do printf '%s single | multi | k_SR | ' "$c"; done | sed 's/| $//') |"
   printf '|---:|'; for c in $CASES; do printf -- '---:|---:|---:|'; done; echo
@@ -92,10 +92,16 @@ r2() { echo "*1000|round/1000"; }
     done
     echo
   done
+  printf '| k_SR averaged over the radii |'
+  for c in $CASES; do
+    jq -r --arg c "$c" '.[] | select(.study == "a" and .config == $c) |
+        " | | \(.field | map(.k_sr) | add / length'"$(r2)"') |"' "$j" | tr -d '\n'
+  done
+  echo
   for s in "b:dt [s]" "c:previous steps N (dt_max 0.1 s)" "d_par:e_par [m/s]" "d_perp:e_perp [m/s]"; do
     key=${s%%:*} label=${s#*:}
     echo
-    echo "**($key) k_SR over the field (mean Strehl multi / single) against $label** (at 150 and 300 arcsec in brackets)"
+    echo "**($key) k_SR against $label**: averaged over the radii (the paper's) / of the field's mean Strehls (at 150 and 300 arcsec in brackets)"
     echo
     echo "| $label | $(echo $CASES | sed 's/ / | /g') |"
     printf '|---:|'; for c in $CASES; do printf -- '---:|'; done; echo
@@ -105,7 +111,7 @@ r2() { echo "*1000|round/1000"; }
       for c in $CASES; do
         jq -r --arg c "$c" --arg k "$key" --arg v "$v" '[.[] | select(.config == $c and .study == $k and .value == $v)][0] |
             if . == null then " |" else
-            " \(.mean.k_sr'"$(r2)"') (\((.field[] | select(.radius_arcsec == 150)).k_sr'"$(r2)"'), \((.field[] | select(.radius_arcsec == 300)).k_sr'"$(r2)"')) |" end' "$j" | tr -d '\n'
+            " \(.field | map(.k_sr) | add / length'"$(r2)"') / \(.mean.k_sr'"$(r2)"') (\((.field[] | select(.radius_arcsec == 150)).k_sr'"$(r2)"'), \((.field[] | select(.radius_arcsec == 300)).k_sr'"$(r2)"')) |" end' "$j" | tr -d '\n'
       done
       echo
     done
@@ -130,7 +136,7 @@ done >"$dat"
   echo "set yrange [0:1]; set y2range [0.8:*]; set y2tics; set ytics nomirror; set key top right"
   k=0
   for c in $CASES; do
-    echo "set title '${c//_/\\\\_}'"
+    echo "set title '${c//_/\\_}'"
     echo "plot '$dat' index $k using 1:2 w lp lc rgb 'red' lw 2 pt 7 t 'single', '' index $k using 1:3 w lp lc rgb 'blue' lw 2 pt 5 t 'multi', '' index $k using 1:4 axes x1y2 w lp lc rgb 'black' dt 2 pt 1 t 'k\\_SR'"
     k=$((k + 1))
   done

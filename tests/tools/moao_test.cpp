@@ -98,7 +98,7 @@ TEST(FinePupil, SeesTheFittingErrorBetweenActuators) {
   EXPECT_GT(rms_nm(r2), 1.0);
 }
 
-TEST(WindError, IsAlongAndAcrossEachLayersWind) {
+TEST(ModelWind, IsAlongAndAcrossEachLayersWind) {
   std::vector<Layer> l(2);
   l[0].wind_x_ms = 3;
   l[0].wind_y_ms = 4;

@@ -102,10 +102,15 @@ int run_moao(MoaoCliOptions o) {
                        {"residual_nm_multi", std::sqrt(vb / n)}});
   }
   const double n = double(r.directions.size());
+  // k_SR over the field two ways: the ratio of the mean Strehls over all directions, and the
+  // paper's, the mean over the radii of the profile's k_SR.
+  double k_radii = 0;
+  for (const auto& p : profile) k_radii += p["k_sr"].is_null() ? 0.0 : p["k_sr"].get<double>();
   j["field"] = profile;
   j["mean"] = {{"strehl_single", s1 / n},
                {"strehl_multi", sm / n},
-               {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()}};
+               {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
+               {"k_sr_over_radii", k_radii / double(profile.size())}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;
   if (o.common.json) {
@@ -122,8 +127,9 @@ int run_moao(MoaoCliOptions o) {
     std::printf("%10.1f %14.4f %14.4f %8.3f\n", p["radius_arcsec"].get<double>(),
                 p["strehl_single"].get<double>(), p["strehl_multi"].get<double>(),
                 p["k_sr"].is_null() ? 0.0 : p["k_sr"].get<double>());
-  std::printf("%10s %14.4f %14.4f %8.3f   (%.0f s)\n", "field", s1 / n, sm / n,
-              s1 > 0 ? sm / s1 : 0.0, r.seconds);
+  std::printf("%10s %14.4f %14.4f %8.3f   (k_SR averaged over the radii: %.3f; %.0f s)\n",
+              "field", s1 / n, sm / n, s1 > 0 ? sm / s1 : 0.0, k_radii / double(profile.size()),
+              r.seconds);
   return 0;
 }
 
