@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The paper's MOAO studies (Ono et al., Section 4) with `tomo moao` (end-to-end simulation,
+# The paper's MOAO studies (Ono et al., Section 3) with `tomo moao` (end-to-end simulation,
 # docs/moao.md) on the elt_8lgs_narrow and elt_8lgs_wide presets:
 #   (a) the Strehl profile over the field, single against multi time-step (dt = 50 ms);
 #   (b) k_SR (multi / single Strehl) against dt, one previous step;
@@ -15,7 +15,7 @@
 #   DTS      study (b), s ["0.02 0.05 0.1 0.2"];  STEPS  study (c) ["1 2 3"]
 #   ERRORS   study (d), m/s ["-8 -4 4 8"];  THREADS  [0: all]
 #   PLOT_ONLY=1  tables and plot from the JSON already written
-# About 30-60 s per run on 2 cores; the defaults make 30 runs.
+# About 25-50 s per run on 2 cores; the defaults make 15 runs per case.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -52,9 +52,9 @@ if [ "${PLOT_ONLY:-0}" != 1 ]; then
   tmp=$(mktemp)
   trap 'rm -f "$tmp"' EXIT
   for c in $CASES; do
-    # The dt = 50 ms run is also the N = 1 and the no-error point of (b) to (d).
+    # The dt = 50 ms run is also the dt = 50 ms and the no-error points of (b) and (d).
     base=$(moao "$c" a 0.05 --set "time_offsets={dt_s: [0.05]}")
-    for tag in "a 0.05" "b 0.05" "c 1" "d_par 0" "d_perp 0"; do
+    for tag in "a 0.05" "b 0.05" "d_par 0" "d_perp 0"; do
       set -- $tag
       jq -c --arg study "$1" --arg value "$2" '. + {study: $study, value: $value}' <<<"$base"
     done
@@ -62,7 +62,7 @@ if [ "${PLOT_ONLY:-0}" != 1 ]; then
       [ "$dt" = 0.05 ] || moao "$c" b "$dt" --set "time_offsets={dt_s: [$dt]}"
     done
     for n in $STEPS; do
-      [ "$n" = 1 ] || moao "$c" c "$n" --set "time_offsets={count: $n, dt_max_s: 0.1}"
+      moao "$c" c "$n" --set "time_offsets={count: $n, dt_max_s: 0.1}"
     done
     for e in $ERRORS; do
       moao "$c" d_par "$e" --set "time_offsets={dt_s: [0.05]}" --wind-error-parallel "$e"
@@ -95,7 +95,7 @@ r2() { echo "*1000|round/1000"; }
   printf '| k_SR averaged over the radii |'
   for c in $CASES; do
     jq -r --arg c "$c" '.[] | select(.study == "a" and .config == $c) |
-        " | | \(.field | map(.k_sr) | add / length'"$(r2)"') |"' "$j" | tr -d '\n'
+        " | | \(.field | map(select(.k_sr != null) | .k_sr) | add / length'"$(r2)"') |"' "$j" | tr -d '\n'
   done
   echo
   for s in "b:dt [s]" "c:previous steps N (dt_max 0.1 s)" "d_par:e_par [m/s]" "d_perp:e_perp [m/s]"; do
@@ -111,7 +111,7 @@ r2() { echo "*1000|round/1000"; }
       for c in $CASES; do
         jq -r --arg c "$c" --arg k "$key" --arg v "$v" '[.[] | select(.config == $c and .study == $k and .value == $v)][0] |
             if . == null then " |" else
-            " \(.field | map(.k_sr) | add / length'"$(r2)"') / \(.mean.k_sr'"$(r2)"') (\((.field[] | select(.radius_arcsec == 150)).k_sr'"$(r2)"'), \((.field[] | select(.radius_arcsec == 300)).k_sr'"$(r2)"')) |" end' "$j" | tr -d '\n'
+            " \(.field | map(select(.k_sr != null) | .k_sr) | add / length'"$(r2)"') / \(.mean.k_sr'"$(r2)"') (\((.field[] | select(.radius_arcsec == 150)).k_sr'"$(r2)"'), \((.field[] | select(.radius_arcsec == 300)).k_sr'"$(r2)"')) |" end' "$j" | tr -d '\n'
       done
       echo
     done

@@ -123,5 +123,8 @@ if(TOMO_BUILD_TOOLS)
     "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\"")
   add_test(NAME tomo_wind_bad_delay COMMAND tomo wind small --frames 40 --delays-ms 1)
   set_tests_properties(tomo_wind_bad_delay PROPERTIES PASS_REGULAR_EXPRESSION
-    "--delays-ms.*expected delays of 1 to --frames - 1 whole frames")
+    "--delays-ms.*expected delays that round to 1 to --frames - 1 whole frames")
+  add_test(NAME tomo_wind_same_delay_twice COMMAND tomo wind small --frames 40 --delays-ms 25,25.5)
+  set_tests_properties(tomo_wind_same_delay_twice PROPERTIES PASS_REGULAR_EXPRESSION
+    "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame")
 endif()

@@ -93,7 +93,7 @@ TEST(FinePupil, SeesTheFittingErrorBetweenActuators) {
   at_nodes.residual(sample(at_nodes.grid(), f), sample(nodes, f), r1);
   fine.residual(sample(fine.grid(), f), sample(nodes, f), r2);
   EXPECT_LT(r1.cwiseAbs().maxCoeff(), 1e-20);
-  // Midway between two nodes on a row, bilinear overestimates x^2 by (dx/2)^2 = 0.0625.
+  // At a cell's centre, bilinear overestimates x^2 + y^2 by 2 (dx/2)^2 = 2 x 0.0625.
   EXPECT_NEAR(r2.cwiseAbs().maxCoeff(), 1e-7 * 2 * 0.0625, 1e-12);
   EXPECT_GT(rms_nm(r2), 1.0);
 }
@@ -163,11 +163,15 @@ TEST(Simulate, AWrongWindModelLowersTheMultiStrehlOnly) {
   o.iterations = 20;
   o.lag_frames = 0;
   const Result right = simulate(g, o);
-  for (double e : {-15.0, 15.0}) {
-    o.wind_error_parallel_ms = e;
+  for (auto [along, across] : {std::pair{-15.0, 0.0}, std::pair{15.0, 0.0}, std::pair{0.0, -15.0},
+                               std::pair{0.0, 15.0}}) {
+    o.wind_error_parallel_ms = along;
+    o.wind_error_perpendicular_ms = across;
     const Result wrong = simulate(g, o);
     EXPECT_LT(mean_strehl(wrong, true), mean_strehl(right, true) - 0.005)
-        << e << " m/s: " << mean_strehl(wrong, true) << " against " << mean_strehl(right, true);
+        << along << ", " << across << " m/s: " << mean_strehl(wrong, true) << " against "
+        << mean_strehl(right, true);
+    EXPECT_EQ(wrong.frames_not_ok_single + wrong.frames_not_ok_multi, 0);
     for (std::size_t d = 0; d < right.directions.size(); ++d)
       EXPECT_EQ(right.directions[d].strehl_single, wrong.directions[d].strehl_single);
   }

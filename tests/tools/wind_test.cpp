@@ -12,11 +12,12 @@
 namespace tomo::wind {
 namespace {
 
-// Frames of an n x n window with nodes `dx` apart over a von Karman screen moving at
-// (vx, vy): frame k sees opd(x - v t_k). With `integer_nodes`, samples fall on screen nodes.
+// Frames of an n x n window with nodes `dx` apart over a von Karman screen (nodes 0.25 m
+// apart, periodic: no subharmonics) moving at (vx, vy): frame k sees opd(x - v t_k).
 void feed(PatternVelocity& est, int n, double dx, double rate, double vx, double vy, int frames,
           std::uint64_t seed = 3) {
-  const sim::PhaseScreen screen = sim::make_von_karman_screen(256, 0.25, 0.15, 30.0, 1.0, seed);
+  const sim::PhaseScreen screen =
+      sim::make_von_karman_screen(256, 0.25, 0.15, 30.0, 1.0, seed, /*subharmonics=*/false);
   std::vector<double> w(std::size_t(n) * n);
   for (int k = 0; k < frames; ++k) {
     const double t = k / rate;
@@ -52,19 +53,21 @@ TEST(PatternVelocity, FindsTheVelocityOfAMovingScreen) {
   }
 }
 
-TEST(PatternVelocity, IsZeroForAStaticPatternAndExactOnWholeNodes) {
+TEST(PatternVelocity, IsZeroWhenStaticAndWithinAHundredthOfANodeOnWholeNodes) {
   PatternVelocity still(24, 0.5, 100.0, {4, 8});
   feed(still, 24, 0.5, 100.0, 0.0, 0.0, 50);
   const auto s = still.estimate();
   EXPECT_NEAR(s.vx_ms, 0.0, 1e-9);
   EXPECT_NEAR(s.vy_ms, 0.0, 1e-9);
   EXPECT_NEAR(s.peak_correlation[0], 1.0, 1e-9);
-  // One node (0.25 m, on the screen's own nodes) per frame along -y: 25 m/s at 100 Hz.
+  // One node (0.25 m, on the screen's own nodes) per frame along -y: 25 m/s at 100 Hz. The
+  // window is then an exact copy of the screen, shifted; the parabola leaves under a hundredth
+  // of a node over the 6 frames of the longest delay (0.01 x 0.25 m / 0.06 s = 0.04 m/s).
   PatternVelocity moving(24, 0.25, 100.0, {3, 6});
   feed(moving, 24, 0.25, 100.0, 0.0, -25.0, 60);
   const auto m = moving.estimate();
-  EXPECT_NEAR(m.vx_ms, 0.0, 0.05 * 0.25 * 100);
-  EXPECT_NEAR(m.vy_ms, -25.0, 0.05 * 0.25 * 100);
+  EXPECT_NEAR(m.vx_ms, 0.0, 0.04);
+  EXPECT_NEAR(m.vy_ms, -25.0, 0.04);
 }
 
 TEST(PatternVelocity, RefusesBadSetUpsAndTooFewFrames) {
@@ -115,11 +118,15 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
   o.burn_in = 50;
   o.delays_s = {0.01, 0.02, 0.04, 0.08, 0.16};
   o.threads = 2;
-  const std::vector<LayerWind> w = estimate_winds(g, o);
+  const Result r = estimate_winds(g, o);
+  EXPECT_EQ(r.frames_not_ok, 0);
+  EXPECT_EQ(r.delays_frames, (std::vector<int>{4, 8, 16, 32, 64}));
+  const std::vector<LayerWind>& w = r.layers;
   ASSERT_EQ(w.size(), 2u);
   for (const LayerWind& l : w) {
     ASSERT_TRUE(l.has_truth);
     EXPECT_EQ(l.window_nodes, 17);
+    EXPECT_TRUE(l.estimate.reliable);
     const WindError e = wind_error(l.estimate.vx_ms, l.estimate.vy_ms, l.true_x_ms, l.true_y_ms);
     EXPECT_LT(std::hypot(e.parallel_ms, e.perpendicular_ms), 0.8) << l.altitude_m << " m";
   }

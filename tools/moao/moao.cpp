@@ -16,8 +16,11 @@ namespace tomo::moao {
 
 FinePupil::FinePupil(const Telescope& telescope, const Grid& nodes, int sampling)
     : nodes_(nodes) {
-  if (sampling < 1 || nodes.nx < 2 || nodes.ny < 2)
-    throw std::invalid_argument("moao: fine sampling must be >= 1 on a grid of 2 x 2 nodes or more");
+  if (sampling < 1)
+    throw std::invalid_argument("moao: fine sampling " + std::to_string(sampling) + ": expected >= 1");
+  if (nodes.nx < 2 || nodes.ny < 2)
+    throw std::invalid_argument("moao: DM of " + std::to_string(nodes.nx) + " x " +
+                                std::to_string(nodes.ny) + " actuators: expected 2 x 2 or more");
   fine_.dx = nodes.dx / sampling;
   fine_.x0 = nodes.x0;
   fine_.y0 = nodes.y0;
@@ -114,20 +117,21 @@ Result run(const SystemGeometry& g, const Options& o) {
     double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0;
   };
   std::vector<Sums> sums(static_cast<std::size_t>(n_dir));
+  Result result;
   Eigen::VectorXd slopes(g.n_slopes());
   Vec<T> frame(g.n_slopes());
   const int threads = o.threads > 0 ? o.threads : omp_get_max_threads();
   for (int k = 0; k < n_frames; ++k) {
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<T>();
-    rec_single.reconstruct(frame);
-    rec_multi.reconstruct(frame);
+    result.frames_not_ok_single += rec_single.reconstruct(frame).ok() ? 0 : 1;
+    result.frames_not_ok_multi += rec_multi.reconstruct(frame).ok() ? 0 : 1;
     if (k < o.burn_in) continue;
     const double t = wfs.frame_time(k + o.lag_frames);
 #pragma omp parallel num_threads(threads)
     {
       Eigen::VectorXd truth(pupil.grid().size()), r;
-#pragma omp for schedule(dynamic)
+#pragma omp for schedule(static)
       for (int d = 0; d < n_dir; ++d) {
         wfs.science_phase(g.science[std::size_t(d)], t, pupil.grid(), truth);
         Sums& s = sums[std::size_t(d)];
@@ -140,7 +144,6 @@ Result run(const SystemGeometry& g, const Options& o) {
       }
     }
   }
-  Result result;
   result.multi_offsets_frames = g.offsets_frames;
   for (int d = 0; d < n_dir; ++d) {
     const Sums& s = sums[std::size_t(d)];
@@ -155,13 +158,26 @@ Result run(const SystemGeometry& g, const Options& o) {
 }  // namespace
 
 Result simulate(const SystemGeometry& g, const Options& o) {
-  check(g.n_offsets() >= 2, "the multi time-step reconstructor needs at least one past time offset");
-  check(o.frames >= 1 && o.burn_in >= 0 && o.lag_frames >= 0, "frames >= 1, burn-in >= 0, lag >= 0");
-  check(o.wavelength_m > 0 && std::isfinite(o.wavelength_m), "a wavelength > 0");
-  check(o.iterations >= 1 && o.fine_sampling >= 1 && o.sim_oversampling >= 1,
-        "iterations, fine sampling and WFS oversampling >= 1");
+  check(g.n_offsets() >= 2, "time offsets " + std::to_string(g.n_offsets() - 1) +
+                                " past: the multi time-step reconstructor needs at least one");
+  check(!g.science.empty(), "no science direction: expected at least one to evaluate");
+  auto at_least = [](const char* name, long v, long min) {
+    check(v >= min, std::string(name) + " = " + std::to_string(v) + ": expected >= " + std::to_string(min));
+  };
+  at_least("frames", o.frames, 1);
+  at_least("burn_in", o.burn_in, 0);
+  at_least("lag_frames", o.lag_frames, 0);
+  at_least("iterations", o.iterations, 1);
+  at_least("fine_sampling", o.fine_sampling, 1);
+  at_least("sim_oversampling", o.sim_oversampling, 1);
+  check(long(o.frames) + o.burn_in + o.lag_frames <= 10'000'000,
+        "frames + burn_in + lag_frames = " + std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +
+            ": expected at most 10,000,000");
+  check(o.wavelength_m > 0 && std::isfinite(o.wavelength_m),
+        "wavelength_m = " + std::to_string(o.wavelength_m) + ": expected > 0");
   check(std::isfinite(o.wind_error_parallel_ms) && std::isfinite(o.wind_error_perpendicular_ms),
-        "finite wind errors");
+        "wind errors " + std::to_string(o.wind_error_parallel_ms) + ", " +
+            std::to_string(o.wind_error_perpendicular_ms) + " m/s: expected finite values");
   return o.single_precision ? run<float>(g, o) : run<double>(g, o);
 }
 

@@ -1,6 +1,9 @@
 // End-to-end MOAO simulation: the Strehl ratio over the field of a single and of a multi
 // time-step reconstructor run side by side on the same frozen-flow telemetry (the paper's
-// Section 4), in the open loop of an MOAO system.
+// Section 3), in the open loop of an MOAO system.
+//
+// Threads: the reconstructors and the evaluation use `threads`; the telemetry simulation uses
+// OpenMP's default (OMP_NUM_THREADS). Deterministic for a given seed and thread count.
 //
 // Per frame k: the SH-WFS slopes of the true atmosphere at t_k (sim/telemetry.hpp, with
 // noise) go to both real-time reconstructors (engine/reconstructor.hpp: warm-started FDPCG,
@@ -84,12 +87,14 @@ struct DirectionResult {
 struct Result {
   std::vector<DirectionResult> directions;  // in the order of g.science
   std::vector<int> multi_offsets_frames;
+  int frames_not_ok_single = 0, frames_not_ok_multi = 0;  // FrameStatus not ok() (none expected)
   double seconds = 0.0;
 };
 
 // Runs the simulation on `g` (completed; its science directions are the evaluated ones and its
 // time offsets the multi time-step reconstructor's; the single one uses offset 0 only).
-// Throws std::invalid_argument when g has no past offset or an option is out of range.
+// Throws std::invalid_argument, naming it, when g has no past offset or no science direction,
+// or an option is out of range.
 Result simulate(const SystemGeometry& g, const Options& options);
 
 // The model winds of the multi time-step reconstructor: each layer's wind plus `parallel` m/s

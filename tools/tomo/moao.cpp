@@ -1,6 +1,6 @@
 // tomo moao: end-to-end MOAO simulation, the Strehl ratio over the field of the single and the
 // multi time-step reconstructors on the same frozen-flow telemetry, and their ratio k_SR
-// (tools/moao/moao.hpp; the paper's Section 4).
+// (tools/moao/moao.hpp; the paper's Section 3).
 //
 // The field: one direction on axis and, for each radius > 0 of --radii, --azimuths directions
 // evenly spaced in angle from --angle0-deg (the paper averages its profiles over six radial
@@ -43,6 +43,12 @@ std::vector<Direction> field(const MoaoCliOptions& o) {
 }
 
 int run_moao(MoaoCliOptions o) {
+  for (std::size_t i = 0; i < o.radii_arcsec.size(); ++i)
+    for (std::size_t k = 0; k < i; ++k)
+      if (o.radii_arcsec[k] == o.radii_arcsec[i])
+        throw ConfigError("--radii", std::to_string(o.radii_arcsec[i]) + " given twice",
+                          "distinct radii");
+  if (o.radii_arcsec.empty()) throw ConfigError("--radii", "''", "at least one radius");
   SystemGeometry g = o.common.load();
   if (g.n_offsets() < 2)
     throw ConfigError("time_offsets.dt_s", "no past time offset",
@@ -104,13 +110,20 @@ int run_moao(MoaoCliOptions o) {
   const double n = double(r.directions.size());
   // k_SR over the field two ways: the ratio of the mean Strehls over all directions, and the
   // paper's, the mean over the radii of the profile's k_SR.
-  double k_radii = 0;
-  for (const auto& p : profile) k_radii += p["k_sr"].is_null() ? 0.0 : p["k_sr"].get<double>();
+  double k_sum = 0;
+  int k_count = 0;
+  for (const auto& p : profile)
+    if (!p["k_sr"].is_null()) {
+      k_sum += p["k_sr"].get<double>();
+      ++k_count;
+    }
+  const nlohmann::json k_radii = k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json();
   j["field"] = profile;
   j["mean"] = {{"strehl_single", s1 / n},
                {"strehl_multi", sm / n},
                {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
-               {"k_sr_over_radii", k_radii / double(profile.size())}};
+               {"k_sr_over_radii", k_radii}};
+  j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;
   if (o.common.json) {
@@ -123,13 +136,21 @@ int run_moao(MoaoCliOptions o) {
   for (int f : r.multi_offsets_frames) std::printf(" %d", f);
   std::printf(" frames\n%10s %14s %14s %8s\n", "radius [\"]", "Strehl single", "Strehl multi",
               "k_SR");
+  auto k_text = [](const nlohmann::json& k) {
+    char text[32] = "n/a";
+    if (!k.is_null()) std::snprintf(text, sizeof text, "%.3f", k.get<double>());
+    return std::string(text);
+  };
   for (const auto& p : profile)
-    std::printf("%10.1f %14.4f %14.4f %8.3f\n", p["radius_arcsec"].get<double>(),
+    std::printf("%10.1f %14.4f %14.4f %8s\n", p["radius_arcsec"].get<double>(),
                 p["strehl_single"].get<double>(), p["strehl_multi"].get<double>(),
-                p["k_sr"].is_null() ? 0.0 : p["k_sr"].get<double>());
-  std::printf("%10s %14.4f %14.4f %8.3f   (k_SR averaged over the radii: %.3f; %.0f s)\n",
-              "field", s1 / n, sm / n, s1 > 0 ? sm / s1 : 0.0, k_radii / double(profile.size()),
+                k_text(p["k_sr"]).c_str());
+  std::printf("%10s %14.4f %14.4f %8s   (k_SR averaged over the radii: %s; %.0f s)\n", "field",
+              s1 / n, sm / n, k_text(j["mean"]["k_sr"]).c_str(), k_text(k_radii).c_str(),
               r.seconds);
+  if (r.frames_not_ok_single + r.frames_not_ok_multi > 0)
+    std::printf("warning: frames with a solver status that was not ok: %d single, %d multi\n",
+                r.frames_not_ok_single, r.frames_not_ok_multi);
   return 0;
 }
 
@@ -140,19 +161,19 @@ void add_moao(CLI::App& app, int& exit_code) {
   o->common.add_to(*sub);
   moao::Options& s = o->sim;
   sub->add_option("--frames", s.frames, "frames evaluated (after the burn-in)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1000000));
   sub->add_option("--burn-in", s.burn_in, "frames reconstructed before the evaluation")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 1000000));
   sub->add_option("--lag-frames", s.lag_frames,
                   "frames between the slopes and the DM shape they give meeting the turbulence")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 10000));
   sub->add_option("--wavelength-um", o->wavelength_um, "Strehl wavelength, micrometres")
       ->check(CLI::PositiveNumber);
   sub->add_option("--radii", o->radii_arcsec, "field radii, arcsec (comma-separated)")
       ->delimiter(',')
       ->check(CLI::Range(0.0, 3600.0));
   sub->add_option("--azimuths", o->azimuths, "directions per radius > 0")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 360));
   sub->add_option("--angle0-deg", o->angle0_deg, "position angle of the first azimuth, deg")
       ->check(CLI::Range(-360.0, 360.0));
   sub->add_option("--fine-sampling", s.fine_sampling,

@@ -1,6 +1,7 @@
 // tomo wind: estimates each reconstruction layer's wind from the temporal correlation of the
 // reconstructed layers on simulated frozen-flow telemetry (tools/wind/wind.hpp; the paper's
 // Section 4), and compares it with the simulated wind, along (e_par) and across (e_perp) it.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,32 +20,46 @@ struct WindCliOptions {
 
 int run_wind(WindCliOptions o) {
   const SystemGeometry g = o.common.load();
+  // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
-  for (double ms : o.delays_ms) o.est.delays_s.push_back(ms * 1e-3);
-  for (double s : o.est.delays_s) {
-    const double f = s * g.frame_rate_hz;
-    if (std::lround(f) < 1 || std::lround(f) >= o.est.frames)
-      throw ConfigError("--delays-ms", std::to_string(s * 1e3) + " (" + std::to_string(f) +
-                                           " frames at " + std::to_string(g.frame_rate_hz) + " Hz)",
-                        "delays of 1 to --frames - 1 whole frames");
+  std::vector<long> frames_used;
+  for (double ms : o.delays_ms) {
+    const double f = ms * 1e-3 * g.frame_rate_hz;
+    const std::string value = std::to_string(ms) + " ms (" + std::to_string(f) + " frames at " +
+                              std::to_string(g.frame_rate_hz) + " Hz)";
+    if (!std::isfinite(f) || f < 0.5 || f >= o.est.frames - 0.5)
+      throw ConfigError("--delays-ms", value,
+                        "delays that round to 1 to --frames - 1 whole frames");
+    const long rounded = std::lround(f);
+    if (std::find(frames_used.begin(), frames_used.end(), rounded) != frames_used.end())
+      throw ConfigError("--delays-ms", value + ", " + std::to_string(rounded) + " frames again",
+                        "delays that differ by at least one whole frame");
+    frames_used.push_back(rounded);
   }
+  std::sort(frames_used.begin(), frames_used.end());
+  for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<wind::LayerWind> winds = wind::estimate_winds(g, o.est);
+  const wind::Result result = wind::estimate_winds(g, o.est);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   nlohmann::json j, layers = nlohmann::json::array();
   double e2 = 0;
-  int with_truth = 0;
-  for (const wind::LayerWind& w : winds) {
+  int with_truth = 0, unreliable = 0;
+  for (const wind::LayerWind& w : result.layers) {
     const auto& e = w.estimate;
+    std::vector<double> delays_s;
+    for (int f : e.delays_frames) delays_s.push_back(f / g.frame_rate_hz);
+    unreliable += e.reliable ? 0 : 1;
     nlohmann::json l = {{"altitude_m", w.altitude_m},
                         {"wind_x_ms", e.vx_ms},
                         {"wind_y_ms", e.vy_ms},
                         {"speed_ms", std::hypot(e.vx_ms, e.vy_ms)},
                         {"direction_deg", std::atan2(e.vy_ms, e.vx_ms) / kDeg},
+                        {"reliable", e.reliable},
                         {"window_nodes", w.window_nodes},
                         {"dx_m", w.dx_m},
+                        {"delays_s", delays_s},
                         {"shift_x_m", e.shift_x_m},
                         {"shift_y_m", e.shift_y_m},
                         {"peak_correlation", e.peak_correlation},
@@ -64,6 +79,8 @@ int run_wind(WindCliOptions o) {
   j["frames"] = o.est.frames;
   j["burn_in"] = o.est.burn_in;
   j["delays_s"] = o.est.delays_s;
+  j["delays_frames"] = result.delays_frames;
+  j["frames_not_ok"] = result.frames_not_ok;
   j["iterations_per_frame"] = o.est.iterations;
   j["noise"] = o.est.noise;
   j["seed"] = o.est.seed;
@@ -76,7 +93,7 @@ int run_wind(WindCliOptions o) {
   }
   std::printf("%s: winds from %d reconstructed frames (after %d), delays", g.name.c_str(),
               o.est.frames, o.est.burn_in);
-  for (double ms : o.delays_ms) std::printf(" %g", ms);
+  for (double s : o.est.delays_s) std::printf(" %g", s * 1e3);
   std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]",
               "e_par", "e_perp");
   for (const auto& l : layers) {
@@ -90,6 +107,12 @@ int run_wind(WindCliOptions o) {
       std::printf(" %18s\n", "(not simulated)");
   }
   if (with_truth > 0) std::printf("rms error %.2f m/s  (%.0f s)\n", std::sqrt(e2 / with_truth), seconds);
+  if (unreliable > 0)
+    std::printf("warning: %d layer(s) moved under %g nodes in the longest delay, or beyond the "
+                "search region in every delay (\"reliable\": false): try other --delays-ms\n",
+                unreliable, wind::kMinShiftNodes);
+  if (result.frames_not_ok > 0)
+    std::printf("warning: %d frame(s) had a solver status that was not ok\n", result.frames_not_ok);
   return 0;
 }
 
@@ -102,7 +125,7 @@ void add_wind(CLI::App& app, int& exit_code) {
   sub->add_option("--frames", s.frames, "frames correlated (after the burn-in)")
       ->check(CLI::Range(2, 1000000));
   sub->add_option("--burn-in", s.burn_in, "frames reconstructed before the correlation starts")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 1000000));
   sub->add_option("--delays-ms", o->delays_ms, "correlation delays, ms (comma-separated)")
       ->delimiter(',')
       ->check(CLI::PositiveNumber);

@@ -1,51 +1,44 @@
 #include "tools/wind/wind.hpp"
 
-#include <fftw3.h>
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
 #include "engine/reconstructor.hpp"
+#include "preconditioners/fftw_plan.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
 
 namespace tomo::wind {
 
-// One real pad x pad transform each way, planned once on our own buffers (FFTW_ESTIMATE).
+// One real pad x pad transform each way, planned once on its own buffers (FFTW_ESTIMATE,
+// under the engine's planner lock: preconditioners/fftw_plan.hpp).
 struct PatternVelocity::Fft {
   int pad;
-  double* real;
-  fftw_complex* spectrum;
-  fftw_plan forward, backward;
-  explicit Fft(int p) : pad(p) {
-    real = fftw_alloc_real(std::size_t(p) * p);
-    spectrum = fftw_alloc_complex(std::size_t(p) * (p / 2 + 1));
-    forward = fftw_plan_dft_r2c_2d(p, p, real, spectrum, FFTW_ESTIMATE);
-    backward = fftw_plan_dft_c2r_2d(p, p, spectrum, real, FFTW_ESTIMATE);
-  }
-  ~Fft() {
-    fftw_destroy_plan(forward);
-    fftw_destroy_plan(backward);
-    fftw_free(real);
-    fftw_free(spectrum);
-  }
-  Fft(const Fft&) = delete;
-  Fft& operator=(const Fft&) = delete;
-  [[nodiscard]] std::size_t n_spectrum() const { return std::size_t(pad) * (pad / 2 + 1); }
+  FftwBuffer<double> real;
+  FftwBuffer<std::complex<double>> spectrum;
+  FftwPlan2d<double> plan;
+  explicit Fft(int p)
+      : pad(p),
+        real(std::size_t(p) * p),
+        spectrum(std::size_t(p) * (p / 2 + 1)),
+        plan(p, p, 1, real.data(), spectrum.data(), 1) {}
+  [[nodiscard]] std::size_t n_spectrum() const { return spectrum.size(); }
 };
 
 PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
                                  std::vector<int> delays_frames)
     : n_(n), pad_(2 * n), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
-  if (n < 4) throw std::invalid_argument("wind: a window of at least 4 x 4 nodes");
-  if (!(dx_m > 0) || !(frame_rate_hz > 0))
-    throw std::invalid_argument("wind: a node spacing and a frame rate > 0");
-  if (delays_.empty()) throw std::invalid_argument("wind: at least one delay");
+  auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
+  if (n < 4) fail("window of " + std::to_string(n) + " x " + std::to_string(n) + " nodes: expected at least 4 x 4");
+  if (!(dx_m > 0)) fail("node spacing " + std::to_string(dx_m) + " m: expected > 0");
+  if (!(frame_rate_hz > 0)) fail("frame rate " + std::to_string(frame_rate_hz) + " Hz: expected > 0");
+  if (delays_.empty()) fail("no delay: expected at least one");
   std::sort(delays_.begin(), delays_.end());
-  if (delays_.front() < 1 || std::adjacent_find(delays_.begin(), delays_.end()) != delays_.end())
-    throw std::invalid_argument("wind: distinct delays of at least one frame");
+  if (delays_.front() < 1) fail("delay of " + std::to_string(delays_.front()) + " frames: expected >= 1");
+  if (const auto twice = std::adjacent_find(delays_.begin(), delays_.end()); twice != delays_.end())
+    fail("delay of " + std::to_string(*twice) + " frames given twice: expected distinct delays");
   fft_ = std::make_unique<Fft>(pad_);
   const std::size_t m = fft_->n_spectrum();
   ring_.assign(std::size_t(delays_.back()) + 1, std::vector<std::complex<double>>(2 * m));
@@ -67,13 +60,13 @@ void PatternVelocity::add(const double* w) {
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) mean += w[j * n_ + i + step] - w[j * n_ + i];
     mean /= double(nx) * ny;
-    std::fill(fft_->real, fft_->real + std::size_t(pad_) * pad_, 0.0);
+    double* real = fft_->real.data();
+    std::fill(real, real + std::size_t(pad_) * pad_, 0.0);
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i)
-        fft_->real[std::size_t(j) * pad_ + i] = w[j * n_ + i + step] - w[j * n_ + i] - mean;
-    fftw_execute(fft_->forward);
-    for (std::size_t k = 0; k < m; ++k)
-      slot[axis * m + k] = {fft_->spectrum[k][0], fft_->spectrum[k][1]};
+        real[std::size_t(j) * pad_ + i] = w[j * n_ + i + step] - w[j * n_ + i] - mean;
+    fft_->plan.forward();
+    std::copy(fft_->spectrum.data(), fft_->spectrum.data() + m, slot.begin() + std::ptrdiff_t(axis * m));
   }
   // Cross-spectra with the frame `delay` before (index 0: with itself).
   for (std::size_t d = 0; d <= delays_.size(); ++d) {
@@ -90,22 +83,19 @@ void PatternVelocity::add(const double* w) {
 PatternVelocity::Estimate PatternVelocity::estimate() const {
   if (pairs_[1] == 0)
     throw std::logic_error("wind: fewer frames than the shortest delay plus one");
-  const std::size_t m = fft_->n_spectrum();
   const int half = n_ / 2;
   // The normalised map C(D) for |Dx|, |Dy| <= n/2 (side 2 half + 1, D = 0 at the centre).
   const int side = 2 * half + 1;
   auto map = [&](std::size_t d) {
-    for (std::size_t k = 0; k < m; ++k) {
-      fft_->spectrum[k][0] = cross_[d][k].real();
-      fft_->spectrum[k][1] = cross_[d][k].imag();
-    }
-    fftw_execute(fft_->backward);
+    std::copy(cross_[d].begin(), cross_[d].end(), fft_->spectrum.data());
+    fft_->plan.inverse();
+    const double* real = fft_->real.data();
     std::vector<double> c(std::size_t(side) * side);
     for (int dy = -half; dy <= half; ++dy)
       for (int dx = -half; dx <= half; ++dx) {
         const double count = double(n_ - 1 - std::abs(dx)) * (n_ - std::abs(dy)) +
                              double(n_ - std::abs(dx)) * (n_ - 1 - std::abs(dy));
-        const double v = fft_->real[std::size_t((dy + pad_) % pad_) * pad_ + (dx + pad_) % pad_];
+        const double v = real[std::size_t((dy + pad_) % pad_) * pad_ + (dx + pad_) % pad_];
         c[std::size_t(dy + half) * side + (dx + half)] =
             v / (double(pad_) * pad_ * count * double(pairs_[d]));
       }
@@ -140,7 +130,8 @@ PatternVelocity::Estimate PatternVelocity::estimate() const {
   }
   // The fit: the delays whose peak moved far enough inside the search region; if none did,
   // the longest delay whose peak is inside, or else the shortest.
-  if (std::find(e.used.begin(), e.used.end(), true) == e.used.end()) {
+  e.reliable = std::find(e.used.begin(), e.used.end(), true) != e.used.end();
+  if (!e.reliable) {
     const auto last_inside = std::find(inside.rbegin(), inside.rend(), true);
     if (last_inside != inside.rend())
       e.used[std::size_t(inside.rend() - last_inside) - 1] = true;
@@ -167,16 +158,19 @@ WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
   return {ex * ux + ey * uy, -ex * uy + ey * ux};
 }
 
-std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options& o) {
-  if (o.frames < 2 || o.burn_in < 0 || o.iterations < 1 || o.sim_oversampling < 1)
-    throw std::invalid_argument("wind: frames >= 2, burn-in >= 0, iterations and oversampling >= 1");
-  std::vector<int> delays;
+Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
+  auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
+  if (o.frames < 2) fail("frames = " + std::to_string(o.frames) + ": expected >= 2");
+  if (o.burn_in < 0) fail("burn_in = " + std::to_string(o.burn_in) + ": expected >= 0");
+  if (o.iterations < 1) fail("iterations = " + std::to_string(o.iterations) + ": expected >= 1");
+  if (o.sim_oversampling < 1)
+    fail("sim_oversampling = " + std::to_string(o.sim_oversampling) + ": expected >= 1");
+  Result result;
   for (double s : o.delays_s) {
     const double f = s * g_in.frame_rate_hz;
-    if (!std::isfinite(f) || std::lround(f) < 1 || std::lround(f) >= o.frames)
-      throw std::invalid_argument("wind: delay " + std::to_string(s) +
-                                  " s: expected a whole number of frames from 1 to frames - 1");
-    delays.push_back(int(std::lround(f)));
+    if (!std::isfinite(f) || f < 0.5 || f >= o.frames - 0.5)
+      fail("delay " + std::to_string(s) + " s: expected a whole number of frames from 1 to frames - 1");
+    result.delays_frames.push_back(int(std::lround(f)));
   }
   // The single time-step reconstructor: it needs no wind.
   SystemGeometry g = g_in;
@@ -199,7 +193,7 @@ std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options&
   };
   std::vector<Window> windows;
   std::vector<std::unique_ptr<PatternVelocity>> est;
-  std::vector<LayerWind> out;
+  std::vector<LayerWind>& out = result.layers;
   for (int l = 0; l < g.n_layers(); ++l) {
     const Grid& grid = g.grids[std::size_t(l)];
     const double h = g.layers[std::size_t(l)].altitude_m;
@@ -212,7 +206,10 @@ std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options&
     };
     windows.push_back({start(h * centre.x_rad, grid.x0, grid.nx),
                        start(h * centre.y_rad, grid.y0, grid.ny), n});
-    est.push_back(std::make_unique<PatternVelocity>(n, grid.dx, g.frame_rate_hz, delays));
+    if (n < 4)
+      fail("layer " + std::to_string(l) + " at " + std::to_string(h) + " m: a window of " +
+           std::to_string(n) + " nodes across the beam's footprint, expected at least 4");
+    est.push_back(std::make_unique<PatternVelocity>(n, grid.dx, g.frame_rate_hz, result.delays_frames));
     LayerWind lw;
     lw.altitude_m = h;
     lw.window_nodes = n;
@@ -236,7 +233,7 @@ std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options&
   for (int k = 0; k < o.burn_in + o.frames; ++k) {
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<float>();
-    rec.reconstruct(frame);
+    result.frames_not_ok += rec.reconstruct(frame).ok() ? 0 : 1;
     if (k < o.burn_in) continue;
     const Vec<float>& x = rec.layers();
     for (int l = 0; l < g.n_layers(); ++l) {
@@ -252,7 +249,7 @@ std::vector<LayerWind> estimate_winds(const SystemGeometry& g_in, const Options&
     }
   }
   for (int l = 0; l < g.n_layers(); ++l) out[std::size_t(l)].estimate = est[std::size_t(l)]->estimate();
-  return out;
+  return result;
 }
 
 }  // namespace tomo::wind

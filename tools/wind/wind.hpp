@@ -47,10 +47,15 @@ class PatternVelocity {
     // Per delay: the peak's displacement (metres) and its height relative to the zero-delay
     // correlation at zero shift (1: the pattern moved without change).
     std::vector<double> shift_x_m, shift_y_m, peak_correlation;
-    std::vector<int> delays_frames;  // the delays with at least one frame pair
+    std::vector<int> delays_frames;  // the delays with at least one frame pair, ascending
     std::vector<bool> used;          // ... and whether the fit used each
+    // False when no delay moved kMinShiftNodes inside the search region (the fit fell back
+    // to a single delay: a layer too slow for the longest delay, or too fast for the
+    // shortest, and then underestimated).
+    bool reliable = false;
   };
-  // Throws std::logic_error before two frames `delays.front()` apart have been added.
+  // Throws std::logic_error before two frames `delays.front()` apart have been added. Uses
+  // the object's FFT buffers: not to be called concurrently on one object.
   [[nodiscard]] Estimate estimate() const;
 
  private:
@@ -87,13 +92,20 @@ struct LayerWind {
   double dx_m = 0.0;       // the layer's node spacing
 };
 
+struct Result {
+  std::vector<LayerWind> layers;
+  std::vector<int> delays_frames;  // the delays, rounded to whole frames, in the given order
+  int frames_not_ok = 0;           // frames whose FrameStatus was not ok() (none expected)
+};
+
 // Simulates frozen-flow telemetry for g (its atmosphere is the truth), reconstructs it frame
 // after frame with a single time-step reconstructor (which needs no wind) on g's
 // reconstruction layers, and estimates each layer's wind through the window of the aperture's
 // footprint in the direction of the centre of the guide-star asterism (the mean of the WFS
 // directions), where the layers are best separated. Throws std::invalid_argument on bad
-// options (a delay that rounds to no whole frame, or longer than the frames).
-std::vector<LayerWind> estimate_winds(const SystemGeometry& g, const Options& options);
+// options (naming the option and its value: a delay that rounds to no whole frame, or to
+// `frames` or more, two delays of one frame) or a layer whose window would be under 4 nodes.
+Result estimate_winds(const SystemGeometry& g, const Options& options);
 
 // The error of an estimated wind, along and across the true wind (the paper's e_par and
 // e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
