@@ -109,6 +109,10 @@ if(TOMO_BUILD_TOOLS)
            --threads 2 --json)
   set_tests_properties(tomo_moao_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"field\".*\"k_sr\".*\"radius_arcsec\".*\"strehl_multi\".*\"strehl_single\".*\"mean\".*\"k_sr\".*\"strehl_multi\".*\"strehl_single\".*\"time_offsets_frames\"")
+  add_test(NAME tomo_moao_wind_from_estimate COMMAND tomo moao small --frames 10 --burn-in 5
+           --radii 0 --threads 2 --wind-from-estimate --json)
+  set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"model_winds\": \\[.*\"altitude_m\".*\"reliable\".*\"wind_x_ms\".*\"wind_y_ms\"")
   add_test(NAME tomo_moao_needs_a_past_offset COMMAND tomo moao small --set time_offsets.dt_s=[])
   set_tests_properties(tomo_moao_needs_a_past_offset PROPERTIES PASS_REGULAR_EXPRESSION
     "time_offsets.dt_s.*at least one past time offset")

@@ -13,6 +13,7 @@
 
 #include "tools/moao/moao.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/wind/wind.hpp"
 
 namespace tomo::cli {
 namespace {
@@ -25,6 +26,7 @@ struct MoaoCliOptions {
   std::vector<double> radii_arcsec = {0, 50, 100, 150, 200, 250, 300};
   int azimuths = 6;
   double angle0_deg = 0.0;
+  bool wind_from_estimate = false;  // the multi model's winds from tomo wind's estimator
 };
 
 std::vector<Direction> field(const MoaoCliOptions& o) {
@@ -55,6 +57,30 @@ int run_moao(MoaoCliOptions o) {
                       "at least one past time offset for the multi time-step reconstructor");
   g.science = field(o);
   complete_geometry(g);
+  // With --wind-from-estimate, the multi time-step model takes the winds that the wind
+  // estimator (tools/wind, its defaults: 800 frames after 200) finds on telemetry of another
+  // realisation of the same atmosphere (same profile and winds, seed + 1000), as an RTC
+  // would from its earlier frames; the truth keeps the configured winds.
+  nlohmann::json model_winds;
+  if (o.wind_from_estimate) {
+    wind::Options wo;
+    wo.threads = o.sim.threads;
+    wo.seed = o.sim.seed + 1000;
+    wo.noise = o.sim.noise;
+    wo.sim_oversampling = o.sim.sim_oversampling;
+    const wind::Result est = wind::estimate_winds(g, wo);
+    model_winds = nlohmann::json::array();
+    for (int l = 0; l < g.n_layers(); ++l) {
+      const auto& e = est.layers[std::size_t(l)].estimate;
+      g.layers[std::size_t(l)].wind_x_ms = e.vx_ms;
+      g.layers[std::size_t(l)].wind_y_ms = e.vy_ms;
+      model_winds.push_back({{"altitude_m", g.layers[std::size_t(l)].altitude_m},
+                             {"wind_x_ms", e.vx_ms},
+                             {"wind_y_ms", e.vy_ms},
+                             {"reliable", e.reliable}});
+    }
+    complete_geometry(g);
+  }
   o.sim.wavelength_m = o.wavelength_um * 1e-6;
   o.sim.single_precision = o.precision == "float";
   const moao::Result r = moao::simulate(g, o.sim);
@@ -76,6 +102,7 @@ int run_moao(MoaoCliOptions o) {
   j["time_offsets_s"] = dt;
   j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
                         {"perpendicular", o.sim.wind_error_perpendicular_ms}};
+  j["model_winds"] = model_winds;  // null: the configured winds
   // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
   std::map<long long, std::vector<const moao::DirectionResult*>> by_radius;
   nlohmann::json dirs = nlohmann::json::array();
@@ -191,6 +218,9 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--wind-error-perpendicular", s.wind_error_perpendicular_ms,
                   "m/s added across every layer's wind (90 deg counter-clockwise) in that model")
       ->check(CLI::Range(-100.0, 100.0));
+  sub->add_flag("--wind-from-estimate", o->wind_from_estimate,
+                "give the multi time-step model the winds estimated by tomo wind's method (on "
+                "another realisation of the same atmosphere) instead of the configured ones");
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling, "WFS phase samples per subaperture side")
       ->check(CLI::PositiveNumber);
