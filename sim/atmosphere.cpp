@@ -15,12 +15,15 @@ bool is_7_smooth(int n) {
   return n == 1;
 }
 
-// The smallest even 7-smooth integer >= m (and >= 8).
+}  // namespace
+
 int fft_size(int m) {
   int n = std::max(8, m + (m % 2));
   while (!is_7_smooth(n)) n += 2;
   return n;
 }
+
+namespace {
 
 struct Box {
   double xmin = kInfinity, xmax = -kInfinity, ymin = kInfinity, ymax = -kInfinity;

@@ -33,6 +33,9 @@
 
 namespace tomo::sim {
 
+// The smallest even 7-smooth integer (2^a 3^b 5^c 7^d: FFT friendly) >= m, and >= 8.
+int fft_size(int m);
+
 struct ScreenOptions {
   double spacing_m = 0.0;   // 0: automatic (see above)
   int size = 0;             // 0: automatic, per layer; otherwise n for every layer

@@ -120,7 +120,7 @@ endif()
 
 # Wind estimation (tools/wind) and tomo wind.
 if(TOMO_BUILD_TOOLS)
-  tomo_add_test(tools/wind tomo_wind tomo_sim)
+  tomo_add_test(tools/wind tomo_wind tomo_sim tomo_alloc_counter)
   add_test(NAME tomo_wind_json COMMAND tomo wind small --frames 40 --burn-in 5 --delays-ms 10,20
            --threads 2 --json)
   set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "engine/alloc_counter.hpp"
 #include "engine/config.hpp"
 #include "sim/phase_screen.hpp"
 
@@ -56,10 +57,11 @@ TEST(PatternVelocity, FindsTheVelocityOfAMovingScreen) {
 TEST(PatternVelocity, IsZeroWhenStaticAndWithinAHundredthOfANodeOnWholeNodes) {
   PatternVelocity still(24, 0.5, 100.0, {4, 8});
   feed(still, 24, 0.5, 100.0, 0.0, 0.0, 50);
+  // The spectra are kept in float: zero to float rounding (1e-6 m/s is 2e-7 of a node here).
   const auto s = still.estimate();
-  EXPECT_NEAR(s.vx_ms, 0.0, 1e-9);
-  EXPECT_NEAR(s.vy_ms, 0.0, 1e-9);
-  EXPECT_NEAR(s.peak_correlation[0], 1.0, 1e-9);
+  EXPECT_NEAR(s.vx_ms, 0.0, 1e-6);
+  EXPECT_NEAR(s.vy_ms, 0.0, 1e-6);
+  EXPECT_NEAR(s.peak_correlation[0], 1.0, 1e-6);
   // One node (0.25 m, on the screen's own nodes) per frame along -y: 25 m/s at 100 Hz. The
   // window is then an exact copy of the screen, shifted; the parabola leaves under a hundredth
   // of a node over the 6 frames of the longest delay (0.01 x 0.25 m / 0.06 s = 0.04 m/s).
@@ -132,6 +134,23 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
   }
   o.delays_s = {0.001};  // less than a frame
   EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+}
+
+TEST(LayerWindEstimator, AllocatesNothingPerFrameAndChecksTheLayersLength) {
+  const SystemGeometry g = parse_config(kTwoLayers);
+  LayerWindEstimator est(g, {2, 4});
+  ASSERT_EQ(est.n_layers(), 2);
+  const Vec<float> x = Vec<float>::Random(g.n_unknowns());
+  est.add(x);  // the first frame: nothing is left to allocate after construction either
+  const std::size_t before = allocation_count();
+  for (int k = 0; k < 50; ++k) est.add(x);
+  EXPECT_EQ(allocation_count() - before, 0u);
+  EXPECT_THROW(est.add(Vec<float>(g.n_unknowns() - 1)), std::invalid_argument);
+  // A static pattern: every layer at rest (to the float rounding of the spectra).
+  for (const auto& e : est.estimate()) {
+    EXPECT_NEAR(e.vx_ms, 0.0, 1e-6);
+    EXPECT_NEAR(e.vy_ms, 0.0, 1e-6);
+  }
 }
 
 }  // namespace

@@ -29,7 +29,7 @@ struct PatternVelocity::Fft {
 
 PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
                                  std::vector<int> delays_frames)
-    : n_(n), pad_(2 * n), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
+    : n_(n), pad_(sim::fft_size(2 * n)), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
   if (n < 4) fail("window of " + std::to_string(n) + " x " + std::to_string(n) + " nodes: expected at least 4 x 4");
   if (!(dx_m > 0)) fail("node spacing " + std::to_string(dx_m) + " m: expected > 0");
@@ -41,7 +41,7 @@ PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
     fail("delay of " + std::to_string(*twice) + " frames given twice: expected distinct delays");
   fft_ = std::make_unique<Fft>(pad_);
   const std::size_t m = fft_->n_spectrum();
-  ring_.assign(std::size_t(delays_.back()) + 1, std::vector<std::complex<double>>(2 * m));
+  ring_.assign(std::size_t(delays_.back()) + 1, std::vector<std::complex<float>>(2 * m));
   cross_.assign(delays_.size() + 1, std::vector<std::complex<double>>(m));
   pairs_.assign(delays_.size() + 1, 0);
 }
@@ -50,7 +50,7 @@ PatternVelocity::~PatternVelocity() = default;
 
 void PatternVelocity::add(const double* w) {
   const std::size_t m = fft_->n_spectrum();
-  std::vector<std::complex<double>>& slot = ring_[std::size_t(frames_ % long(ring_.size()))];
+  std::vector<std::complex<float>>& slot = ring_[std::size_t(frames_ % long(ring_.size()))];
   // x gradients ((n - 1) x n) and y gradients (n x (n - 1)), each less its mean (the window's
   // tilt, which would only add a pedestal to the maps), zero-padded to pad x pad.
   for (int axis = 0; axis < 2; ++axis) {
@@ -66,15 +66,23 @@ void PatternVelocity::add(const double* w) {
       for (int i = 0; i < nx; ++i)
         real[std::size_t(j) * pad_ + i] = w[j * n_ + i + step] - w[j * n_ + i] - mean;
     fft_->plan.forward();
-    std::copy(fft_->spectrum.data(), fft_->spectrum.data() + m, slot.begin() + std::ptrdiff_t(axis * m));
+    const std::complex<double>* spectrum = fft_->spectrum.data();
+    for (std::size_t k = 0; k < m; ++k) slot[axis * m + k] = std::complex<float>(spectrum[k]);
   }
   // Cross-spectra with the frame `delay` before (index 0: with itself).
   for (std::size_t d = 0; d <= delays_.size(); ++d) {
     const long delay = d == 0 ? 0 : delays_[d - 1];
     if (frames_ < delay) continue;
-    const auto& past = ring_[std::size_t((frames_ - delay) % long(ring_.size()))];
-    for (std::size_t k = 0; k < m; ++k)
-      cross_[d][k] += std::conj(past[k]) * slot[k] + std::conj(past[m + k]) * slot[m + k];
+    // cross += conj(past) now, on both axes, in real arithmetic (std::complex's operator*
+    // checks for infinities and NaN at every product, which costs 3x here).
+    const float* p = reinterpret_cast<const float*>(ring_[std::size_t((frames_ - delay) % long(ring_.size()))].data());
+    const float* q = reinterpret_cast<const float*>(slot.data());
+    double* c = reinterpret_cast<double*>(cross_[d].data());
+    for (std::size_t k = 0; k < 2 * m; k += 2) {
+      const std::size_t y = 2 * m + k;  // the y gradients' spectrum follows the x one's
+      c[k] += double(p[k] * q[k] + p[k + 1] * q[k + 1] + p[y] * q[y] + p[y + 1] * q[y + 1]);
+      c[k + 1] += double(p[k] * q[k + 1] - p[k + 1] * q[k] + p[y] * q[y + 1] - p[y + 1] * q[y]);
+    }
     ++pairs_[d];
   }
   ++frames_;
@@ -158,6 +166,60 @@ WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
   return {ex * ux + ey * uy, -ex * uy + ey * ux};
 }
 
+LayerWindEstimator::LayerWindEstimator(const SystemGeometry& g,
+                                       const std::vector<int>& delays_frames,
+                                       double feed_rate_hz)
+    : n_unknowns_(g.n_unknowns()) {
+  const double rate = feed_rate_hz > 0 ? feed_rate_hz : g.frame_rate_hz;
+  Direction centre;
+  for (const Wfs& w : g.wfs) {
+    centre.x_rad += w.star.direction.x_rad / g.n_wfs();
+    centre.y_rad += w.star.direction.y_rad / g.n_wfs();
+  }
+  for (int l = 0; l < g.n_layers(); ++l) {
+    const Grid& grid = g.grids[std::size_t(l)];
+    const double h = g.layers[std::size_t(l)].altitude_m;
+    double cone = 1.0;
+    for (const Wfs& w : g.wfs) cone = std::min(cone, w.star.cone(h));
+    const double width = g.telescope.diameter_m * cone;
+    const int n = std::min({int(std::lround(width / grid.dx)) + 1, grid.nx, grid.ny});
+    if (n < 4)
+      throw std::invalid_argument("wind: layer " + std::to_string(l) + " at " + std::to_string(h) +
+                                  " m: a window of " + std::to_string(n) +
+                                  " nodes across the beam's footprint, expected at least 4");
+    const auto start = [&](double c, double x0, int size) {
+      return std::clamp(int(std::lround((c - 0.5 * width - x0) / grid.dx)), 0, size - n);
+    };
+    const int i0 = start(h * centre.x_rad, grid.x0, grid.nx);
+    const int j0 = start(h * centre.y_rad, grid.y0, grid.ny);
+    windows_.push_back({g.layer_offset(l) + Index(j0) * grid.nx + i0, grid.nx, n, grid.dx});
+    velocity_.push_back(std::make_unique<PatternVelocity>(n, grid.dx, rate, delays_frames));
+    buffer_.resize(std::max(buffer_.size(), std::size_t(n) * n));
+  }
+}
+
+template <class T>
+void LayerWindEstimator::add(const Vec<T>& x) {
+  if (x.size() != n_unknowns_)
+    throw std::invalid_argument("wind: layers of " + std::to_string(x.size()) +
+                                " values: expected the geometry's " + std::to_string(n_unknowns_));
+  for (std::size_t l = 0; l < windows_.size(); ++l) {
+    const Window& w = windows_[l];
+    for (int j = 0; j < w.n; ++j)
+      for (int i = 0; i < w.n; ++i)
+        buffer_[std::size_t(j) * w.n + i] = double(x[w.first + Index(j) * w.nx + i]);
+    velocity_[l]->add(buffer_.data());
+  }
+}
+template void LayerWindEstimator::add(const Vec<float>&);
+template void LayerWindEstimator::add(const Vec<double>&);
+
+std::vector<PatternVelocity::Estimate> LayerWindEstimator::estimate() const {
+  std::vector<PatternVelocity::Estimate> e;
+  for (const auto& v : velocity_) e.push_back(v->estimate());
+  return e;
+}
+
 Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
   if (o.frames < 2) fail("frames = " + std::to_string(o.frames) + ": expected >= 2");
@@ -181,46 +243,19 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   ro.threads = o.threads;
   Reconstructor<float> rec(g, ro);
 
-  Direction centre;
-  for (const Wfs& w : g.wfs) {
-    centre.x_rad += w.star.direction.x_rad / g.n_wfs();
-    centre.y_rad += w.star.direction.y_rad / g.n_wfs();
-  }
-  // Per layer: the window of one WFS beam's footprint (the narrowest), centred on the
-  // asterism's centre.
-  struct Window {
-    int i0, j0, n;
-  };
-  std::vector<Window> windows;
-  std::vector<std::unique_ptr<PatternVelocity>> est;
-  std::vector<LayerWind>& out = result.layers;
+  LayerWindEstimator estimator(g, result.delays_frames);
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[std::size_t(l)];
-    const double h = g.layers[std::size_t(l)].altitude_m;
-    double cone = 1.0;
-    for (const Wfs& w : g.wfs) cone = std::min(cone, w.star.cone(h));
-    const double width = g.telescope.diameter_m * cone;
-    const int n = std::min({int(std::lround(width / grid.dx)) + 1, grid.nx, grid.ny});
-    const auto start = [&](double c, double x0, int size) {
-      return std::clamp(int(std::lround((c - 0.5 * width - x0) / grid.dx)), 0, size - n);
-    };
-    windows.push_back({start(h * centre.x_rad, grid.x0, grid.nx),
-                       start(h * centre.y_rad, grid.y0, grid.ny), n});
-    if (n < 4)
-      fail("layer " + std::to_string(l) + " at " + std::to_string(h) + " m: a window of " +
-           std::to_string(n) + " nodes across the beam's footprint, expected at least 4");
-    est.push_back(std::make_unique<PatternVelocity>(n, grid.dx, g.frame_rate_hz, result.delays_frames));
     LayerWind lw;
-    lw.altitude_m = h;
-    lw.window_nodes = n;
-    lw.dx_m = grid.dx;
+    lw.altitude_m = g.layers[std::size_t(l)].altitude_m;
+    lw.window_nodes = estimator.window_nodes(l);
+    lw.dx_m = estimator.dx_m(l);
     for (const Layer& a : g.atmosphere)
-      if (std::abs(a.altitude_m - h) < 1e-6) {
+      if (std::abs(a.altitude_m - lw.altitude_m) < 1e-6) {
         lw.has_truth = true;
         lw.true_x_ms = a.wind_x_ms;
         lw.true_y_ms = a.wind_y_ms;
       }
-    out.push_back(lw);
+    result.layers.push_back(lw);
   }
 
   sim::ScreenOptions so;
@@ -229,26 +264,15 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
   Eigen::VectorXd slopes(g.n_slopes());
   Vec<float> frame(g.n_slopes());
-  std::vector<double> buffer;
   for (int k = 0; k < o.burn_in + o.frames; ++k) {
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<float>();
     result.frames_not_ok += rec.reconstruct(frame).ok() ? 0 : 1;
     if (k < o.burn_in) continue;
-    const Vec<float>& x = rec.layers();
-    for (int l = 0; l < g.n_layers(); ++l) {
-      const Window& w = windows[std::size_t(l)];
-      const Grid& grid = g.grids[std::size_t(l)];
-      const Index first = g.layer_offset(l);
-      buffer.resize(std::size_t(w.n) * w.n);
-      for (int j = 0; j < w.n; ++j)
-        for (int i = 0; i < w.n; ++i)
-          buffer[std::size_t(j) * w.n + i] =
-              double(x[first + Index(w.j0 + j) * grid.nx + (w.i0 + i)]);
-      est[std::size_t(l)]->add(buffer.data());
-    }
+    estimator.add(rec.layers());
   }
-  for (int l = 0; l < g.n_layers(); ++l) out[std::size_t(l)].estimate = est[std::size_t(l)]->estimate();
+  const std::vector<PatternVelocity::Estimate> e = estimator.estimate();
+  for (int l = 0; l < g.n_layers(); ++l) result.layers[std::size_t(l)].estimate = e[std::size_t(l)];
   return result;
 }
 

@@ -9,7 +9,8 @@
 //
 //   C_dt(D) = sum_t sum_x g_{t - dt}(x) . g_t(x + D) / (pairs at shift D),
 //
-// accumulated in the Fourier domain (zero-padded, so without wrap-around); its peak, refined
+// accumulated in the Fourier domain (zero-padded to the FFT-friendly size at or above 2n, so
+// without wrap-around); its peak, refined
 // to a fraction of a node by a parabola through its neighbours in x and in y, is the
 // displacement v dt of the pattern (frozen flow: phi(x + v dt, t + dt) = phi(x, t)). The
 // velocity is the least-squares fit D(dt) = v dt over the delays whose peak moved at least
@@ -64,12 +65,53 @@ class PatternVelocity {
   double dx_, rate_;
   std::vector<int> delays_;
   std::unique_ptr<Fft> fft_;
-  // Ring of the last max_delay + 1 frames' spectra (x gradients then y gradients), and per
-  // delay (index 0: zero delay) the accumulated cross-spectrum and pair count.
-  std::vector<std::vector<std::complex<double>>> ring_;
+  // Ring of the last max_delay + 1 frames' spectra (x gradients then y gradients; in float,
+  // which halves the memory traffic that bounds add()), and per delay (index 0: zero delay)
+  // the accumulated cross-spectrum (double) and pair count.
+  std::vector<std::vector<std::complex<float>>> ring_;
   std::vector<std::vector<std::complex<double>>> cross_;
   std::vector<long> pairs_;
   long frames_ = 0;
+};
+
+// The wind of every reconstruction layer of a geometry, from its reconstructed layers frame
+// after frame: one PatternVelocity per layer, through the window of one WFS beam's footprint
+// (the narrowest, D (1 - h/H) for LGS at range H) centred on the asterism's centre (the mean
+// WFS direction), where the layers are seen by several beams and best separated.
+//
+// Beside a running reconstructor: give add() the layers of each frame (Reconstructor::layers(),
+// or a copy from tomo_rtc_layers on another thread), in frame order, and read estimate() when
+// enough frames are in; its winds are what Reconstructor::update_wind takes. add() allocates
+// nothing; it costs two real FFTs of about (2n)^2 per layer and one cross-spectrum update per
+// delay, bound by the memory traffic of the spectra (bench/wind_bench.cpp: 1.4 ms per frame
+// on the ELT cases, one core; bench/RESULTS.md), so it belongs on a core of its own, not on
+// the real-time thread, and may be fed every other frame.
+class LayerWindEstimator {
+ public:
+  // delays_frames: in frames as fed to add(), which come at feed_rate_hz (0: every frame,
+  // g.frame_rate_hz; feeding every other frame halves the cost). Throws
+  // std::invalid_argument, naming the layer, if a window would be under 4 nodes.
+  LayerWindEstimator(const SystemGeometry& g, const std::vector<int>& delays_frames,
+                     double feed_rate_hz = 0.0);
+  // g.n_unknowns() values, as Reconstructor::layers() (std::invalid_argument otherwise).
+  template <class T>
+  void add(const Vec<T>& layers);
+  [[nodiscard]] std::vector<PatternVelocity::Estimate> estimate() const;
+  [[nodiscard]] int n_layers() const { return int(windows_.size()); }
+  [[nodiscard]] int window_nodes(int l) const { return windows_[std::size_t(l)].n; }
+  [[nodiscard]] double dx_m(int l) const { return windows_[std::size_t(l)].dx; }
+
+ private:
+  struct Window {
+    Index first;  // the window's first unknown in the stacked layers
+    int nx;       // the layer grid's row length
+    int n;        // the window's side, nodes
+    double dx;
+  };
+  Index n_unknowns_ = 0;
+  std::vector<Window> windows_;
+  std::vector<std::unique_ptr<PatternVelocity>> velocity_;
+  std::vector<double> buffer_;
 };
 
 struct Options {
