@@ -76,7 +76,7 @@ fi
 j="$out/moao_study.json"
 r2() { echo "*1000|round/1000"; }
 {
-  echo "<!-- written by scripts/moao_study.sh: tomo moao, $FRAMES frames after $BURN_IN, lag 2 frames, H band (1.65 um) -->"
+  jq -r '.[0] | "<!-- written by scripts/moao_study.sh: tomo moao, \(.frames) frames after \(.burn_in), lag \(.lag_frames) frames, \(.wavelength_m * 1e6) um -->"' "$j"
   echo
   echo "**(a) Strehl over the field, dt = 50 ms** (mean over six azimuths; single / multi, k_SR; the field row: mean over all directions)"
   echo

@@ -113,6 +113,9 @@ if(TOMO_BUILD_TOOLS)
            --radii 0 --threads 2 --wind-from-estimate --json)
   set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"model_winds\": \\[.*\"altitude_m\".*\"reliable\".*\"wind_x_ms\".*\"wind_y_ms\"")
+  add_test(NAME tomo_moao_radius_twice COMMAND tomo moao small --radii 0,10,10)
+  set_tests_properties(tomo_moao_radius_twice PROPERTIES PASS_REGULAR_EXPRESSION
+    "--radii.*10.* given twice.*expected distinct radii")
   add_test(NAME tomo_moao_needs_a_past_offset COMMAND tomo moao small --set time_offsets.dt_s=[])
   set_tests_properties(tomo_moao_needs_a_past_offset PROPERTIES PASS_REGULAR_EXPRESSION
     "time_offsets.dt_s.*at least one past time offset")

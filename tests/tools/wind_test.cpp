@@ -134,6 +134,28 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
   }
   o.delays_s = {0.001};  // less than a frame
   EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+  o.delays_s = {0.01, 0.011};  // both 4 frames at 400 Hz
+  EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+}
+
+TEST(LayerWindEstimator, CentresEachWindowOnTheAsterismAtItsAltitude) {
+  // An asterism off axis, centred on (40, 10) arcsec, with an LGS: at altitude h the window is
+  // the narrowest beam's footprint, D (1 - h/H), centred on h theta_centre.
+  const SystemGeometry g = parse_config(kTwoLayers, {
+      "wfs=[{x_arcsec: 30, y_arcsec: 10}, {x_arcsec: 50, y_arcsec: 10},"
+      " {x_arcsec: 40, y_arcsec: 10, range_m: 90000}]"});
+  const LayerWindEstimator est(g, {2});
+  ASSERT_EQ(est.n_layers(), 2);
+  for (int l = 0; l < 2; ++l) {
+    const double h = g.layers[std::size_t(l)].altitude_m;
+    const double width = 8.0 * (1 - h / 90000), dx = est.dx_m(l);
+    EXPECT_DOUBLE_EQ(dx, 0.5);
+    EXPECT_EQ(est.window_nodes(l), int(std::lround(width / dx)) + 1) << h;
+    EXPECT_NEAR(est.window_x0_m(l), h * 40 * kArcsec - width / 2, dx / 2 + 1e-9) << h;
+    EXPECT_NEAR(est.window_y0_m(l), h * 10 * kArcsec - width / 2, dx / 2 + 1e-9) << h;
+  }
+  // At 6 km the window is 1.16 m off axis and 0.53 m narrower: it starts 1.43 m further on.
+  EXPECT_GT(est.window_x0_m(1), est.window_x0_m(0) + 1.0);
 }
 
 TEST(LayerWindEstimator, AllocatesNothingPerFrameAndChecksTheLayersLength) {

@@ -128,7 +128,7 @@ Result run(const SystemGeometry& g, const Options& o) {
     result.frames_not_ok_multi += rec_multi.reconstruct(frame).ok() ? 0 : 1;
     if (k < o.burn_in) continue;
     const double t = wfs.frame_time(k + o.lag_frames);
-#pragma omp parallel num_threads(threads)
+#pragma omp parallel num_threads(threads) if (n_dir > 1)
     {
       Eigen::VectorXd truth(pupil.grid().size()), r;
 #pragma omp for schedule(static)

@@ -68,10 +68,17 @@ int run_moao(MoaoCliOptions o) {
     wo.seed = o.sim.seed + 1000;
     wo.noise = o.sim.noise;
     wo.sim_oversampling = o.sim.sim_oversampling;
-    const wind::Result est = wind::estimate_winds(g, wo);
+    SystemGeometry on_axis = g;  // the estimator needs no field directions
+    on_axis.science.clear();
+    complete_geometry(on_axis);
+    const wind::Result est = wind::estimate_winds(on_axis, wo);
     model_winds = nlohmann::json::array();
     for (int l = 0; l < g.n_layers(); ++l) {
       const auto& e = est.layers[std::size_t(l)].estimate;
+      if (!e.reliable)
+        std::fprintf(stderr, "tomo moao: warning: the estimated wind of layer %d (%g m) is not "
+                     "reliable (tomo wind: no delay moved 2 nodes inside the search region)\n",
+                     l, g.layers[std::size_t(l)].altitude_m);
       g.layers[std::size_t(l)].wind_x_ms = e.vx_ms;
       g.layers[std::size_t(l)].wind_y_ms = e.vy_ms;
       model_winds.push_back({{"altitude_m", g.layers[std::size_t(l)].altitude_m},

@@ -108,8 +108,8 @@ int run_wind(WindCliOptions o) {
   }
   if (with_truth > 0) std::printf("rms error %.2f m/s  (%.0f s)\n", std::sqrt(e2 / with_truth), seconds);
   if (unreliable > 0)
-    std::printf("warning: %d layer(s) moved under %g nodes in the longest delay, or beyond the "
-                "search region in every delay (\"reliable\": false): try other --delays-ms\n",
+    std::printf("warning: %d layer(s) with no delay that moved %g nodes or more inside the "
+                "search region (\"reliable\": false): try other --delays-ms\n",
                 unreliable, wind::kMinShiftNodes);
   if (result.frames_not_ok > 0)
     std::printf("warning: %d frame(s) had a solver status that was not ok\n", result.frames_not_ok);

@@ -74,7 +74,7 @@ void PatternVelocity::add(const double* w) {
     const long delay = d == 0 ? 0 : delays_[d - 1];
     if (frames_ < delay) continue;
     // cross += conj(past) now, on both axes, in real arithmetic (std::complex's operator*
-    // checks for infinities and NaN at every product, which costs 3x here).
+    // checks for infinities and NaN at every product: 5% of add() here).
     const float* p = reinterpret_cast<const float*>(ring_[std::size_t((frames_ - delay) % long(ring_.size()))].data());
     const float* q = reinterpret_cast<const float*>(slot.data());
     double* c = reinterpret_cast<double*>(cross_[d].data());
@@ -192,7 +192,8 @@ LayerWindEstimator::LayerWindEstimator(const SystemGeometry& g,
     };
     const int i0 = start(h * centre.x_rad, grid.x0, grid.nx);
     const int j0 = start(h * centre.y_rad, grid.y0, grid.ny);
-    windows_.push_back({g.layer_offset(l) + Index(j0) * grid.nx + i0, grid.nx, n, grid.dx});
+    windows_.push_back({g.layer_offset(l) + Index(j0) * grid.nx + i0, grid.nx, n, grid.dx,
+                        grid.x(i0), grid.y(j0)});
     velocity_.push_back(std::make_unique<PatternVelocity>(n, grid.dx, rate, delays_frames));
     buffer_.resize(std::max(buffer_.size(), std::size_t(n) * n));
   }
@@ -228,11 +229,16 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   if (o.sim_oversampling < 1)
     fail("sim_oversampling = " + std::to_string(o.sim_oversampling) + ": expected >= 1");
   Result result;
-  for (double s : o.delays_s) {
-    const double f = s * g_in.frame_rate_hz;
+  for (std::size_t i = 0; i < o.delays_s.size(); ++i) {
+    const double s = o.delays_s[i], f = s * g_in.frame_rate_hz;
     if (!std::isfinite(f) || f < 0.5 || f >= o.frames - 0.5)
-      fail("delay " + std::to_string(s) + " s: expected a whole number of frames from 1 to frames - 1");
-    result.delays_frames.push_back(int(std::lround(f)));
+      fail("delays_s " + std::to_string(s) + " s: expected a delay that rounds to 1 to frames - 1 frames");
+    const int rounded = int(std::lround(f));
+    for (std::size_t k = 0; k < i; ++k)
+      if (result.delays_frames[k] == rounded)
+        fail("delays_s " + std::to_string(o.delays_s[k]) + " and " + std::to_string(s) +
+             " s: both round to " + std::to_string(rounded) + " frames, expected distinct frames");
+    result.delays_frames.push_back(rounded);
   }
   // The single time-step reconstructor: it needs no wind.
   SystemGeometry g = g_in;

@@ -83,9 +83,10 @@ class PatternVelocity {
 // or a copy from tomo_rtc_layers on another thread), in frame order, and read estimate() when
 // enough frames are in; its winds are what Reconstructor::update_wind takes. add() allocates
 // nothing; it costs two real FFTs of about (2n)^2 per layer and one cross-spectrum update per
-// delay, bound by the memory traffic of the spectra (bench/wind_bench.cpp: 1.4 ms per frame
+// delay, bound by the memory traffic of the spectra (bench/wind_bench.cpp: 1.5 ms per frame
 // on the ELT cases, one core; bench/RESULTS.md), so it belongs on a core of its own, not on
-// the real-time thread, and may be fed every other frame.
+// the real-time thread, and may be fed every other frame. add() and estimate() share the
+// estimators' FFT buffers: call them from one thread (or serialise them).
 class LayerWindEstimator {
  public:
   // delays_frames: in frames as fed to add(), which come at feed_rate_hz (0: every frame,
@@ -100,6 +101,9 @@ class LayerWindEstimator {
   [[nodiscard]] int n_layers() const { return int(windows_.size()); }
   [[nodiscard]] int window_nodes(int l) const { return windows_[std::size_t(l)].n; }
   [[nodiscard]] double dx_m(int l) const { return windows_[std::size_t(l)].dx; }
+  // Where layer l's window sits: its first node's coordinates on the layer, metres.
+  [[nodiscard]] double window_x0_m(int l) const { return windows_[std::size_t(l)].x0; }
+  [[nodiscard]] double window_y0_m(int l) const { return windows_[std::size_t(l)].y0; }
 
  private:
   struct Window {
@@ -107,6 +111,7 @@ class LayerWindEstimator {
     int nx;       // the layer grid's row length
     int n;        // the window's side, nodes
     double dx;
+    double x0, y0;  // its first node on the layer, metres
   };
   Index n_unknowns_ = 0;
   std::vector<Window> windows_;
