@@ -8,6 +8,7 @@
 
 #include <cmath>
 
+#include "engine/config.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo::moao {
@@ -176,6 +177,46 @@ TEST(Simulate, AWrongWindModelLowersTheMultiStrehlOnly) {
       EXPECT_EQ(right.directions[d].strehl_single, wrong.directions[d].strehl_single);
   }
   EXPECT_EQ(right.multi_offsets_frames, (std::vector<int>{0, 3}));
+}
+
+// 8 m, 8 x 8 subapertures, 3 NGS on a 40 arcsec ring, two equally fast layers (so that one
+// parallel error reverses both winds), a grid of two points per subaperture (at one point per
+// subaperture, the bilinear shift of the layers by v dt is too coarse a model of the past
+// frames, and the multi time-step reconstructor loses: docs/moao.md).
+const char* kGainCase = R"(
+name: moao_gain
+telescope: {diameter_m: 8.0, central_obstruction_m: 0.0}
+frame_rate_hz: 200
+atmosphere:
+  r0_m: 0.15
+  outer_scale_m: 30.0
+  layers:
+    - {altitude_m: 0,     cn2_fraction: 0.5, wind_speed_ms: 15.0, wind_direction_deg: 30}
+    - {altitude_m: 10000, cn2_fraction: 0.5, wind_speed_ms: 15.0, wind_direction_deg: 160}
+wfs_defaults:
+  subapertures: 8
+  noise: {sigma_rad: 1.0e-7}
+wfs:
+  - ring: {count: 3, radius_arcsec: 40, angle0_deg: 90}
+science:
+  - {x_arcsec: 0, y_arcsec: 0}
+  - {ring: {count: 6, radius_arcsec: 40, angle0_deg: 0}}
+time_offsets: {dt_s: [0.05]}
+reconstruction: {oversampling: 2}
+)";
+
+TEST(Simulate, TheMultiTimeStepGainsWithTheTrueWindsAndLosesWithReversedOnes) {
+  // End to end, this is the frozen-flow sign convention of the whole chain: the simulated
+  // atmosphere, the past frames' shifts in the reconstructor's model and the DM's delay.
+  const SystemGeometry g = parse_config(kGainCase);
+  Options o = quick();
+  o.frames = 60;
+  o.burn_in = 60;
+  const Result right = simulate(g, o);
+  EXPECT_GT(mean_strehl(right, true), 1.1 * mean_strehl(right, false));  // 0.65 against 0.54
+  o.wind_error_parallel_ms = -30;  // -v: every layer's model wind reversed
+  const Result reversed = simulate(g, o);
+  EXPECT_LT(mean_strehl(reversed, true), 0.5 * mean_strehl(reversed, false));  // 0.03
 }
 
 TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
