@@ -31,13 +31,7 @@ mkdir -p "$out"
 # Tools: gnuplot (plots) and jq (JSON to CSV).
 scripts/setup.sh gnuplot-nox jq
 
-if [ -z "${TOMO:-}" ]; then
-  TOMO=build/release/bin/tomo
-  if [ ! -x "$TOMO" ]; then
-    cmake --preset release >/dev/null
-    cmake --build --preset release -j2 --target tomo >/dev/null
-  fi
-fi
+TOMO=$(scripts/tomo_program.sh)
 
 analytic() {  # analytic KEY=VALUE... -> one JSON line
   local args=()

@@ -31,13 +31,7 @@ mkdir -p "$out"
 
 scripts/setup.sh gnuplot-nox jq
 
-if [ -z "${TOMO:-}" ]; then
-  TOMO=build/release/bin/tomo
-  if [ ! -x "$TOMO" ]; then
-    cmake --preset release >/dev/null
-    cmake --build --preset release -j2 --target tomo >/dev/null
-  fi
-fi
+TOMO=$(scripts/tomo_program.sh)
 
 moao() {  # moao CASE STUDY VALUE ARGS... -> one JSON line, tagged
   local case=$1 study=$2 value=$3
