@@ -15,7 +15,7 @@
 #   DTS      study (b), s ["0.02 0.05 0.1 0.2"];  STEPS  study (c) ["1 2 3"]
 #   ERRORS   study (d), m/s ["-8 -4 4 8"];  THREADS  [0: all]
 #   PLOT_ONLY=1  tables and plot from the JSON already written
-# About 25-50 s per run on 2 cores; the defaults make 15 runs per case.
+# About 25-50 s per run on 2 cores; the defaults make 15 runs per case (15-25 min in all).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
