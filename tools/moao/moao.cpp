@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <complex>
 #include <stdexcept>
 #include <string>
 
