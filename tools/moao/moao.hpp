@@ -3,7 +3,8 @@
 // Section 3), in the open loop of an MOAO system.
 //
 // Threads: the reconstructors and the evaluation use `threads`; the telemetry simulation uses
-// OpenMP's default (OMP_NUM_THREADS). Deterministic for a given seed and thread count.
+// OpenMP's default (OMP_NUM_THREADS, or what the caller set: tomo moao --threads sets it).
+// Deterministic for a given seed and thread count.
 //
 // Per frame k: the SH-WFS slopes of the true atmosphere at t_k (sim/telemetry.hpp, with
 // noise) go to both real-time reconstructors (engine/reconstructor.hpp: warm-started FDPCG,

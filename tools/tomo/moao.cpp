@@ -7,6 +7,8 @@
 // directions). These replace the configuration's science directions. The multi time-step
 // reconstructor uses the configuration's time offsets (change them with
 // --set time_offsets.dt_s=[...]); the single one offset 0 only.
+#include <omp.h>
+
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -51,6 +53,8 @@ int run_moao(MoaoCliOptions o) {
         throw ConfigError("--radii", std::to_string(o.radii_arcsec[i]) + " given twice",
                           "distinct radii");
   if (o.radii_arcsec.empty()) throw ConfigError("--radii", "''", "at least one radius");
+  // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
+  if (o.sim.threads > 0) omp_set_num_threads(o.sim.threads);
   SystemGeometry g = o.common.load();
   if (g.n_offsets() < 2)
     throw ConfigError("time_offsets.dt_s", "no past time offset",

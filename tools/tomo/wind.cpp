@@ -1,6 +1,8 @@
 // tomo wind: estimates each reconstruction layer's wind from the temporal correlation of the
 // reconstructed layers on simulated frozen-flow telemetry (tools/wind/wind.hpp; the paper's
 // Section 4), and compares it with the simulated wind, along (e_par) and across (e_perp) it.
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,6 +21,8 @@ struct WindCliOptions {
 };
 
 int run_wind(WindCliOptions o) {
+  // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
+  if (o.est.threads > 0) omp_set_num_threads(o.est.threads);
   const SystemGeometry g = o.common.load();
   // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
