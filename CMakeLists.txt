@@ -6,6 +6,7 @@ option(TOMO_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TOMO_BUILD_TOOLS "Build the tomo command-line program" ON)
 option(TOMO_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
 option(TOMO_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TOMO_WERROR "Treat warnings as errors (CI)" OFF)
 
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -31,6 +32,9 @@ target_compile_options(tomo_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
                        # their defaults (e.g. `{.threads = 2}` of an options struct) when they
                        # are of class type:
                        -Wno-missing-field-initializers)
+if(TOMO_WERROR)
+  target_compile_options(tomo_warnings INTERFACE -Werror)
+endif()
 add_library(tomo_flags INTERFACE)
 target_compile_features(tomo_flags INTERFACE cxx_std_20)
 target_compile_options(tomo_flags INTERFACE $<$<CONFIG:Release>:-O3>)
@@ -42,12 +46,16 @@ if(TOMO_SANITIZE)
   target_link_options(tomo_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
-# Layers, dependencies pointing one way:
-#   tomo_core <- tomo_operators <- tomo_preconditioners <- tomo_engine <- tools
-add_subdirectory(engine)      # tomo_core (geometry, configuration); tomo_engine (solver, reconstructor)
-add_subdirectory(operators)
-add_subdirectory(preconditioners)
-add_subdirectory(sim)          # tomo_sim: frozen-flow atmosphere and SH-WFS telemetry (tools, tests)
+# The layers, each a folder and a library target (cmake/TomoLayers.cmake has the picture).
+include(cmake/TomoLayers.cmake)
+add_subdirectory(core)             # tomo_core: types, geometry, configuration, turbulence
+add_subdirectory(fft)              # tomo_fft: FFTW plans, wisdom, padded transforms
+add_subdirectory(operators)        # tomo_operators: the matrix-free operators
+add_subdirectory(preconditioners)  # tomo_preconditioners: identity, Jacobi, FD; the factory
+add_subdirectory(engine)           # tomo_engine: PCG, warm starts, the real-time reconstructor
+add_subdirectory(c_api)            # tomo_c: the C interface
+add_subdirectory(sim)              # tomo_sim: atmosphere and WFS telemetry (tools, tests)
+tomo_write_layer_table(${CMAKE_BINARY_DIR}/layers.txt)
 
 if(TOMO_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -14,7 +14,7 @@
 #include <map>
 #include <memory>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "operators/normal_operator.hpp"
 
 namespace tomo {

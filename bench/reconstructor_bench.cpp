@@ -24,11 +24,11 @@
 #include <map>
 #include <memory>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
-#include "preconditioners/padded_fft.hpp"
+#include "fft/padded_fft.hpp"
 
 namespace tomo {
 namespace {

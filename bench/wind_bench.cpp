@@ -5,7 +5,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/main.hpp"
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "tools/wind/wind.hpp"
 
 namespace tomo {

@@ -2,14 +2,15 @@
 // warm-started PCG iterations per frame, no allocation per frame.
 //
 // Per frame, reconstruct(slopes_now):
-//  1. pushes the frame into the slope history (a ring buffer as deep as the largest offset),
-//     giving zero weight to every subaperture with a NaN/Inf slope or flagged by the caller
-//     for this frame (flag_subaperture / flag_wfs), and counting them in the status;
-//  2. builds b from the current and the past frames at the configured offsets; a past frame
-//     not yet in the history (the first frames after start) is left out of A and b, so the
-//     first frames use the offsets they have;
-//  3. runs `iterations` PCG iterations from the warm start (previous solution, advected by
-//     the wind, or zero);
+//  1. pushes the frame into the slope history (SlopeHistory: a ring as deep as the largest
+//     offset), which drops every subaperture with a NaN/Inf slope or flagged by the caller
+//     for this frame (flag_subaperture / flag_wfs), counted in the status;
+//  2. sets this frame's weights (FrameWeights: each beam's C^-1 with the subapertures its
+//     frame dropped zeroed; a past frame not yet in the history, the first frames after start,
+//     leaves its beams out of A and b, so the first frames use the offsets they have), which
+//     the normal operator reads, and builds b from the current and the past frames;
+//  3. runs `iterations` PCG iterations from the warm start (WarmStarter: the previous
+//     solution, advected by the wind, or zero);
 //  4. keeps the new solution only if the solver ended without breakdown (otherwise the
 //     previous one stays, and the status says why), then ray-traces it to each science
 //     direction (the MOAO outputs: aperture-plane OPD on the pupil nodes, NGS geometry).
@@ -31,13 +32,11 @@
 #include <vector>
 
 #include "engine/pcg_solver.hpp"
+#include "engine/slope_history.hpp"
 #include "engine/warm_start.hpp"
-#include "preconditioners/fourier.hpp"
+#include "preconditioners/preconditioner.hpp"
 
 namespace tomo {
-
-enum class PreconditionerKind { kFourier, kJacobi, kIdentity };
-const char* to_string(PreconditionerKind p);
 
 struct ReconstructorOptions {
   int iterations = 2;  // PCG iterations per frame (fixed count)
@@ -49,6 +48,12 @@ struct ReconstructorOptions {
   // (FourierPreconditionerInFloat; the right-hand side, A and the iterations stay double).
   // Float reconstructors always do, so there it changes nothing.
   bool fourier_in_float = false;
+
+  // The preconditioner factory's options (preconditioner.hpp) these make.
+  [[nodiscard]] PreconditionerOptions preconditioner_options() const {
+    return {.kind = preconditioner, .fourier = fourier, .fourier_in_float = fourier_in_float,
+            .threads = threads};
+  }
 };
 
 struct FrameStatus {
@@ -100,7 +105,8 @@ class Reconstructor {
   void update_noise(const std::vector<double>& sigma_rad);
   void update(SystemGeometry g);  // same grids; layers' winds/fractions and noise may change
 
-  struct Model;  // operators, preconditioner and science ray tracing for one geometry
+  struct Model;  // weights, operators, preconditioner, warm start and science ray tracing
+                 // for one geometry
 
  private:
   bool swap_in_pending() noexcept;
@@ -117,19 +123,13 @@ class Reconstructor {
   SystemGeometry latest_;            // the geometry of the newest model, pending or current
   std::atomic<bool> has_pending_{false};
 
-  int depth_ = 1;  // history depth, frames
   Index frame_slopes_ = 0;
-  std::vector<Index> wfs_slope_offset_, wfs_valid_offset_;
-  Mat<T> history_;                               // frame_slopes x depth
-  std::vector<unsigned char> keep_;              // valid-subaperture flags x depth
-  std::vector<unsigned char> flag_next_;         // caller flags for the next frame
+  SlopeHistory<T> history_;
   Vec<T> stacked_, b_, x_, x_start_;
-  Vec<T> step_, a_step_;  // advected start: S x - x and A (S x - x)
   PcgWorkspace<T> ws_;
   Grid science_nodes_;
   std::vector<Vec<T>> science_;
   std::uint64_t frames_ = 0;
-  std::uint64_t start_ = 0;  // frame of the last reset: the history begins there
 };
 
 }  // namespace tomo

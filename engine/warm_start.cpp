@@ -103,6 +103,43 @@ void Advection<T>::apply(const T* in, T* out) noexcept {
   }
 }
 
+template <class T>
+WarmStarter<T>::WarmStarter(const SystemGeometry& g, WarmStart kind) : kind_(kind) {
+  if (kind != WarmStart::kAdvected) return;
+  advection_.emplace(g, seen_by_wfs(g));
+  step_ = Vec<T>::Zero(g.n_unknowns());
+  a_step_ = Vec<T>::Zero(g.n_unknowns());
+}
+
+template <class T>
+void WarmStarter<T>::reset() noexcept {
+  if (advection_) advection_->reset();
+}
+
+template <class T>
+bool WarmStarter<T>::prepare(const NormalOperator<T>& a, const Vec<T>& b, const Vec<T>& x,
+                             Vec<T>& start, PcgWorkspace<T>& ws) noexcept {
+  switch (kind_) {
+    case WarmStart::kNone: start.setZero(); return false;
+    case WarmStart::kPrevious: return false;
+    case WarmStart::kAdvected: break;
+  }
+  advection_->apply(x.data(), start.data());
+  step_ = start - x;
+  a.apply(x, ws.q);
+  ws.r = b - ws.q;  // r = b - A x
+  a.apply(step_, a_step_);
+  const double curvature = static_cast<double>(step_.dot(a_step_));
+  const double slope = static_cast<double>(step_.dot(ws.r));
+  const double beta =
+      curvature > 0 && std::isfinite(slope) ? std::clamp(slope / curvature, 0.0, 1.0) : 0.0;
+  start = x + T(beta) * step_;
+  ws.r -= T(beta) * a_step_;
+  return true;
+}
+
+template class WarmStarter<float>;
+template class WarmStarter<double>;
 template class Advection<float>;
 template class Advection<double>;
 

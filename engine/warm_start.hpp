@@ -20,9 +20,12 @@
 //              A-norm; one extra A per frame).
 #pragma once
 
+#include <optional>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
+#include "engine/pcg_solver.hpp"
+#include "operators/normal_operator.hpp"
 
 namespace tomo {
 
@@ -57,6 +60,37 @@ class Advection {
   };
   std::vector<LayerShift> layers_;
   std::vector<unsigned char> seen_;  // empty: every node moves
+};
+
+// The warm start of one geometry's solves, frame after frame: it owns the advection (and its
+// accumulated displacement) and the scratch of the advected start's line search.
+template <class T>
+class WarmStarter {
+ public:
+  WarmStarter(const SystemGeometry& g, WarmStart kind);
+
+  [[nodiscard]] WarmStart kind() const { return kind_; }
+  // Whether the solve runs on the previous solution in place (kPrevious): PCG writes its x only
+  // when it ends sound, so a failed frame keeps the previous solution with no copy.
+  [[nodiscard]] bool in_place() const { return kind_ == WarmStart::kPrevious; }
+
+  // Prepares the start of the frame's solve of A x = b from the previous solution x:
+  //   kNone:     start = 0;
+  //   kPrevious: nothing (the solve starts from x itself);
+  //   kAdvected: start = x + beta (S x - x), beta in [0, 1] minimising the energy
+  //              1/2 x'Ax - b'x along the step (never further from the solution in the A-norm
+  //              than x), and ws.r = b - A start; done every frame, also when no layer moved,
+  //              for a stable cost (two A applies).
+  // Returns whether ws.r holds the start's residual (PcgOptions::residual_given). No allocation.
+  bool prepare(const NormalOperator<T>& a, const Vec<T>& b, const Vec<T>& x, Vec<T>& start,
+               PcgWorkspace<T>& ws) noexcept;
+  // Forgets the advection's accumulated displacement (after a reset of the solution).
+  void reset() noexcept;
+
+ private:
+  WarmStart kind_;
+  std::optional<Advection<T>> advection_;  // kAdvected only
+  Vec<T> step_, a_step_;                   // S x - x and A (S x - x)
 };
 
 }  // namespace tomo

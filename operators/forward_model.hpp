@@ -5,15 +5,20 @@
 // so the stacked slope vector holds frame t - tau_0 (= now) first, then t - tau_1, ...; within a
 // frame WFS after WFS, each with its x slopes then its y slopes. A (w, tau) pair is a "beam".
 //
+// The noise weights C^-1, which change from frame to frame, are not part of the model: the
+// weighted products M^T C^-1 M and M^T C^-1 s take them from a FrameWeights (data_term.hpp).
+//
 // Parallel work: the forward pass runs beams in parallel (each beam reads all layers and
 // writes its own nodes); the adjoint runs layers in parallel (each layer gathers the
 // contributions of all beams in a fixed order), so there are no write conflicts and the
 // result does not depend on the thread count.
 #pragma once
 
+#include <memory>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
+#include "operators/frame_weights.hpp"
 #include "operators/noise_weight.hpp"
 #include "operators/ray_trace.hpp"
 #include "operators/sh_gradient.hpp"
@@ -42,32 +47,34 @@ class ForwardModel {
   // still computed whole by one thread, so the result does not depend on the thread count).
   [[nodiscard]] int layer_by_size(int i) const { return layer_order_[i]; }
 
+  // M x and M^T s, every beam (weights play no part). They use the model's own scratch, so
+  // one model is not applied from two threads at once.
   void apply(ConstVecView<T> x, VecView<T> slopes) const noexcept;
   void apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const noexcept;
 
-  // The weighted normal term: out = M^T C^-1 M x (the data part of A).
-  void apply_normal(const T* x, T* out) const noexcept;
-  // b = M^T C^-1 s, the right-hand side for the stacked slopes s.
-  void weighted_adjoint(ConstVecView<T> slopes, VecView<T> b) const noexcept;
-
-  // The noise weights of one beam (beam = offset * n_wfs + wfs). They start as the WFS's
-  // 1/sigma^2; a real-time driver zeroes the blocks of flagged or non-finite subapertures of
-  // the frame the beam sees. An inactive beam (a past frame not yet in the history) drops out
-  // of A and b entirely.
-  [[nodiscard]] NoiseWeight<T>& weight(int beam) { return weights_[beam]; }
-  [[nodiscard]] const NoiseWeight<T>& weight(int beam) const { return weights_[beam]; }
-  void set_active(int beam, bool active) noexcept { active_[beam] = active ? 1 : 0; }
-  [[nodiscard]] bool active(int beam) const { return active_[beam] != 0; }
   [[nodiscard]] int beam_wfs(int beam) const { return beams_[beam].wfs; }
   [[nodiscard]] int beam_offset(int beam) const { return beams_[beam].offset; }
   [[nodiscard]] Index beam_slope_offset(int beam) const { return beams_[beam].slope_offset; }
   [[nodiscard]] const RayTrace<T>& ray(int beam) const { return beams_[beam].ray; }
   [[nodiscard]] const ShGradient<T>& gradient(int w) const { return gradients_[w]; }
 
-  // The beams' per-layer pieces, for drivers that fuse other work into the layer loop.
-  void beams_forward_weighted(const T* x) const noexcept;  // nodes_b = G^T W G H_b x
-  // out_l += sum over the (active) beams of H_bl^T nodes_b
-  void gather_layer(int l, T* out_layer, bool active_only = true) const noexcept;
+  // The per-beam pieces of the weighted products, for drivers that run the beams in parallel
+  // and then the layers (DataTerm). Each beam writes its own buffers only.
+  struct BeamBuffers {
+    explicit BeamBuffers(const ForwardModel& m);
+    std::vector<Vec<T>> nodes;   // per beam, the aperture-plane nodes
+    std::vector<Vec<T>> slopes;  // per beam, its slopes
+  };
+  // nodes_b = G^T W_b G H_b x for beam b (x the stacked layers); zero if `active` is false.
+  void beam_normal(int b, const T* x, const NoiseWeight<T>& w, bool active,
+                   BeamBuffers& buf) const noexcept;
+  // nodes_b = G^T W_b s_b (s the stacked slopes); zero if `active` is false.
+  void beam_weighted_adjoint(int b, const T* s, const NoiseWeight<T>& w, bool active,
+                             BeamBuffers& buf) const noexcept;
+  // out_l += sum over the beams (the active ones of `weights`; every beam if it is null) of
+  // H_bl^T nodes_b, in beam order.
+  void gather_layer(int l, const BeamBuffers& buf, const FrameWeights<T>* weights,
+                    T* out_layer) const noexcept;
 
  private:
   struct Beam {
@@ -84,11 +91,9 @@ class ForwardModel {
   std::vector<int> layer_order_;
   std::vector<Beam> beams_;
   std::vector<ShGradient<T>> gradients_;
-  std::vector<NoiseWeight<T>> weights_;    // per beam
-  std::vector<unsigned char> active_;      // per beam
-  // Workspace, one node buffer and one slope buffer per beam (sized once).
-  mutable std::vector<Vec<T>> nodes_;
-  mutable std::vector<Vec<T>> slopes_;
+  // Scratch of apply and apply_adjoint only (sized once; the weighted products take theirs
+  // from the caller).
+  mutable std::unique_ptr<BeamBuffers> scratch_;
 };
 
 }  // namespace tomo

@@ -2,19 +2,13 @@
 
 #include <cmath>
 
-namespace tomo {
+#include "core/turbulence.hpp"
 
-double von_karman_psd(double f, double r0_500nm, double outer_scale, double fraction) {
-  const double k = kR0Wavelength / (2.0 * kPi);  // radians of phase at 500 nm -> metres of OPD
-  return 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction *
-         std::pow(f * f + 1.0 / (outer_scale * outer_scale), -11.0 / 6.0);
-}
+namespace tomo {
 
 double laplacian_scale(double r0_500nm, double fraction, double dx) {
   const double f = laplacian_reference_frequency(dx);
-  const double k = kR0Wavelength / (2.0 * kPi);
-  const double kolmogorov = 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction *
-                            std::pow(f, -11.0 / 3.0);
+  const double kolmogorov = kolmogorov_psd(f, r0_500nm, fraction);
   const double target = dx * dx / kolmogorov;  // inverse-covariance symbol at f_ref
   const double s = 4.0 * std::sin(kPi * f * dx) * std::sin(kPi * f * dx);
   return std::sqrt(target) / s;  // alpha^2 s^2 = target

@@ -18,12 +18,11 @@
 
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
+#include "core/turbulence.hpp"  // von_karman_psd, the spectrum alpha is matched to
 
 namespace tomo {
 
-// Optical-path PSD of a layer, m^2 per (cycle/m)^2, at spatial frequency f (cycles/m).
-double von_karman_psd(double f, double r0_500nm, double outer_scale, double fraction);
 // The reference frequency (cycles/m) where alpha matches the inverse spectrum.
 inline double laplacian_reference_frequency(double dx) { return 1.0 / (8.0 * dx); }
 // alpha_l for a layer of Cn2 fraction `fraction` on a grid of spacing dx.

@@ -5,7 +5,7 @@
 
 #include <concepts>
 
-#include "engine/types.hpp"
+#include "core/types.hpp"
 
 namespace tomo {
 

@@ -6,7 +6,7 @@
 
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo {
 

@@ -5,15 +5,17 @@
 //   b = sum_tau sum_w (G_w H_w^tau)^T C_w^-1 s_w(t - tau)
 //
 // with eps_l = epsilon * alpha_l^2 (alpha_l the Laplacian scale of layer l). The single
-// time-step system is the case offsets = {0}. One application is one fused pass: beams in
+// time-step system is the case offsets = {0}. The data term is DataTerm (data_term.hpp), with
+// the weights C^-1 of a FrameWeights. One application is one fused pass: beams in
 // parallel (H, G, C^-1, G^T into a node buffer per beam), then layers in parallel
 // (L^T L + eps, and H^T gathered from every beam), so A x never holds an intermediate slope
 // vector of the whole system and never depends on the thread count.
 #pragma once
 
+#include <memory>
 #include <vector>
 
-#include "operators/forward_model.hpp"
+#include "operators/data_term.hpp"
 #include "operators/laplacian.hpp"
 
 namespace tomo {
@@ -22,28 +24,34 @@ template <class T>
 class NormalOperator {
  public:
   using Scalar = T;
+  // With the weights of a driver (`weights` must outlive the operator; it reads them at every
+  // apply, so a driver that masks them for a frame changes A and b for that frame).
+  NormalOperator(const SystemGeometry& g, const FrameWeights<T>& weights, int threads = 0);
+  // With weights of its own: every beam active, the WFS's 1/sigma^2 (studies, tests).
   explicit NormalOperator(const SystemGeometry& g, int threads = 0);
 
-  [[nodiscard]] Index rows() const { return model_.cols(); }
-  [[nodiscard]] Index cols() const { return model_.cols(); }
+  [[nodiscard]] Index rows() const { return data_.cols(); }
+  [[nodiscard]] Index cols() const { return data_.cols(); }
 
   void apply(ConstVecView<T> x, VecView<T> out) const noexcept;
   void apply_adjoint(ConstVecView<T> x, VecView<T> out) const noexcept { apply(x, out); }
   // b = M^T C^-1 s for the stacked slopes s (ForwardModel's layout).
-  void rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept {
-    model_.weighted_adjoint(slopes, b);
-  }
+  void rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept { data_.rhs(slopes, b); }
 
-  [[nodiscard]] ForwardModel<T>& model() { return model_; }
-  [[nodiscard]] const ForwardModel<T>& model() const { return model_; }
+  [[nodiscard]] const DataTerm<T>& data() const { return data_; }
+  [[nodiscard]] const ForwardModel<T>& model() const { return data_.model(); }
+  [[nodiscard]] const FrameWeights<T>& weights() const { return data_.weights(); }
   [[nodiscard]] const Laplacian<T>& regulariser() const { return reg_; }
   [[nodiscard]] T epsilon(int l) const { return eps_[l]; }
 
  private:
-  ForwardModel<T> model_;
+  std::unique_ptr<FrameWeights<T>> own_weights_;  // the second constructor's
+  DataTerm<T> data_;
   Laplacian<T> reg_;
   std::vector<T> eps_;
-  mutable Vec<T> tmp_;  // L x, one layer at a time
+  // Scratch of apply (L x, one layer at a time), so one operator is not applied from two
+  // threads at once.
+  std::unique_ptr<Vec<T>> tmp_;
 };
 
 }  // namespace tomo

@@ -14,7 +14,7 @@
 
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo {
 

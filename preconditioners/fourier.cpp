@@ -13,15 +13,6 @@
 
 namespace tomo {
 
-int fft_friendly_size(int n) {
-  for (int m = std::max(2, n + (n & 1));; m += 2) {
-    int r = m;
-    for (int p : {2, 3, 5, 7})
-      while (r % p == 0) r /= p;
-    if (r == 1) return m;
-  }
-}
-
 std::array<int, 2> fourier_grid(const SystemGeometry& g) {
   int max_nx = 0, max_ny = 0;
   for (const Grid& grid : g.grids) {
@@ -162,13 +153,11 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
                                         options_.layout);
   if (fft_->plane() % kLanes != 0)
     throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
-  update(g);
+  factor(g);
 }
 
 template <class T>
-void FourierPreconditioner<T>::update(const SystemGeometry& g) {
-  if (g.n_layers() != layers_ || g.n_unknowns() != n_)
-    throw std::invalid_argument("FourierPreconditioner::update: the grids changed; rebuild it");
+void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   const int L = layers_;
   const int os = g.oversampling;
   const int nx = fft_->nx(), ny = fft_->ny(), nxc = fft_->nxc();

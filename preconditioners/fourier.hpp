@@ -33,7 +33,7 @@
 //    treated as unknowns.
 
 //
-// M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer). Set-up (update)
+// M^-1 = P^T F^-1 B^-1 F P (P: embedding, F: 2-D FFT of every layer). Set-up (the constructor)
 // factors each B(k) as C D^2 C^H (C unit lower triangular) once per geometry, profile, wind or
 // noise change, and rounds the factors for storage; M^-1 applies the exact inverse of the
 // rounded C D^2 C^H, which is Hermitian positive definite whatever the rounding (positive
@@ -49,9 +49,10 @@
 #include <utility>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 #include "operators/laplacian.hpp"
-#include "preconditioners/padded_fft.hpp"
+#include "fft/fft_size.hpp"
+#include "fft/padded_fft.hpp"
 
 namespace tomo {
 
@@ -62,9 +63,6 @@ struct FourierOptions {
                           // the smaller cases
   SpectrumLayout layout = SpectrumLayout::automatic;  // how the spectra are stored (padded_fft.hpp)
 };
-
-// The smallest n' >= n whose prime factors are 2, 3, 5 and 7 only, and even.
-int fft_friendly_size(int n);
 
 // The common periodic grid of the preconditioner for a geometry, {nx, ny}: the FFT-friendly
 // sizes that hold its largest layer.
@@ -93,9 +91,6 @@ class FourierPreconditioner {
   FourierPreconditioner(const FourierPreconditioner&) = delete;
   FourierPreconditioner& operator=(const FourierPreconditioner&) = delete;
 
-  // Refactors the blocks for new winds, Cn2 fractions or noise (same grids). Not real-time.
-  void update(const SystemGeometry& g);
-
   [[nodiscard]] Index rows() const { return n_; }
   [[nodiscard]] Index cols() const { return n_; }
   [[nodiscard]] int fft_nx() const { return fft_->nx(); }
@@ -113,6 +108,9 @@ class FourierPreconditioner {
   void apply_as(ConstVecView<U> r, VecView<U> z) const noexcept;
 
  private:
+  // Forms and factors every block B(k) for the geometry's winds, Cn2 fractions and noise.
+  void factor(const SystemGeometry& g);
+
   FourierOptions options_;
   int threads_ = 1;
   int layers_ = 0;
@@ -127,7 +125,7 @@ class FourierPreconditioner {
   // values, whatever their precision: a preconditioner changes the convergence rate, not the
   // solution. The unit values are stored one precision below the working one (FactorStorage):
   // they were the largest stream of an apply, and with a unit diagonal their range needs no
-  // scaling (update throws if a unit value or a pivot leaves its type's range).
+  // scaling (the constructor throws if a unit value or a pivot leaves its type's range).
   std::vector<Factor> unit_;
   std::vector<float> pivot_;
 };

@@ -1,7 +1,7 @@
 // The identity preconditioner: M^-1 r = r (plain conjugate gradient).
 #pragma once
 
-#include "engine/types.hpp"
+#include "core/types.hpp"
 
 namespace tomo {
 

@@ -37,10 +37,8 @@ Vec<T> probe_diagonal(const SystemGeometry& g, const NormalOperator<T>& a) {
 }
 
 template <class T>
-void JacobiPreconditioner<T>::update(const SystemGeometry& g, const NormalOperator<T>& a) {
-  diag_ = probe_diagonal(g, a);
-  inv_diag_ = diag_.cwiseInverse();
-}
+JacobiPreconditioner<T>::JacobiPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a)
+    : diag_(probe_diagonal(g, a)), inv_diag_(diag_.cwiseInverse()) {}
 
 template class JacobiPreconditioner<float>;
 template class JacobiPreconditioner<double>;

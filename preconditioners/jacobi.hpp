@@ -7,10 +7,10 @@
 // os r + 2 cells (its os + 1 aperture nodes, each with a 2x2 bilinear stencil), and L^T L
 // couples nodes within 2 cells; so two
 // unknowns of one colour are never coupled by A, and (A e_c)_j = A_jj for every j of colour c.
-// That costs L P^2 applications of A at set-up (update), nothing per apply.
+// That costs L P^2 applications of A at set-up (the constructor), nothing per apply.
 #pragma once
 
-#include "engine/types.hpp"
+#include "core/types.hpp"
 #include "operators/normal_operator.hpp"
 
 namespace tomo {
@@ -19,10 +19,8 @@ template <class T>
 class JacobiPreconditioner {
  public:
   using Scalar = T;
-  JacobiPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a) { update(g, a); }
-
-  // Recomputes the diagonal (geometry, profile or noise change). Allocates; not real-time.
-  void update(const SystemGeometry& g, const NormalOperator<T>& a);
+  // The diagonal of `a`, probed (probe_diagonal). Allocates; set-up only.
+  JacobiPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a);
 
   [[nodiscard]] Index rows() const { return inv_diag_.size(); }
   [[nodiscard]] Index cols() const { return inv_diag_.size(); }

@@ -1,27 +1,13 @@
 #include "sim/atmosphere.hpp"
 
+#include "fft/fft_size.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
 namespace tomo::sim {
-
-namespace {
-
-bool is_7_smooth(int n) {
-  for (int p : {2, 3, 5, 7})
-    while (n % p == 0) n /= p;
-  return n == 1;
-}
-
-}  // namespace
-
-int fft_size(int m) {
-  int n = std::max(8, m + (m % 2));
-  while (!is_7_smooth(n)) n += 2;
-  return n;
-}
 
 namespace {
 
@@ -68,7 +54,7 @@ std::vector<ScreenLayout> plan_screens(const SystemGeometry& g, const ScreenOpti
       const double extent = std::max(boxes[l].xmax - boxes[l].xmin, boxes[l].ymax - boxes[l].ymin);
       const double speed = std::hypot(layer.wind_x_ms, layer.wind_y_ms);
       const double side = std::max(2.0 * extent, extent + 2.0 * speed * options.duration_s);
-      n.push_back(fft_size(static_cast<int>(std::ceil(side / dx - 1e-9))));
+      n.push_back(fft_friendly_size(static_cast<int>(std::ceil(side / dx - 1e-9)), 8));
     }
     return n;
   };

@@ -28,13 +28,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 #include "sim/phase_screen.hpp"
 
 namespace tomo::sim {
-
-// The smallest even 7-smooth integer (2^a 3^b 5^c 7^d: FFT friendly) >= m, and >= 8.
-int fft_size(int m);
 
 struct ScreenOptions {
   double spacing_m = 0.0;   // 0: automatic (see above)

@@ -6,8 +6,9 @@
 #include <complex>
 #include <stdexcept>
 
-#include "engine/types.hpp"
-#include "preconditioners/fftw_plan.hpp"
+#include "core/turbulence.hpp"
+#include "core/types.hpp"
+#include "fft/fftw_plan.hpp"
 
 namespace tomo::sim {
 
@@ -33,12 +34,6 @@ double NormalGenerator::operator()() {
   spare_ = r * std::sin(a);
   has_spare_ = true;
   return r * std::cos(a);
-}
-
-double von_karman_opd_psd(double f, double r0_500nm, double outer_scale, double fraction) {
-  const double k = kR0Wavelength / (2.0 * kPi);
-  return 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction *
-         std::pow(f * f + 1.0 / (outer_scale * outer_scale), -11.0 / 6.0);
 }
 
 double PhaseScreen::sample(double x, double y) const {
@@ -81,7 +76,7 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
       const double amp =
           (i == 0 && j == 0)
               ? 0.0
-              : std::sqrt(von_karman_opd_psd(std::hypot(fx, fy), r0_500nm, outer_scale,
+              : std::sqrt(von_karman_psd(std::hypot(fx, fy), r0_500nm, outer_scale,
                                              fraction)) * df;
       const double a = normal();
       const double b = normal();
@@ -142,7 +137,7 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
           continue;
         }
         const double f = dfp * std::hypot(a - 1.0, b - 1.0);
-        const double amp = std::sqrt(von_karman_opd_psd(f, r0_500nm, outer_scale, fraction)) * dfp;
+        const double amp = std::sqrt(von_karman_psd(f, r0_500nm, outer_scale, fraction)) * dfp;
         const double re = normal();
         const double im = normal();
         cc = cplx(amp * re, amp * im);

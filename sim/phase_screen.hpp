@@ -5,8 +5,7 @@
 //
 //   Phi(f) = 0.023 r0^(-5/3) (lambda0 / 2 pi)^2 fraction (f^2 + L0^-2)^(-11/6)
 //
-// (the same one-line spectrum as tomo::von_karman_psd in operators/laplacian.hpp, repeated
-// here so that tomo_sim does not depend on tomo_operators).
+// (tomo::von_karman_psd, core/turbulence.hpp).
 //
 // Normalisation. The screen is L = n dx on a side, frequency spacing df = 1/L. With a_k, b_k
 // independent N(0, 1) and c_k = (a_k + i b_k) sqrt(Phi(f_k)) df,
@@ -54,9 +53,6 @@ struct PhaseScreen {
   // Bilinear interpolation at (x, y) metres, wrapping periodically (any sign, any size).
   [[nodiscard]] double sample(double x, double y) const;
 };
-
-// The von Karman OPD spectrum above, m^2 / (cycles/m)^2.
-double von_karman_opd_psd(double f, double r0_500nm, double outer_scale, double fraction);
 
 // A screen of n x n nodes spaced dx metres for the part `fraction` of the Cn2 of an atmosphere
 // of Fried parameter r0_500nm (metres at 500 nm) and outer scale `outer_scale` (metres).

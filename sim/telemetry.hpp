@@ -25,7 +25,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 #include "sim/atmosphere.hpp"
 
 namespace tomo::sim {

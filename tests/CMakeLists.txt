@@ -5,6 +5,18 @@ add_library(tomo_test_support INTERFACE)
 target_include_directories(tomo_test_support INTERFACE ${PROJECT_SOURCE_DIR})
 target_link_libraries(tomo_test_support INTERFACE GTest::gtest GTest::gtest_main tomo_warnings)
 
+# The layers: no include points up a layer (cmake/check_layers.cmake).
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+         -DTABLE=${CMAKE_BINARY_DIR}/layers.txt -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
+set_tests_properties(layering PROPERTIES PASS_REGULAR_EXPRESSION "all pointing down")
+# and the check refuses an upward include (a two-layer tree in tests/data/layering).
+add_test(NAME layering_refuses_upward_include COMMAND ${CMAKE_COMMAND}
+         -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/layering
+         -DTABLE=${CMAKE_CURRENT_SOURCE_DIR}/data/layering/layers.txt
+         -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
+set_tests_properties(layering_refuses_upward_include PROPERTIES PASS_REGULAR_EXPRESSION
+  "low/a.hpp: #include \"high/b.hpp\" points at[ \n]+high/.*layering: 1 include")
+
 # tomo_add_test(dir/name LIBS...): builds tests/dir/name_test.cpp into name_test and registers
 # each of its tests with CTest.
 function(tomo_add_test path)
@@ -15,8 +27,8 @@ function(tomo_add_test path)
                        PROPERTIES ENVIRONMENT "TOMO_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()
 
-tomo_add_test(engine/config tomo_core)
-tomo_add_test(engine/geometry tomo_core)
+tomo_add_test(core/config tomo_core)
+tomo_add_test(core/geometry tomo_core)
 tomo_add_test(operators/adjoint tomo_operators)
 tomo_add_test(operators/exactness tomo_operators)
 tomo_add_test(operators/dense_assembly tomo_operators)
@@ -45,11 +57,11 @@ if(TOMO_BUILD_TOOLS)
 endif()
 
 # The C interface, and the C example program run through it.
-tomo_add_test(engine/c_api tomo_c)
+tomo_add_test(c_api/c_api tomo_c)
 if(TOMO_BUILD_TOOLS)
   add_test(NAME c_example COMMAND rtc_example small 50)
 endif()
-tomo_add_test(engine/analytic tomo_analytic tomo_sim)
+tomo_add_test(tools/analytic tomo_analytic tomo_sim)
 target_link_libraries(c_api_test PRIVATE tomo_alloc_counter)
 if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_analytic_json COMMAND tomo analytic small --json)

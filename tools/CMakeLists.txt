@@ -1,5 +1,18 @@
+# The top layer: the evaluators of the paper's results, the tomo program and the C example.
+# Everything here may use every layer below.
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
+find_package(Boost REQUIRED)
+
+# tomo_alloc_counter: a counting global allocator for programs that report allocations per
+# frame (tomo run, the tests).
+add_library(tomo_alloc_counter OBJECT alloc_counter/alloc_counter.cpp)
+target_include_directories(tomo_alloc_counter PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tomo_alloc_counter PRIVATE tomo_flags tomo_warnings)
+
+# tomo_analytic: the dense analytic tomographic error (paper Section 2.C), for small cases.
+add_library(tomo_analytic analytic/analytic.cpp)
+target_link_libraries(tomo_analytic PUBLIC tomo_engine PRIVATE Boost::headers tomo_warnings)
 
 # tomo_moao: the end-to-end MOAO simulation (Strehl over the field, single vs multi time-step).
 add_library(tomo_moao moao/moao.cpp)
@@ -7,16 +20,15 @@ target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warning
 
 # tomo_wind: wind estimation from the temporal correlation of the reconstructed layers.
 add_library(tomo_wind wind/wind.cpp)
-target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim PkgConfig::FFTW3 tomo_warnings)
+target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
 
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).
 file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
 add_executable(tomo ${TOMO_SUBCOMMANDS})
-target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_alloc_counter CLI11::CLI11
-                      nlohmann_json::nlohmann_json tomo_warnings)
+target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_analytic tomo_moao tomo_wind
+                      tomo_alloc_counter CLI11::CLI11 nlohmann_json::nlohmann_json tomo_warnings)
 
 # rtc_example: a C99 program driving the reconstructor through the C interface.
 add_executable(rtc_example c_example/rtc_example.c)
 set_target_properties(rtc_example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(rtc_example PRIVATE tomo_c m tomo_warnings)
-target_link_libraries(tomo PRIVATE tomo_analytic tomo_moao tomo_wind)

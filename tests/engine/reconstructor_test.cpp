@@ -16,7 +16,7 @@
 #include "operators/normal_operator.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
-#include "engine/alloc_counter.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 

@@ -36,7 +36,7 @@ TEST_P(NormalOperatorTest, EqualsModelPlusRegulariser) {
   for (int k = 0; k < g.n_offsets(); ++k)
     for (int w = 0; w < g.n_wfs(); ++w) {
       const Index off = k * g.n_slopes() + g.wfs_slope_offset(w);
-      a.model().weight(k * g.n_wfs() + w).apply(s.data() + off, ws.data() + off);
+      a.weights().weight(k * g.n_wfs() + w).apply(s.data() + off, ws.data() + off);
     }
   a.model().apply_adjoint(ws, mt);
   a.regulariser().apply(x, lx);

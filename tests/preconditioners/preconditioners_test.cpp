@@ -22,7 +22,7 @@
 #include "preconditioners/half.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
-#include "preconditioners/padded_fft.hpp"
+#include "fft/padded_fft.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 

@@ -11,7 +11,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "engine/types.hpp"
+#include "core/types.hpp"
 
 namespace tomo::sim {
 namespace {

@@ -10,7 +10,7 @@
 #include <cstdio>
 #include <random>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "sim/atmosphere.hpp"
 
 namespace tomo::sim {

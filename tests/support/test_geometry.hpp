@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 
 namespace tomo::test {
 

@@ -8,7 +8,7 @@
 
 #include <cmath>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo::moao {

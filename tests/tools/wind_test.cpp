@@ -6,8 +6,8 @@
 
 #include <cmath>
 
-#include "engine/alloc_counter.hpp"
-#include "engine/config.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
+#include "core/config.hpp"
 #include "sim/phase_screen.hpp"
 
 namespace tomo::wind {

@@ -14,7 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "engine/tomo_c.h"
+#include "c_api/tomo_c.h"
 
 /* Reports a failed call (code, name and the handle's message) and jumps to cleanup. */
 #define CHECK(call)                                                                    \

@@ -29,7 +29,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo::moao {
 

@@ -1,6 +1,6 @@
 // tomo analytic: the analytic tomographic error of the single and the multi time-step
 // reconstructors (paper Section 2.C, Eq. 2C-1) in the configured science directions, with
-// dense matrices (engine/analytic.hpp). Refuses configurations whose dense matrices would not
+// dense matrices (tools/analytic/analytic.hpp). Refuses configurations whose dense matrices would not
 // fit in half the physical memory, naming the sizes.
 //
 // JSON (--json): "single" and "multi" hold sigma_tomo_nm, sigma_geo_nm and sigma_noise_nm
@@ -11,7 +11,7 @@
 #include <memory>
 #include <string>
 
-#include "engine/analytic.hpp"
+#include "tools/analytic/analytic.hpp"
 #include "tools/tomo/command.hpp"
 
 namespace tomo::cli {

@@ -7,7 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
+#include "preconditioners/preconditioner.hpp"
 
 namespace tomo::cli {
 
@@ -33,6 +34,17 @@ struct CommonOptions {
 using AddSubcommand = void (*)(CLI::App& app, int& exit_code);
 bool register_subcommand(AddSubcommand add);
 const std::vector<AddSubcommand>& subcommands();
+
+// Checks a preconditioner name against the factory's (preconditioner.hpp), for
+// --preconditioner and each of --preconditioners.
+inline CLI::Validator preconditioner_name() {
+  return CLI::Validator(
+      [](std::string& name) -> std::string {
+        if (parse_preconditioner(name)) return {};
+        return "got '" + name + "', expected " + kPreconditionerNames;
+      },
+      kPreconditionerNames, "PRECONDITIONER");
+}
 
 // Prints a JSON document on standard output (the --json summaries).
 void print_json(const nlohmann::json& j);

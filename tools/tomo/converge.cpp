@@ -18,9 +18,7 @@
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
-#include "preconditioners/fourier.hpp"
-#include "preconditioners/identity.hpp"
-#include "preconditioners/jacobi.hpp"
+#include "preconditioners/preconditioner.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/study.hpp"
 
@@ -42,13 +40,6 @@ struct ConvergeOptions {
   std::vector<std::string> preconditioners = {"fd", "jacobi", "none"};
   std::string out_dir;
 };
-
-PreconditionerKind kind_of(const std::string& name) {
-  if (name == "fd") return PreconditionerKind::kFourier;
-  if (name == "jacobi") return PreconditionerKind::kJacobi;
-  if (name == "none") return PreconditionerKind::kIdentity;
-  throw ConfigError("--preconditioners", "'" + name + "'", "fd, jacobi or none");
-}
 
 // Accumulates squared errors against truth and against the converged solution.
 struct ErrorSum {
@@ -79,7 +70,7 @@ int run_converge(const ConvergeOptions& o) {
   // warm-started reconstructor, which needs a few hundred frames to reach its steady state.
   const auto t0 = std::chrono::steady_clock::now();
   const NormalOperator<double> a(g, o.threads);
-  const FourierPreconditioner<double> fd(g, {.threads = o.threads});
+  const Preconditioner<double> fd(g, a, {.threads = o.threads});
   std::vector<RayTrace<double>> rays;
   for (const Direction& d : g.science) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
   std::vector<std::vector<Eigen::VectorXd>> conv(total);  // science phase of x_conv
@@ -136,13 +127,11 @@ int run_converge(const ConvergeOptions& o) {
   }
 
   for (const std::string& name : o.preconditioners) {
-    const PreconditionerKind kind = kind_of(name);
+    const PreconditionerKind kind = parse_preconditioner(name).value();  // checked by CLI
     nlohmann::json pj;
     // Cold start: error after each iteration from x0 = 0, on a few steady-state frames.
     {
-      std::unique_ptr<JacobiPreconditioner<double>> jac;
-      const IdentityPreconditioner<double> id(a.cols());
-      if (kind == PreconditionerKind::kJacobi) jac = std::make_unique<JacobiPreconditioner<double>>(g, a);
+      const Preconditioner<double> m_inv(g, a, {.kind = kind, .threads = o.threads});
       std::vector<ErrorSum> per_it(o.cold_iterations + 1);
       std::vector<double> res(o.cold_iterations + 1, 0.0);
       Eigen::VectorXd p(tel.nodes.size()), ax(a.cols());
@@ -161,9 +150,7 @@ int run_converge(const ConvergeOptions& o) {
         record(0, xc);
         PcgOptions po;
         po.max_iterations = o.cold_iterations;
-        if (kind == PreconditionerKind::kFourier) solve_pcg(a, fd, rhs[k], xc, ws, po, record);
-        if (kind == PreconditionerKind::kJacobi) solve_pcg(a, *jac, rhs[k], xc, ws, po, record);
-        if (kind == PreconditionerKind::kIdentity) solve_pcg(a, id, rhs[k], xc, ws, po, record);
+        solve_pcg(a, m_inv, rhs[k], xc, ws, po, record);
       }
       nlohmann::json cj;
       int to_1pct = -1;
@@ -253,7 +240,9 @@ void add_converge(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side in the WFS simulation")->check(CLI::PositiveNumber);
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)");
-  sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")->delimiter(',');
+  sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")
+      ->delimiter(',')
+      ->check(preconditioner_name());
   sub->add_option("--out", o->out_dir, "write <name>_cold.csv and <name>_warm.csv here");
   sub->callback([o, &exit_code] { exit_code = run_converge(*o); });
 }

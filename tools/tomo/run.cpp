@@ -11,8 +11,8 @@
 #include <cstdio>
 #include <numeric>
 
-#include "engine/alloc_counter.hpp"
-#include "engine/config.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
+#include "core/config.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
@@ -48,9 +48,7 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ro.warm_start = o.warm == "cold"       ? WarmStart::kNone
                   : o.warm == "previous" ? WarmStart::kPrevious
                                          : WarmStart::kAdvected;
-  ro.preconditioner = o.preconditioner == "jacobi" ? PreconditionerKind::kJacobi
-                      : o.preconditioner == "none" ? PreconditionerKind::kIdentity
-                                                   : PreconditionerKind::kFourier;
+  ro.preconditioner = parse_preconditioner(o.preconditioner).value();  // checked by CLI
   ro.fourier.planning = {.measure = o.fft_plan == "measure", .wisdom_file = o.fft_wisdom};
   ro.fourier_in_float = o.fd_in_float;
   return ro;
@@ -229,8 +227,8 @@ void add_run(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--warm-start", o->warm, "cold, previous or advected")
       ->check(CLI::IsMember({"cold", "previous", "advected"}));
-  sub->add_option("--preconditioner", o->preconditioner, "fd, jacobi or none")
-      ->check(CLI::IsMember({"fd", "jacobi", "none"}));
+  sub->add_option("--preconditioner", o->preconditioner, kPreconditionerNames)
+      ->check(preconditioner_name());
   sub->add_option("--precision", o->precision, "float or double")
       ->check(CLI::IsMember({"float", "double"}));
   sub->add_option("--fft-plan", o->fft_plan,

@@ -5,7 +5,7 @@
 #include <Eigen/Core>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
 

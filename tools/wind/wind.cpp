@@ -6,14 +6,15 @@
 #include <string>
 
 #include "engine/reconstructor.hpp"
-#include "preconditioners/fftw_plan.hpp"
+#include "fft/fft_size.hpp"
+#include "fft/fftw_plan.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
 
 namespace tomo::wind {
 
 // One real pad x pad transform each way, planned once on its own buffers (FFTW_ESTIMATE,
-// under the engine's planner lock: preconditioners/fftw_plan.hpp).
+// under the engine's planner lock: fft/fftw_plan.hpp).
 struct PatternVelocity::Fft {
   int pad;
   FftwBuffer<double> real;
@@ -29,7 +30,7 @@ struct PatternVelocity::Fft {
 
 PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
                                  std::vector<int> delays_frames)
-    : n_(n), pad_(sim::fft_size(2 * n)), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
+    : n_(n), pad_(fft_friendly_size(2 * n, 8)), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
   if (n < 4) fail("window of " + std::to_string(n) + " x " + std::to_string(n) + " nodes: expected at least 4 x 4");
   if (!(dx_m > 0)) fail("node spacing " + std::to_string(dx_m) + " m: expected > 0");

@@ -25,7 +25,7 @@
 #include <memory>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo::wind {
 

@@ -35,8 +35,8 @@
 #include <utility>
 #include <vector>
 
-#include "engine/types.hpp"
-#include "preconditioners/fftw_plan.hpp"
+#include "core/types.hpp"
+#include "fft/fftw_plan.hpp"
 
 namespace tomo {
 

@@ -1,4 +1,4 @@
-#include "engine/analytic.hpp"
+#include "tools/analytic/analytic.hpp"
 
 #include <Eigen/Cholesky>
 #include <algorithm>
@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "operators/forward_model.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
@@ -147,29 +147,13 @@ Mat<double> science_operator_transposed(const SystemGeometry& g, const ApertureN
   return x * t;
 }
 
-// The data term D = M^T C^-1 M as a LinearOperator (for to_dense).
-struct DataTerm {
-  using Scalar = double;
-  const ForwardModel<double>& model;
-  [[nodiscard]] Index rows() const { return model.cols(); }
-  [[nodiscard]] Index cols() const { return model.cols(); }
-  void apply(ConstVecView<double> in, VecView<double> out) const noexcept {
-    model.apply_normal(in.data(), out.data());
-  }
-  void apply_adjoint(ConstVecView<double> in, VecView<double> out) const noexcept {
-    apply(in, out);
-  }
-};
-
 // M^T C^-1 (n x stacked slopes) as a LinearOperator over slopes.
 struct WeightedAdjoint {
   using Scalar = double;
-  const ForwardModel<double>& model;
-  [[nodiscard]] Index rows() const { return model.cols(); }
-  [[nodiscard]] Index cols() const { return model.rows(); }
-  void apply(ConstVecView<double> in, VecView<double> out) const noexcept {
-    model.weighted_adjoint(in, out);
-  }
+  const DataTerm<double>& data;
+  [[nodiscard]] Index rows() const { return data.cols(); }
+  [[nodiscard]] Index cols() const { return data.model().rows(); }
+  void apply(ConstVecView<double> in, VecView<double> out) const noexcept { data.rhs(in, out); }
   void apply_adjoint(ConstVecView<double>, VecView<double>) const noexcept {}
 };
 
@@ -178,7 +162,7 @@ Mat<double> dense_normal(const NormalOperator<double>& normal, Prior prior,
   if (prior == Prior::kLaplacian) return to_dense(normal);
   if (inv_cov == nullptr)
     throw std::invalid_argument("analytic: the exact prior needs Sigma_phi^-1");
-  Mat<double> a = to_dense(DataTerm{normal.model()});
+  Mat<double> a = to_dense(normal.data());
   for (std::size_t l = 0; l < inv_cov->blocks.size(); ++l) {
     const Mat<double>& b = inv_cov->blocks[l];
     a.block(inv_cov->offsets[l], inv_cov->offsets[l], b.rows(), b.cols()) += b;
@@ -204,7 +188,7 @@ TomographicError evaluate(const SystemGeometry& gm, Prior prior, const LayerBloc
   // sigma_noise^2: y^T D y, D applied matrix-free.
   Vec<double> q(n);
   for (Index j = 0; j < cols; ++j) {
-    normal.model().apply_normal(y.col(j).data(), q.data());
+    normal.data().apply(y.col(j), q);
     noise[j] = y.col(j).dot(q);
   }
   // sigma_geo^2: (R y)^T Sigma (R y).
@@ -266,8 +250,8 @@ const char* to_string(Prior p) {
 }
 
 Mat<double> dense_data_matrix(const SystemGeometry& g) {
-  const ForwardModel<double> model(g, kOperatorThreads);
-  return to_dense(DataTerm{model});
+  const NormalOperator<double> normal(g, kOperatorThreads);
+  return to_dense(normal.data());
 }
 
 Mat<double> dense_normal_matrix(const SystemGeometry& g, Prior prior, const LayerBlocks* inv_cov) {
@@ -292,7 +276,7 @@ Vec<double> noise_variances(const SystemGeometry& g) {
 Mat<double> dense_reconstructor(const SystemGeometry& g, Prior prior, const LayerBlocks* inv_cov) {
   const NormalOperator<double> normal(g, kOperatorThreads);
   const Mat<double> a = dense_normal(normal, prior, inv_cov);
-  const Mat<double> mtc = to_dense(WeightedAdjoint{normal.model()});
+  const Mat<double> mtc = to_dense(WeightedAdjoint{normal.data()});
   Eigen::LLT<Mat<double>> llt(a);
   if (llt.info() != Eigen::Success)
     throw std::runtime_error("analytic: the normal matrix is not positive definite");

@@ -1,4 +1,4 @@
-#include "preconditioners/padded_fft.hpp"
+#include "fft/padded_fft.hpp"
 
 #include <omp.h>
 

@@ -1,10 +1,10 @@
-// The C interface (engine/tomo_c.h) over tomo::Reconstructor<float>.
+// The C interface (c_api/tomo_c.h) over tomo::Reconstructor<float>.
 //
 // Every entry point checks its arguments before touching the reconstructor and catches every
 // exception. Error messages go to fixed buffers (per handle, guarded by a mutex so that
 // tomo_rtc_last_error may be called from any thread; per thread for creates and NULL
 // handles), so reporting an error allocates nothing, on the real-time path included.
-#include "engine/tomo_c.h"
+#include "c_api/tomo_c.h"
 
 #include <algorithm>
 #include <cmath>
@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "engine/reconstructor.hpp"
 
 static_assert(int(tomo::PcgStatus::kConverged) == TOMO_SOLVER_CONVERGED);
@@ -167,14 +167,10 @@ int to_code(WarmStart w) {
   return 2;
 }
 
-int to_code(PreconditionerKind p) {
-  switch (p) {
-    case PreconditionerKind::kFourier: return 0;
-    case PreconditionerKind::kJacobi: return 1;
-    case PreconditionerKind::kIdentity: return 2;
-  }
-  return 0;
-}
+// The C codes of the preconditioners are PreconditionerKind's order (preconditioner.hpp).
+static_assert(int(PreconditionerKind::kFourier) == 0 && int(PreconditionerKind::kJacobi) == 1 &&
+              int(PreconditionerKind::kIdentity) == 2);
+int to_code(PreconditionerKind p) { return int(p); }
 
 // Checks and converts the C options (NULL: the defaults); a failure goes to t_create_error.
 int to_options(const char* function, const tomo_rtc_options* in, tomo::ReconstructorOptions& out) {
@@ -215,11 +211,9 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                        "path or NULL",
                        function);
   constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
-  constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
-                                         PreconditionerKind::kIdentity};
   out.iterations = in->iterations;
   out.warm_start = kWarm[in->warm_start];
-  out.preconditioner = kPre[in->preconditioner];
+  out.preconditioner = static_cast<PreconditionerKind>(in->preconditioner);
   out.threads = in->threads;
   out.fourier.planning.measure = in->fft_measure == 1;
   if (in->fft_wisdom != nullptr) {
@@ -522,14 +516,7 @@ int tomo_rtc_update_wind(tomo_rtc* rtc, const double* wind_x_ms, const double* w
   if (wind_y_ms == nullptr)
     return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_y_ms: got NULL, expected an array of %d doubles",
                 fn, n_layers);
-  for (int l = 0; l < n_layers; ++l) {
-    if (!std::isfinite(wind_x_ms[l]))
-      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_x_ms[%d]: got %g, expected a finite m/s", fn,
-                  l, wind_x_ms[l]);
-    if (!std::isfinite(wind_y_ms[l]))
-      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: wind_y_ms[%d]: got %g, expected a finite m/s", fn,
-                  l, wind_y_ms[l]);
-  }
+  // The values are checked by the reconstructor (one wording, "wind_x_ms[l]: got ...").
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> wx(wind_x_ms, wind_x_ms + n_layers);
     const std::vector<double> wy(wind_y_ms, wind_y_ms + n_layers);
@@ -545,10 +532,6 @@ int tomo_rtc_update_profile(tomo_rtc* rtc, const double* cn2_fractions, int n_la
                            rtc->n_layers, "tomo_rtc_n_layers");
       rc != TOMO_OK)
     return rc;
-  for (int l = 0; l < n_layers; ++l)
-    if (!(cn2_fractions[l] > 0.0) || !std::isfinite(cn2_fractions[l]))
-      return fail(rtc, TOMO_ERR_ARGUMENT, "%s: cn2_fractions[%d]: got %g, expected a finite > 0",
-                  fn, l, cn2_fractions[l]);
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> f(cn2_fractions, cn2_fractions + n_layers);
     rtc->rec.update_profile(f);
@@ -563,11 +546,6 @@ int tomo_rtc_update_noise(tomo_rtc* rtc, const double* sigma_rad, int n_wfs) {
                            "tomo_rtc_n_wfs");
       rc != TOMO_OK)
     return rc;
-  for (int w = 0; w < n_wfs; ++w)
-    if (!(sigma_rad[w] > 0.0) || !std::isfinite(sigma_rad[w]))
-      return fail(rtc, TOMO_ERR_ARGUMENT,
-                  "%s: sigma_rad[%d]: got %g, expected a finite slope noise > 0 rad", fn, w,
-                  sigma_rad[w]);
   return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
     const std::vector<double> s(sigma_rad, sigma_rad + n_wfs);
     rtc->rec.update_noise(s);

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo {
 

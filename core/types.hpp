@@ -2,7 +2,7 @@
 //
 // Units inside the engine: metres for lengths and for phase (optical path difference),
 // radians for angles, seconds for time. Conversions from configuration units happen only in
-// engine/config.cpp.
+// core/config.cpp.
 #pragma once
 
 #include <Eigen/Core>

@@ -2,14 +2,14 @@
 // science directions, time offsets and the reconstruction grids derived from them.
 //
 // All values are SI (metres, radians, seconds); configuration units are converted in
-// engine/config.cpp only. Grids are row-major with the x index fastest.
+// core/config.cpp only. Grids are row-major with the x index fastest.
 #pragma once
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
-#include "engine/types.hpp"
+#include "core/types.hpp"
 
 namespace tomo {
 

@@ -1,7 +1,7 @@
-// The C interface (engine/tomo_c.h): argument checks with codes and messages naming the
+// The C interface (c_api/tomo_c.h): argument checks with codes and messages naming the
 // argument, configuration errors naming the key, results bit-identical to Reconstructor<float>
 // on the same frames, NaN handling, flags and model updates.
-#include "engine/tomo_c.h"
+#include "c_api/tomo_c.h"
 
 #include <gtest/gtest.h>
 
@@ -17,9 +17,9 @@
 #include <thread>
 #include <vector>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "engine/reconstructor.hpp"
-#include "engine/alloc_counter.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 #include "tests/support/test_geometry.hpp"
 
 namespace tomo {

@@ -1,10 +1,10 @@
-// The analytic tomographic error (engine/analytic.hpp, paper Eq. 2C-1) on small cases: the
+// The analytic tomographic error (tools/analytic/analytic.hpp, paper Eq. 2C-1) on small cases: the
 // von Karman covariance against its Kolmogorov limit and its spectrum, the fast trace
 // evaluation against Eq. 2C-1 written out densely, a Monte Carlo estimate with the engine's
 // PCG, the dense reconstructor against PCG, an on-axis NGS that sees everything but waffle,
 // the orderings multi <= single and exact prior <= Laplacian, and the refusal of a
 // configuration too large for dense matrices.
-#include "engine/analytic.hpp"
+#include "tools/analytic/analytic.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,7 +14,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 #include "engine/pcg_solver.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"

@@ -39,7 +39,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 namespace tomo {
 

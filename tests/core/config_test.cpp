@@ -1,7 +1,7 @@
-// Tests of the YAML configuration (engine/config.cpp): the embedded presets, one test per kind
+// Tests of the YAML configuration (core/config.cpp): the embedded presets, one test per kind
 // of error (each checking the key path the error names and that the message shows the bad
 // value), --set overrides, time offsets, the ring shorthand and the slope-noise model.
-#include "engine/config.hpp"
+#include "core/config.hpp"
 
 #include <gtest/gtest.h>
 

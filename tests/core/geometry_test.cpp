@@ -1,11 +1,11 @@
 // Geometry: valid subapertures, grid coverage, noise model.
-#include "engine/geometry.hpp"
+#include "core/geometry.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "engine/config.hpp"
+#include "core/config.hpp"
 
 namespace tomo {
 namespace {

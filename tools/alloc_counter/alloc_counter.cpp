@@ -1,5 +1,5 @@
 // Replaces the global allocation functions with counting ones (malloc underneath).
-#include "engine/alloc_counter.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 
 #include <atomic>
 #include <cstdlib>

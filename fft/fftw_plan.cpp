@@ -1,4 +1,4 @@
-#include "preconditioners/fftw_plan.hpp"
+#include "fft/fftw_plan.hpp"
 
 #include <fcntl.h>
 #include <fftw3.h>

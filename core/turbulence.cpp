@@ -1,0 +1,23 @@
+#include "core/turbulence.hpp"
+
+#include <cmath>
+
+#include "core/types.hpp"
+
+namespace tomo {
+
+double turbulence_psd_amplitude(double r0_500nm, double fraction) {
+  const double k = kR0Wavelength / (2.0 * kPi);  // radians of phase at 500 nm -> metres of OPD
+  return 0.023 * std::pow(r0_500nm, -5.0 / 3.0) * k * k * fraction;
+}
+
+double von_karman_psd(double f, double r0_500nm, double outer_scale, double fraction) {
+  return turbulence_psd_amplitude(r0_500nm, fraction) *
+         std::pow(f * f + 1.0 / (outer_scale * outer_scale), -11.0 / 6.0);
+}
+
+double kolmogorov_psd(double f, double r0_500nm, double fraction) {
+  return turbulence_psd_amplitude(r0_500nm, fraction) * std::pow(f, -11.0 / 3.0);
+}
+
+}  // namespace tomo

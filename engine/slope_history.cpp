@@ -1,0 +1,78 @@
+#include "engine/slope_history.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tomo {
+
+template <class T>
+SlopeHistory<T>::SlopeHistory(const SystemGeometry& g)
+    : depth_(g.offsets_frames.back() + 1), frame_slopes_(g.n_slopes()) {
+  Index valid = 0;
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    wfs_slope_offset_.push_back(g.wfs_slope_offset(w));
+    wfs_valid_offset_.push_back(valid);
+    n_valid_wfs_.push_back(g.wfs[w].n_valid());
+    valid += g.wfs[w].n_valid();
+  }
+  wfs_valid_offset_.push_back(valid);
+  slopes_.assign(std::size_t(frame_slopes_) * depth_, T(0));
+  keep_.assign(std::size_t(valid) * depth_, 0);
+  flag_next_.assign(std::size_t(valid), 0);
+}
+
+template <class T>
+bool SlopeHistory<T>::flag_subaperture(int wfs, int s) noexcept {
+  if (wfs < 0 || wfs >= int(n_valid_wfs_.size())) return false;
+  if (s < 0 || s >= n_valid_wfs_[std::size_t(wfs)]) return false;
+  flag_next_[std::size_t(wfs_valid_offset_[wfs] + s)] = 1;
+  return true;
+}
+
+template <class T>
+bool SlopeHistory<T>::flag_wfs(int wfs) noexcept {
+  if (wfs < 0 || wfs >= int(n_valid_wfs_.size())) return false;
+  std::fill(flag_next_.begin() + wfs_valid_offset_[wfs],
+            flag_next_.begin() + wfs_valid_offset_[wfs + 1], 1);
+  return true;
+}
+
+template <class T>
+typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes) noexcept {
+  Counts counts;
+  ++pushed_;
+  T* frame = slopes_.data() + std::size_t(slot(0)) * frame_slopes_;
+  unsigned char* keep = keep_.data() + std::size_t(slot(0)) * n_valid();
+  for (std::size_t w = 0; w < n_valid_wfs_.size(); ++w) {
+    const Index nv = n_valid_wfs_[w];
+    const T* in = slopes + wfs_slope_offset_[w];
+    T* out = frame + wfs_slope_offset_[w];
+    bool whole = true;
+    for (Index s = 0; s < nv; ++s) {
+      const Index v = wfs_valid_offset_[w] + s;
+      const bool finite = std::isfinite(in[s]) && std::isfinite(in[nv + s]);
+      const bool flagged = flag_next_[v] != 0;
+      whole = whole && flagged;
+      if (flagged) ++counts.flagged_subapertures;
+      else if (!finite) ++counts.nonfinite_subapertures;
+      keep[v] = (finite && !flagged) ? 1 : 0;
+      out[s] = keep[v] ? in[s] : T(0);
+      out[nv + s] = keep[v] ? in[nv + s] : T(0);
+      flag_next_[v] = 0;
+    }
+    if (whole && nv > 0) ++counts.flagged_wfs;
+  }
+  return counts;
+}
+
+template <class T>
+void SlopeHistory<T>::reset() noexcept {
+  start_ = pushed_;
+  std::fill(slopes_.begin(), slopes_.end(), T(0));
+  std::fill(keep_.begin(), keep_.end(), 0);
+}
+
+template class SlopeHistory<float>;
+template class SlopeHistory<double>;
+
+}  // namespace tomo

@@ -1,0 +1,40 @@
+#include "operators/data_term.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace tomo {
+
+template <class T>
+DataTerm<T>::DataTerm(const SystemGeometry& g, const FrameWeights<T>& weights, int threads)
+    : model_(g, threads),
+      weights_(&weights),
+      buffers_(std::make_unique<typename ForwardModel<T>::BeamBuffers>(model_)) {
+  if (weights.n_beams() != model_.n_beams())
+    throw std::invalid_argument("DataTerm: weights for " + std::to_string(weights.n_beams()) +
+                                " beams, expected " + std::to_string(model_.n_beams()));
+}
+
+template <class T>
+void DataTerm<T>::rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept {
+  const int nb = model_.n_beams(), nl = model_.n_layers();
+  auto& buf = *buffers_;
+#pragma omp parallel num_threads(model_.threads())
+  {
+#pragma omp for schedule(static)
+    for (int k = 0; k < nb; ++k)
+      model_.beam_weighted_adjoint(k, slopes.data(), weights_->weight(k), weights_->active(k), buf);
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < nl; ++i) {
+      const int l = model_.layer_by_size(i);
+      const Index n = model_.layer_size(l);
+      b.segment(model_.layer_offset(l), n).setZero();
+      model_.gather_layer(l, buf, weights_, b.data() + model_.layer_offset(l));
+    }
+  }
+}
+
+template class DataTerm<float>;
+template class DataTerm<double>;
+
+}  // namespace tomo

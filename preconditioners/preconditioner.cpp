@@ -1,0 +1,53 @@
+#include "preconditioners/preconditioner.hpp"
+
+namespace tomo {
+
+const char* to_string(PreconditionerKind p) {
+  switch (p) {
+    case PreconditionerKind::kFourier: return "fd";
+    case PreconditionerKind::kJacobi: return "jacobi";
+    case PreconditionerKind::kIdentity: return "none";
+  }
+  return "unknown";
+}
+
+std::optional<PreconditionerKind> parse_preconditioner(std::string_view name) {
+  for (PreconditionerKind p :
+       {PreconditionerKind::kFourier, PreconditionerKind::kJacobi, PreconditionerKind::kIdentity})
+    if (name == to_string(p)) return p;
+  return std::nullopt;
+}
+
+template <class T>
+typename Preconditioner<T>::Impl Preconditioner<T>::make(const SystemGeometry& g,
+                                                          const NormalOperator<T>& a,
+                                                          const PreconditionerOptions& o) {
+  switch (o.kind) {
+    case PreconditionerKind::kFourier: {
+      FourierOptions fo = o.fourier;
+      fo.threads = o.threads;
+      // A float solver's FD work is in float already: fourier_in_float changes nothing there.
+      if (std::is_same_v<T, double> && o.fourier_in_float)
+        return Impl(std::in_place_index<3>, std::make_unique<InFloat>(g, fo));
+      return Impl(std::in_place_index<2>, std::make_unique<FourierPreconditioner<T>>(g, fo));
+    }
+    case PreconditionerKind::kJacobi: return Impl(std::in_place_index<1>, g, a);
+    case PreconditionerKind::kIdentity: break;
+  }
+  return Impl(std::in_place_index<0>, g.n_unknowns());
+}
+
+template <class T>
+Preconditioner<T>::Preconditioner(const SystemGeometry& g, const NormalOperator<T>& a,
+                                  const PreconditionerOptions& options)
+    : kind_(options.kind), n_(g.n_unknowns()), impl_(make(g, a, options)) {}
+
+template <class T>
+bool Preconditioner<T>::fourier_in_float() const {
+  return std::is_same_v<T, float> ? kind_ == PreconditionerKind::kFourier : impl_.index() == 3;
+}
+
+template class Preconditioner<float>;
+template class Preconditioner<double>;
+
+}  // namespace tomo

@@ -1,0 +1,3 @@
+// A header of the lower layer that includes the higher one: the layering test refuses it.
+#pragma once
+#include "high/b.hpp"
