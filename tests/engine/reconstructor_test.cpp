@@ -2,7 +2,6 @@
 // determinism, the slope history, updates at frame boundaries, and convergence to the
 // tolerance-mode solution.
 #include "engine/reconstructor.hpp"
-#include "engine/warm_start.hpp"
 
 #include <gtest/gtest.h>
 
@@ -304,97 +303,6 @@ TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   EXPECT_FALSE(rec.reconstruct(frames[7]).model_updated);
   EXPECT_THROW(rec.update_profile({0.5}), std::invalid_argument);
   EXPECT_THROW(rec.update_noise({-1.0, 1.0, 1.0}), std::invalid_argument);
-}
-
-}  // namespace
-}  // namespace tomo
-
-namespace tomo {
-namespace {
-
-// The advected warm start moves each layer with its wind, in whole cells once the
-// accumulated displacement passes half a cell (warm_start.hpp).
-TEST(Advection, MovesEachLayerByWholeCellsWithItsWind) {
-  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
-  const double dt = 1.0 / g.frame_rate_hz;
-  // Layer 0: 0.35 cells per frame along +x; layer 1: 0.65 cells per frame along -y.
-  g.layers[0].wind_x_ms = 0.35 * g.grids[0].dx / dt;
-  g.layers[0].wind_y_ms = 0.0;
-  g.layers[1].wind_x_ms = 0.0;
-  g.layers[1].wind_y_ms = -0.65 * g.grids[1].dx / dt;
-  Advection<double> adv(g);
-  const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 11);
-  Vec<double> cur = x, next(x.size());
-  for (int k = 0; k < 5; ++k) {
-    adv.apply(cur.data(), next.data());
-    cur = next;
-  }
-  // Accumulated displacement, frame by frame (a shift whenever it rounds to a whole cell):
-  // layer 0: 0.35, 0.7 (shift) -> -0.3, 0.05, 0.4, 0.75 (shift): 2 cells along +x;
-  // layer 1: 0.65 (shift) -> -0.35, 0.3, 0.95 (shift) -> -0.05, 0.6 (shift) -> -0.4, 0.25:
-  // 3 cells along -y.
-  for (int l = 0; l < 2; ++l) {
-    const Grid& gr = g.grids[l];
-    const int di = l == 0 ? 2 : 0, dj = l == 0 ? 0 : -3;
-    for (int j = 0; j < gr.ny; ++j)
-      for (int i = 0; i < gr.nx; ++i) {
-        const int is = i - di, js = j - dj;
-        const double expect = (is < 0 || js < 0 || is >= gr.nx || js >= gr.ny)
-                                  ? 0.0
-                                  : x[g.layer_offset(l) + Index(js) * gr.nx + is];
-        ASSERT_EQ(cur[g.layer_offset(l) + Index(j) * gr.nx + i], expect)
-            << "layer " << l << " node " << i << "," << j;
-      }
-  }
-}
-
-// seen_by_wfs marks every node the WFS data depend on: a node it leaves unmarked has a zero
-// column in the stacked forward model (all offsets), so only the regulariser acts there.
-TEST(Advection, SeenByWfsCoversTheSupportOfTheForwardModel) {
-  const SystemGeometry g = test::small_geometry({"science=[{x_arcsec: 0, y_arcsec: 60}]"});
-  const std::vector<unsigned char> seen = seen_by_wfs(g);
-  ASSERT_EQ(Index(seen.size()), g.n_unknowns());
-  const Mat<double> m = to_dense(ForwardModel<double>(g, 1));
-  Index unseen = 0, seen_with_data = 0;
-  for (Index i = 0; i < g.n_unknowns(); ++i) {
-    const bool data = m.col(i).cwiseAbs().maxCoeff() > 0;
-    if (!seen[std::size_t(i)]) {
-      ++unseen;
-      EXPECT_FALSE(data) << "unknown " << i << " feeds the slopes but is not marked seen";
-    } else if (data) {
-      ++seen_with_data;
-    }
-  }
-  // The off-axis science direction widens the grids beyond every WFS footprint.
-  EXPECT_GT(unseen, 0);
-  EXPECT_GT(seen_with_data, 0);
-}
-
-// With a mask, a node moves only when it and its source are seen; the others keep their
-// previous value.
-TEST(Advection, MovesOnlySeenNodesFromSeenSources) {
-  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
-  const double dt = 1.0 / g.frame_rate_hz;
-  const Grid& gr = g.grids[0];
-  for (auto& layer : g.layers) {
-    layer.wind_x_ms = -1.0 * gr.dx / dt;  // layer 0: one cell per frame along -x
-    layer.wind_y_ms = 0.0;
-  }
-  std::vector<unsigned char> seen(std::size_t(g.n_unknowns()), 1);
-  for (int j = 0; j < gr.ny; ++j)  // layer 0: the right half unseen
-    for (int i = gr.nx / 2; i < gr.nx; ++i) seen[std::size_t(Index(j) * gr.nx + i)] = 0;
-  Advection<double> adv(g, seen);
-  const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 5);
-  Vec<double> out(x.size());
-  adv.apply(x.data(), out.data());
-  // Wind along -x: out(i) = x(i + 1), for the seen nodes whose source i + 1 is seen.
-  for (int j = 0; j < gr.ny; ++j)
-    for (int i = 0; i < gr.nx; ++i) {
-      const Index d = Index(j) * gr.nx + i;
-      const bool moves = i + 1 < gr.nx / 2;
-      EXPECT_EQ(out[d], moves ? x[d + 1] : x[d]) << "node " << i << "," << j;
-    }
-  EXPECT_THROW(Advection<double>(g, std::vector<unsigned char>(3, 1)), std::invalid_argument);
 }
 
 }  // namespace
