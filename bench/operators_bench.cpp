@@ -24,8 +24,9 @@ const SystemGeometry& geometry(bool multi) {
   static std::map<bool, SystemGeometry> cache;
   auto it = cache.find(multi);
   if (it == cache.end()) {
-    it = cache.emplace(multi, load_config("elt_8lgs_wide", {multi ? "time_offsets.dt_s=[0.05]"
-                                                                  : "time_offsets.dt_s=[]"}))
+    it = cache
+             .emplace(multi, load_config("elt_8lgs_wide", {multi ? "time_offsets.dt_s=[0.05]"
+                                                                 : "time_offsets.dt_s=[]"}))
              .first;
   }
   return it->second;
@@ -88,7 +89,7 @@ void bm_ray_trace_adjoint(benchmark::State& state, bool multi, int threads) {
       f.y.segment(f.g.layer_offset(l), f.g.grids[l].size()).setZero();
       for (int b = 0; b < f.a.model().n_beams(); ++b)
         f.a.model().ray(b).add_layer_adjoint(l, f.nodes[b].data(),
-                                              f.y.data() + f.g.layer_offset(l));
+                                             f.y.data() + f.g.layer_offset(l));
     }
     benchmark::ClobberMemory();
   }
@@ -144,16 +145,15 @@ void bm_normal(benchmark::State& state, bool multi, int threads) {
   const Sizes s = sizes(f.g);
   const double n = double(f.g.n_unknowns());
   const double os1 = f.g.oversampling + 1;
-  set_counters(state,
-               (s.nodes * f.g.n_layers() * 14 + s.valid * 8 * os1 + n * 4) * sizeof(T),
+  set_counters(state, (s.nodes * f.g.n_layers() * 14 + s.valid * 8 * os1 + n * 4) * sizeof(T),
                s.nodes * f.g.n_layers() * 20 + s.valid * 16 * os1 + n * 14);
 }
 
 void register_all() {
   for (bool multi : {false, true}) {
     for (int threads : {1, 2}) {
-      const std::string tag = std::string(multi ? "multi" : "single") + "/threads:" +
-                              std::to_string(threads);
+      const std::string tag =
+          std::string(multi ? "multi" : "single") + "/threads:" + std::to_string(threads);
       auto reg = [&](const std::string& name, auto fn) {
         benchmark::RegisterBenchmark((name + "/" + tag).c_str(), fn)
             ->Unit(benchmark::kMicrosecond)
@@ -167,10 +167,12 @@ void register_all() {
           [=](benchmark::State& s) { bm_ray_trace_adjoint<float>(s, multi, threads); });
       reg("BM_G<double>",
           [=](benchmark::State& s) { bm_gradient<double>(s, multi, threads, false); });
-      reg("BM_G<float>", [=](benchmark::State& s) { bm_gradient<float>(s, multi, threads, false); });
+      reg("BM_G<float>",
+          [=](benchmark::State& s) { bm_gradient<float>(s, multi, threads, false); });
       reg("BM_Gt<double>",
           [=](benchmark::State& s) { bm_gradient<double>(s, multi, threads, true); });
-      reg("BM_Gt<float>", [=](benchmark::State& s) { bm_gradient<float>(s, multi, threads, true); });
+      reg("BM_Gt<float>",
+          [=](benchmark::State& s) { bm_gradient<float>(s, multi, threads, true); });
       reg("BM_LtL<double>",
           [=](benchmark::State& s) { bm_laplacian_normal<double>(s, multi, threads); });
       reg("BM_LtL<float>",

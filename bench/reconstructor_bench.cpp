@@ -18,17 +18,17 @@
 // and ring300 (0.25 m grid, single step). Repetitions with the max statistic give jitter.
 #include <benchmark/benchmark.h>
 
-#include "bench/main.hpp"
 #include <fftw3.h>
+#include "bench/main.hpp"
 
 #include <map>
 #include <memory>
 
 #include "core/config.hpp"
 #include "engine/reconstructor.hpp"
+#include "fft/padded_fft.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
-#include "fft/padded_fft.hpp"
 
 namespace tomo {
 namespace {
@@ -85,8 +85,8 @@ void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure 
 }
 
 template <class T>
-void bm_stage(benchmark::State& state, const Case& c, int threads, int stage,
-              bool measure = false, SpectrumLayout layout = SpectrumLayout::automatic) {
+void bm_stage(benchmark::State& state, const Case& c, int threads, int stage, bool measure = false,
+              SpectrumLayout layout = SpectrumLayout::automatic) {
   const SystemGeometry& g = geometry(c);
   const NormalOperator<T> a(g, threads);
   const FourierPreconditioner<T> fd(
@@ -214,7 +214,8 @@ void bm_fft_pass(benchmark::State& state, const Case& c, bool rows) {
     const unsigned f = session.flags();
     if (rows) {
       // The spectra are stored column by column: each row's frequencies ny apart.
-      forward = Traits::many_r2c(1, n_row, chunk, real.data(), nullptr, 1, nx, ca, nullptr, ny, 1, f);
+      forward =
+          Traits::many_r2c(1, n_row, chunk, real.data(), nullptr, 1, nx, ca, nullptr, ny, 1, f);
       inverse = Traits::many_c2r(1, n_row, chunk, cb, nullptr, ny, 1, real.data(), nullptr, 1, nx,
                                  f | FFTW_DESTROY_INPUT);
     } else {
@@ -270,8 +271,8 @@ void register_all() {
       reg("BM_PaddedFft<double>",
           [=](benchmark::State& s) { bm_padded_fft<double>(s, c, threads); });
       reg("BM_PaddedFft<float>", [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads); });
-      for (const auto& [name, layout] : {std::pair{"_rows", SpectrumLayout::rows},
-                                         {"_columns", SpectrumLayout::columns}}) {
+      for (const auto& [name, layout] :
+           {std::pair{"_rows", SpectrumLayout::rows}, {"_columns", SpectrumLayout::columns}}) {
         const std::string n = name;
         reg("BM_PaddedFft" + n + "<float>",
             [=](benchmark::State& s) { bm_padded_fft<float>(s, c, threads, layout); });
@@ -296,8 +297,7 @@ void register_all() {
       if (threads == 1) {  // single-threaded plans, as PaddedFft's
         reg("BM_FftRows<float>", [=](benchmark::State& s) { bm_fft_pass<float>(s, c, true); });
         reg("BM_FftRows<double>", [=](benchmark::State& s) { bm_fft_pass<double>(s, c, true); });
-        reg("BM_FftColumns<float>",
-            [=](benchmark::State& s) { bm_fft_pass<float>(s, c, false); });
+        reg("BM_FftColumns<float>", [=](benchmark::State& s) { bm_fft_pass<float>(s, c, false); });
         reg("BM_FftColumns<double>",
             [=](benchmark::State& s) { bm_fft_pass<double>(s, c, false); });
       }

@@ -79,7 +79,7 @@ __attribute__((format(printf, 2, 3))) int fail_create(int code, const char* form
 }
 
 __attribute__((format(printf, 3, 4))) int fail(const tomo_rtc* rtc, int code, const char* format,
-                                                ...) noexcept {
+                                               ...) noexcept {
   va_list args;
   va_start(args, format);
   try {
@@ -147,14 +147,18 @@ struct Text {
 };
 Text served(std::size_t first, std::size_t own) noexcept {
   Text r{};
-  if (first == own) std::snprintf(r.text, sizeof r.text, "%zu", own);
-  else std::snprintf(r.text, sizeof r.text, "%zu to %zu", first, own);
+  if (first == own)
+    std::snprintf(r.text, sizeof r.text, "%zu", own);
+  else
+    std::snprintf(r.text, sizeof r.text, "%zu to %zu", first, own);
   return r;
 }
 Text versions() noexcept {
   Text r{};
-  if (TOMO_API_VERSION == 1) std::snprintf(r.text, sizeof r.text, "version 1");
-  else std::snprintf(r.text, sizeof r.text, "versions 1 to %d", TOMO_API_VERSION);
+  if (TOMO_API_VERSION == 1)
+    std::snprintf(r.text, sizeof r.text, "version 1");
+  else
+    std::snprintf(r.text, sizeof r.text, "versions 1 to %d", TOMO_API_VERSION);
   return r;
 }
 
@@ -421,8 +425,8 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
   constexpr const char* fn = "tomo_rtc_reconstruct";
   if (rtc == nullptr) return null_handle(fn);
   if (slopes == nullptr)
-    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: slopes: got NULL, expected an array of %zu floats",
-                fn, rtc->n_slopes);
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: slopes: got NULL, expected an array of %zu floats", fn,
+                rtc->n_slopes);
   if (n_slopes != rtc->n_slopes)
     return fail(rtc, TOMO_ERR_SIZE, "%s: n_slopes: got %zu, expected %zu (tomo_rtc_n_slopes)", fn,
                 n_slopes, rtc->n_slopes);

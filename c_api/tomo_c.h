@@ -65,12 +65,12 @@ typedef struct tomo_rtc tomo_rtc;
 /* Return codes. */
 typedef enum tomo_error {
   TOMO_OK = 0,
-  TOMO_ERR_CONFIG = 1,    /* configuration (file, preset, YAML, override) is invalid */
-  TOMO_ERR_ARGUMENT = 2,  /* NULL pointer, index out of range or value out of range */
-  TOMO_ERR_SIZE = 3,      /* a buffer length differs from the size the handle expects */
-  TOMO_ERR_SOLVER = 4,    /* the frame's solve broke down: the previous solution was kept */
-  TOMO_ERR_MEMORY = 5,    /* out of memory (creation or update) */
-  TOMO_ERR_INTERNAL = 6   /* any other failure inside the engine */
+  TOMO_ERR_CONFIG = 1,   /* configuration (file, preset, YAML, override) is invalid */
+  TOMO_ERR_ARGUMENT = 2, /* NULL pointer, index out of range or value out of range */
+  TOMO_ERR_SIZE = 3,     /* a buffer length differs from the size the handle expects */
+  TOMO_ERR_SOLVER = 4,   /* the frame's solve broke down: the previous solution was kept */
+  TOMO_ERR_MEMORY = 5,   /* out of memory (creation or update) */
+  TOMO_ERR_INTERNAL = 6  /* any other failure inside the engine */
 } tomo_error;
 
 /* Name of a return code ("TOMO_OK", "TOMO_ERR_SIZE", ...; "unknown" otherwise). */
@@ -78,10 +78,10 @@ const char* tomo_error_name(int code);
 
 /* How the frame's PCG solve ended (tomo_frame_status.solver); mirrors tomo::PcgStatus. */
 typedef enum tomo_solver_status {
-  TOMO_SOLVER_CONVERGED = 0,        /* tolerance reached, or b = 0 */
-  TOMO_SOLVER_ITERATION_LIMIT = 1,  /* ran the fixed iteration count: the normal end */
-  TOMO_SOLVER_BREAKDOWN = 2,        /* p.Ap <= 0: previous solution kept */
-  TOMO_SOLVER_NONFINITE = 3         /* NaN or Inf in the solve: previous solution kept */
+  TOMO_SOLVER_CONVERGED = 0,       /* tolerance reached, or b = 0 */
+  TOMO_SOLVER_ITERATION_LIMIT = 1, /* ran the fixed iteration count: the normal end */
+  TOMO_SOLVER_BREAKDOWN = 2,       /* p.Ap <= 0: previous solution kept */
+  TOMO_SOLVER_NONFINITE = 3        /* NaN or Inf in the solve: previous solution kept */
 } tomo_solver_status;
 
 /* Name of a solver status ("converged", "iteration_limit", "breakdown", "non_finite"). */
@@ -89,12 +89,12 @@ const char* tomo_solver_status_name(int solver);
 
 /* Reconstructor options (tomo::ReconstructorOptions). */
 typedef struct tomo_rtc_options {
-  size_t struct_size;  /* the caller's sizeof(tomo_rtc_options) (tomo_rtc_default_options) */
-  int iterations;      /* PCG iterations per frame, fixed count, >= 1 (default 2) */
-  int warm_start;      /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
-  int preconditioner;  /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
-  int threads;         /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
-  int fft_measure;     /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
+  size_t struct_size; /* the caller's sizeof(tomo_rtc_options) (tomo_rtc_default_options) */
+  int iterations;     /* PCG iterations per frame, fixed count, >= 1 (default 2) */
+  int warm_start;     /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
+  int preconditioner; /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
+  int threads;        /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
+  int fft_measure;    /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
                           within one process only), 0: FFTW_ESTIMATE (default) */
   const char* fft_wisdom; /* an FFTW wisdom file (float) for the preconditioner's plans: those
                              it lacks are measured and added to it; every instance planning
@@ -116,16 +116,16 @@ static inline int tomo_rtc_default_options(tomo_rtc_options* options) {
 
 /* What happened in one frame (tomo::FrameStatus). */
 typedef struct tomo_frame_status {
-  size_t struct_size;          /* the caller's sizeof(tomo_frame_status); set it with
+  size_t struct_size;         /* the caller's sizeof(tomo_frame_status); set it with
                                   tomo_frame_status_init (reconstruct keeps it) */
-  uint64_t frame;              /* index of the frame since creation, from 0 */
-  int solver;                  /* tomo_solver_status */
-  int iterations;              /* PCG iterations run */
-  int offsets_used;            /* time offsets whose frame was in the history */
-  int nonfinite_subapertures;  /* rejected for a NaN or Inf slope (x or y) */
-  int flagged_subapertures;    /* flagged by the caller, whole WFS included */
-  int flagged_wfs;             /* WFS with every valid subaperture flagged */
-  int model_updated;           /* 1: a pending update took effect at this frame */
+  uint64_t frame;             /* index of the frame since creation, from 0 */
+  int solver;                 /* tomo_solver_status */
+  int iterations;             /* PCG iterations run */
+  int offsets_used;           /* time offsets whose frame was in the history */
+  int nonfinite_subapertures; /* rejected for a NaN or Inf slope (x or y) */
+  int flagged_subapertures;   /* flagged by the caller, whole WFS included */
+  int flagged_wfs;            /* WFS with every valid subaperture flagged */
+  int model_updated;          /* 1: a pending update took effect at this frame */
 } tomo_frame_status;
 
 /* Sets status->struct_size to `struct_size` and zeroes the fields that fit in it, as
@@ -150,12 +150,12 @@ int tomo_rtc_create_from_string(const char* yaml, const char* const* overrides, 
 void tomo_rtc_destroy(tomo_rtc* rtc);
 
 /* Sizes, fixed at creation (updates never change them). 0 when rtc is NULL. */
-size_t tomo_rtc_n_slopes(const tomo_rtc* rtc);    /* slopes per frame, all WFS */
-size_t tomo_rtc_n_unknowns(const tomo_rtc* rtc);  /* length of the layers vector */
-int tomo_rtc_n_science(const tomo_rtc* rtc);      /* science directions (outputs) */
-size_t tomo_rtc_science_size(const tomo_rtc* rtc);  /* nodes per science output */
-int tomo_rtc_n_layers(const tomo_rtc* rtc);       /* reconstruction layers */
-int tomo_rtc_n_wfs(const tomo_rtc* rtc);          /* wavefront sensors */
+size_t tomo_rtc_n_slopes(const tomo_rtc* rtc);     /* slopes per frame, all WFS */
+size_t tomo_rtc_n_unknowns(const tomo_rtc* rtc);   /* length of the layers vector */
+int tomo_rtc_n_science(const tomo_rtc* rtc);       /* science directions (outputs) */
+size_t tomo_rtc_science_size(const tomo_rtc* rtc); /* nodes per science output */
+int tomo_rtc_n_layers(const tomo_rtc* rtc);        /* reconstruction layers */
+int tomo_rtc_n_wfs(const tomo_rtc* rtc);           /* wavefront sensors */
 
 /* Layout of WFS `wfs` in a frame: its number of valid subapertures (the range of `subap` in
  * tomo_rtc_flag_subaperture) and the index of its first slope; its x slopes are
@@ -212,7 +212,7 @@ const char* tomo_rtc_last_error(const tomo_rtc* rtc);
 const char* tomo_last_create_error(void);
 
 #ifdef __cplusplus
-}  /* extern "C" */
+} /* extern "C" */
 #endif
 
 #endif /* TOMO_ENGINE_TOMO_C_H */

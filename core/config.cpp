@@ -53,8 +53,8 @@ class Reader {
     std::set<std::string> seen;
     for (const auto& kv : node_) {
       if (!kv.first.IsScalar())
-        throw ConfigError(child_path("?"), one_line(kv.first), "a plain key (one of " +
-                                                                  join(allowed) + ")");
+        throw ConfigError(child_path("?"), one_line(kv.first),
+                          "a plain key (one of " + join(allowed) + ")");
       const auto key = kv.first.as<std::string>();
       if (!seen.insert(key).second)
         throw ConfigError(child_path(key), one_line(kv.second), "each key once (repeated key)");
@@ -179,7 +179,8 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
   }
   const Reader rr = entry.at("ring");
   rr.map({"count", "radius_arcsec", "angle0_deg"});
-  const int count = rr.integer("count", [](int v) { return v >= 1; }, "a count >= 1");
+  const int count = rr.integer(
+      "count", [](int v) { return v >= 1; }, "a count >= 1");
   const double r = rr.number("radius_arcsec", non_negative, "a radius >= 0 arcsec");
   const double a0 = rr.number_or("angle0_deg", 0.0, any_number, "a position angle, degrees");
   for (int k = 0; k < count; ++k) {
@@ -219,8 +220,8 @@ SlopeNoise read_noise(const Reader& r) {
          "window_pixels"});
   SlopeNoise n;
   if (r.has("sigma_rad")) {
-    for (const char* key : {"photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
-                            "window_pixels"})
+    for (const char* key :
+         {"photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec", "window_pixels"})
       if (r.has(key))
         r.fail(std::string("either sigma_rad alone or photons with its detector keys, not both (") +
                key + " given with sigma_rad)");
@@ -229,14 +230,14 @@ SlopeNoise read_noise(const Reader& r) {
   }
   n.photons = r.number("photons", positive, "photo-electrons per subaperture and frame > 0");
   n.read_noise_e = r.number_or("read_noise_e", 0.0, non_negative, "a read noise >= 0 e-");
-  n.spot_fwhm_rad = r.number_or("spot_fwhm_arcsec", 1.0, positive, "a spot FWHM > 0 arcsec") *
-                    kArcsec;
-  n.pixel_rad = r.number_or("pixel_scale_arcsec", 0.5, positive, "a pixel scale > 0 arcsec") *
-                kArcsec;
-  n.window_pixels = r.integer_or("window_pixels", 6, [](int v) { return v >= 2; },
-                                 "a window of at least 2 pixels");
-  n.sigma_rad = centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad,
-                                   n.window_pixels);
+  n.spot_fwhm_rad =
+      r.number_or("spot_fwhm_arcsec", 1.0, positive, "a spot FWHM > 0 arcsec") * kArcsec;
+  n.pixel_rad =
+      r.number_or("pixel_scale_arcsec", 0.5, positive, "a pixel scale > 0 arcsec") * kArcsec;
+  n.window_pixels = r.integer_or(
+      "window_pixels", 6, [](int v) { return v >= 2; }, "a window of at least 2 pixels");
+  n.sigma_rad =
+      centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad, n.window_pixels);
   return n;
 }
 
@@ -264,17 +265,19 @@ void read_wfs(const Reader& root, SystemGeometry& g) {
       return *s;
     };
     Wfs w;
-    w.n_subap = need("subapertures").integer("subapertures",
-                                             [](int v) { return v >= 1 && v <= 2000; },
-                                             "a number of subapertures from 1 to 2000");
+    w.n_subap = need("subapertures")
+                    .integer(
+                        "subapertures", [](int v) { return v >= 1 && v <= 2000; },
+                        "a number of subapertures from 1 to 2000");
     w.pitch_m = g.telescope.diameter_m / w.n_subap;
     if (const Reader* s = src.source("valid_threshold"))
-      w.valid_threshold = s->number("valid_threshold", [](double v) { return v > 0 && v <= 1; },
-                                    "an illuminated fraction in (0, 1]");
+      w.valid_threshold = s->number(
+          "valid_threshold", [](double v) { return v > 0 && v <= 1; },
+          "an illuminated fraction in (0, 1]");
     if (const Reader* s = src.source("range_m")) {
       const Reader r = s->at("range_m");
-      w.star.range_m = s->number("range_m", positive,
-                                 "a guide-star range > 0 m (leave it out for an NGS)");
+      w.star.range_m =
+          s->number("range_m", positive, "a guide-star range > 0 m (leave it out for an NGS)");
       if (w.star.range_m <= top) {
         std::ostringstream e;
         e << "an LGS range above the highest layer (" << top << " m)";
@@ -303,7 +306,8 @@ void read_time_offsets(const Reader& root, SystemGeometry& g) {
     const std::size_t n = list.size("time offsets in seconds");
     for (std::size_t i = 0; i < n; ++i) dts.emplace_back(list.element(i).number(), list.element(i));
   } else if (r.has("count") || r.has("dt_max_s")) {
-    const int n = r.integer("count", [](int v) { return v >= 0; }, "a number of steps >= 0");
+    const int n = r.integer(
+        "count", [](int v) { return v >= 0; }, "a number of steps >= 0");
     const double dt_max = r.number("dt_max_s", positive, "a time > 0 s");
     for (int j = 1; j <= n; ++j) dts.emplace_back(dt_max * j / n, r.at("dt_max_s"));
   }
@@ -337,7 +341,8 @@ void apply_override(YAML::Node& root, const std::string& text) {
   try {
     value = YAML::Load(text.substr(eq + 1));
   } catch (const YAML::Exception& e) {
-    throw ConfigError(path, "'" + text.substr(eq + 1) + "'", std::string("valid YAML (") + e.what() + ")");
+    throw ConfigError(path, "'" + text.substr(eq + 1) + "'",
+                      std::string("valid YAML (") + e.what() + ")");
   }
   std::vector<std::string> parts;
   std::stringstream ss(path);
@@ -370,12 +375,14 @@ void apply_override(YAML::Node& root, const std::string& text) {
 
 }  // namespace
 
-SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std::string>& overrides) {
+SystemGeometry parse_config(const std::string& yaml_text,
+                            const std::vector<std::string>& overrides) {
   YAML::Node doc;
   try {
     doc = YAML::Load(yaml_text);
   } catch (const YAML::Exception& e) {
-    throw ConfigError("(document)", "text that is not YAML", std::string("valid YAML: ") + e.what());
+    throw ConfigError("(document)", "text that is not YAML",
+                      std::string("valid YAML: ") + e.what());
   }
   for (const auto& o : overrides) apply_override(doc, o);
   const Reader root(doc, "");
@@ -388,10 +395,9 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
   const Reader tel = root.at("telescope");
   tel.map({"diameter_m", "central_obstruction_m"});
   g.telescope.diameter_m = tel.number("diameter_m", positive, "a diameter > 0 m");
-  g.telescope.obstruction_m =
-      tel.number_or("central_obstruction_m", 0.0,
-                    [&](double v) { return v >= 0 && v < g.telescope.diameter_m; },
-                    "an obstruction >= 0 m and smaller than the diameter");
+  g.telescope.obstruction_m = tel.number_or(
+      "central_obstruction_m", 0.0, [&](double v) { return v >= 0 && v < g.telescope.diameter_m; },
+      "an obstruction >= 0 m and smaller than the diameter");
   g.frame_rate_hz = root.number("frame_rate_hz", positive, "a loop rate > 0 Hz");
 
   const Reader atm = root.at("atmosphere");
@@ -404,8 +410,9 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
   if (root.has("reconstruction")) {
     const Reader rec = root.at("reconstruction");
     rec.map({"oversampling", "epsilon", "layers", "cone_coordinates"});
-    g.oversampling = rec.integer_or("oversampling", 1, [](int v) { return v >= 1 && v <= 4; },
-                                    "grid points per subaperture side, 1 to 4");
+    g.oversampling = rec.integer_or(
+        "oversampling", 1, [](int v) { return v >= 1 && v <= 4; },
+        "grid points per subaperture side, 1 to 4");
     g.epsilon = rec.number_or("epsilon", g.epsilon, positive, "a relative Tikhonov weight > 0");
     if (rec.has("layers")) {
       const Reader l = rec.at("layers");
@@ -458,8 +465,10 @@ SystemGeometry parse_config(const std::string& yaml_text, const std::vector<std:
   const std::size_t have = physical_memory_bytes();
   if (need > have / 2) {
     std::ostringstream v, e;
-    v << g.oversampling << " (the grids need " << static_cast<double>(need) / double(1 << 30) << " GiB)";
-    e << "grids that fit in half the machine's memory (" << static_cast<double>(have) / double(1 << 30) << " GiB)";
+    v << g.oversampling << " (the grids need " << static_cast<double>(need) / double(1 << 30)
+      << " GiB)";
+    e << "grids that fit in half the machine's memory ("
+      << static_cast<double>(have) / double(1 << 30) << " GiB)";
     throw ConfigError("reconstruction.oversampling", v.str(), e.str());
   }
   return g;

@@ -113,8 +113,7 @@ void complete_geometry(SystemGeometry& g) {
     throw std::invalid_argument("geometry: time offsets must start with 0");
   for (Wfs& w : g.wfs) {
     mark_valid_subapertures(g.telescope, w);
-    if (w.n_valid() == 0)
-      throw std::invalid_argument("geometry: a WFS has no valid subaperture");
+    if (w.n_valid() == 0) throw std::invalid_argument("geometry: a WFS has no valid subaperture");
   }
   if (g.science.empty()) g.science.push_back(Direction{});
 

@@ -65,8 +65,8 @@ double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_
                           double pixel_rad, int window_pixels);
 
 struct Wfs {
-  int n_subap = 0;        // subapertures across the pupil
-  double pitch_m = 0.0;   // subaperture side = D / n_subap
+  int n_subap = 0;       // subapertures across the pupil
+  double pitch_m = 0.0;  // subaperture side = D / n_subap
   GuideStar star;
   double valid_threshold = 0.5;  // minimum illuminated fraction of a valid subaperture
   SlopeNoise noise;
@@ -103,7 +103,7 @@ struct SystemGeometry {
   // that range sees every layer as a pure shift (no scaling). Infinity: plain grids, spacing
   // dx on every layer.
   double cone_range_m = kInfinity;
-  std::vector<Grid> grids;          // one per reconstruction layer (from complete_geometry)
+  std::vector<Grid> grids;  // one per reconstruction layer (from complete_geometry)
 
   [[nodiscard]] int n_layers() const { return static_cast<int>(layers.size()); }
   [[nodiscard]] int n_wfs() const { return static_cast<int>(wfs.size()); }

@@ -25,7 +25,7 @@ using Mat = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
 
 inline constexpr double kPi = std::numbers::pi;
 inline constexpr double kArcsec = kPi / (180.0 * 3600.0);  // radians per arcsecond
-inline constexpr double kDeg = kPi / 180.0;                 // radians per degree
+inline constexpr double kDeg = kPi / 180.0;                // radians per degree
 inline constexpr double kInfinity = std::numeric_limits<double>::infinity();
 inline constexpr double kR0Wavelength = 0.5e-6;  // r0 is quoted at 500 nm
 

@@ -87,8 +87,7 @@ double dot(const Vec<T>& a, const Vec<T>& b, std::vector<double>& partial, int t
 
 // x += alpha p and r -= alpha q, in one pass.
 template <class T>
-void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, Vec<T>& x, Vec<T>& r,
-                    int threads) {
+void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, Vec<T>& x, Vec<T>& r, int threads) {
   const Index n = x.size(), nb = blocks(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index k = 0; k < nb; ++k) {
@@ -198,7 +197,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   detail::copy(ws.z, ws.p, threads);
   double rz = dot(ws.r, ws.z);
   for (int k = 0; k < options.max_iterations; ++k) {
-    a.apply(ws.p, ws.q);                   // q = A p
+    a.apply(ws.p, ws.q);                // q = A p
     const double pq = dot(ws.p, ws.q);  // p . A p
     if (!std::isfinite(pq) || !std::isfinite(rz)) {
       summary.status = PcgStatus::kNonFinite;
@@ -229,7 +228,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
       }
     }
     if (k + 1 == options.max_iterations) break;  // no use preparing a direction not taken
-    m_inv.apply(ws.r, ws.z);  // z = M^-1 r
+    m_inv.apply(ws.r, ws.z);                     // z = M^-1 r
     const double rz_next = dot(ws.r, ws.z);
     const T beta = static_cast<T>(rz_next / rz);
     rz = rz_next;

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <string>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "operators/frame_weights.hpp"
@@ -30,7 +30,7 @@ struct Reconstructor<T>::Model {
   FrameWeights<T> frame;  // this frame's: base masked by the history's keep flags
   NormalOperator<T> a;    // reads `frame`
   Preconditioner<T> preconditioner;
-  WarmStarter<T> warm;    // keeps the accumulated sub-cell displacement between frames
+  WarmStarter<T> warm;  // keeps the accumulated sub-cell displacement between frames
   std::vector<RayTrace<T>> science;
 };
 

@@ -39,7 +39,7 @@
 namespace tomo {
 
 struct ReconstructorOptions {
-  int iterations = 2;  // PCG iterations per frame (fixed count)
+  int iterations = 2;                           // PCG iterations per frame (fixed count)
   WarmStart warm_start = WarmStart::kPrevious;  // measured best at ELT scale (docs/solver.md)
   PreconditionerKind preconditioner = PreconditionerKind::kFourier;
   int threads = 0;  // 0: OpenMP's default
@@ -51,24 +51,25 @@ struct ReconstructorOptions {
 
   // The preconditioner factory's options (preconditioner.hpp) these make.
   [[nodiscard]] PreconditionerOptions preconditioner_options() const {
-    return {.kind = preconditioner, .fourier = fourier, .fourier_in_float = fourier_in_float,
+    return {.kind = preconditioner,
+            .fourier = fourier,
+            .fourier_in_float = fourier_in_float,
             .threads = threads};
   }
 };
 
 struct FrameStatus {
-  std::uint64_t frame = 0;           // index of the frame since construction
+  std::uint64_t frame = 0;  // index of the frame since construction
   PcgStatus solver = PcgStatus::kIterationLimit;
   int iterations = 0;
-  int offsets_used = 0;              // time offsets whose frame was in the history
-  int nonfinite_subapertures = 0;    // rejected for a NaN or Inf slope
-  int flagged_subapertures = 0;      // flagged by the caller (including whole WFS)
+  int offsets_used = 0;            // time offsets whose frame was in the history
+  int nonfinite_subapertures = 0;  // rejected for a NaN or Inf slope
+  int flagged_subapertures = 0;    // flagged by the caller (including whole WFS)
   int flagged_wfs = 0;
-  bool model_updated = false;        // a pending update took effect at this frame
-  bool wrong_size = false;           // the slope vector had the wrong length: frame refused
+  bool model_updated = false;  // a pending update took effect at this frame
+  bool wrong_size = false;     // the slope vector had the wrong length: frame refused
   [[nodiscard]] bool ok() const {
-    return !wrong_size &&
-           (solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit);
+    return !wrong_size && (solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit);
   }
 };
 
@@ -116,11 +117,11 @@ class Reconstructor {
 
   ReconstructorOptions options_;
   std::unique_ptr<Model> model_;
-  std::mutex update_mutex_;          // serialises updaters (held while a model is built)
-  std::mutex pending_mutex_;         // guards pending_/retired_/latest_ (held briefly)
-  std::unique_ptr<Model> pending_;   // built by update(), swapped in at a frame boundary
-  std::unique_ptr<Model> retired_;   // the replaced model, freed off the real-time path
-  SystemGeometry latest_;            // the geometry of the newest model, pending or current
+  std::mutex update_mutex_;         // serialises updaters (held while a model is built)
+  std::mutex pending_mutex_;        // guards pending_/retired_/latest_ (held briefly)
+  std::unique_ptr<Model> pending_;  // built by update(), swapped in at a frame boundary
+  std::unique_ptr<Model> retired_;  // the replaced model, freed off the real-time path
+  SystemGeometry latest_;           // the geometry of the newest model, pending or current
   std::atomic<bool> has_pending_{false};
 
   Index frame_slopes_ = 0;

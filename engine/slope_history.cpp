@@ -53,8 +53,10 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes) noexcept
       const bool finite = std::isfinite(in[s]) && std::isfinite(in[nv + s]);
       const bool flagged = flag_next_[v] != 0;
       whole = whole && flagged;
-      if (flagged) ++counts.flagged_subapertures;
-      else if (!finite) ++counts.nonfinite_subapertures;
+      if (flagged)
+        ++counts.flagged_subapertures;
+      else if (!finite)
+        ++counts.nonfinite_subapertures;
       keep[v] = (finite && !flagged) ? 1 : 0;
       out[s] = keep[v] ? in[s] : T(0);
       out[nv + s] = keep[v] ? in[nv + s] : T(0);

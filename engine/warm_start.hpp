@@ -55,8 +55,8 @@ class Advection {
   struct LayerShift {
     Grid grid;
     Index offset = 0;
-    double ux = 0, uy = 0;    // source displacement per frame, cells: -v dt / dx
-    double ax = 0, ay = 0;    // accumulated displacement not yet applied, cells
+    double ux = 0, uy = 0;  // source displacement per frame, cells: -v dt / dx
+    double ax = 0, ay = 0;  // accumulated displacement not yet applied, cells
   };
   std::vector<LayerShift> layers_;
   std::vector<unsigned char> seen_;  // empty: every node moves

@@ -44,8 +44,8 @@ std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     if (!std::filesystem::exists(path)) return {};
-    throw std::runtime_error("FFT wisdom file '" + path + "': cannot be read: " +
-                             std::strerror(errno));
+    throw std::runtime_error("FFT wisdom file '" + path +
+                             "': cannot be read: " + std::strerror(errno));
   }
   std::ostringstream text;
   text << in.rdbuf();
@@ -68,8 +68,7 @@ void write_file(const std::string& path, const std::string& text) {
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
     std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("FFT wisdom file '" + path + "': cannot replace it: " +
-                             ec.message());
+    throw std::runtime_error("FFT wisdom file '" + path + "': cannot replace it: " + ec.message());
   }
 }
 
@@ -132,7 +131,8 @@ std::string first_line(const std::string& text) {
 
 template <class T>
 FftwPlanningSession<T>::FftwPlanningSession(const FftPlanning& planning)
-    : lock_(lock_fftw_planner()), planning_(planning),
+    : lock_(lock_fftw_planner()),
+      planning_(planning),
       flags_(planning.measure || !planning.wisdom_file.empty() ? FFTW_MEASURE : FFTW_ESTIMATE) {
   using Traits = FftwTraits<T>;
   if (!planning_.wisdom_file.empty()) {
@@ -151,8 +151,8 @@ FftwPlanningSession<T>::FftwPlanningSession(const FftPlanning& planning)
     if (!file_wisdom_.empty() && !Traits::import_wisdom(file_wisdom_.c_str())) {
       restore();
       throw std::invalid_argument(
-          "FFT wisdom file '" + planning_.wisdom_file + "': not FFTW wisdom for " +
-          Traits::kName + " precision from this FFTW (" + Traits::version() +
+          "FFT wisdom file '" + planning_.wisdom_file + "': not FFTW wisdom for " + Traits::kName +
+          " precision from this FFTW (" + Traits::version() +
           "; float and double need a file each): it begins '" + first_line(file_wisdom_) + "'");
     }
   } else if (planning_.measure && !engine_wisdom<T>().empty() &&
@@ -205,12 +205,13 @@ FftwPlan2d<T>::FftwPlan2d(int nx, int ny, int howmany, T* real, std::complex<T>*
   auto* c = reinterpret_cast<typename Traits::Complex*>(spectrum);
   // FFTW_MEASURE overwrites the arrays while planning: callers plan before filling them.
   const unsigned flags = session.flags();
-  forward_ = Traits::many_r2c(2, n, howmany, real, nullptr, 1, real_dist, c, nullptr, 1, spec_dist,
-                              flags);
+  forward_ =
+      Traits::many_r2c(2, n, howmany, real, nullptr, 1, real_dist, c, nullptr, 1, spec_dist, flags);
   inverse_ = Traits::many_c2r(2, n, howmany, c, nullptr, 1, spec_dist, real, nullptr, 1, real_dist,
                               flags | FFTW_DESTROY_INPUT);
   try {
-    if (forward_ == nullptr || inverse_ == nullptr) throw std::runtime_error("FFTW planning failed");
+    if (forward_ == nullptr || inverse_ == nullptr)
+      throw std::runtime_error("FFTW planning failed");
     session.commit();
   } catch (...) {
     destroy_plans();  // the session still holds the planner lock

@@ -44,8 +44,8 @@ struct FftwTraits<double> {
   static Plan many_dft(int rank, const int* n, int howmany, Complex* in, const int* inembed,
                        int istride, int idist, Complex* out, const int* onembed, int ostride,
                        int odist, int sign, unsigned flags) {
-    return fftw_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed,
-                              ostride, odist, sign, flags);
+    return fftw_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed, ostride,
+                              odist, sign, flags);
   }
   // New-array execution (thread-safe; the arrays must match the plan's alignment).
   static void execute_r2c(Plan p, double* in, Complex* out) { fftw_execute_dft_r2c(p, in, out); }
@@ -84,8 +84,8 @@ struct FftwTraits<float> {
   static Plan many_dft(int rank, const int* n, int howmany, Complex* in, const int* inembed,
                        int istride, int idist, Complex* out, const int* onembed, int ostride,
                        int odist, int sign, unsigned flags) {
-    return fftwf_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed,
-                              ostride, odist, sign, flags);
+    return fftwf_plan_many_dft(rank, n, howmany, in, inembed, istride, idist, out, onembed, ostride,
+                               odist, sign, flags);
   }
   // New-array execution (thread-safe; the arrays must match the plan's alignment).
   static void execute_r2c(Plan p, float* in, Complex* out) { fftwf_execute_dft_r2c(p, in, out); }

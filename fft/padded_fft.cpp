@@ -18,7 +18,11 @@ Index round_up(Index n, Index m) { return (n + m - 1) / m * m; }
 template <class T>
 PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
                         const FftPlanning& planning, SpectrumLayout layout)
-    : nx_(nx), ny_(ny), nxc_(nx / 2 + 1), threads_(std::max(1, threads)), layout_(layout),
+    : nx_(nx),
+      ny_(ny),
+      nxc_(nx / 2 + 1),
+      threads_(std::max(1, threads)),
+      layout_(layout),
       sizes_(std::move(sizes)) {
   if (nx < 2 || ny < 2 || nx % 2 != 0)
     throw std::invalid_argument("PaddedFft: the grid must be even in x and at least 2 x 2, got " +
@@ -58,13 +62,13 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
   for (int t = 0; t < threads_; ++t)
     aligned = aligned && Traits::alignment_of(real + Index(t) * kChunk * nx_) == a_real;
   for (const Task& task : row_tasks_)
-    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
-                             rows_.data() + task.array * plane_ + row_start(task.start))) ==
-                             a_complex;
+    aligned =
+        aligned && Traits::alignment_of(reinterpret_cast<T*>(rows_.data() + task.array * plane_ +
+                                                             row_start(task.start))) == a_complex;
   for (const Task& task : column_tasks_)
-    aligned = aligned && Traits::alignment_of(reinterpret_cast<T*>(
-                             rows_.data() + task.array * plane_ + column_start(task.start))) ==
-                             a_complex;
+    aligned = aligned &&
+              Traits::alignment_of(reinterpret_cast<T*>(rows_.data() + task.array * plane_ +
+                                                        column_start(task.start))) == a_complex;
   FftwPlanningSession<T> session(planning);
   const unsigned flags = session.flags() | (aligned ? 0u : FFTW_UNALIGNED);
   Traits::threads(1);

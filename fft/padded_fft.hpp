@@ -61,8 +61,7 @@ class PaddedFft {
   // are faster by columns, narrow's 128 x 76 (9,728) by rows.
   static constexpr Index kColumnsAbove = 12000;
 
-  PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
-            const FftPlanning& planning = {},
+  PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads, const FftPlanning& planning = {},
             SpectrumLayout layout = SpectrumLayout::automatic);
   PaddedFft(const PaddedFft&) = delete;
   PaddedFft& operator=(const PaddedFft&) = delete;

@@ -34,8 +34,9 @@ class DataTerm {
 
   // out = M^T C^-1 M x.
   void apply(ConstVecView<T> x, VecView<T> out) const noexcept {
-    apply_fused(x.data(), out.data(),
-                [](int, const T*, T* out_layer, Index n) { std::fill(out_layer, out_layer + n, T(0)); });
+    apply_fused(x.data(), out.data(), [](int, const T*, T* out_layer, Index n) {
+      std::fill(out_layer, out_layer + n, T(0));
+    });
   }
   void apply_adjoint(ConstVecView<T> x, VecView<T> out) const noexcept { apply(x, out); }
   // b = M^T C^-1 s for the stacked slopes s (ForwardModel's layout).

@@ -81,8 +81,8 @@ void ForwardModel<T>::apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const 
 }
 
 template <class T>
-void ForwardModel<T>::beam_weighted_adjoint(int b, const T* s, const NoiseWeight<T>& w,
-                                            bool active, BeamBuffers& buf) const noexcept {
+void ForwardModel<T>::beam_weighted_adjoint(int b, const T* s, const NoiseWeight<T>& w, bool active,
+                                            BeamBuffers& buf) const noexcept {
   const Beam& beam = beams_[b];
   buf.nodes[b].setZero();
   if (!active) return;

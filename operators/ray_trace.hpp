@@ -42,8 +42,8 @@ class RayTrace {
 
   // Pieces for parallel drivers: the contribution of layer l only (accumulating).
   // `layer` points at the layer's values inside the stacked x.
-  void add_layer(int l, const T* layer, T* nodes) const noexcept;           // nodes += H_l x_l
-  void add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept;   // x_l += H_l^T nodes
+  void add_layer(int l, const T* layer, T* nodes) const noexcept;          // nodes += H_l x_l
+  void add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept;  // x_l += H_l^T nodes
   [[nodiscard]] Index layer_offset(int l) const { return layers_[l].offset; }
 
  private:
@@ -54,10 +54,10 @@ class RayTrace {
   };
   struct LayerTable {
     Axis x, y;
-    int nx = 0;        // the layer grid's row length
-    Index offset = 0;  // first unknown of the layer in the stacked x
-    int c0 = 0;        // first grid column touched
-    int span = 0;      // grid columns touched: c0 .. c0 + span - 1
+    int nx = 0;              // the layer grid's row length
+    Index offset = 0;        // first unknown of the layer in the stacked x
+    int c0 = 0;              // first grid column touched
+    int span = 0;            // grid columns touched: c0 .. c0 + span - 1
     bool unit_step = false;  // x.i0[i] = c0 + i with one weight pair (w0[0], w1[0])
   };
   static constexpr int kMaxSpan = 4096;  // row buffer on the stack; wider rows take the slow path

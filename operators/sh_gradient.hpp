@@ -35,10 +35,10 @@ class ShGradient {
 
  private:
   int os_ = 1;
-  int side_ = 0;              // nodes per side
-  T inv_pitch_ = 1;           // 1/d
-  std::vector<T> edge_;       // trapezoidal weights t_k, k = 0..os
-  std::vector<Index> corner_; // node index of each valid subaperture's lower-left corner
+  int side_ = 0;               // nodes per side
+  T inv_pitch_ = 1;            // 1/d
+  std::vector<T> edge_;        // trapezoidal weights t_k, k = 0..os
+  std::vector<Index> corner_;  // node index of each valid subaperture's lower-left corner
 };
 
 }  // namespace tomo

@@ -176,11 +176,10 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
         const Layer& layer = g.layers[l];
         const double h = layer.altitude_m;
         const double dx = g.grids[l].dx;
-        b.dx_shift.push_back((h * w.star.direction.x_rad + layer.wind_x_ms * g.offset_s(k) -
-                              g.grids[l].x0) / dx);
-        b.dy_shift.push_back((h * w.star.direction.y_rad + layer.wind_y_ms * g.offset_s(k) -
-                              g.grids[l].y0) / dx);
-
+        b.dx_shift.push_back(
+            (h * w.star.direction.x_rad + layer.wind_x_ms * g.offset_s(k) - g.grids[l].x0) / dx);
+        b.dy_shift.push_back(
+            (h * w.star.direction.y_rad + layer.wind_y_ms * g.offset_s(k) - g.grids[l].y0) / dx);
       }
       beams.push_back(std::move(b));
     }
@@ -200,8 +199,7 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   // The largest unit-factor value that Factor holds with room to spare.
   const double max_unit = sizeof(Factor) == 2 ? 6.0e4 : 1.0e30;
   bool failed = false, out_of_range = false;
-#pragma omp parallel for schedule(static) num_threads(threads_) \
-    reduction(|| : failed, out_of_range)
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(|| : failed, out_of_range)
   for (Index f = 0; f < n_freq; ++f) {
     const auto [p, q] = fft_->frequency(f);
     const int qs = q < (ny + 1) / 2 ? q : q - ny;
@@ -213,9 +211,9 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
     std::vector<std::complex<double>> b(std::size_t(L) * L, 0.0), h(L);
     for (const Beam& beam : beams) {
       const double sx = std::sin(0.5 * kx * os), sy = std::sin(0.5 * ky * os);
-      const double g2 = (4 * sx * sx * trapezoid_symbol2(ky, os) +
-                         4 * sy * sy * trapezoid_symbol2(kx, os)) /
-                        (beam.pitch * beam.pitch);
+      const double g2 =
+          (4 * sx * sx * trapezoid_symbol2(ky, os) + 4 * sy * sy * trapezoid_symbol2(kx, os)) /
+          (beam.pitch * beam.pitch);
       const double w = beam.weight * g2;
       for (int l = 0; l < L; ++l)
         h[l] = std::exp(std::complex<double>(0.0, kx * beam.dx_shift[l] + ky * beam.dy_shift[l]));
@@ -248,7 +246,8 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
         const std::complex<double> u = b[i * L + j] / b[j * L + j].real();
         if (!(std::abs(u.real()) < max_unit && std::abs(u.imag()) < max_unit)) out_of_range = true;
         c[packed(i, j) * 2 * kLanes] = to_factor(Factor(), u.real());
-        c[packed(i, j) * 2 * kLanes + kLanes] = to_factor(Factor(), mirrored ? -u.imag() : u.imag());
+        c[packed(i, j) * 2 * kLanes + kLanes] =
+            to_factor(Factor(), mirrored ? -u.imag() : u.imag());
       }
       const float pivot = float(1.0 / (b[i * L + i].real() * b[i * L + i].real()));
       if (!std::isnormal(pivot)) out_of_range = true;
@@ -258,7 +257,8 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");
   if (out_of_range)
     throw std::runtime_error("FourierPreconditioner: a block's factors leave the range of their "
-                             "storage (unit values in " + std::to_string(sizeof(Factor) * 8) +
+                             "storage (unit values in " +
+                             std::to_string(sizeof(Factor) * 8) +
                              "-bit floating point, pivots 1/D^2 in float)");
 }
 
@@ -279,11 +279,11 @@ void FourierPreconditioner<T>::apply_as(ConstVecView<U> r, VecView<U> z) const n
 
 template class FourierPreconditioner<float>;
 template class FourierPreconditioner<double>;
-template void FourierPreconditioner<float>::apply_as(ConstVecView<float>, VecView<float>)
-    const noexcept;
-template void FourierPreconditioner<float>::apply_as(ConstVecView<double>, VecView<double>)
-    const noexcept;
-template void FourierPreconditioner<double>::apply_as(ConstVecView<double>, VecView<double>)
-    const noexcept;
+template void FourierPreconditioner<float>::apply_as(ConstVecView<float>,
+                                                     VecView<float>) const noexcept;
+template void FourierPreconditioner<float>::apply_as(ConstVecView<double>,
+                                                     VecView<double>) const noexcept;
+template void FourierPreconditioner<double>::apply_as(ConstVecView<double>,
+                                                      VecView<double>) const noexcept;
 
 }  // namespace tomo

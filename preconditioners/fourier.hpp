@@ -50,17 +50,17 @@
 #include <vector>
 
 #include "core/geometry.hpp"
-#include "operators/laplacian.hpp"
 #include "fft/fft_size.hpp"
 #include "fft/padded_fft.hpp"
+#include "operators/laplacian.hpp"
 
 namespace tomo {
 
 struct FourierOptions {
-  int threads = 0;        // OpenMP and FFTW threads (0: OpenMP's default)
-  FftPlanning planning;   // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans take a
-                          // fifth off an apply on elt_8lgs_ring300, nothing measurable on
-                          // the smaller cases
+  int threads = 0;       // OpenMP and FFTW threads (0: OpenMP's default)
+  FftPlanning planning;  // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans take a
+                         // fifth off an apply on elt_8lgs_ring300, nothing measurable on
+                         // the smaller cases
   SpectrumLayout layout = SpectrumLayout::automatic;  // how the spectra are stored (padded_fft.hpp)
 };
 

@@ -15,8 +15,8 @@ Vec<T> probe_diagonal(const SystemGeometry& g, const NormalOperator<T>& a) {
     // plus the bilinear cell: colours P apart are never coupled.
     double step = 0;
     for (const Wfs& w : g.wfs)
-      step = std::max(step, w.pitch_m / g.oversampling * w.star.cone(g.layers[l].altitude_m) /
-                                grid.dx);
+      step = std::max(step,
+                      w.pitch_m / g.oversampling * w.star.cone(g.layers[l].altitude_m) / grid.dx);
     const int period = static_cast<int>(std::ceil(g.oversampling * step - 1e-9)) + 3;
     const Index off = g.layer_offset(l);
     for (int cy = 0; cy < period; ++cy) {

@@ -25,9 +25,7 @@ class JacobiPreconditioner {
   [[nodiscard]] Index rows() const { return inv_diag_.size(); }
   [[nodiscard]] Index cols() const { return inv_diag_.size(); }
   [[nodiscard]] const Vec<T>& diagonal() const { return diag_; }
-  void apply(ConstVecView<T> r, VecView<T> z) const noexcept {
-    z = inv_diag_.cwiseProduct(r);
-  }
+  void apply(ConstVecView<T> r, VecView<T> z) const noexcept { z = inv_diag_.cwiseProduct(r); }
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
 
  private:

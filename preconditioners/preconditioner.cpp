@@ -20,8 +20,8 @@ std::optional<PreconditionerKind> parse_preconditioner(std::string_view name) {
 
 template <class T>
 typename Preconditioner<T>::Impl Preconditioner<T>::make(const SystemGeometry& g,
-                                                          const NormalOperator<T>& a,
-                                                          const PreconditionerOptions& o) {
+                                                         const NormalOperator<T>& a,
+                                                         const PreconditionerOptions& o) {
   switch (o.kind) {
     case PreconditionerKind::kFourier: {
       FourierOptions fo = o.fourier;

@@ -93,10 +93,9 @@ FrozenFlowAtmosphere::FrozenFlowAtmosphere(const SystemGeometry& g, std::uint64_
     : layers_(g.atmosphere), layouts_(plan_screens(g, options)) {
   for (int l = 0; l < n_layers(); ++l) {
     const ScreenLayout& s = layouts_[l];
-    screens_.push_back(make_von_karman_screen(s.n, s.dx, g.r0_m, g.outer_scale_m,
-                                              layers_[l].cn2_fraction,
-                                              mix_seed(seed, std::uint64_t(l)),
-                                              options.subharmonics));
+    screens_.push_back(
+        make_von_karman_screen(s.n, s.dx, g.r0_m, g.outer_scale_m, layers_[l].cn2_fraction,
+                               mix_seed(seed, std::uint64_t(l)), options.subharmonics));
   }
 }
 

@@ -76,8 +76,7 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
       const double amp =
           (i == 0 && j == 0)
               ? 0.0
-              : std::sqrt(von_karman_psd(std::hypot(fx, fy), r0_500nm, outer_scale,
-                                             fraction)) * df;
+              : std::sqrt(von_karman_psd(std::hypot(fx, fy), r0_500nm, outer_scale, fraction)) * df;
       const double a = normal();
       const double b = normal();
       c[std::size_t(j) * n + i][0] = amp * a;

@@ -36,8 +36,8 @@ class ShTelemetry {
  public:
   // Keeps a reference to `atmosphere` (which must outlive this object; changes to its screens
   // are seen) and a copy of the geometry.
-  ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& atmosphere,
-              int sim_oversampling, std::uint64_t noise_seed, bool noise = true);
+  ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& atmosphere, int sim_oversampling,
+              std::uint64_t noise_seed, bool noise = true);
 
   [[nodiscard]] Index n_slopes() const { return n_slopes_; }
   [[nodiscard]] int sim_oversampling() const { return os_; }

@@ -19,8 +19,8 @@
 
 #include "core/config.hpp"
 #include "engine/reconstructor.hpp"
-#include "tools/alloc_counter/alloc_counter.hpp"
 #include "tests/support/test_geometry.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 
 namespace tomo {
 namespace {
@@ -129,8 +129,8 @@ TEST(CApi, VersionAndStructSizes) {
   // The init functions refuse such sizes too, writing nothing.
   tomo_rtc_options before = o, after = o;
   EXPECT_EQ(tomo_rtc_default_options_sized(&after, sizeof o + 8), TOMO_ERR_ARGUMENT);
-  EXPECT_TRUE(Contains(tomo_last_create_error(), "struct_size: got " +
-                                                     std::to_string(sizeof o + 8)));
+  EXPECT_TRUE(
+      Contains(tomo_last_create_error(), "struct_size: got " + std::to_string(sizeof o + 8)));
   EXPECT_EQ(std::memcmp(&before, &after, sizeof o), 0);
   tomo_frame_status st_before = st, st_after = st;
   EXPECT_EQ(tomo_frame_status_init_sized(&st_after, kStatusFirst - 4), TOMO_ERR_ARGUMENT);
@@ -274,8 +274,7 @@ TEST(CApi, ConfigurationErrorsNameTheKey) {
   const std::string mine = tomo_last_create_error();
   std::thread([] {
     tomo_rtc* o = nullptr;
-    EXPECT_EQ(tomo_rtc_create_from_file("other_missing", nullptr, 0, nullptr, &o),
-              TOMO_ERR_CONFIG);
+    EXPECT_EQ(tomo_rtc_create_from_file("other_missing", nullptr, 0, nullptr, &o), TOMO_ERR_CONFIG);
   }).join();
   EXPECT_EQ(mine, tomo_last_create_error());
   // An override on a string configuration works.
@@ -424,9 +423,9 @@ TEST(CApi, WisdomFileGivesTheSameReconstruction) {
   std::ofstream(file) << "(not wisdom)\n";
   tomo_rtc* out = nullptr;
   EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
-  EXPECT_TRUE(Contains(tomo_last_create_error(),
-                       "options->fft_wisdom: FFT wisdom file '" + file + "': not FFTW wisdom for "
-                       "float precision from this FFTW"))
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "options->fft_wisdom: FFT wisdom file '" + file +
+                                                     "': not FFTW wisdom for "
+                                                     "float precision from this FFTW"))
       << tomo_last_create_error();
   EXPECT_TRUE(Contains(tomo_last_create_error(), "it begins '(not wisdom)'"));
   EXPECT_EQ(out, nullptr);
@@ -484,8 +483,7 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
       tomo_frame_status cs;
       tomo_frame_status_init(&cs);
       ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &cs), TOMO_OK);
-      const FrameStatus rs =
-          ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
+      const FrameStatus rs = ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
       EXPECT_EQ(cs.frame, rs.frame);
       EXPECT_EQ(cs.solver, int(rs.solver));
       EXPECT_EQ(cs.iterations, rs.iterations);
@@ -518,7 +516,7 @@ TEST(CApi, NonFiniteSlopesAreRejectedLikeFlaggedOnes) {
     std::vector<float> poisoned = frame;
     poisoned[2] = std::numeric_limits<float>::quiet_NaN();  // x slope of WFS 0, subap 2
     poisoned[std::size_t(nv0) + 5] = std::numeric_limits<float>::infinity();  // y, subap 5
-    poisoned[first2 + 1] = -std::numeric_limits<float>::infinity();  // WFS 2, subap 1
+    poisoned[first2 + 1] = -std::numeric_limits<float>::infinity();           // WFS 2, subap 1
     tomo_frame_status st;
     tomo_frame_status_init(&st);
     ASSERT_EQ(tomo_rtc_reconstruct(bad.rtc, poisoned.data(), ns, &st), TOMO_OK);
@@ -683,8 +681,8 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
   for (int k = 0; k < 200; ++k) {
     if (k % 7 == 0) failures += tomo_rtc_flag_subaperture(r, 0, 1) != TOMO_OK;
     if (k % 13 == 0) failures += tomo_rtc_flag_wfs(r, 2) != TOMO_OK;
-    failures += tomo_rtc_reconstruct(r, frames[std::size_t(k) % frames.size()].data(), ns, &st) !=
-                TOMO_OK;
+    failures +=
+        tomo_rtc_reconstruct(r, frames[std::size_t(k) % frames.size()].data(), ns, &st) != TOMO_OK;
     failures += tomo_rtc_science(r, 0, sci.data(), nn) != TOMO_OK;
     failures += tomo_rtc_layers(r, out.data(), out.size()) != TOMO_OK;
   }

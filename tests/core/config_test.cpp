@@ -197,7 +197,8 @@ TEST(Config, PresetEltRing300) {
   EXPECT_DOUBLE_EQ(g.cone_range_m, 90000.0);
   for (int l = 0; l < g.n_layers(); ++l)
     EXPECT_DOUBLE_EQ(g.grids[l].dx, 0.25 * (1.0 - g.layers[l].altitude_m / 90000.0));
-  const SystemGeometry plain = load_config("elt_8lgs_ring300", {"reconstruction.cone_coordinates=false"});
+  const SystemGeometry plain =
+      load_config("elt_8lgs_ring300", {"reconstruction.cone_coordinates=false"});
   EXPECT_FALSE(std::isfinite(plain.cone_range_m));
   for (const Grid& grid : plain.grids) EXPECT_DOUBLE_EQ(grid.dx, 0.25);
   // Refused where an NGS (or another range) is present.
@@ -271,8 +272,8 @@ TEST(ConfigError, MissingRequiredKey) {
   expect_error(replaced(kBase, "diameter_m: 4.0, ", ""), {}, "telescope.diameter_m", "missing");
   expect_error(replaced(kBase, "frame_rate_hz: 100\n", ""), {}, "frame_rate_hz", "missing");
   expect_error(replaced(kBase, "  r0_m: 0.15\n", ""), {}, "atmosphere.r0_m", "missing");
-  expect_error(replaced(kBase, "cn2_fraction: 0.3, ", ""), {},
-               "atmosphere.layers[1].cn2_fraction", "missing");
+  expect_error(replaced(kBase, "cn2_fraction: 0.3, ", ""), {}, "atmosphere.layers[1].cn2_fraction",
+               "missing");
   const auto wfs_at = kBase.find("wfs:\n");
   const auto wfs_end = kBase.find("science:");
   ASSERT_NE(wfs_at, std::string::npos);
@@ -294,14 +295,14 @@ TEST(ConfigError, WrongType) {
   // A string where a number is expected.
   expect_error(kBase, {"atmosphere.r0_m=fifteen"}, "atmosphere.r0_m", "'fifteen'");
   EXPECT_EQ(error_of(kBase, {"atmosphere.r0_m=fifteen"}).expected(), "a number");
-  expect_error(replaced(kBase, "frame_rate_hz: 100", "frame_rate_hz: 100 Hz"), {},
-               "frame_rate_hz", "'100 Hz'");
+  expect_error(replaced(kBase, "frame_rate_hz: 100", "frame_rate_hz: 100 Hz"), {}, "frame_rate_hz",
+               "'100 Hz'");
   // A fraction where a whole number is expected.
   expect_error(kBase, {"wfs_defaults.subapertures=4.5"}, "wfs_defaults.subapertures", "'4.5'");
   EXPECT_EQ(error_of(kBase, {"wfs_defaults.subapertures=4.5"}).expected(), "a whole number");
   // A scalar where a list is expected.
   expect_error(kBase, {"wfs=3"}, "wfs", "'3'");
-  EXPECT_TRUE(contains(error_of(kBase, {"wfs=3"}).expected(), "a list")) ;
+  EXPECT_TRUE(contains(error_of(kBase, {"wfs=3"}).expected(), "a list"));
   expect_error(kBase, {"atmosphere.layers=7"}, "atmosphere.layers", "'7'");
   expect_error(kBase, {"time_offsets.dt_s=0.03"}, "time_offsets.dt_s", "'0.03'");
   // A scalar where a mapping is expected, and a list where a number is expected.
@@ -346,9 +347,9 @@ TEST(ConfigError, Cn2FractionsNotSummingToOne) {
   // Within 1e-3 of 1 is accepted.
   EXPECT_NO_THROW((void)parse_config(kBase, {"atmosphere.layers.0.cn2_fraction=0.7005"}));
   // Reconstruction layers are checked the same way.
-  const ConfigError r = error_of(
-      kBase, {"reconstruction.layers=[{altitude_m: 0, cn2_fraction: 0.5}, "
-              "{altitude_m: 5000, cn2_fraction: 0.2}]"});
+  const ConfigError r =
+      error_of(kBase, {"reconstruction.layers=[{altitude_m: 0, cn2_fraction: 0.5}, "
+                       "{altitude_m: 5000, cn2_fraction: 0.2}]"});
   EXPECT_EQ(r.key(), "reconstruction.layers[*].cn2_fraction") << r.what();
   EXPECT_TRUE(contains(r.what(), "0.7")) << r.what();
   // A single fraction must be > 0.
@@ -363,8 +364,9 @@ TEST(ConfigError, LgsRangeBelowHighestLayer) {
   // At the highest layer is not above it.
   expect_error(kBase, {"wfs.2.range_m=6000"}, "wfs[2].range_m", "'6000'");
   // The reconstruction layers count too.
-  expect_error(kBase, {"reconstruction.layers=[{altitude_m: 0, cn2_fraction: 0.5}, "
-                       "{altitude_m: 25000, cn2_fraction: 0.5}]"},
+  expect_error(kBase,
+               {"reconstruction.layers=[{altitude_m: 0, cn2_fraction: 0.5}, "
+                "{altitude_m: 25000, cn2_fraction: 0.5}]"},
                "wfs[2].range_m", "'20000'");
   // A range given in wfs_defaults is reported there.
   expect_error(kBase, {"wfs_defaults.range_m=3000"}, "wfs_defaults.range_m", "'3000'");
@@ -396,9 +398,9 @@ TEST(ConfigError, DuplicateTimeOffsets) {
 TEST(ConfigError, NoiseGivenBothWays) {
   expect_error(kBase, {"wfs_defaults.noise={sigma_rad: 1e-7, photons: 500}"}, "wfs_defaults.noise",
                "photons: 500");
-  EXPECT_TRUE(contains(
-      error_of(kBase, {"wfs_defaults.noise={sigma_rad: 1e-7, photons: 500}"}).expected(),
-      "not both"));
+  EXPECT_TRUE(
+      contains(error_of(kBase, {"wfs_defaults.noise={sigma_rad: 1e-7, photons: 500}"}).expected(),
+               "not both"));
   expect_error(kBase, {"wfs.1.noise={sigma_rad: 1e-7, photons: 500}"}, "wfs[1].noise",
                "sigma_rad: 1e-7");
 }
@@ -487,13 +489,11 @@ TEST(ConfigOverride, ValueChangesTheGeometry) {
   // Overrides apply in order; the value is YAML (here a mapping).
   const SystemGeometry twice = parse_config(kBase, {"atmosphere.r0_m=0.1", "atmosphere.r0_m=0.2"});
   EXPECT_DOUBLE_EQ(twice.r0_m, 0.2);
-  const SystemGeometry noise =
-      parse_config(kBase, {"wfs.2.noise={sigma_rad: 2.0e-7}"});
+  const SystemGeometry noise = parse_config(kBase, {"wfs.2.noise={sigma_rad: 2.0e-7}"});
   EXPECT_DOUBLE_EQ(noise.wfs[2].noise.sigma_rad, 2e-7);
   EXPECT_DOUBLE_EQ(noise.wfs[0].noise.sigma_rad, 1e-7);
   // A key that is absent but allowed can be added.
-  EXPECT_DOUBLE_EQ(parse_config(kBase, {"wfs.0.valid_threshold=0.9"}).wfs[0].valid_threshold,
-                   0.9);
+  EXPECT_DOUBLE_EQ(parse_config(kBase, {"wfs.0.valid_threshold=0.9"}).wfs[0].valid_threshold, 0.9);
 }
 
 TEST(ConfigOverride, IndexOutOfRange) {
@@ -555,17 +555,16 @@ TEST(ConfigTimeOffsets, RoundedToWholeFramesAndSorted) {
             (std::vector<int>{0, 1}));
   EXPECT_EQ(parse_config(kBase, {"time_offsets.dt_s=[]"}).offsets_frames, (std::vector<int>{0}));
   // The frame rate decides: 30 ms is 24 frames at 800 Hz.
-  EXPECT_EQ(parse_config(kBase, {"frame_rate_hz=800"}).offsets_frames,
-            (std::vector<int>{0, 24}));
+  EXPECT_EQ(parse_config(kBase, {"frame_rate_hz=800"}).offsets_frames, (std::vector<int>{0, 24}));
 }
 
 // ---------------------------------------------------------------------------------------------
 // Directions and the ring shorthand.
 
 TEST(ConfigDirections, RingExpands) {
-  const SystemGeometry g = parse_config(
-      kBase, {"wfs=[{ring: {count: 4, radius_arcsec: 60, angle0_deg: 30}}, "
-              "{x_arcsec: 0, y_arcsec: 0, range_m: 90000, subapertures: 2}]"});
+  const SystemGeometry g =
+      parse_config(kBase, {"wfs=[{ring: {count: 4, radius_arcsec: 60, angle0_deg: 30}}, "
+                           "{x_arcsec: 0, y_arcsec: 0, range_m: 90000, subapertures: 2}]"});
   ASSERT_EQ(g.n_wfs(), 5);
   const double r = 60 * kArcsecRad;
   const double a0 = 30.0 * 3.14159265358979323846 / 180.0;
@@ -614,9 +613,9 @@ TEST(ConfigDirections, PolarAndCartesian) {
 }
 
 TEST(ConfigUnits, WindDirectionIsTheVelocityDirection) {
-  const SystemGeometry g = parse_config(
-      kBase, {"atmosphere.layers.0.wind_direction_deg=90", "atmosphere.layers.1.wind_speed_ms=10",
-              "atmosphere.layers.1.wind_direction_deg=180"});
+  const SystemGeometry g = parse_config(kBase, {"atmosphere.layers.0.wind_direction_deg=90",
+                                                "atmosphere.layers.1.wind_speed_ms=10",
+                                                "atmosphere.layers.1.wind_direction_deg=180"});
   EXPECT_NEAR(g.atmosphere[0].wind_x_ms, 0.0, 1e-12);
   EXPECT_NEAR(g.atmosphere[0].wind_y_ms, 5.0, 1e-12);
   EXPECT_NEAR(g.atmosphere[1].wind_x_ms, -10.0, 1e-12);
@@ -679,7 +678,8 @@ TEST(ConfigNoise, CentroidNoiseGrowsAsPhotonsDrop) {
   const double sigma_spot = fwhm / (2.0 * std::sqrt(2.0 * std::log(2.0)));
   EXPECT_NEAR(centroid_noise_rad(100.0, 0.0, fwhm, pix, 6), sigma_spot / 10.0, 1e-20);
   // Read noise adds to it.
-  EXPECT_GT(centroid_noise_rad(100.0, 3.0, fwhm, pix, 6), centroid_noise_rad(100.0, 0.0, fwhm, pix, 6));
+  EXPECT_GT(centroid_noise_rad(100.0, 3.0, fwhm, pix, 6),
+            centroid_noise_rad(100.0, 0.0, fwhm, pix, 6));
 }
 
 }  // namespace

@@ -29,8 +29,8 @@ std::vector<Case> cases() {
   return {{"multi", {}},
           {"single", {"time_offsets.dt_s=[]"}},
           {"multi_os2", {"reconstruction.oversampling=2"}},
-          {"lgs_only_multi2", {"wfs.0.range_m=15000", "wfs.1.range_m=25000",
-                               "time_offsets.dt_s=[0.02, 0.05]"}},
+          {"lgs_only_multi2",
+           {"wfs.0.range_m=15000", "wfs.1.range_m=25000", "time_offsets.dt_s=[0.02, 0.05]"}},
           {"cone_coordinates", test::kConeCoordinates}};
 }
 
@@ -84,8 +84,8 @@ TEST_P(PcgDense, MatchesCheckedInReference) {
   o.rel_tolerance = 1e-12;
   o.max_iterations = 5000;
   const PcgSummary sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
-  ASSERT_EQ(sum.status, PcgStatus::kConverged) << to_string(sum.status) << " after "
-                                               << sum.iterations << " iterations";
+  ASSERT_EQ(sum.status, PcgStatus::kConverged)
+      << to_string(sum.status) << " after " << sum.iterations << " iterations";
   const char* src = std::getenv("TOMO_SOURCE_DIR");
   ASSERT_NE(src, nullptr);
   const std::string path = std::string(src) + "/tests/data/pcg_" + GetParam().name + ".txt";
@@ -247,8 +247,7 @@ TEST(Pcg, LossOfPositiveCurvatureIsABreakdown) {
        {Vec<double>(Vec<double>::Zero(a.cols())), test::random_vector<double>(a.cols(), 9)}) {
     Vec<double> x = start;
     PcgWorkspace<double> ws(a.cols());
-    const PcgSummary sum =
-        solve_pcg(neg, IdentityPreconditioner<double>(a.cols()), b, x, ws, {});
+    const PcgSummary sum = solve_pcg(neg, IdentityPreconditioner<double>(a.cols()), b, x, ws, {});
     EXPECT_EQ(sum.status, PcgStatus::kBreakdown);
     EXPECT_EQ(x, start);
   }

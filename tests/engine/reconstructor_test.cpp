@@ -15,9 +15,9 @@
 #include "operators/normal_operator.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
-#include "tools/alloc_counter/alloc_counter.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 
 namespace tomo {
 namespace {
@@ -79,8 +79,7 @@ TEST(Reconstructor, AllocatesNothingPerFrame) {
         }
         rec.reconstruct(frames[k % frames.size()]);
       }
-      EXPECT_EQ(allocation_count() - before, 0u)
-          << to_string(p) << " " << to_string(w);
+      EXPECT_EQ(allocation_count() - before, 0u) << to_string(p) << " " << to_string(w);
     }
   }
 }

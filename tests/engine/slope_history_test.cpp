@@ -47,7 +47,7 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
   const Index nv = g.wfs[w].n_valid();
   const Index first = h.wfs_slope_offset(w);
   auto s = frame_of(h, 1.0f);
-  s[std::size_t(first + 2)] = std::numeric_limits<float>::quiet_NaN();  // x slope of subap 2
+  s[std::size_t(first + 2)] = std::numeric_limits<float>::quiet_NaN();      // x slope of subap 2
   s[std::size_t(first + nv + 3)] = std::numeric_limits<float>::infinity();  // y slope of 3
   ASSERT_TRUE(h.flag_subaperture(w, 0));
   ASSERT_TRUE(h.flag_wfs(2));
@@ -77,8 +77,14 @@ TEST(SlopeHistory, RefusesOutOfRangeFlagsAndFlagsNothing) {
   const SystemGeometry g = test::small_geometry();
   SlopeHistory<double> h(g);
   const int nv = g.wfs[0].n_valid();
-  for (auto [w, s] : {std::pair{-1, 0}, {g.n_wfs(), 0}, {0, -1}, {0, nv}, {INT_MAX, 0},
-                      {0, INT_MAX}, {INT_MIN, INT_MIN}, {g.n_wfs() - 1, INT_MAX}})
+  for (auto [w, s] : {std::pair{-1, 0},
+                      {g.n_wfs(), 0},
+                      {0, -1},
+                      {0, nv},
+                      {INT_MAX, 0},
+                      {0, INT_MAX},
+                      {INT_MIN, INT_MIN},
+                      {g.n_wfs() - 1, INT_MAX}})
     EXPECT_FALSE(h.flag_subaperture(w, s)) << w << ", " << s;
   EXPECT_FALSE(h.flag_wfs(-1));
   EXPECT_FALSE(h.flag_wfs(g.n_wfs()));

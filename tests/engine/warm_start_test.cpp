@@ -99,9 +99,10 @@ TEST(Advection, MovesOnlySeenNodesFromSeenSources) {
   EXPECT_THROW(Advection<double>(g, std::vector<unsigned char>(3, 1)), std::invalid_argument);
 }
 
-const std::vector<std::string> kWholeCells = {
-    "atmosphere.layers.0.wind_speed_ms=100", "atmosphere.layers.0.wind_direction_deg=0",
-    "atmosphere.layers.1.wind_speed_ms=200", "atmosphere.layers.1.wind_direction_deg=270"};
+const std::vector<std::string> kWholeCells = {"atmosphere.layers.0.wind_speed_ms=100",
+                                              "atmosphere.layers.0.wind_direction_deg=0",
+                                              "atmosphere.layers.1.wind_speed_ms=200",
+                                              "atmosphere.layers.1.wind_direction_deg=270"};
 
 // The energy 1/2 x'Ax - b'x of the normal equations, and the A-norm error to their solution.
 double energy(const NormalOperator<double>& a, const Vec<double>& b, const Vec<double>& x) {

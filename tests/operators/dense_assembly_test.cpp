@@ -31,8 +31,10 @@ Dense assemble_ray_trace(const SystemGeometry& g, const Wfs& w, double tau) {
         const Layer& layer = g.layers[l];
         const Grid& grid = g.grids[l];
         const double s = w.star.is_lgs() ? 1.0 - layer.altitude_m / w.star.range_m : 1.0;
-        const double px = ax * s + layer.altitude_m * w.star.direction.x_rad + layer.wind_x_ms * tau;
-        const double py = ay * s + layer.altitude_m * w.star.direction.y_rad + layer.wind_y_ms * tau;
+        const double px =
+            ax * s + layer.altitude_m * w.star.direction.x_rad + layer.wind_x_ms * tau;
+        const double py =
+            ay * s + layer.altitude_m * w.star.direction.y_rad + layer.wind_y_ms * tau;
         const double u = (px - grid.x0) / grid.dx, v = (py - grid.y0) / grid.dx;
         int iu = int(std::floor(u)), iv = int(std::floor(v));
         if (iu == grid.nx - 1) iu = grid.nx - 2;
@@ -132,7 +134,8 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
 
 INSTANTIATE_TEST_SUITE_P(Cases, DenseAssembly,
                          ::testing::Values(std::vector<std::string>{},
-                                           std::vector<std::string>{"reconstruction.oversampling=2"},
+                                           std::vector<std::string>{
+                                               "reconstruction.oversampling=2"},
                                            test::kConeCoordinates));
 
 }  // namespace

@@ -121,8 +121,7 @@ TEST(Exactness, FrozenFlowShiftIsATranslation) {
     Vec<double> a(nodes.size()), b(nodes.size());
     past.apply(x, a);
     now.apply(shifted, b);
-    EXPECT_LE((a - b).lpNorm<Eigen::Infinity>(), 1e-9 * a.lpNorm<Eigen::Infinity>())
-        << "wfs " << w;
+    EXPECT_LE((a - b).lpNorm<Eigen::Infinity>(), 1e-9 * a.lpNorm<Eigen::Infinity>()) << "wfs " << w;
   }
 }
 

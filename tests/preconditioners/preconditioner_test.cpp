@@ -59,8 +59,8 @@ TEST(Preconditioner, EachKindIsThePreconditionerItNames) {
   EXPECT_LE((applied(jacobi, r) - r.cwiseQuotient(dense.diagonal())).norm(), 1e-12 * r.norm());
   // A float preconditioner is in float already.
   const NormalOperator<float> af(g, 2);
-  const Preconditioner<float> fd32(g, af, {.kind = PreconditionerKind::kFourier,
-                                           .fourier_in_float = true, .threads = 2});
+  const Preconditioner<float> fd32(
+      g, af, {.kind = PreconditionerKind::kFourier, .fourier_in_float = true, .threads = 2});
   EXPECT_TRUE(fd32.fourier_in_float());
 }
 

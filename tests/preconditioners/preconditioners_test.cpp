@@ -16,13 +16,13 @@
 
 #include <sys/stat.h>
 
+#include "fft/padded_fft.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/half.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
-#include "fft/padded_fft.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 
@@ -44,9 +44,9 @@ void expect_spd(const M& m, double tol) {
 
 TYPED_TEST(PreconditionerTest, AllAreSymmetricPositiveDefinite) {
   using T = TypeParam;
-  for (const auto& overrides : {std::vector<std::string>{},
-                                std::vector<std::string>{"reconstruction.oversampling=2"},
-                                test::kConeCoordinates}) {
+  for (const auto& overrides :
+       {std::vector<std::string>{}, std::vector<std::string>{"reconstruction.oversampling=2"},
+        test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const NormalOperator<T> a(g, 2);
     const IdentityPreconditioner<T> id(a.rows());
@@ -62,10 +62,9 @@ TYPED_TEST(PreconditionerTest, AllAreSymmetricPositiveDefinite) {
 }
 
 TEST(Jacobi, ProbedDiagonalEqualsTheDenseDiagonal) {
-  for (const auto& overrides : {std::vector<std::string>{},
-                                std::vector<std::string>{"reconstruction.oversampling=2"},
-                                std::vector<std::string>{"reconstruction.oversampling=3"},
-                                test::kConeCoordinates}) {
+  for (const auto& overrides :
+       {std::vector<std::string>{}, std::vector<std::string>{"reconstruction.oversampling=2"},
+        std::vector<std::string>{"reconstruction.oversampling=3"}, test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const NormalOperator<double> a(g, 2);
     const Vec<double> dense_diag = to_dense(a).diagonal();
@@ -190,8 +189,8 @@ bool plan_1d(int n, unsigned flags, bool lock = true) {
   std::unique_lock<std::mutex> guard;
   if (lock) guard = lock_fftw_planner();
   const int dims[1] = {n};
-  auto plan = Traits::many_dft(1, dims, 1, data, nullptr, 1, n, data, nullptr, 1, n, FFTW_FORWARD,
-                               flags);
+  auto plan =
+      Traits::many_dft(1, dims, 1, data, nullptr, 1, n, data, nullptr, 1, n, FFTW_FORWARD, flags);
   if (plan == nullptr) return false;
   Traits::destroy(plan);
   return true;
@@ -313,9 +312,9 @@ TEST(Fourier, AFileThatIsNotWisdomOfItsPrecisionIsAnError) {
 // rounding of half precision, amplified by the blocks' conditioning, on every geometry (on
 // elt_8lgs_ring300 they differ by 4e-4; here, with two layers, by 1e-7).
 TEST(Fourier, FloatAndDoubleAgreeToTheirFactorsPrecision) {
-  for (const auto& overrides : {std::vector<std::string>{},
-                                std::vector<std::string>{"reconstruction.oversampling=2"},
-                                test::kConeCoordinates}) {
+  for (const auto& overrides :
+       {std::vector<std::string>{}, std::vector<std::string>{"reconstruction.oversampling=2"},
+        test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const FourierPreconditioner<float> f(g, {.threads = 2});
     const FourierPreconditioner<double> d(g, {.threads = 2});
@@ -410,8 +409,10 @@ TEST(PaddedFft, RejectsArraysLargerThanTheGrid) {
 TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
   using T = TypeParam;
   using Cd = std::complex<double>;
-  for (const auto& [os, layout] : {std::pair{1, SpectrumLayout::rows}, {2, SpectrumLayout::rows},
-                                   {1, SpectrumLayout::columns}, {2, SpectrumLayout::columns}}) {
+  for (const auto& [os, layout] : {std::pair{1, SpectrumLayout::rows},
+                                   {2, SpectrumLayout::rows},
+                                   {1, SpectrumLayout::columns},
+                                   {2, SpectrumLayout::columns}}) {
     SCOPED_TRACE("oversampling " + std::to_string(os) +
                  (layout == SpectrumLayout::rows ? ", spectra by rows" : ", spectra by columns"));
     const SystemGeometry g = parse_config(R"(
@@ -464,9 +465,11 @@ reconstruction: {cone_coordinates: true}
           const Layer& layer = g.layers[l];
           const Grid& grid = g.grids[l];
           b.sx.push_back((layer.altitude_m * w.star.direction.x_rad +
-                          layer.wind_x_ms * g.offset_s(k) - grid.x0) / grid.dx);
+                          layer.wind_x_ms * g.offset_s(k) - grid.x0) /
+                         grid.dx);
           b.sy.push_back((layer.altitude_m * w.star.direction.y_rad +
-                          layer.wind_y_ms * g.offset_s(k) - grid.y0) / grid.dx);
+                          layer.wind_y_ms * g.offset_s(k) - grid.y0) /
+                         grid.dx);
         }
         beams.push_back(b);
       }
@@ -485,8 +488,7 @@ reconstruction: {cone_coordinates: true}
         for (int l = 0; l < L; ++l) h[l] = std::exp(Cd(0, kx * beam.sx[l] + ky * beam.sy[l]));
         b += beam.weight * g2 * h.conjugate() * h.transpose();
       }
-      const double lap =
-          4 * std::pow(std::sin(0.5 * kx), 2) + 4 * std::pow(std::sin(0.5 * ky), 2);
+      const double lap = 4 * std::pow(std::sin(0.5 * kx), 2) + 4 * std::pow(std::sin(0.5 * ky), 2);
       for (int l = 0; l < L; ++l) {
         const double a = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx);
         b(l, l) += a * a * (lap * lap + g.epsilon);
@@ -517,8 +519,9 @@ reconstruction: {cone_coordinates: true}
           for (int j = 0; j < grid.ny; ++j)
             for (int i = 0; i < grid.nx; ++i)
               want[first[l] + Index(j) * grid.nx + i] +=
-                  weight * (zk[l] * std::exp(Cd(0, two_pi * (double(p) * i / nx +
-                                                              double(q) * j / ny)))).real();
+                  weight *
+                  (zk[l] * std::exp(Cd(0, two_pi * (double(p) * i / nx + double(q) * j / ny))))
+                      .real();
         }
       }
     // Measured: 2.6e-8 (double, factors stored in float) and 6e-7 to 9e-6 (float, unit values

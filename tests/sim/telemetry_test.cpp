@@ -84,8 +84,8 @@ TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
     double sum = 0.0;
     for (int l = 0; l < atm.n_layers(); ++l) {
       const double h = g.atmosphere[l].altitude_m, c = w.star.cone(h);
-      sum += atm.opd(l, ax * c + h * w.star.direction.x_rad, ay * c + h * w.star.direction.y_rad,
-                     t);
+      sum +=
+          atm.opd(l, ax * c + h * w.star.direction.x_rad, ay * c + h * w.star.direction.y_rad, t);
     }
     EXPECT_DOUBLE_EQ(atm.path(w.star, ax, ay, t), sum);
   }
@@ -176,7 +176,7 @@ TEST(Telemetry, DeterministicFromSeedsWhateverTheThreadCount) {
   EXPECT_EQ(s1, s2);
   ShTelemetry(g, a1, 4, 101).frame(t, s3);  // another noise seed
   EXPECT_NE(s1, s3);
-  ShTelemetry(g, b, 4, 100).frame(t, s4);   // another atmosphere
+  ShTelemetry(g, b, 4, 100).frame(t, s4);  // another atmosphere
   EXPECT_NE(s1, s4);
   // With the same atmosphere, the two noise seeds differ by noise only.
   EXPECT_LT((s1 - s3).cwiseAbs().maxCoeff(), 10.0 * g.wfs[0].noise.sigma_rad);

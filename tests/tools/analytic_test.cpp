@@ -72,8 +72,8 @@ TEST(VonKarman, ConstantAndKolmogorovLimit) {
               1.0, 1e-4);
   // C(0) is the integral of the spectrum 0.023 r0^-5/3 (f^2 + L0^-2)^(-11/6):
   // 2 pi 0.023 (3/5) (L0/r0)^(5/3) (0.023 being the rounded 0.02289).
-  EXPECT_NEAR(c0 / (kOpd * kOpd * 2.0 * kPi * 0.023 * 0.6 * std::pow(l0 / r0, 5.0 / 3.0)),
-              1.0, 1e-2);
+  EXPECT_NEAR(c0 / (kOpd * kOpd * 2.0 * kPi * 0.023 * 0.6 * std::pow(l0 / r0, 5.0 / 3.0)), 1.0,
+              1e-2);
   // D(r) = 2 (C(0) - C(r)) -> 6.88 (r/r0)^(5/3) for r << L0; the first outer-scale correction
   // is -0.805 u^(1/3) relative (u = 2 pi r / L0), which the comparison takes out.
   for (double r : {1e-4, 1e-3}) {
@@ -130,9 +130,9 @@ TEST(Analytic, TracesMatchEquation2C1WrittenOutDensely) {
       const Mat<double> be = b * e;
       const double geo = (bi * sigma * bi.transpose()).trace() / n_nodes;
       const double noise = (be * cn.asDiagonal() * be.transpose()).trace() / n_nodes;
-      const TomographicError& fast =
-          prior == Prior::kLaplacian ? (multi ? *r.laplacian_multi : *r.laplacian_single)
-                                     : (multi ? *r.exact_multi : *r.exact_single);
+      const TomographicError& fast = prior == Prior::kLaplacian
+                                         ? (multi ? *r.laplacian_multi : *r.laplacian_single)
+                                         : (multi ? *r.exact_multi : *r.exact_single);
       EXPECT_LT(rel(fast.geo_m2[0], geo), 1e-8) << multi << " " << to_string(prior);
       EXPECT_LT(rel(fast.noise_m2[0], noise), 1e-8) << multi << " " << to_string(prior);
     }

@@ -33,7 +33,8 @@ TEST(Strehl, FollowsMarechalForSmallResiduals) {
   // A smooth residual of 0.1 rad rms: S = exp(-sigma^2) to O(sigma^4).
   const double lambda = 1e-6;
   Eigen::VectorXd r(1000);
-  for (Index i = 0; i < r.size(); ++i) r[i] = std::sin(0.37 * double(i)) * 1e-6 / (2 * kPi) * 0.1 * std::sqrt(2.0);
+  for (Index i = 0; i < r.size(); ++i)
+    r[i] = std::sin(0.37 * double(i)) * 1e-6 / (2 * kPi) * 0.1 * std::sqrt(2.0);
   const double sigma = rms_nm(r) * 1e-9 * 2 * kPi / lambda;
   EXPECT_NEAR(sigma, 0.1, 2e-3);
   EXPECT_NEAR(strehl(r, lambda), std::exp(-sigma * sigma), 1e-4);
@@ -164,8 +165,8 @@ TEST(Simulate, AWrongWindModelLowersTheMultiStrehlOnly) {
   o.iterations = 20;
   o.lag_frames = 0;
   const Result right = simulate(g, o);
-  for (auto [along, across] : {std::pair{-15.0, 0.0}, std::pair{15.0, 0.0}, std::pair{0.0, -15.0},
-                               std::pair{0.0, 15.0}}) {
+  for (auto [along, across] :
+       {std::pair{-15.0, 0.0}, std::pair{15.0, 0.0}, std::pair{0.0, -15.0}, std::pair{0.0, 15.0}}) {
     o.wind_error_parallel_ms = along;
     o.wind_error_perpendicular_ms = across;
     const Result wrong = simulate(g, o);

@@ -6,9 +6,9 @@
 
 #include <cmath>
 
-#include "tools/alloc_counter/alloc_counter.hpp"
 #include "core/config.hpp"
 #include "sim/phase_screen.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 
 namespace tomo::wind {
 namespace {
@@ -86,7 +86,8 @@ TEST(PatternVelocity, RefusesBadSetUpsAndTooFewFrames) {
 }
 
 TEST(WindError, IsAlongAndAcrossTheTrueWind) {
-  const WindError a = wind_error(6, 8, 3, 4), b = wind_error(-1, 7, 3, 4), c = wind_error(1, 2, 0, 0);
+  const WindError a = wind_error(6, 8, 3, 4), b = wind_error(-1, 7, 3, 4),
+                  c = wind_error(1, 2, 0, 0);
   EXPECT_NEAR(a.parallel_ms, 5, 1e-12);
   EXPECT_NEAR(a.perpendicular_ms, 0, 1e-12);
   EXPECT_NEAR(b.parallel_ms, 0, 1e-12);
@@ -141,9 +142,9 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
 TEST(LayerWindEstimator, CentresEachWindowOnTheAsterismAtItsAltitude) {
   // An asterism off axis, centred on (40, 10) arcsec, with an LGS: at altitude h the window is
   // the narrowest beam's footprint, D (1 - h/H), centred on h theta_centre.
-  const SystemGeometry g = parse_config(kTwoLayers, {
-      "wfs=[{x_arcsec: 30, y_arcsec: 10}, {x_arcsec: 50, y_arcsec: 10},"
-      " {x_arcsec: 40, y_arcsec: 10, range_m: 90000}]"});
+  const SystemGeometry g =
+      parse_config(kTwoLayers, {"wfs=[{x_arcsec: 30, y_arcsec: 10}, {x_arcsec: 50, y_arcsec: 10},"
+                                " {x_arcsec: 40, y_arcsec: 10, range_m: 90000}]"});
   const LayerWindEstimator est(g, {2});
   ASSERT_EQ(est.n_layers(), 2);
   for (int l = 0; l < 2; ++l) {

@@ -360,8 +360,8 @@ AnalyticResult analytic_error(const SystemGeometry& g, const AnalyticOptions& o)
   if (o.exact) {
     const LayerBlocks inv = inverse(cov);
     r.exact_single = evaluate(single, Prior::kExactPrior, cov, &inv, bt, r.n_nodes);
-    r.exact_multi = has_past ? evaluate(g, Prior::kExactPrior, cov, &inv, bt, r.n_nodes)
-                             : *r.exact_single;
+    r.exact_multi =
+        has_past ? evaluate(g, Prior::kExactPrior, cov, &inv, bt, r.n_nodes) : *r.exact_single;
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

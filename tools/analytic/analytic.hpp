@@ -117,8 +117,8 @@ Mat<double> dense_reconstructor(const SystemGeometry& g, Prior prior,
 // ---------------------------------------------------------------------------------------------
 // The evaluation.
 struct AnalyticOptions {
-  bool laplacian = true;  // evaluate the L^T L regulariser (the engine's)
-  bool exact = true;      // evaluate the exact prior Sigma_phi^-1
+  bool laplacian = true;               // evaluate the L^T L regulariser (the engine's)
+  bool exact = true;                   // evaluate the exact prior Sigma_phi^-1
   std::size_t memory_limit_bytes = 0;  // 0: half the physical memory
   int threads = 0;  // threads of the dense algebra (Eigen::setNbThreads; 0: leave as is)
 };

@@ -28,12 +28,12 @@
   } while (0)
 
 /* A check of a value the example expects; jumps to cleanup when it fails. */
-#define EXPECT(cond, what)                                          \
-  do {                                                              \
-    if (!(cond)) {                                                  \
+#define EXPECT(cond, what)                                         \
+  do {                                                             \
+    if (!(cond)) {                                                 \
       fprintf(stderr, "rtc_example: frame %d: %s\n", frame, what); \
-      goto done;                                                    \
-    }                                                               \
+      goto done;                                                   \
+    }                                                              \
   } while (0)
 
 /* Deterministic pseudo-random numbers in [-0.5, 0.5) (a 32-bit LCG). */
@@ -62,9 +62,8 @@ static int parse_frames(const char* text, int* frames) {
 
 /* An invalid configuration: the key is misspelt. Returns 1 when it is refused as expected. */
 static int show_config_error(void) {
-  const char* yaml =
-      "telescope: {diamter_m: 4.0}\n"
-      "frame_rate_hz: 100\n";
+  const char* yaml = "telescope: {diamter_m: 4.0}\n"
+                     "frame_rate_hz: 100\n";
   tomo_rtc* bad = NULL;
   const int rc = tomo_rtc_create_from_string(yaml, NULL, 0, NULL, &bad);
   if (rc != TOMO_ERR_CONFIG || bad != NULL) {
@@ -178,8 +177,7 @@ int main(int argc, char** argv) {
     EXPECT(st.flagged_wfs == (frame == flag_frame ? 1 : 0), "unexpected flagged WFS count");
     EXPECT(st.model_updated == (frame == wind_frame ? 1 : 0), "unexpected model_updated");
     CHECK(tomo_rtc_science(rtc, 0, science, science_size));
-    for (i = 0; i < science_size; ++i)
-      EXPECT(isfinite(science[i]), "non-finite science output");
+    for (i = 0; i < science_size; ++i) EXPECT(isfinite(science[i]), "non-finite science output");
   }
   frame = n_frames - 1;
 
@@ -189,8 +187,8 @@ int main(int argc, char** argv) {
          (unsigned long long)st.frame, tomo_solver_status_name(st.solver), st.iterations,
          st.offsets_used, st.nonfinite_subapertures, st.flagged_subapertures, st.flagged_wfs,
          st.model_updated);
-  printf("science output 0: rms %.3f nm over %zu nodes\n",
-         1e9 * sqrt(sum2 / (double)science_size), science_size);
+  printf("science output 0: rms %.3f nm over %zu nodes\n", 1e9 * sqrt(sum2 / (double)science_size),
+         science_size);
   status_code = 0;
 
 done:

@@ -13,10 +13,10 @@
 
 namespace tomo::moao {
 
-FinePupil::FinePupil(const Telescope& telescope, const Grid& nodes, int sampling)
-    : nodes_(nodes) {
+FinePupil::FinePupil(const Telescope& telescope, const Grid& nodes, int sampling) : nodes_(nodes) {
   if (sampling < 1)
-    throw std::invalid_argument("moao: fine sampling " + std::to_string(sampling) + ": expected >= 1");
+    throw std::invalid_argument("moao: fine sampling " + std::to_string(sampling) +
+                                ": expected >= 1");
   if (nodes.nx < 2 || nodes.ny < 2)
     throw std::invalid_argument("moao: DM of " + std::to_string(nodes.nx) + " x " +
                                 std::to_string(nodes.ny) + " actuators: expected 2 x 2 or more");
@@ -32,9 +32,11 @@ FinePupil::FinePupil(const Telescope& telescope, const Grid& nodes, int sampling
       if (r > r_out || r < r_in) continue;
       // The cell of fine point (i, j): nodes (ci, cj) to (ci + 1, cj + 1); the last row and
       // column of points sit on the far edge of the last cell (weight 1).
-      const int ci = std::min(i / sampling, nodes.nx - 2), cj = std::min(j / sampling, nodes.ny - 2);
+      const int ci = std::min(i / sampling, nodes.nx - 2),
+                cj = std::min(j / sampling, nodes.ny - 2);
       points_.push_back({Index(j) * fine_.nx + i, Index(cj) * nodes.nx + ci,
-                         double(i - ci * sampling) / sampling, double(j - cj * sampling) / sampling});
+                         double(i - ci * sampling) / sampling,
+                         double(j - cj * sampling) / sampling});
     }
   if (points_.empty()) throw std::invalid_argument("moao: no fine point inside the pupil");
 }
@@ -49,12 +51,15 @@ void FinePupil::residual(const Eigen::VectorXd& truth, const V& dm, Eigen::Vecto
     const Point& q = points_[std::size_t(p)];
     const double a = double(dm[q.node]), b = double(dm[q.node + 1]);
     const double c = double(dm[q.node + nx]), d = double(dm[q.node + nx + 1]);
-    const double shape = (1 - q.wy) * ((1 - q.wx) * a + q.wx * b) + q.wy * ((1 - q.wx) * c + q.wx * d);
+    const double shape =
+        (1 - q.wy) * ((1 - q.wx) * a + q.wx * b) + q.wy * ((1 - q.wx) * c + q.wx * d);
     out[p] = truth[q.fine] - shape;
   }
 }
-template void FinePupil::residual(const Eigen::VectorXd&, const Vec<float>&, Eigen::VectorXd&) const;
-template void FinePupil::residual(const Eigen::VectorXd&, const Vec<double>&, Eigen::VectorXd&) const;
+template void FinePupil::residual(const Eigen::VectorXd&, const Vec<float>&,
+                                  Eigen::VectorXd&) const;
+template void FinePupil::residual(const Eigen::VectorXd&, const Vec<double>&,
+                                  Eigen::VectorXd&) const;
 
 double strehl(const Eigen::VectorXd& residual_m, double wavelength_m) {
   const double k = 2 * kPi / wavelength_m;
@@ -76,7 +81,8 @@ std::vector<Layer> wind_with_error(std::vector<Layer> layers, double parallel,
                                    double perpendicular) {
   for (Layer& l : layers) {
     const double speed = std::hypot(l.wind_x_ms, l.wind_y_ms);
-    const double ux = speed > 0 ? l.wind_x_ms / speed : 1.0, uy = speed > 0 ? l.wind_y_ms / speed : 0.0;
+    const double ux = speed > 0 ? l.wind_x_ms / speed : 1.0,
+                 uy = speed > 0 ? l.wind_y_ms / speed : 0.0;
     l.wind_x_ms += parallel * ux - perpendicular * uy;
     l.wind_y_ms += parallel * uy + perpendicular * ux;
   }
@@ -161,7 +167,8 @@ Result simulate(const SystemGeometry& g, const Options& o) {
                                 " past: the multi time-step reconstructor needs at least one");
   check(!g.science.empty(), "no science direction: expected at least one to evaluate");
   auto at_least = [](const char* name, long v, long min) {
-    check(v >= min, std::string(name) + " = " + std::to_string(v) + ": expected >= " + std::to_string(min));
+    check(v >= min,
+          std::string(name) + " = " + std::to_string(v) + ": expected >= " + std::to_string(min));
   };
   at_least("frames", o.frames, 1);
   at_least("burn_in", o.burn_in, 0);
@@ -170,7 +177,8 @@ Result simulate(const SystemGeometry& g, const Options& o) {
   at_least("fine_sampling", o.fine_sampling, 1);
   at_least("sim_oversampling", o.sim_oversampling, 1);
   check(long(o.frames) + o.burn_in + o.lag_frames <= 10'000'000,
-        "frames + burn_in + lag_frames = " + std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +
+        "frames + burn_in + lag_frames = " +
+            std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +
             ": expected at most 10,000,000");
   check(o.wavelength_m > 0 && std::isfinite(o.wavelength_m),
         "wavelength_m = " + std::to_string(o.wavelength_m) + ": expected > 0");

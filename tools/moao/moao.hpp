@@ -48,8 +48,8 @@ class FinePupil {
 
  private:
   struct Point {
-    Index fine;   // index in grid()
-    Index node;   // lower-left node of its cell
+    Index fine;     // index in grid()
+    Index node;     // lower-left node of its cell
     double wx, wy;  // bilinear weights of the next node in x and in y
   };
   Grid nodes_, fine_;
@@ -63,15 +63,15 @@ double strehl(const Eigen::VectorXd& residual_m, double wavelength_m);
 double rms_nm(const Eigen::VectorXd& residual_m);
 
 struct Options {
-  int frames = 400;          // evaluated frames (after the burn-in)
-  int burn_in = 400;         // frames reconstructed before the evaluation starts (the
-                             // warm-started solver needs a few hundred to reach its steady state)
-  int lag_frames = 2;        // the DM shape from frame k meets the turbulence of frame k + lag
+  int frames = 400;    // evaluated frames (after the burn-in)
+  int burn_in = 400;   // frames reconstructed before the evaluation starts (the
+                       // warm-started solver needs a few hundred to reach its steady state)
+  int lag_frames = 2;  // the DM shape from frame k meets the turbulence of frame k + lag
   double wavelength_m = 1.65e-6;
-  int fine_sampling = 2;     // residual points per actuator pitch
-  int iterations = 4;        // PCG iterations per frame, both reconstructors
+  int fine_sampling = 2;  // residual points per actuator pitch
+  int iterations = 4;     // PCG iterations per frame, both reconstructors
   bool single_precision = true;
-  int threads = 0;           // 0: OpenMP's default
+  int threads = 0;                           // 0: OpenMP's default
   double wind_error_parallel_ms = 0.0;       // multi model: wind speed error along the wind
   double wind_error_perpendicular_ms = 0.0;  // ... and across it (90 deg counter-clockwise)
   std::uint64_t seed = 1;

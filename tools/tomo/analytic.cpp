@@ -37,8 +37,8 @@ nlohmann::json errors_json(const TomographicError& e, const nlohmann::json& dire
   return j;
 }
 
-void print_table(const char* title, const TomographicError& single,
-                 const TomographicError& multi, const AnalyticResult& r) {
+void print_table(const char* title, const TomographicError& single, const TomographicError& multi,
+                 const AnalyticResult& r) {
   std::printf("\n%s\n", title);
   std::printf("  direction [arcsec]   %-30s %-30s\n", "single: tomo  geo  noise [nm]",
               "multi: tomo  geo  noise [nm]");

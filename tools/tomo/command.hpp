@@ -18,8 +18,7 @@ struct CommonOptions {
   bool json = false;
 
   void add_to(CLI::App& app) {
-    app.add_option("config", config, "configuration file or preset name")
-        ->capture_default_str();
+    app.add_option("config", config, "configuration file or preset name")->capture_default_str();
     app.add_option("--set", overrides, "override a configuration key: key.path=value")
         ->allow_extra_args(false);
     app.add_flag("--json", json, "print a machine-readable summary on standard output");

@@ -27,9 +27,9 @@ namespace {
 
 struct ConvergeOptions {
   CommonOptions common;
-  int frames = 60;        // steady-state frames evaluated by the warm-start runs
-  int burn_in = 20;       // frames run before the evaluation starts
-  int cold_frames = 4;    // frames of the cold-start study
+  int frames = 60;      // steady-state frames evaluated by the warm-start runs
+  int burn_in = 20;     // frames run before the evaluation starts
+  int cold_frames = 4;  // frames of the cold-start study
   int cold_iterations = 40;
   int warm_max_fd = 6;
   int warm_max_other = 16;
@@ -91,7 +91,8 @@ int run_converge(const ConvergeOptions& o) {
       conv[k].push_back(std::move(p));
     }
   }
-  const double conv_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double conv_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   nlohmann::json j;
   j["config"] = g.name;
@@ -122,8 +123,13 @@ int run_converge(const ConvergeOptions& o) {
     std::filesystem::create_directories(o.out_dir);
     cold_csv = std::fopen((o.out_dir + "/" + g.name + "_cold.csv").c_str(), "w");
     warm_csv = std::fopen((o.out_dir + "/" + g.name + "_warm.csv").c_str(), "w");
-    if (cold_csv) std::fprintf(cold_csv, "preconditioner,iteration,error_nm,error_vs_converged_nm,rel_residual\n");
-    if (warm_csv) std::fprintf(warm_csv, "preconditioner,warm_start,iterations_per_frame,error_nm,error_vs_converged_nm\n");
+    if (cold_csv)
+      std::fprintf(cold_csv,
+                   "preconditioner,iteration,error_nm,error_vs_converged_nm,rel_residual\n");
+    if (warm_csv)
+      std::fprintf(
+          warm_csv,
+          "preconditioner,warm_start,iterations_per_frame,error_nm,error_vs_converged_nm\n");
   }
 
   for (const std::string& name : o.preconditioners) {
@@ -230,15 +236,24 @@ void add_converge(CLI::App& app, int& exit_code) {
   CLI::App* sub = app.add_subcommand(
       "converge", "convergence of CG, Jacobi-PCG and FDPCG: cold, warm and advected starts");
   o->common.add_to(*sub);
-  sub->add_option("--frames", o->frames, "steady-state frames evaluated")->check(CLI::PositiveNumber);
-  sub->add_option("--burn-in", o->burn_in, "frames before the evaluation")->check(CLI::NonNegativeNumber);
-  sub->add_option("--cold-frames", o->cold_frames, "frames of the cold-start study")->check(CLI::PositiveNumber);
-  sub->add_option("--cold-iterations", o->cold_iterations, "iterations of the cold-start study")->check(CLI::PositiveNumber);
-  sub->add_option("--warm-max-fd", o->warm_max_fd, "largest FDPCG count per frame tried")->check(CLI::PositiveNumber);
-  sub->add_option("--warm-max", o->warm_max_other, "largest CG/Jacobi count per frame tried")->check(CLI::PositiveNumber);
-  sub->add_option("--tolerance", o->tolerance, "relative residual of the converged solution")->check(CLI::PositiveNumber);
+  sub->add_option("--frames", o->frames, "steady-state frames evaluated")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--burn-in", o->burn_in, "frames before the evaluation")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--cold-frames", o->cold_frames, "frames of the cold-start study")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--cold-iterations", o->cold_iterations, "iterations of the cold-start study")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--warm-max-fd", o->warm_max_fd, "largest FDPCG count per frame tried")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--warm-max", o->warm_max_other, "largest CG/Jacobi count per frame tried")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--tolerance", o->tolerance, "relative residual of the converged solution")
+      ->check(CLI::PositiveNumber);
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
-  sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side in the WFS simulation")->check(CLI::PositiveNumber);
+  sub->add_option("--sim-oversampling", o->sim_oversampling,
+                  "phase samples per subaperture side in the WFS simulation")
+      ->check(CLI::PositiveNumber);
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)");
   sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")
       ->delimiter(',')

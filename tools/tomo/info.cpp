@@ -30,8 +30,8 @@ double time_normal_ms(const SystemGeometry& g, int threads, int repeats) {
   for (int r = 0; r < repeats; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     a.apply(x, y);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count());
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   return ms[ms.size() / 2];
@@ -61,14 +61,13 @@ int run_info(const InfoOptions& o) {
                            {"n_unknowns", grid.size()}});
   }
   for (const Wfs& w : g.wfs) {
-    j["wfs"].push_back({{"n_subapertures", w.n_subap},
-                        {"pitch_m", w.pitch_m},
-                        {"n_valid_subapertures", w.n_valid()},
-                        {"direction_arcsec", {arcsec(w.star.direction.x_rad),
-                                              arcsec(w.star.direction.y_rad)}},
-                        {"range_m", w.star.is_lgs() ? nlohmann::json(w.star.range_m)
-                                                    : nlohmann::json(nullptr)},
-                        {"sigma_rad", w.noise.sigma_rad}});
+    j["wfs"].push_back(
+        {{"n_subapertures", w.n_subap},
+         {"pitch_m", w.pitch_m},
+         {"n_valid_subapertures", w.n_valid()},
+         {"direction_arcsec", {arcsec(w.star.direction.x_rad), arcsec(w.star.direction.y_rad)}},
+         {"range_m", w.star.is_lgs() ? nlohmann::json(w.star.range_m) : nlohmann::json(nullptr)},
+         {"sigma_rad", w.noise.sigma_rad}});
   }
   for (const Direction& d : g.science)
     j["science_arcsec"].push_back({arcsec(d.x_rad), arcsec(d.y_rad)});

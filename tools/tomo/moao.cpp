@@ -80,7 +80,8 @@ int run_moao(MoaoCliOptions o) {
     for (int l = 0; l < g.n_layers(); ++l) {
       const auto& e = est.layers[std::size_t(l)].estimate;
       if (!e.reliable)
-        std::fprintf(stderr, "tomo moao: warning: the estimated wind of layer %d (%g m) is not "
+        std::fprintf(stderr,
+                     "tomo moao: warning: the estimated wind of layer %d (%g m) is not "
                      "reliable (tomo wind: no delay moved 2 nodes inside the search region)\n",
                      l, g.layers[std::size_t(l)].altitude_m);
       g.layers[std::size_t(l)].wind_x_ms = e.vx_ms;
@@ -121,8 +122,11 @@ int run_moao(MoaoCliOptions o) {
   for (const moao::DirectionResult& d : r.directions) {
     const double x = d.direction.x_rad / kArcsec, y = d.direction.y_rad / kArcsec;
     by_radius[std::llround(std::hypot(x, y) * 1e9)].push_back(&d);
-    dirs.push_back({{"x_arcsec", x}, {"y_arcsec", y}, {"strehl_single", d.strehl_single},
-                    {"strehl_multi", d.strehl_multi}, {"residual_nm_single", d.residual_nm_single},
+    dirs.push_back({{"x_arcsec", x},
+                    {"y_arcsec", y},
+                    {"strehl_single", d.strehl_single},
+                    {"strehl_multi", d.strehl_multi},
+                    {"residual_nm_single", d.residual_nm_single},
                     {"residual_nm_multi", d.residual_nm_multi}});
     s1 += d.strehl_single;
     sm += d.strehl_multi;
@@ -221,8 +225,7 @@ void add_moao(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--precision", o->precision, "float or double")
       ->check(CLI::IsMember({"float", "double"}));
-  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")
-      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
   sub->add_option("--wind-error-parallel", s.wind_error_parallel_ms,
                   "m/s added to every layer's wind speed in the multi time-step model")
       ->check(CLI::Range(-100.0, 100.0));
@@ -233,7 +236,8 @@ void add_moao(CLI::App& app, int& exit_code) {
                 "give the multi time-step model the winds estimated by tomo wind's method (on "
                 "another realisation of the same atmosphere) instead of the configured ones");
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
-  sub->add_option("--sim-oversampling", s.sim_oversampling, "WFS phase samples per subaperture side")
+  sub->add_option("--sim-oversampling", s.sim_oversampling,
+                  "WFS phase samples per subaperture side")
       ->check(CLI::PositiveNumber);
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_moao(*o); });

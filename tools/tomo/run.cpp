@@ -11,12 +11,12 @@
 #include <cstdio>
 #include <numeric>
 
-#include "tools/alloc_counter/alloc_counter.hpp"
 #include "core/config.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/study.hpp"
 
@@ -33,10 +33,10 @@ struct RunOptions {
   std::string preconditioner = "fd";
   std::string precision = "float";
   std::string fft_plan = "estimate";
-  std::string fft_wisdom;  // FFTW wisdom file (empty: none)
+  std::string fft_wisdom;    // FFTW wisdom file (empty: none)
   bool fd_in_float = false;  // double: the FD preconditioner in float
-  int accuracy_every = 20;  // converged reference every this many frames of the first pass
-  int burn_in = 400;        // simulated frames before the first accuracy evaluation
+  int accuracy_every = 20;   // converged reference every this many frames of the first pass
+  int burn_in = 400;         // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
 };
@@ -167,11 +167,11 @@ int run_run(const RunOptions& o) {
     throw ConfigError("--fd-in-float", "'--preconditioner " + o.preconditioner + "'",
                       "--preconditioner fd");
   const SystemGeometry g = o.common.load();
-  const int n_tel = std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every) +
-                    o.burn_in;
+  const int n_tel =
+      std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every) + o.burn_in;
   const Telemetry tel(g, n_tel, o.seed, o.sim_oversampling);
-  nlohmann::json j = o.precision == "double" ? run_frames<double>(o, g, tel)
-                                             : run_frames<float>(o, g, tel);
+  nlohmann::json j =
+      o.precision == "double" ? run_frames<double>(o, g, tel) : run_frames<float>(o, g, tel);
   j["config"] = g.name;
   j["n_unknowns"] = g.n_unknowns();
   j["n_slopes"] = g.n_slopes();
@@ -180,8 +180,8 @@ int run_run(const RunOptions& o) {
   j["warm_start"] = o.warm;
   j["preconditioner"] = o.preconditioner;
   j["fd_precision"] = o.preconditioner != "fd" ? nlohmann::json()
-                      : o.fd_in_float           ? nlohmann::json("float")
-                                                : nlohmann::json(o.precision);
+                      : o.fd_in_float          ? nlohmann::json("float")
+                                               : nlohmann::json(o.precision);
   j["fft_plan"] = o.fft_wisdom.empty() ? o.fft_plan : "wisdom";
   j["fft_wisdom"] = o.fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(o.fft_wisdom);
   j["telemetry_frames"] = n_tel;
@@ -201,8 +201,8 @@ int run_run(const RunOptions& o) {
               o.iterations);
   std::printf("latency over %d frames [ms]: median %.3f  p99 %.3f  p99.9 %.3f  max %.3f"
               "  (budget %.3f)\n",
-              o.frames, l["median"].get<double>(), l["p99"].get<double>(),
-              l["p999"].get<double>(), l["max"].get<double>(), 1e3 / g.frame_rate_hz);
+              o.frames, l["median"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
+              l["max"].get<double>(), 1e3 / g.frame_rate_hz);
   std::printf("one iteration: %.3f ms; allocations per frame: %g\n",
               j["iteration_ms"].get<double>(), j["allocations_per_frame"].get<double>());
   std::printf("science error vs converged: %.1f %%; vs truth %.1f nm (converged %.1f nm)\n",
@@ -244,8 +244,8 @@ void add_run(CLI::App& app, int& exit_code) {
                             : std::string();
       });
   sub->add_flag("--fd-in-float", o->fd_in_float,
-               "run the FD preconditioner in float (with --precision double; float runs always "
-               "do): the right-hand side, A and the iterations stay double");
+                "run the FD preconditioner in float (with --precision double; float runs always "
+                "do): the right-hand side, A and the iterations stay double");
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")

@@ -89,7 +89,8 @@ int run_wind(WindCliOptions o) {
   j["noise"] = o.est.noise;
   j["seed"] = o.est.seed;
   j["layers"] = layers;
-  j["rms_error_ms"] = with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+  j["rms_error_ms"] =
+      with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
   j["seconds"] = seconds;
   if (o.common.json) {
     print_json(j);
@@ -98,8 +99,8 @@ int run_wind(WindCliOptions o) {
   std::printf("%s: winds from %d reconstructed frames (after %d), delays", g.name.c_str(),
               o.est.frames, o.est.burn_in);
   for (double s : o.est.delays_s) std::printf(" %g", s * 1e3);
-  std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]",
-              "e_par", "e_perp");
+  std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]", "e_par",
+              "e_perp");
   for (const auto& l : layers) {
     std::printf("%10.0f %8.2f %8.2f ", l["altitude_m"].get<double>(), l["wind_x_ms"].get<double>(),
                 l["wind_y_ms"].get<double>());
@@ -110,7 +111,8 @@ int run_wind(WindCliOptions o) {
     else
       std::printf(" %18s\n", "(not simulated)");
   }
-  if (with_truth > 0) std::printf("rms error %.2f m/s  (%.0f s)\n", std::sqrt(e2 / with_truth), seconds);
+  if (with_truth > 0)
+    std::printf("rms error %.2f m/s  (%.0f s)\n", std::sqrt(e2 / with_truth), seconds);
   if (unreliable > 0)
     std::printf("warning: %d layer(s) with no delay that moved %g nodes or more inside the "
                 "search region (\"reliable\": false): try other --delays-ms\n",
@@ -123,7 +125,8 @@ int run_wind(WindCliOptions o) {
 void add_wind(CLI::App& app, int& exit_code) {
   auto o = std::make_shared<WindCliOptions>();
   CLI::App* sub = app.add_subcommand(
-      "wind", "estimate each layer's wind from the temporal correlation of the reconstructed layers");
+      "wind",
+      "estimate each layer's wind from the temporal correlation of the reconstructed layers");
   o->common.add_to(*sub);
   wind::Options& s = o->est;
   sub->add_option("--frames", s.frames, "frames correlated (after the burn-in)")
@@ -135,10 +138,10 @@ void add_wind(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")
-      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
-  sub->add_option("--sim-oversampling", s.sim_oversampling, "WFS phase samples per subaperture side")
+  sub->add_option("--sim-oversampling", s.sim_oversampling,
+                  "WFS phase samples per subaperture side")
       ->check(CLI::PositiveNumber);
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_wind(*o); });

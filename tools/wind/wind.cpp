@@ -30,14 +30,22 @@ struct PatternVelocity::Fft {
 
 PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
                                  std::vector<int> delays_frames)
-    : n_(n), pad_(fft_friendly_size(2 * n, 8)), dx_(dx_m), rate_(frame_rate_hz), delays_(std::move(delays_frames)) {
+    : n_(n),
+      pad_(fft_friendly_size(2 * n, 8)),
+      dx_(dx_m),
+      rate_(frame_rate_hz),
+      delays_(std::move(delays_frames)) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
-  if (n < 4) fail("window of " + std::to_string(n) + " x " + std::to_string(n) + " nodes: expected at least 4 x 4");
+  if (n < 4)
+    fail("window of " + std::to_string(n) + " x " + std::to_string(n) +
+         " nodes: expected at least 4 x 4");
   if (!(dx_m > 0)) fail("node spacing " + std::to_string(dx_m) + " m: expected > 0");
-  if (!(frame_rate_hz > 0)) fail("frame rate " + std::to_string(frame_rate_hz) + " Hz: expected > 0");
+  if (!(frame_rate_hz > 0))
+    fail("frame rate " + std::to_string(frame_rate_hz) + " Hz: expected > 0");
   if (delays_.empty()) fail("no delay: expected at least one");
   std::sort(delays_.begin(), delays_.end());
-  if (delays_.front() < 1) fail("delay of " + std::to_string(delays_.front()) + " frames: expected >= 1");
+  if (delays_.front() < 1)
+    fail("delay of " + std::to_string(delays_.front()) + " frames: expected >= 1");
   if (const auto twice = std::adjacent_find(delays_.begin(), delays_.end()); twice != delays_.end())
     fail("delay of " + std::to_string(*twice) + " frames given twice: expected distinct delays");
   fft_ = std::make_unique<Fft>(pad_);
@@ -76,7 +84,8 @@ void PatternVelocity::add(const double* w) {
     if (frames_ < delay) continue;
     // cross += conj(past) now, on both axes, in real arithmetic (std::complex's operator*
     // checks for infinities and NaN at every product: 5% of add() here).
-    const float* p = reinterpret_cast<const float*>(ring_[std::size_t((frames_ - delay) % long(ring_.size()))].data());
+    const float* p = reinterpret_cast<const float*>(
+        ring_[std::size_t((frames_ - delay) % long(ring_.size()))].data());
     const float* q = reinterpret_cast<const float*>(slot.data());
     double* c = reinterpret_cast<double*>(cross_[d].data());
     for (std::size_t k = 0; k < 2 * m; k += 2) {
@@ -90,8 +99,7 @@ void PatternVelocity::add(const double* w) {
 }
 
 PatternVelocity::Estimate PatternVelocity::estimate() const {
-  if (pairs_[1] == 0)
-    throw std::logic_error("wind: fewer frames than the shortest delay plus one");
+  if (pairs_[1] == 0) throw std::logic_error("wind: fewer frames than the shortest delay plus one");
   const int half = n_ / 2;
   // The normalised map C(D) for |Dx|, |Dy| <= n/2 (side 2 half + 1, D = 0 at the centre).
   const int side = 2 * half + 1;
@@ -168,8 +176,7 @@ WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
 }
 
 LayerWindEstimator::LayerWindEstimator(const SystemGeometry& g,
-                                       const std::vector<int>& delays_frames,
-                                       double feed_rate_hz)
+                                       const std::vector<int>& delays_frames, double feed_rate_hz)
     : n_unknowns_(g.n_unknowns()) {
   const double rate = feed_rate_hz > 0 ? feed_rate_hz : g.frame_rate_hz;
   Direction centre;
@@ -233,7 +240,8 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   for (std::size_t i = 0; i < o.delays_s.size(); ++i) {
     const double s = o.delays_s[i], f = s * g_in.frame_rate_hz;
     if (!std::isfinite(f) || f < 0.5 || f >= o.frames - 0.5)
-      fail("delays_s " + std::to_string(s) + " s: expected a delay that rounds to 1 to frames - 1 frames");
+      fail("delays_s " + std::to_string(s) +
+           " s: expected a delay that rounds to 1 to frames - 1 frames");
     const int rounded = int(std::lround(f));
     for (std::size_t k = 0; k < i; ++k)
       if (result.delays_frames[k] == rounded)

@@ -120,10 +120,10 @@ class LayerWindEstimator {
 };
 
 struct Options {
-  int frames = 800;       // frames correlated (after the burn-in)
-  int burn_in = 200;      // frames reconstructed first (the warm-started solver settles)
+  int frames = 800;   // frames correlated (after the burn-in)
+  int burn_in = 200;  // frames reconstructed first (the warm-started solver settles)
   std::vector<double> delays_s = {0.025, 0.05, 0.1, 0.2};
-  int iterations = 4;     // PCG iterations per frame of the (single time-step) reconstructor
+  int iterations = 4;  // PCG iterations per frame of the (single time-step) reconstructor
   int threads = 0;
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
@@ -135,8 +135,8 @@ struct LayerWind {
   PatternVelocity::Estimate estimate;
   bool has_truth = false;  // a simulated layer at this altitude
   double true_x_ms = 0.0, true_y_ms = 0.0;
-  int window_nodes = 0;    // the window's side, nodes
-  double dx_m = 0.0;       // the layer's node spacing
+  int window_nodes = 0;  // the window's side, nodes
+  double dx_m = 0.0;     // the layer's node spacing
 };
 
 struct Result {
