@@ -38,8 +38,8 @@ struct Sizes {
 Sizes sizes(const SystemGeometry& g) {
   Sizes s;
   for (int k = 0; k < g.n_offsets(); ++k)
-    for (const Wfs& w : g.wfs) {
-      s.nodes += double(w.nodes(g.oversampling).size());
+    for (const Wfs& w : g.wfs()) {
+      s.nodes += double(w.nodes(g.oversampling()).size());
       s.valid += w.n_valid();
     }
   return s;
@@ -86,7 +86,7 @@ void bm_ray_trace_adjoint(benchmark::State& state, bool multi, int threads) {
   for (auto _ : state) {
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (int l = 0; l < nl; ++l) {
-      f.y.segment(f.g.layer_offset(l), f.g.grids[l].size()).setZero();
+      f.y.segment(f.g.layer_offset(l), f.g.grids()[l].size()).setZero();
       for (int b = 0; b < f.a.model().n_beams(); ++b)
         f.a.model().ray(b).add_layer_adjoint(l, f.nodes[b].data(),
                                              f.y.data() + f.g.layer_offset(l));
@@ -113,7 +113,7 @@ void bm_gradient(benchmark::State& state, bool multi, int threads, bool adjoint)
     benchmark::ClobberMemory();
   }
   const Sizes s = sizes(f.g);
-  const double os1 = f.g.oversampling + 1;
+  const double os1 = f.g.oversampling() + 1;
   set_counters(state, (s.valid * 4 * os1 + 2 * s.valid) * sizeof(T), s.valid * 4 * os1 * 2);
 }
 
@@ -144,7 +144,7 @@ void bm_normal(benchmark::State& state, bool multi, int threads) {
   }
   const Sizes s = sizes(f.g);
   const double n = double(f.g.n_unknowns());
-  const double os1 = f.g.oversampling + 1;
+  const double os1 = f.g.oversampling() + 1;
   set_counters(state, (s.nodes * f.g.n_layers() * 14 + s.valid * 8 * os1 + n * 4) * sizeof(T),
                s.nodes * f.g.n_layers() * 20 + s.valid * 16 * os1 + n * 14);
 }

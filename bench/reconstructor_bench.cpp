@@ -92,8 +92,8 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage, bo
   const FourierPreconditioner<T> fd(
       g, {.threads = threads, .planning = {.measure = measure}, .layout = layout});
   std::vector<RayTrace<T>> rays;
-  for (const Direction& d : g.science)
-    rays.emplace_back(g, g.wfs[0].nodes(g.oversampling), GuideStar{d}, 0.0);
+  for (const Direction& d : g.science())
+    rays.emplace_back(g, g.wfs()[0].nodes(g.oversampling()), GuideStar{d}, 0.0);
   Vec<T> x = Vec<T>::Random(a.cols()), y(a.cols());
   Vec<T> s = Vec<T>::Random(a.model().rows());
   Vec<T> p(rays[0].rows());
@@ -134,7 +134,7 @@ void bm_update(benchmark::State& state, const Case& c, int threads) {
   o.threads = threads;
   Reconstructor<double> rec(g, o);
   std::vector<double> vx, vy;
-  for (const Layer& l : g.layers) {
+  for (const Layer& l : g.layers()) {
     vx.push_back(l.wind_x_ms * 0.9);
     vy.push_back(l.wind_y_ms * 0.9);
   }
@@ -180,7 +180,7 @@ void bm_padded_fft(benchmark::State& state, const Case& c, int threads,
   const SystemGeometry& g = geometry(c);
   const FourierPreconditioner<T> probe(g, {.threads = threads});
   std::vector<typename PaddedFft<T>::Size> sizes;
-  for (const Grid& grid : g.grids) sizes.push_back({grid.nx, grid.ny});
+  for (const Grid& grid : g.grids()) sizes.push_back({grid.nx, grid.ny});
   const PaddedFft<T> fft(probe.fft_nx(), probe.fft_ny(), sizes, threads, {}, layout);
   const Vec<T> in = Vec<T>::Random(g.n_unknowns());
   Vec<T> out(g.n_unknowns());

@@ -45,7 +45,7 @@ struct tomo_rtc {
         n_wfs(g.n_wfs()),
         science_grid(rec.science_nodes()) {
     for (int w = 0; w < g.n_wfs(); ++w) {
-      n_valid.push_back(g.wfs[w].n_valid());
+      n_valid.push_back(g.wfs()[w].n_valid());
       first_slope.push_back(std::size_t(g.wfs_slope_offset(w)));
     }
   }
@@ -566,7 +566,7 @@ int tomo_rtc_wind(const tomo_rtc* rtc, double* wind_x_ms, double* wind_y_ms, int
   if (wind_x_ms == nullptr || wind_y_ms == nullptr)
     return fail(rtc, TOMO_ERR_ARGUMENT, "%s: %s: got NULL, expected an array of %d doubles", fn,
                 wind_x_ms == nullptr ? "wind_x_ms" : "wind_y_ms", n_layers);
-  const std::vector<tomo::Layer>& layers = rtc->rec.geometry().layers;
+  const std::vector<tomo::Layer>& layers = rtc->rec.geometry().layers();
   for (int l = 0; l < n_layers; ++l) {
     wind_x_ms[l] = layers[std::size_t(l)].wind_x_ms;
     wind_y_ms[l] = layers[std::size_t(l)].wind_y_ms;

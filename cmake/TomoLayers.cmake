@@ -1,9 +1,13 @@
 # The engine's layers. Each folder of the core is one library target and one layer, built on
-# the layers below it only:
+# the layers below it only (an arrow points at a layer built on the one it leaves):
 #
-#   tomo_core <- tomo_fft <- tomo_operators <- tomo_preconditioners <- tomo_engine <- tomo_c
-#                  ^                                                      (tomo_sim: core, fft)
+#   tomo_core -> tomo_operators -> tomo_preconditioners -> tomo_engine -> tomo_c
+#       |                                ^
+#       +------> tomo_fft ---------------+
+#                   |
+#                   +---> tomo_sim (and tomo_core; beside the real-time stack, not under it)
 #
+# (docs/architecture.md draws the same.)
 # tomo_add_layer(NAME SOURCES file... HEADERS file... [LAYERS layer...]) builds the library
 # NAME from the sources of the current folder, on the layers named (linked PUBLIC; their own
 # layers come with them). HEADERS are its public headers (a FILE_SET, included as

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -241,7 +242,7 @@ SlopeNoise read_noise(const Reader& r) {
   return n;
 }
 
-void read_wfs(const Reader& root, SystemGeometry& g) {
+void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, GeometryConfig& g) {
   std::unique_ptr<Reader> defaults;
   if (root.has("wfs_defaults")) {
     defaults = std::make_unique<Reader>(root.at("wfs_defaults"));
@@ -251,7 +252,7 @@ void read_wfs(const Reader& root, SystemGeometry& g) {
   const std::size_t n = list.size("wavefront sensors");
   if (n == 0) list.fail("at least one wavefront sensor");
   double top = 0.0;
-  for (const Layer& l : g.atmosphere) top = std::max(top, l.altitude_m);
+  for (const Layer& l : atmosphere) top = std::max(top, l.altitude_m);
   for (const Layer& l : g.layers) top = std::max(top, l.altitude_m);
   for (std::size_t i = 0; i < n; ++i) {
     const Reader entry = list.element(i);
@@ -264,7 +265,7 @@ void read_wfs(const Reader& root, SystemGeometry& g) {
       if (s == nullptr) (void)entry.at(key);  // throws: missing key
       return *s;
     };
-    Wfs w;
+    WfsConfig w;
     w.n_subap = need("subapertures")
                     .integer(
                         "subapertures", [](int v) { return v >= 1 && v <= 2000; },
@@ -286,14 +287,14 @@ void read_wfs(const Reader& root, SystemGeometry& g) {
     }
     w.noise = read_noise(need("noise").at("noise"));
     read_directions(entry, [&](Direction d) {
-      Wfs copy = w;
+      WfsConfig copy = w;
       copy.star.direction = d;
       g.wfs.push_back(copy);
     });
   }
 }
 
-void read_time_offsets(const Reader& root, SystemGeometry& g) {
+void read_time_offsets(const Reader& root, GeometryConfig& g) {
   g.offsets_frames = {0};
   if (!root.has("time_offsets")) return;
   const Reader r = root.at("time_offsets");
@@ -375,8 +376,8 @@ void apply_override(YAML::Node& root, const std::string& text) {
 
 }  // namespace
 
-SystemGeometry parse_config(const std::string& yaml_text,
-                            const std::vector<std::string>& overrides) {
+Configuration parse_configuration(const std::string& yaml_text,
+                                  const std::vector<std::string>& overrides) {
   YAML::Node doc;
   try {
     doc = YAML::Load(yaml_text);
@@ -389,7 +390,8 @@ SystemGeometry parse_config(const std::string& yaml_text,
   root.map({"name", "description", "telescope", "frame_rate_hz", "atmosphere", "wfs_defaults",
             "wfs", "science", "time_offsets", "reconstruction"});
 
-  SystemGeometry g;
+  GeometryConfig g;
+  AtmosphereConfig atmosphere;
   g.name = root.has("name") ? root.at("name").string() : "unnamed";
 
   const Reader tel = root.at("telescope");
@@ -402,11 +404,14 @@ SystemGeometry parse_config(const std::string& yaml_text,
 
   const Reader atm = root.at("atmosphere");
   atm.map({"r0_m", "outer_scale_m", "layers"});
-  g.r0_m = atm.number("r0_m", positive, "a Fried parameter > 0 m (at 500 nm)");
-  g.outer_scale_m = atm.number("outer_scale_m", positive, "an outer scale > 0 m");
-  g.atmosphere = read_layers(atm.at("layers"));
-
-  g.layers = g.atmosphere;
+  atmosphere.r0_m = atm.number("r0_m", positive, "a Fried parameter > 0 m (at 500 nm)");
+  atmosphere.outer_scale_m = atm.number("outer_scale_m", positive, "an outer scale > 0 m");
+  atmosphere.layers = read_layers(atm.at("layers"));
+  // The model's turbulence: the atmosphere's r0 and L0, its layers unless
+  // reconstruction.layers gives others.
+  g.r0_m = atmosphere.r0_m;
+  g.outer_scale_m = atmosphere.outer_scale_m;
+  g.layers = atmosphere.layers;
   if (root.has("reconstruction")) {
     const Reader rec = root.at("reconstruction");
     rec.map({"oversampling", "epsilon", "layers", "cone_coordinates"});
@@ -419,7 +424,7 @@ SystemGeometry parse_config(const std::string& yaml_text,
       if (!(l.node().IsScalar() && l.string() == "atmosphere")) g.layers = read_layers(l);
     }
   }
-  read_wfs(root, g);
+  read_wfs(root, atmosphere.layers, g);
   // Cone coordinates: "auto" (default) uses them when every WFS is an LGS at one range.
   {
     std::string mode = "auto";
@@ -434,7 +439,7 @@ SystemGeometry parse_config(const std::string& yaml_text,
         where.fail("true, false or auto");
     }
     bool one_range = true;
-    for (const Wfs& w : g.wfs)
+    for (const WfsConfig& w : g.wfs)
       one_range = one_range && w.star.is_lgs() && w.star.range_m == g.wfs[0].star.range_m;
     if (mode == "true" && !one_range)
       where.fail("cone coordinates only when every WFS is an LGS at one range");
@@ -450,8 +455,9 @@ SystemGeometry parse_config(const std::string& yaml_text,
     }
   }
   read_time_offsets(root, g);
+  std::optional<SystemGeometry> geometry;
   try {
-    complete_geometry(g);
+    geometry.emplace(g);
   } catch (const std::length_error& e) {
     std::ostringstream expected;
     expected << "grids that fit in half the machine's memory ("
@@ -461,7 +467,7 @@ SystemGeometry parse_config(const std::string& yaml_text,
   } catch (const std::invalid_argument& e) {
     throw ConfigError("(geometry)", e.what(), "a geometry the engine can reconstruct");
   }
-  const std::size_t need = solver_memory_bytes(g, sizeof(double));
+  const std::size_t need = solver_memory_bytes(*geometry, sizeof(double));
   const std::size_t have = physical_memory_bytes();
   if (need > have / 2) {
     std::ostringstream v, e;
@@ -471,19 +477,29 @@ SystemGeometry parse_config(const std::string& yaml_text,
       << static_cast<double>(have) / double(1 << 30) << " GiB)";
     throw ConfigError("reconstruction.oversampling", v.str(), e.str());
   }
-  return g;
+  return {std::move(*geometry), std::move(atmosphere)};
 }
 
-SystemGeometry load_config(const std::string& source, const std::vector<std::string>& overrides) {
+SystemGeometry parse_config(const std::string& yaml_text,
+                            const std::vector<std::string>& overrides) {
+  return parse_configuration(yaml_text, overrides).geometry;
+}
+
+Configuration load_configuration(const std::string& source,
+                                 const std::vector<std::string>& overrides) {
   std::ifstream file(source);
   if (file) {
     std::stringstream text;
     text << file.rdbuf();
-    return parse_config(text.str(), overrides);
+    return parse_configuration(text.str(), overrides);
   }
-  if (const std::string* text = preset_text(source)) return parse_config(*text, overrides);
+  if (const std::string* text = preset_text(source)) return parse_configuration(*text, overrides);
   throw ConfigError("CONFIG", "'" + source + "'",
                     "a readable YAML file or a preset name (" + join(preset_names()) + ")");
+}
+
+SystemGeometry load_config(const std::string& source, const std::vector<std::string>& overrides) {
+  return load_configuration(source, overrides).geometry;
 }
 
 std::size_t physical_memory_bytes() {

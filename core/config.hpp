@@ -23,13 +23,35 @@ class ConfigError : public std::runtime_error {
   std::string key_, value_, expected_;
 };
 
+// The simulated atmosphere of a configuration (its `atmosphere` section): the truth that the
+// simulation (sim/) draws its phase screens and telemetry from. The reconstruction layers of
+// the geometry are these unless `reconstruction.layers` gives others; r0 and L0 are the
+// model's too.
+struct AtmosphereConfig {
+  double r0_m = 0.156;          // Fried parameter at 500 nm, whole atmosphere
+  double outer_scale_m = 30.0;  // von Karman outer scale
+  std::vector<Layer> layers;    // the true turbulence layers (altitudes, fractions, winds)
+};
+
+// A whole configuration: the geometry the engine reconstructs with, and the atmosphere a
+// simulation draws.
+struct Configuration {
+  SystemGeometry geometry;
+  AtmosphereConfig atmosphere;
+};
+
 // Parses YAML text, applies `overrides` ("key.path=value", the value itself YAML; sequence
 // elements by index: "wfs.0.noise.sigma_rad=1e-7"), validates everything and returns the
 // completed geometry (valid subapertures and grids included).
+Configuration parse_configuration(const std::string& yaml_text,
+                                  const std::vector<std::string>& overrides = {});
+// The geometry alone.
 SystemGeometry parse_config(const std::string& yaml_text,
                             const std::vector<std::string>& overrides = {});
 
 // `source` is a file path or the name of an embedded preset (configs/NAME.yaml).
+Configuration load_configuration(const std::string& source,
+                                 const std::vector<std::string>& overrides = {});
 SystemGeometry load_config(const std::string& source,
                            const std::vector<std::string>& overrides = {});
 

@@ -5,6 +5,7 @@
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace tomo {
 
@@ -32,13 +33,13 @@ Grid Wfs::nodes(int os) const {
 
 double SystemGeometry::dx_m() const {
   double pitch = kInfinity;
-  for (const Wfs& w : wfs) pitch = std::min(pitch, w.pitch_m);
-  return pitch / oversampling;
+  for (const WfsConfig& w : c_.wfs) pitch = std::min(pitch, w.pitch_m);
+  return pitch / c_.oversampling;
 }
 
 Index SystemGeometry::layer_offset(int l) const {
   Index off = 0;
-  for (int k = 0; k < l; ++k) off += grids[k].size();
+  for (int k = 0; k < l; ++k) off += grids_[k].size();
   return off;
 }
 
@@ -46,7 +47,7 @@ Index SystemGeometry::n_unknowns() const { return layer_offset(n_layers()); }
 
 Index SystemGeometry::wfs_slope_offset(int w) const {
   Index off = 0;
-  for (int k = 0; k < w; ++k) off += wfs[k].n_slopes();
+  for (int k = 0; k < w; ++k) off += wfs_[k].n_slopes();
   return off;
 }
 
@@ -106,44 +107,53 @@ void add_footprint(Box& box, double half_width, double cone, double cx, double c
 
 }  // namespace
 
-void complete_geometry(SystemGeometry& g) {
-  if (g.wfs.empty()) throw std::invalid_argument("geometry: no wavefront sensor");
-  if (g.layers.empty()) throw std::invalid_argument("geometry: no reconstruction layer");
-  if (g.offsets_frames.empty() || g.offsets_frames.front() != 0)
+void SystemGeometry::check_and_mark() {
+  if (c_.wfs.empty()) throw std::invalid_argument("geometry: no wavefront sensor");
+  if (c_.layers.empty()) throw std::invalid_argument("geometry: no reconstruction layer");
+  if (c_.offsets_frames.empty() || c_.offsets_frames.front() != 0)
     throw std::invalid_argument("geometry: time offsets must start with 0");
-  for (Wfs& w : g.wfs) {
-    mark_valid_subapertures(g.telescope, w);
+  if (!(c_.frame_rate_hz > 0.0)) throw std::invalid_argument("geometry: frame rate must be > 0");
+  if (c_.oversampling < 1) throw std::invalid_argument("geometry: oversampling must be >= 1");
+  wfs_.clear();
+  for (const WfsConfig& config : c_.wfs) {
+    Wfs w;
+    static_cast<WfsConfig&>(w) = config;
+    mark_valid_subapertures(c_.telescope, w);
     if (w.n_valid() == 0) throw std::invalid_argument("geometry: a WFS has no valid subaperture");
+    wfs_.push_back(std::move(w));
   }
-  if (g.science.empty()) g.science.push_back(Direction{});
-
-  if (std::isfinite(g.cone_range_m))
-    for (const Layer& layer : g.layers)
-      if (layer.altitude_m >= g.cone_range_m)
+  if (c_.science.empty()) c_.science.push_back(Direction{});
+  if (std::isfinite(c_.cone_range_m))
+    for (const Layer& layer : c_.layers)
+      if (layer.altitude_m >= c_.cone_range_m)
         throw std::invalid_argument("geometry: a layer at or above the cone-coordinate range");
-  g.grids.clear();
-  for (const Layer& layer : g.layers) {
+}
+
+SystemGeometry::SystemGeometry(GeometryConfig config) : c_(std::move(config)) {
+  check_and_mark();
+  for (std::size_t l = 0; l < c_.layers.size(); ++l) {
+    const Layer& layer = c_.layers[l];
     const double h = layer.altitude_m;
-    const double dx = g.dx_m() * g.grid_scale(int(&layer - g.layers.data()));
+    const double dx = dx_m() * grid_scale(int(l));
     Box box;
-    for (const Wfs& w : g.wfs) {
+    for (const Wfs& w : wfs_) {
       const double half = 0.5 * w.n_subap * w.pitch_m;
       const double cone = w.star.cone(h);
-      for (int k = 0; k < g.n_offsets(); ++k) {
-        const double tau = g.offset_s(k);
+      for (int k = 0; k < n_offsets(); ++k) {
+        const double tau = offset_s(k);
         add_footprint(box, half, cone, h * w.star.direction.x_rad + layer.wind_x_ms * tau,
                       h * w.star.direction.y_rad + layer.wind_y_ms * tau);
       }
     }
-    const double half_pupil = 0.5 * g.telescope.diameter_m;
-    for (const Direction& s : g.science)
+    const double half_pupil = 0.5 * c_.telescope.diameter_m;
+    for (const Direction& s : c_.science)
       add_footprint(box, half_pupil, 1.0, h * s.x_rad, h * s.y_rad);
     // One spare node on each side: bilinear interpolation needs nodes i and i + 1.
     const double extent = std::max(box.xmax - box.xmin, box.ymax - box.ymin) / dx;
     if (!(extent < 1e5)) {
       std::ostringstream s;
-      s << "layer " << &layer - g.layers.data() << " would need a grid of " << extent
-        << " nodes per side, over " << extent * extent * 8.0 / double(1 << 30) << " GiB";
+      s << "layer " << l << " would need a grid of " << extent << " nodes per side, over "
+        << extent * extent * 8.0 / double(1 << 30) << " GiB";
       throw std::length_error(s.str());
     }
     Grid grid;
@@ -152,8 +162,23 @@ void complete_geometry(SystemGeometry& g) {
     grid.y0 = dx * (std::floor(box.ymin / dx + 1e-9) - 1.0);
     grid.nx = static_cast<int>(std::ceil((box.xmax - grid.x0) / dx - 1e-9)) + 2;
     grid.ny = static_cast<int>(std::ceil((box.ymax - grid.y0) / dx - 1e-9)) + 2;
-    g.grids.push_back(grid);
+    grids_.push_back(grid);
   }
+}
+
+SystemGeometry::SystemGeometry(GeometryConfig config, const SystemGeometry& grids_of)
+    : c_(std::move(config)) {
+  check_and_mark();
+  if (n_layers() != grids_of.n_layers())
+    throw std::invalid_argument("geometry: " + std::to_string(n_layers()) +
+                                " layers on the grids of a geometry of " +
+                                std::to_string(grids_of.n_layers()));
+  for (int l = 0; l < n_layers(); ++l)
+    if (dx_m() * grid_scale(l) != grids_of.grids()[l].dx)
+      throw std::invalid_argument("geometry: layer " + std::to_string(l) +
+                                  "'s grid spacing differs from the one of the grids given "
+                                  "(altitude, pitch, oversampling or cone coordinates changed)");
+  grids_ = grids_of.grids();
 }
 
 std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_bytes) {
@@ -162,11 +187,11 @@ std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_byte
   // (one complex value per unknown and per pair of layers, counted at its upper bound).
   const std::size_t n = g.n_unknowns();
   std::size_t nodes = 0;
-  for (const Wfs& w : g.wfs) nodes += std::size_t(w.nodes(g.oversampling).size());
+  for (const Wfs& w : g.wfs()) nodes += std::size_t(w.nodes(g.oversampling()).size());
   const std::size_t per_grid = n / std::max(1, g.n_layers());
   const std::size_t spectra = 2 * per_grid * g.n_layers() * g.n_layers();
   const std::size_t words = 7 * n + 2 * nodes * g.n_offsets() +
-                            std::size_t(g.n_slopes()) * (g.offsets_frames.back() + 1) + spectra;
+                            std::size_t(g.n_slopes()) * (g.offsets_frames().back() + 1) + spectra;
   return words * scalar_bytes;
 }
 

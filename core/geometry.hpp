@@ -64,12 +64,17 @@ struct SlopeNoise {
 double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_rad,
                           double pixel_rad, int window_pixels);
 
-struct Wfs {
+// One wavefront sensor as configured.
+struct WfsConfig {
   int n_subap = 0;       // subapertures across the pupil
   double pitch_m = 0.0;  // subaperture side = D / n_subap
   GuideStar star;
   double valid_threshold = 0.5;  // minimum illuminated fraction of a valid subaperture
   SlopeNoise noise;
+};
+
+// A wavefront sensor of a geometry: its configuration and its valid subapertures.
+struct Wfs : WfsConfig {
   std::vector<std::uint8_t> valid;  // n_subap^2 flags, x fastest
   std::vector<int> valid_index;     // linear indices (j*n + i) of the valid subapertures
 
@@ -86,44 +91,79 @@ struct Layer {
   double wind_y_ms = 0.0;
 };
 
-struct SystemGeometry {
-  std::string name;
+// What a geometry is made from: the telescope, the model of the turbulence the reconstructor
+// assumes (its layers, their winds and Cn2 fractions, r0 and L0), the wavefront sensors, the
+// science directions, the time offsets and the reconstruction grid's parameters. The
+// simulated atmosphere is not part of it (sim/, AtmosphereConfig in core/config.hpp).
+struct GeometryConfig {
+  std::string name = "unnamed";
   Telescope telescope;
-  double r0_m = 0.156;          // Fried parameter at 500 nm, whole atmosphere
-  double outer_scale_m = 30.0;  // von Karman outer scale
+  double r0_m = 0.156;          // Fried parameter at 500 nm, whole atmosphere (the prior)
+  double outer_scale_m = 30.0;  // von Karman outer scale (the exact prior of tomo analytic)
   double frame_rate_hz = 800.0;
-  std::vector<Layer> atmosphere;  // the turbulence (simulation truth)
-  std::vector<Layer> layers;      // the reconstruction layers (the model the solver uses)
-  std::vector<Wfs> wfs;
-  std::vector<Direction> science;
-  std::vector<int> offsets_frames;  // time offsets, frames in the past; first is 0, ascending
-  int oversampling = 1;             // reconstruction grid points per subaperture side
-  double epsilon = 1e-4;            // Tikhonov term eps_l = epsilon * alpha_l^2 (laplacian.hpp)
+  std::vector<Layer> layers;  // the reconstruction layers
+  std::vector<WfsConfig> wfs;
+  std::vector<Direction> science;         // none: one direction, on axis
+  std::vector<int> offsets_frames = {0};  // frames in the past; first is 0, ascending
+  int oversampling = 1;                   // reconstruction grid points per subaperture side
+  double epsilon = 1e-4;  // Tikhonov term eps_l = epsilon * alpha_l^2 (laplacian.hpp)
   // Cone coordinates: layer l's grid spacing is dx (1 - h_l / cone_range_m), so that an LGS at
   // that range sees every layer as a pure shift (no scaling). Infinity: plain grids, spacing
   // dx on every layer.
   double cone_range_m = kInfinity;
-  std::vector<Grid> grids;  // one per reconstruction layer (from complete_geometry)
+};
 
-  [[nodiscard]] int n_layers() const { return static_cast<int>(layers.size()); }
-  [[nodiscard]] int n_wfs() const { return static_cast<int>(wfs.size()); }
-  [[nodiscard]] int n_offsets() const { return static_cast<int>(offsets_frames.size()); }
-  [[nodiscard]] double offset_s(int k) const { return offsets_frames[k] / frame_rate_hz; }
+// A complete geometry: a GeometryConfig with the valid subapertures of every WFS and the
+// reconstruction grids, which cover every ray footprint (all WFS at all time offsets, and the
+// science directions) plus the interpolation support. It is a value: built whole by its
+// constructor, read through const accessors, never edited. Another geometry is made from an
+// edited copy of config().
+class SystemGeometry {
+ public:
+  // Throws std::invalid_argument on an impossible geometry and std::length_error when a grid
+  // would be absurdly large.
+  explicit SystemGeometry(GeometryConfig config);
+  // The same on the grids of `grids_of` (an update of winds, Cn2 fractions or noise; a
+  // single time-step geometry on the grids of a multi time-step one): the layers must be as
+  // many, with the same grid spacings, or std::invalid_argument. A footprint that leaves the
+  // grids is refused where the ray tracing is built (RayTrace).
+  SystemGeometry(GeometryConfig config, const SystemGeometry& grids_of);
+
+  [[nodiscard]] const GeometryConfig& config() const { return c_; }
+  [[nodiscard]] const std::string& name() const { return c_.name; }
+  [[nodiscard]] const Telescope& telescope() const { return c_.telescope; }
+  [[nodiscard]] double r0_m() const { return c_.r0_m; }
+  [[nodiscard]] double outer_scale_m() const { return c_.outer_scale_m; }
+  [[nodiscard]] double frame_rate_hz() const { return c_.frame_rate_hz; }
+  [[nodiscard]] const std::vector<Layer>& layers() const { return c_.layers; }
+  [[nodiscard]] const std::vector<Wfs>& wfs() const { return wfs_; }
+  [[nodiscard]] const std::vector<Direction>& science() const { return c_.science; }
+  [[nodiscard]] const std::vector<int>& offsets_frames() const { return c_.offsets_frames; }
+  [[nodiscard]] int oversampling() const { return c_.oversampling; }
+  [[nodiscard]] double epsilon() const { return c_.epsilon; }
+  [[nodiscard]] double cone_range_m() const { return c_.cone_range_m; }
+  [[nodiscard]] const std::vector<Grid>& grids() const { return grids_; }  // one per layer
+
+  [[nodiscard]] int n_layers() const { return static_cast<int>(c_.layers.size()); }
+  [[nodiscard]] int n_wfs() const { return static_cast<int>(wfs_.size()); }
+  [[nodiscard]] int n_offsets() const { return static_cast<int>(c_.offsets_frames.size()); }
+  [[nodiscard]] double offset_s(int k) const { return c_.offsets_frames[k] / c_.frame_rate_hz; }
   [[nodiscard]] double dx_m() const;  // aperture-plane grid spacing (pitch / oversampling)
   // Spacing of layer l's grid relative to dx_m(): 1 - h_l / cone_range_m (1 for plain grids).
   [[nodiscard]] double grid_scale(int l) const {
-    return std::isfinite(cone_range_m) ? 1.0 - layers[l].altitude_m / cone_range_m : 1.0;
+    return std::isfinite(c_.cone_range_m) ? 1.0 - c_.layers[l].altitude_m / c_.cone_range_m : 1.0;
   }
   [[nodiscard]] Index n_unknowns() const;
   [[nodiscard]] Index layer_offset(int l) const;  // first unknown of layer l in the stacked x
   [[nodiscard]] Index n_slopes() const;           // one frame, all WFS
   [[nodiscard]] Index wfs_slope_offset(int w) const;
-};
 
-// Marks the valid subapertures of every WFS and sizes the reconstruction grids so that they
-// cover every ray footprint (all WFS at all time offsets, and the science directions) plus
-// the interpolation support. Throws std::invalid_argument on an impossible geometry.
-void complete_geometry(SystemGeometry& g);
+ private:
+  void check_and_mark();  // the checks and the valid subapertures of both constructors
+  GeometryConfig c_;
+  std::vector<Wfs> wfs_;
+  std::vector<Grid> grids_;
+};
 
 // Illuminated fraction of subaperture (i, j) of an n x n grid of pitch d on an annular pupil.
 double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int j);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -21,8 +22,8 @@ struct Reconstructor<T>::Model {
         a(geom, frame, o.threads),
         preconditioner(geom, a, o.preconditioner_options()),
         warm(geom, o.warm_start) {
-    const Grid nodes = geom.wfs[0].nodes(geom.oversampling);
-    for (const Direction& d : geom.science) science.emplace_back(geom, nodes, GuideStar{d}, 0.0);
+    const Grid nodes = geom.wfs()[0].nodes(geom.oversampling());
+    for (const Direction& d : geom.science()) science.emplace_back(geom, nodes, GuideStar{d}, 0.0);
   }
 
   SystemGeometry g;
@@ -52,8 +53,8 @@ Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions op
   b_ = Vec<T>::Zero(g.n_unknowns());
   x_ = Vec<T>::Zero(g.n_unknowns());
   x_start_ = Vec<T>::Zero(g.n_unknowns());
-  science_nodes_ = g.wfs[0].nodes(g.oversampling);
-  for (int k = 0; k < int(g.science.size()); ++k)
+  science_nodes_ = g.wfs()[0].nodes(g.oversampling());
+  for (int k = 0; k < int(g.science().size()); ++k)
     science_.push_back(Vec<T>::Zero(science_nodes_.size()));
 }
 
@@ -114,7 +115,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   // 2. This frame's weights: the beams of the offsets in the history, each with the keep
   //    flags of the frame it sees; and the stacked slopes and b.
   for (int k = 0; k < g.n_offsets(); ++k) {
-    const int back = g.offsets_frames[k];
+    const int back = g.offsets_frames()[k];
     const bool have = history_.has(back);
     if (have) ++status.offsets_used;
     for (int w = 0; w < g.n_wfs(); ++w) {
@@ -122,7 +123,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
       m.frame.set_active(beam, have);
       if (!have) continue;
       m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w));
-      const Index n = g.wfs[w].n_slopes();
+      const Index n = g.wfs()[w].n_slopes();
       const T* from = history_.frame(back) + history_.wfs_slope_offset(w);
       std::copy(from, from + n, stacked_.data() + m.a.model().beam_slope_offset(beam));
     }
@@ -150,17 +151,20 @@ template <class T>
 template <class Edit>
 void Reconstructor<T>::update_with(Edit&& edit) {
   std::lock_guard<std::mutex> serial(update_mutex_);
-  SystemGeometry g;
+  std::optional<SystemGeometry> before;
   {
     std::lock_guard<std::mutex> lock(pending_mutex_);
-    g = latest_;
+    before.emplace(latest_);
   }
-  const SystemGeometry before = g;
-  edit(g);  // may throw: nothing has changed yet
-  if (g.n_layers() != before.n_layers() || g.n_wfs() != before.n_wfs() ||
-      g.offsets_frames != before.offsets_frames)
+  GeometryConfig config = before->config();
+  edit(config);  // may throw: nothing has changed yet
+  if (config.layers.size() != before->layers().size() ||
+      config.wfs.size() != before->wfs().size() ||
+      config.offsets_frames != before->offsets_frames())
     throw std::invalid_argument("Reconstructor::update: layers, WFS and offsets must not change");
-  g.grids = before.grids;  // the grids stay; RayTrace refuses footprints that leave them
+  // The grids stay: the geometry refuses other grid spacings, and RayTrace (in the model)
+  // footprints that leave the grids.
+  SystemGeometry g(std::move(config), *before);
   auto fresh = std::make_unique<Model>(g, options_);  // throws before anything changes
   std::unique_ptr<Model> old;
   {
@@ -175,8 +179,8 @@ void Reconstructor<T>::update_with(Edit&& edit) {
 }
 
 template <class T>
-void Reconstructor<T>::update(SystemGeometry g) {
-  update_with([&](SystemGeometry& target) { target = std::move(g); });
+void Reconstructor<T>::update(const SystemGeometry& g) {
+  update_with([&](GeometryConfig& target) { target = g.config(); });
 }
 
 namespace {
@@ -201,9 +205,11 @@ void check_count(const char* name, std::size_t got, int expected, const char* wh
 template <class T>
 void Reconstructor<T>::update_wind(const std::vector<double>& wind_x_ms,
                                    const std::vector<double>& wind_y_ms) {
-  update_with([&](SystemGeometry& g) {
-    check_count("wind_x_ms", wind_x_ms.size(), g.n_layers(), "one per reconstruction layer");
-    check_count("wind_y_ms", wind_y_ms.size(), g.n_layers(), "one per reconstruction layer");
+  update_with([&](GeometryConfig& g) {
+    check_count("wind_x_ms", wind_x_ms.size(), int(g.layers.size()),
+                "one per reconstruction layer");
+    check_count("wind_y_ms", wind_y_ms.size(), int(g.layers.size()),
+                "one per reconstruction layer");
     for (std::size_t l = 0; l < wind_x_ms.size(); ++l) {
       if (!std::isfinite(wind_x_ms[l])) refuse("wind_x_ms", l, wind_x_ms[l], "a finite m/s");
       if (!std::isfinite(wind_y_ms[l])) refuse("wind_y_ms", l, wind_y_ms[l], "a finite m/s");
@@ -215,8 +221,8 @@ void Reconstructor<T>::update_wind(const std::vector<double>& wind_x_ms,
 
 template <class T>
 void Reconstructor<T>::update_profile(const std::vector<double>& cn2_fractions) {
-  update_with([&](SystemGeometry& g) {
-    check_count("cn2_fractions", cn2_fractions.size(), g.n_layers(),
+  update_with([&](GeometryConfig& g) {
+    check_count("cn2_fractions", cn2_fractions.size(), int(g.layers.size()),
                 "one per reconstruction layer");
     double sum = 0;
     for (std::size_t l = 0; l < cn2_fractions.size(); ++l) {
@@ -233,8 +239,8 @@ void Reconstructor<T>::update_profile(const std::vector<double>& cn2_fractions) 
 
 template <class T>
 void Reconstructor<T>::update_noise(const std::vector<double>& sigma_rad) {
-  update_with([&](SystemGeometry& g) {
-    check_count("sigma_rad", sigma_rad.size(), g.n_wfs(), "one per WFS");
+  update_with([&](GeometryConfig& g) {
+    check_count("sigma_rad", sigma_rad.size(), int(g.wfs.size()), "one per WFS");
     for (std::size_t w = 0; w < sigma_rad.size(); ++w) {
       if (!(sigma_rad[w] > 0) || !std::isfinite(sigma_rad[w]))
         refuse("sigma_rad", w, sigma_rad[w], "a finite slope noise > 0 rad");

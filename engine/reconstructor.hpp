@@ -104,7 +104,9 @@ class Reconstructor {
   void update_wind(const std::vector<double>& wind_x_ms, const std::vector<double>& wind_y_ms);
   void update_profile(const std::vector<double>& cn2_fractions);
   void update_noise(const std::vector<double>& sigma_rad);
-  void update(SystemGeometry g);  // same grids; layers' winds/fractions and noise may change
+  // Same grids: the layers' winds and fractions and the noise may change (SystemGeometry's
+  // constructor on the grids of the current one says what else must stay).
+  void update(const SystemGeometry& g);
 
   struct Model;  // weights, operators, preconditioner, warm start and science ray tracing
                  // for one geometry

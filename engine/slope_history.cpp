@@ -7,13 +7,13 @@ namespace tomo {
 
 template <class T>
 SlopeHistory<T>::SlopeHistory(const SystemGeometry& g)
-    : depth_(g.offsets_frames.back() + 1), frame_slopes_(g.n_slopes()) {
+    : depth_(g.offsets_frames().back() + 1), frame_slopes_(g.n_slopes()) {
   Index valid = 0;
   for (int w = 0; w < g.n_wfs(); ++w) {
     wfs_slope_offset_.push_back(g.wfs_slope_offset(w));
     wfs_valid_offset_.push_back(valid);
-    n_valid_wfs_.push_back(g.wfs[w].n_valid());
-    valid += g.wfs[w].n_valid();
+    n_valid_wfs_.push_back(g.wfs()[w].n_valid());
+    valid += g.wfs()[w].n_valid();
   }
   wfs_valid_offset_.push_back(valid);
   slopes_.assign(std::size_t(frame_slopes_) * depth_, T(0));

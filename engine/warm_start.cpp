@@ -21,9 +21,9 @@ const char* to_string(WarmStart w) {
 std::vector<unsigned char> seen_by_wfs(const SystemGeometry& g) {
   Vec<double> cover = Vec<double>::Zero(g.n_unknowns());
   Vec<double> c(g.n_unknowns());
-  const int os = g.oversampling;
+  const int os = g.oversampling();
   for (int k = 0; k < g.n_offsets(); ++k)
-    for (const Wfs& w : g.wfs) {
+    for (const Wfs& w : g.wfs()) {
       // The nodes of the valid subapertures (corners and, for os > 1, the inner nodes).
       const Grid nodes = w.nodes(os);
       Vec<double> used = Vec<double>::Zero(nodes.size());
@@ -47,13 +47,13 @@ Advection<T>::Advection(const SystemGeometry& g, std::vector<unsigned char> seen
     throw std::invalid_argument("Advection: seen has " + std::to_string(seen_.size()) +
                                 " flags, expected one per unknown (" +
                                 std::to_string(g.n_unknowns()) + ")");
-  const double dt = 1.0 / g.frame_rate_hz;
+  const double dt = 1.0 / g.frame_rate_hz();
   for (int l = 0; l < g.n_layers(); ++l) {
     LayerShift s;
-    s.grid = g.grids[l];
+    s.grid = g.grids()[l];
     s.offset = g.layer_offset(l);
-    s.ux = -g.layers[l].wind_x_ms * dt / s.grid.dx;
-    s.uy = -g.layers[l].wind_y_ms * dt / s.grid.dx;
+    s.ux = -g.layers()[l].wind_x_ms * dt / s.grid.dx;
+    s.uy = -g.layers()[l].wind_y_ms * dt / s.grid.dx;
     layers_.push_back(s);
   }
 }

@@ -25,12 +25,12 @@ ForwardModel<T>::ForwardModel(const SystemGeometry& g, int threads)
   for (int l = 0; l < n_layers_; ++l) layer_order_.push_back(l);
   std::stable_sort(layer_order_.begin(), layer_order_.end(),
                    [this](int a, int b) { return layer_size(a) > layer_size(b); });
-  for (const Wfs& w : g.wfs) gradients_.emplace_back(w, g.oversampling);
+  for (const Wfs& w : g.wfs()) gradients_.emplace_back(w, g.oversampling());
   for (int k = 0; k < n_offsets_; ++k) {
     for (int w = 0; w < g.n_wfs(); ++w) {
-      const Grid nodes = g.wfs[w].nodes(g.oversampling);
+      const Grid nodes = g.wfs()[w].nodes(g.oversampling());
       beams_.push_back(Beam{w, k, k * n_slopes_ + g.wfs_slope_offset(w),
-                            RayTrace<T>(g, nodes, g.wfs[w].star, g.offset_s(k))});
+                            RayTrace<T>(g, nodes, g.wfs()[w].star, g.offset_s(k))});
     }
   }
   scratch_ = std::make_unique<BeamBuffers>(*this);

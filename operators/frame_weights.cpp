@@ -5,7 +5,7 @@ namespace tomo {
 template <class T>
 FrameWeights<T>::FrameWeights(const SystemGeometry& g) {
   for (int k = 0; k < g.n_offsets(); ++k)
-    for (const Wfs& w : g.wfs) {
+    for (const Wfs& w : g.wfs()) {
       weights_.emplace_back(w);
       active_.push_back(1);
     }

@@ -15,10 +15,10 @@ double laplacian_scale(double r0_500nm, double fraction, double dx) {
 }
 
 template <class T>
-Laplacian<T>::Laplacian(const SystemGeometry& g) : grids_(g.grids) {
+Laplacian<T>::Laplacian(const SystemGeometry& g) : grids_(g.grids()) {
   for (int l = 0; l < g.n_layers(); ++l) {
     offset_.push_back(g.layer_offset(l));
-    alpha_.push_back(laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx));
+    alpha_.push_back(laplacian_scale(g.r0_m(), g.layers()[l].cn2_fraction, g.grids()[l].dx));
   }
   n_ = g.n_unknowns();
 }

@@ -9,7 +9,7 @@ NormalOperator<T>::NormalOperator(const SystemGeometry& g, const FrameWeights<T>
       reg_(g),
       tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {
   for (int l = 0; l < g.n_layers(); ++l)
-    eps_.push_back(static_cast<T>(g.epsilon * reg_.alpha(l) * reg_.alpha(l)));
+    eps_.push_back(static_cast<T>(g.epsilon() * reg_.alpha(l) * reg_.alpha(l)));
 }
 
 template <class T>
@@ -19,7 +19,7 @@ NormalOperator<T>::NormalOperator(const SystemGeometry& g, int threads)
       reg_(g),
       tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {
   for (int l = 0; l < g.n_layers(); ++l)
-    eps_.push_back(static_cast<T>(g.epsilon * reg_.alpha(l) * reg_.alpha(l)));
+    eps_.push_back(static_cast<T>(g.epsilon() * reg_.alpha(l) * reg_.alpha(l)));
 }
 
 template <class T>

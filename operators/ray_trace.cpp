@@ -46,8 +46,8 @@ RayTrace<T>::RayTrace(const SystemGeometry& g, const Grid& nodes, const GuideSta
                       double tau_s)
     : nodes_(nodes), n_unknowns_(g.n_unknowns()) {
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Layer& layer = g.layers[l];
-    const Grid& grid = g.grids[l];
+    const Layer& layer = g.layers()[l];
+    const Grid& grid = g.grids()[l];
     const double h = layer.altitude_m;
     const double cone = star.cone(h);
     LayerTable t;

@@ -15,7 +15,7 @@ namespace tomo {
 
 std::array<int, 2> fourier_grid(const SystemGeometry& g) {
   int max_nx = 0, max_ny = 0;
-  for (const Grid& grid : g.grids) {
+  for (const Grid& grid : g.grids()) {
     max_nx = std::max(max_nx, grid.nx);
     max_ny = std::max(max_ny, grid.ny);
   }
@@ -143,8 +143,8 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
                                 " layers, expected 1 to " + std::to_string(kMaxLayers));
   std::vector<typename PaddedFft<T>::Size> sizes;
   for (int l = 0; l < layers_; ++l) {
-    const Grid& grid = g.grids[l];
-    if (g.layer_offset(l) != (l == 0 ? 0 : g.layer_offset(l - 1) + g.grids[l - 1].size()))
+    const Grid& grid = g.grids()[l];
+    if (g.layer_offset(l) != (l == 0 ? 0 : g.layer_offset(l - 1) + g.grids()[l - 1].size()))
       throw std::logic_error("FourierPreconditioner: the layers are not stored one after another");
     sizes.push_back({grid.nx, grid.ny});
   }
@@ -159,7 +159,7 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
 template <class T>
 void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   const int L = layers_;
-  const int os = g.oversampling;
+  const int os = g.oversampling();
   const int nx = fft_->nx(), ny = fft_->ny(), nxc = fft_->nxc();
   // Per beam: weight and per-layer shift (grid units) and cone factor.
   struct Beam {
@@ -168,26 +168,26 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   };
   std::vector<Beam> beams;
   for (int k = 0; k < g.n_offsets(); ++k)
-    for (const Wfs& w : g.wfs) {
+    for (const Wfs& w : g.wfs()) {
       Beam b;
       b.weight = 1.0 / (w.noise.sigma_rad * w.noise.sigma_rad) / (os * os);
       b.pitch = w.pitch_m;
       for (int l = 0; l < L; ++l) {
-        const Layer& layer = g.layers[l];
+        const Layer& layer = g.layers()[l];
         const double h = layer.altitude_m;
-        const double dx = g.grids[l].dx;
+        const double dx = g.grids()[l].dx;
         b.dx_shift.push_back(
-            (h * w.star.direction.x_rad + layer.wind_x_ms * g.offset_s(k) - g.grids[l].x0) / dx);
+            (h * w.star.direction.x_rad + layer.wind_x_ms * g.offset_s(k) - g.grids()[l].x0) / dx);
         b.dy_shift.push_back(
-            (h * w.star.direction.y_rad + layer.wind_y_ms * g.offset_s(k) - g.grids[l].y0) / dx);
+            (h * w.star.direction.y_rad + layer.wind_y_ms * g.offset_s(k) - g.grids()[l].y0) / dx);
       }
       beams.push_back(std::move(b));
     }
   std::vector<double> alpha2, eps;
   for (int l = 0; l < L; ++l) {
-    const double a = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx);
+    const double a = laplacian_scale(g.r0_m(), g.layers()[l].cn2_fraction, g.grids()[l].dx);
     alpha2.push_back(a * a);
-    eps.push_back(g.epsilon * a * a);
+    eps.push_back(g.epsilon() * a * a);
   }
 
   const Index n_freq = Index(ny) * nxc;

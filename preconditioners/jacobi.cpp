@@ -10,14 +10,14 @@ Vec<T> probe_diagonal(const SystemGeometry& g, const NormalOperator<T>& a) {
   Vec<T> diag = Vec<T>::Zero(a.rows());
   Vec<T> probe(a.rows()), out(a.rows());
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
+    const Grid& grid = g.grids()[l];
     // A slope spans os aperture intervals, each (pitch/os) cone / dx_l cells of this layer,
     // plus the bilinear cell: colours P apart are never coupled.
     double step = 0;
-    for (const Wfs& w : g.wfs)
-      step = std::max(step,
-                      w.pitch_m / g.oversampling * w.star.cone(g.layers[l].altitude_m) / grid.dx);
-    const int period = static_cast<int>(std::ceil(g.oversampling * step - 1e-9)) + 3;
+    for (const Wfs& w : g.wfs())
+      step = std::max(step, w.pitch_m / g.oversampling() * w.star.cone(g.layers()[l].altitude_m) /
+                                grid.dx);
+    const int period = static_cast<int>(std::ceil(g.oversampling() * step - 1e-9)) + 3;
     const Index off = g.layer_offset(l);
     for (int cy = 0; cy < period; ++cy) {
       for (int cx = 0; cx < period; ++cx) {

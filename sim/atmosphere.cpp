@@ -25,21 +25,22 @@ constexpr int kAutoLimit = 2048;  // beyond this, the automatic spacing doubles 
 
 }  // namespace
 
-std::vector<ScreenLayout> plan_screens(const SystemGeometry& g, const ScreenOptions& options) {
-  if (g.atmosphere.empty()) throw std::invalid_argument("atmosphere: no turbulence layer");
-  if (g.wfs.empty()) throw std::invalid_argument("atmosphere: no wavefront sensor");
+std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const SystemGeometry& g,
+                                       const ScreenOptions& options) {
+  if (atm.layers.empty()) throw std::invalid_argument("atmosphere: no turbulence layer");
+  if (g.wfs().empty()) throw std::invalid_argument("atmosphere: no wavefront sensor");
   double pitch = kInfinity;
-  for (const Wfs& w : g.wfs) pitch = std::min(pitch, w.pitch_m);
+  for (const Wfs& w : g.wfs()) pitch = std::min(pitch, w.pitch_m);
 
   std::vector<Box> boxes;
-  for (const Layer& layer : g.atmosphere) {
+  for (const Layer& layer : atm.layers) {
     const double h = layer.altitude_m;
     Box box;
-    for (const Wfs& w : g.wfs)
+    for (const Wfs& w : g.wfs())
       box.add(h * w.star.direction.x_rad, h * w.star.direction.y_rad,
               0.5 * w.n_subap * w.pitch_m * w.star.cone(h));
-    for (const Direction& s : g.science)
-      box.add(h * s.x_rad, h * s.y_rad, 0.5 * g.telescope.diameter_m);
+    for (const Direction& s : g.science())
+      box.add(h * s.x_rad, h * s.y_rad, 0.5 * g.telescope().diameter_m);
     boxes.push_back(box);
   }
 
@@ -50,7 +51,7 @@ std::vector<ScreenLayout> plan_screens(const SystemGeometry& g, const ScreenOpti
         n.push_back(options.size);
         continue;
       }
-      const Layer& layer = g.atmosphere[l];
+      const Layer& layer = atm.layers[l];
       const double extent = std::max(boxes[l].xmax - boxes[l].xmin, boxes[l].ymax - boxes[l].ymin);
       const double speed = std::hypot(layer.wind_x_ms, layer.wind_y_ms);
       const double side = std::max(2.0 * extent, extent + 2.0 * speed * options.duration_s);
@@ -88,13 +89,13 @@ std::vector<ScreenLayout> plan_screens(const SystemGeometry& g, const ScreenOpti
   return out;
 }
 
-FrozenFlowAtmosphere::FrozenFlowAtmosphere(const SystemGeometry& g, std::uint64_t seed,
-                                           const ScreenOptions& options)
-    : layers_(g.atmosphere), layouts_(plan_screens(g, options)) {
+FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const SystemGeometry& g,
+                                           std::uint64_t seed, const ScreenOptions& options)
+    : layers_(atm.layers), layouts_(plan_screens(atm, g, options)) {
   for (int l = 0; l < n_layers(); ++l) {
     const ScreenLayout& s = layouts_[l];
     screens_.push_back(
-        make_von_karman_screen(s.n, s.dx, g.r0_m, g.outer_scale_m, layers_[l].cn2_fraction,
+        make_von_karman_screen(s.n, s.dx, atm.r0_m, atm.outer_scale_m, layers_[l].cn2_fraction,
                                mix_seed(seed, std::uint64_t(l)), options.subharmonics));
   }
 }

@@ -1,4 +1,4 @@
-// Frozen-flow atmosphere: one von Karman screen per true turbulence layer (g.atmosphere),
+// Frozen-flow atmosphere: one von Karman screen per true turbulence layer (AtmosphereConfig),
 // translated by the wind (simulation truth; the reconstructor sees only slopes).
 //
 //   opd_l(x, y, t) = screen_l(x - v_l t + o_l)                          (metres of OPD)
@@ -28,6 +28,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/config.hpp"
 #include "core/geometry.hpp"
 #include "sim/phase_screen.hpp"
 
@@ -51,15 +52,21 @@ struct ScreenLayout {
   double extent_y = 0.0;
 };
 
-// The layouts the constructor uses (cheap: no screen is generated).
-std::vector<ScreenLayout> plan_screens(const SystemGeometry& g, const ScreenOptions& options = {});
+// The layouts the constructor uses (cheap: no screen is generated): the layers of `atm`
+// under the beams of `g` (its WFS and science directions).
+std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const SystemGeometry& g,
+                                       const ScreenOptions& options = {});
 
 class FrozenFlowAtmosphere {
  public:
-  // Screens for g.atmosphere with g.r0_m and g.outer_scale_m; layer l's screen from the seed
-  // mix_seed(seed, l).
-  FrozenFlowAtmosphere(const SystemGeometry& g, std::uint64_t seed,
+  // Screens for the layers of `atm`, with its r0 and outer scale, large enough for the beams
+  // of `g`; layer l's screen from the seed mix_seed(seed, l).
+  FrozenFlowAtmosphere(const AtmosphereConfig& atm, const SystemGeometry& g, std::uint64_t seed,
                        const ScreenOptions& options = {});
+  // The atmosphere and geometry of one configuration.
+  FrozenFlowAtmosphere(const Configuration& c, std::uint64_t seed,
+                       const ScreenOptions& options = {})
+      : FrozenFlowAtmosphere(c.atmosphere, c.geometry, seed, options) {}
 
   [[nodiscard]] int n_layers() const { return static_cast<int>(layers_.size()); }
   [[nodiscard]] const Layer& layer(int l) const { return layers_[l]; }

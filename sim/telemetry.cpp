@@ -15,9 +15,9 @@ ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& at
       noise_(noise),
       n_slopes_(g.n_slopes()) {
   if (os_ < 1) throw std::invalid_argument("telemetry: sim_oversampling must be >= 1");
-  if (!(g_.frame_rate_hz > 0.0)) throw std::invalid_argument("telemetry: frame rate must be > 0");
+  if (!(g_.frame_rate_hz() > 0.0)) throw std::invalid_argument("telemetry: frame rate must be > 0");
   for (int w = 0; w < g_.n_wfs(); ++w) {
-    nodes_.push_back(g_.wfs[w].nodes(os_));
+    nodes_.push_back(g_.wfs()[w].nodes(os_));
     phase_offset_.push_back(n_nodes_);
     n_nodes_ += nodes_.back().size();
     for (int j = 0; j < nodes_.back().ny; ++j) {
@@ -43,14 +43,14 @@ void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
     const int w = row_wfs_[r];
     const int j = row_index_[r];
     const Grid& nodes = nodes_[w];
-    const GuideStar& star = g_.wfs[w].star;
+    const GuideStar& star = g_.wfs()[w].star;
     const double y = nodes.y(j);
     double* row = ph + phase_offset_[w] + Index(j) * nodes.nx;
     for (int i = 0; i < nodes.nx; ++i) row[i] = atm_.path(star, nodes.x(i), y, t);
   }
   // Trapezoidal edge rule (operators/sh_gradient.hpp).
   for (int w = 0; w < g_.n_wfs(); ++w) {
-    const Wfs& wfs = g_.wfs[w];
+    const Wfs& wfs = g_.wfs()[w];
     const int side = nodes_[w].nx;
     const double* pw = ph + phase_offset_[w];
     const int nv = wfs.n_valid();
@@ -73,9 +73,9 @@ void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
   if (!noise_) return;
   NormalGenerator normal(mix_seed(noise_seed_, std::bit_cast<std::uint64_t>(t)));
   for (int w = 0; w < g_.n_wfs(); ++w) {
-    const double sigma = g_.wfs[w].noise.sigma_rad;
+    const double sigma = g_.wfs()[w].noise.sigma_rad;
     double* out = slopes.data() + g_.wfs_slope_offset(w);
-    for (Index k = 0; k < g_.wfs[w].n_slopes(); ++k) out[k] += sigma * normal();
+    for (Index k = 0; k < g_.wfs()[w].n_slopes(); ++k) out[k] += sigma * normal();
   }
 }
 

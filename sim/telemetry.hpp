@@ -41,7 +41,7 @@ class ShTelemetry {
 
   [[nodiscard]] Index n_slopes() const { return n_slopes_; }
   [[nodiscard]] int sim_oversampling() const { return os_; }
-  [[nodiscard]] double frame_time(int k) const { return k / g_.frame_rate_hz; }
+  [[nodiscard]] double frame_time(int k) const { return k / g_.frame_rate_hz(); }
 
   // One frame of slopes at time t seconds (slopes.size() == n_slopes()).
   void frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const;

@@ -8,23 +8,33 @@ target_link_libraries(tomo_test_support INTERFACE GTest::gtest GTest::gtest_main
 # The layers: no include points up a layer (cmake/check_layers.cmake).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
          -DTABLE=${CMAKE_BINARY_DIR}/layers.txt -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
-set_tests_properties(layering PROPERTIES PASS_REGULAR_EXPRESSION "all pointing down")
+set_tests_properties(layering PROPERTIES PASS_REGULAR_EXPRESSION "all pointing down"
+                     LABELS layering)
 # and the check refuses an upward include (a two-layer tree in tests/data/layering).
 add_test(NAME layering_refuses_upward_include COMMAND ${CMAKE_COMMAND}
          -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/layering
          -DTABLE=${CMAKE_CURRENT_SOURCE_DIR}/data/layering/layers.txt
          -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
 set_tests_properties(layering_refuses_upward_include PROPERTIES PASS_REGULAR_EXPRESSION
-  "low/a.hpp: #include \"high/b.hpp\" points at[ \n]+high/.*layering: 1 include")
+  "low/a.hpp: #include \"high/b.hpp\" points at[ \n]+high/.*layering: 1 include"
+  LABELS layering)
 
+# Labels: each test carries the folder of what it tests (core, fft, operators, ...,
+# tools), `cli` for the tomo program and the C example, `layering` for the include check; the
+# Monte Carlo and long convergence tests (slow_tests.cmake) `slow` as well. A quick run leaves
+# them out:
+#   ctest --preset release -LE slow
+#
 # tomo_add_test(dir/name LIBS...): builds tests/dir/name_test.cpp into name_test and registers
-# each of its tests with CTest.
+# each of its tests with CTest, labelled dir.
 function(tomo_add_test path)
   get_filename_component(name ${path} NAME)
+  get_filename_component(dir ${path} DIRECTORY)
   add_executable(${name}_test ${path}_test.cpp)
   target_link_libraries(${name}_test PRIVATE tomo_test_support ${ARGN})
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60
-                       PROPERTIES ENVIRONMENT "TOMO_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                       PROPERTIES ENVIRONMENT "TOMO_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+                       LABELS ${dir})
 endfunction()
 
 tomo_add_test(core/config tomo_core)
@@ -53,11 +63,13 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
   set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
-  add_test(NAME tomo_info_bad_key COMMAND tomo info small --set telescope.diamter_m=3)
-  set_tests_properties(tomo_info_bad_key PROPERTIES WILL_FAIL TRUE)
-  add_test(NAME tomo_info_bad_key_message COMMAND tomo info small --set telescope.diamter_m=3)
-  set_tests_properties(tomo_info_bad_key_message PROPERTIES
-    PASS_REGULAR_EXPRESSION "telescope.diamter_m.*unknown key")
+  # A refused configuration: exit status 2 (not a crash, which WILL_FAIL would also pass) and
+  # the message naming the key.
+  add_test(NAME tomo_info_bad_key COMMAND ${CMAKE_COMMAND} -DCOMMAND=$<TARGET_FILE:tomo>
+           "-DARGS=info;small;--set;telescope.diamter_m=3" -DEXPECT_STATUS=2
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_status.cmake)
+  set_tests_properties(tomo_info_bad_key PROPERTIES
+    PASS_REGULAR_EXPRESSION "exit status 2 as expected.*telescope.diamter_m.*unknown key")
 endif()
 
 # The C interface, and the C example program run through it.
@@ -151,3 +163,15 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_wind_same_delay_twice PROPERTIES PASS_REGULAR_EXPRESSION
     "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame")
 endif()
+
+# The tests added here with add_test (the tomo program and the C example): cli.
+get_property(plain_tests DIRECTORY PROPERTY TESTS)
+foreach(t IN LISTS plain_tests)
+  get_test_property(${t} LABELS labels)
+  if(NOT labels)
+    set_tests_properties(${t} PROPERTIES LABELS cli)
+  endif()
+endforeach()
+# The slow ones, relabelled after discovery (read by CTest after the discovered tests).
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
+             ${CMAKE_CURRENT_SOURCE_DIR}/slow_tests.cmake)

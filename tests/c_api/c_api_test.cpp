@@ -77,13 +77,23 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   tomo_rtc_default_options(&o);
+  // Each field against the C++ default it stands for, through the codes tomo_c.h documents
+  // (warm_start: 0 none, 1 previous, 2 advected; preconditioner: 0 fd, 1 jacobi, 2 none).
   const ReconstructorOptions d;
+  constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
+  constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
+                                         PreconditionerKind::kIdentity};
   EXPECT_EQ(o.iterations, d.iterations);
-  EXPECT_EQ(o.warm_start, 1);      // previous
-  EXPECT_EQ(o.preconditioner, 0);  // fd
+  ASSERT_GE(o.warm_start, 0);
+  ASSERT_LE(o.warm_start, 2);
+  EXPECT_EQ(kWarm[o.warm_start], d.warm_start);
+  ASSERT_GE(o.preconditioner, 0);
+  ASSERT_LE(o.preconditioner, 2);
+  EXPECT_EQ(kPre[o.preconditioner], d.preconditioner);
   EXPECT_EQ(o.threads, d.threads);
-  EXPECT_EQ(o.fft_measure, 0);
+  EXPECT_EQ(o.fft_measure, d.fourier.planning.measure ? 1 : 0);
   EXPECT_EQ(o.fft_wisdom, nullptr);
+  EXPECT_TRUE(d.fourier.planning.wisdom_file.empty());
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
@@ -97,7 +107,11 @@ std::string served(std::size_t first, std::size_t own) {
 }
 
 TEST(CApi, VersionAndStructSizes) {
-  EXPECT_EQ(tomo_api_version(), TOMO_API_VERSION);
+  // This file tests the version-1 interface field by field (kOptionsFirst, kStatusFirst and
+  // the checks below): a library or header of another version fails here until its tests
+  // are written. The library reports the version of the header it was built with.
+  EXPECT_EQ(TOMO_API_VERSION, 1);
+  EXPECT_EQ(tomo_api_version(), 1);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
@@ -176,8 +190,8 @@ TEST(CApi, SizesAreThoseOfTheGeometry) {
   EXPECT_EQ(tomo_rtc_n_unknowns(h.rtc), std::size_t(g.n_unknowns()));
   EXPECT_EQ(tomo_rtc_n_layers(h.rtc), g.n_layers());
   EXPECT_EQ(tomo_rtc_n_wfs(h.rtc), g.n_wfs());
-  EXPECT_EQ(tomo_rtc_n_science(h.rtc), int(g.science.size()));
-  const Grid nodes = g.wfs[0].nodes(g.oversampling);
+  EXPECT_EQ(tomo_rtc_n_science(h.rtc), int(g.science().size()));
+  const Grid nodes = g.wfs()[0].nodes(g.oversampling());
   EXPECT_EQ(tomo_rtc_science_size(h.rtc), std::size_t(nodes.size()));
   int nx = 0, ny = 0;
   double x0 = 0, y0 = 0, dx = 0;
@@ -191,7 +205,7 @@ TEST(CApi, SizesAreThoseOfTheGeometry) {
     int nv = -1;
     std::size_t first = 0;
     ASSERT_EQ(tomo_rtc_wfs_layout(h.rtc, w, &nv, &first), TOMO_OK);
-    EXPECT_EQ(nv, g.wfs[w].n_valid());
+    EXPECT_EQ(nv, g.wfs()[w].n_valid());
     EXPECT_EQ(first, std::size_t(g.wfs_slope_offset(w)));
   }
   EXPECT_EQ(tomo_rtc_wfs_layout(h.rtc, g.n_wfs(), nullptr, nullptr), TOMO_ERR_ARGUMENT);
@@ -574,13 +588,13 @@ TEST(CApi, UpdatesTakeEffectAtTheNextFrame) {
   ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, nullptr), TOMO_OK);
   double wx[2], wy[2];
   ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
-  EXPECT_EQ(wx[0], g.layers[0].wind_x_ms);
-  EXPECT_EQ(wy[1], g.layers[1].wind_y_ms);
+  EXPECT_EQ(wx[0], g.layers()[0].wind_x_ms);
+  EXPECT_EQ(wy[1], g.layers()[1].wind_y_ms);
 
   const double nx[2] = {1.0, -2.0}, ny[2] = {0.5, 3.0};
   ASSERT_EQ(tomo_rtc_update_wind(h.rtc, nx, ny, 2), TOMO_OK) << tomo_rtc_last_error(h.rtc);
   ASSERT_EQ(tomo_rtc_wind(h.rtc, wx, wy, 2), TOMO_OK);
-  EXPECT_EQ(wx[0], g.layers[0].wind_x_ms);  // not yet
+  EXPECT_EQ(wx[0], g.layers()[0].wind_x_ms);  // not yet
   tomo_frame_status st;
   tomo_frame_status_init(&st);
   ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &st), TOMO_OK);
@@ -636,12 +650,14 @@ TEST(CApi, ConcurrentUpdatesAreAllApplied) {
   EXPECT_EQ(noise_failures, 0);
 
   // The reference: both changes in the geometry from the start (same grids, as update keeps).
-  SystemGeometry g = load_config("small");
+  const SystemGeometry initial = load_config("small");
+  GeometryConfig c = initial.config();
   for (int l = 0; l < 2; ++l) {
-    g.layers[std::size_t(l)].wind_x_ms = wx[l];
-    g.layers[std::size_t(l)].wind_y_ms = wy[l];
+    c.layers[std::size_t(l)].wind_x_ms = wx[l];
+    c.layers[std::size_t(l)].wind_y_ms = wy[l];
   }
-  for (int w = 0; w < 3; ++w) g.wfs[std::size_t(w)].noise.sigma_rad = sigma[w];
+  for (int w = 0; w < 3; ++w) c.wfs[std::size_t(w)].noise.sigma_rad = sigma[w];
+  const SystemGeometry g(c, initial);
   ReconstructorOptions ro;
   ro.warm_start = WarmStart::kNone;
   ro.threads = 1;

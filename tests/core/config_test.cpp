@@ -90,19 +90,20 @@ void expect_error(const std::string& yaml, const std::vector<std::string>& overr
 // The base configuration and the presets.
 
 TEST(Config, BaseConfigurationParses) {
-  const SystemGeometry g = parse_config(kBase);
-  EXPECT_EQ(g.name, "config_test");
-  EXPECT_DOUBLE_EQ(g.telescope.diameter_m, 4.0);
-  EXPECT_DOUBLE_EQ(g.telescope.obstruction_m, 0.5);
-  EXPECT_DOUBLE_EQ(g.frame_rate_hz, 100.0);
-  EXPECT_DOUBLE_EQ(g.r0_m, 0.15);
-  EXPECT_DOUBLE_EQ(g.outer_scale_m, 30.0);
+  const Configuration config = parse_configuration(kBase);
+  const SystemGeometry& g = config.geometry;
+  EXPECT_EQ(g.name(), "config_test");
+  EXPECT_DOUBLE_EQ(g.telescope().diameter_m, 4.0);
+  EXPECT_DOUBLE_EQ(g.telescope().obstruction_m, 0.5);
+  EXPECT_DOUBLE_EQ(g.frame_rate_hz(), 100.0);
+  EXPECT_DOUBLE_EQ(g.r0_m(), 0.15);
+  EXPECT_DOUBLE_EQ(g.outer_scale_m(), 30.0);
   ASSERT_EQ(g.n_layers(), 2);
-  ASSERT_EQ(g.atmosphere.size(), 2u);
-  EXPECT_DOUBLE_EQ(g.layers[1].altitude_m, 6000.0);
-  EXPECT_DOUBLE_EQ(g.layers[1].cn2_fraction, 0.3);
+  ASSERT_EQ(config.atmosphere.layers.size(), 2u);
+  EXPECT_DOUBLE_EQ(g.layers()[1].altitude_m, 6000.0);
+  EXPECT_DOUBLE_EQ(g.layers()[1].cn2_fraction, 0.3);
   ASSERT_EQ(g.n_wfs(), 3);
-  for (const Wfs& w : g.wfs) {
+  for (const Wfs& w : g.wfs()) {
     EXPECT_EQ(w.n_subap, 4);
     EXPECT_DOUBLE_EQ(w.pitch_m, 1.0);
     EXPECT_DOUBLE_EQ(w.valid_threshold, 0.5);  // default
@@ -110,19 +111,20 @@ TEST(Config, BaseConfigurationParses) {
     EXPECT_GT(w.n_valid(), 0);
     EXPECT_EQ(w.valid.size(), 16u);
   }
-  EXPECT_FALSE(g.wfs[0].star.is_lgs());
-  EXPECT_TRUE(std::isinf(g.wfs[0].star.range_m));
-  EXPECT_TRUE(g.wfs[2].star.is_lgs());
-  EXPECT_DOUBLE_EQ(g.wfs[2].star.range_m, 20000.0);
-  EXPECT_NEAR(g.wfs[2].star.direction.x_rad, 3 * kArcsecRad, 1e-18);
-  EXPECT_NEAR(g.wfs[2].star.direction.y_rad, -7 * kArcsecRad, 1e-18);
-  ASSERT_EQ(g.science.size(), 1u);
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0, 3}));
-  EXPECT_EQ(g.oversampling, 1);
-  EXPECT_DOUBLE_EQ(g.epsilon, 1e-4);  // default
-  EXPECT_EQ(g.grids.size(), 2u);
+  EXPECT_FALSE(g.wfs()[0].star.is_lgs());
+  EXPECT_TRUE(std::isinf(g.wfs()[0].star.range_m));
+  EXPECT_TRUE(g.wfs()[2].star.is_lgs());
+  EXPECT_DOUBLE_EQ(g.wfs()[2].star.range_m, 20000.0);
+  EXPECT_NEAR(g.wfs()[2].star.direction.x_rad, 3 * kArcsecRad, 1e-18);
+  EXPECT_NEAR(g.wfs()[2].star.direction.y_rad, -7 * kArcsecRad, 1e-18);
+  ASSERT_EQ(g.science().size(), 1u);
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0, 3}));
+  EXPECT_EQ(g.oversampling(), 1);
+  EXPECT_DOUBLE_EQ(g.epsilon(), 1e-4);  // default
+  EXPECT_EQ(g.grids().size(), 2u);
   EXPECT_GT(g.n_unknowns(), 0);
-  EXPECT_EQ(g.n_slopes(), 2 * Index(g.wfs[0].n_valid() + g.wfs[1].n_valid() + g.wfs[2].n_valid()));
+  EXPECT_EQ(g.n_slopes(),
+            2 * Index(g.wfs()[0].n_valid() + g.wfs()[1].n_valid() + g.wfs()[2].n_valid()));
 }
 
 TEST(Config, DefaultsWhenOptionalBlocksAreLeftOut) {
@@ -130,30 +132,32 @@ TEST(Config, DefaultsWhenOptionalBlocksAreLeftOut) {
   yaml = replaced(yaml, "science:\n  - {x_arcsec: 0, y_arcsec: 0}\n", "");
   yaml = replaced(yaml, "time_offsets: {dt_s: [0.03]}\n", "");
   yaml = replaced(yaml, "reconstruction: {oversampling: 1}\n", "");
-  const SystemGeometry g = parse_config(yaml);
-  EXPECT_EQ(g.name, "unnamed");
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0}));
-  EXPECT_EQ(g.oversampling, 1);
-  EXPECT_DOUBLE_EQ(g.epsilon, 1e-4);
+  const Configuration config = parse_configuration(yaml);
+  const SystemGeometry& g = config.geometry;
+  EXPECT_EQ(g.name(), "unnamed");
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0}));
+  EXPECT_EQ(g.oversampling(), 1);
+  EXPECT_DOUBLE_EQ(g.epsilon(), 1e-4);
   // No science list: one on-axis direction.
-  ASSERT_EQ(g.science.size(), 1u);
-  EXPECT_DOUBLE_EQ(g.science[0].x_rad, 0.0);
-  EXPECT_DOUBLE_EQ(g.science[0].y_rad, 0.0);
+  ASSERT_EQ(g.science().size(), 1u);
+  EXPECT_DOUBLE_EQ(g.science()[0].x_rad, 0.0);
+  EXPECT_DOUBLE_EQ(g.science()[0].y_rad, 0.0);
   // Reconstruction layers default to the atmosphere.
   ASSERT_EQ(g.n_layers(), 2);
-  EXPECT_DOUBLE_EQ(g.layers[1].altitude_m, g.atmosphere[1].altitude_m);
+  EXPECT_DOUBLE_EQ(g.layers()[1].altitude_m, config.atmosphere.layers[1].altitude_m);
 }
 
 TEST(Config, ReconstructionLayersSeparateFromAtmosphere) {
-  const SystemGeometry g = parse_config(
+  const Configuration config = parse_configuration(
       kBase, {"reconstruction={oversampling: 2, epsilon: 0.01, layers: "
               "[{altitude_m: 0, cn2_fraction: 0.5}, {altitude_m: 3000, cn2_fraction: 0.25}, "
               "{altitude_m: 9000, cn2_fraction: 0.25}]}"});
-  EXPECT_EQ(g.atmosphere.size(), 2u);
+  const SystemGeometry& g = config.geometry;
+  EXPECT_EQ(config.atmosphere.layers.size(), 2u);
   ASSERT_EQ(g.n_layers(), 3);
-  EXPECT_DOUBLE_EQ(g.layers[2].altitude_m, 9000.0);
-  EXPECT_EQ(g.oversampling, 2);
-  EXPECT_DOUBLE_EQ(g.epsilon, 0.01);
+  EXPECT_DOUBLE_EQ(g.layers()[2].altitude_m, 9000.0);
+  EXPECT_EQ(g.oversampling(), 2);
+  EXPECT_DOUBLE_EQ(g.epsilon(), 0.01);
   EXPECT_DOUBLE_EQ(g.dx_m(), 0.5);
   const SystemGeometry same = parse_config(kBase, {"reconstruction.layers=atmosphere"});
   EXPECT_EQ(same.n_layers(), 2);
@@ -168,11 +172,11 @@ TEST(Config, EveryPresetParses) {
     SCOPED_TRACE(name);
     ASSERT_NE(preset_text(name), nullptr);
     const SystemGeometry g = load_config(name);
-    EXPECT_EQ(g.name, name);
+    EXPECT_EQ(g.name(), name);
     EXPECT_GT(g.n_unknowns(), 0);
     EXPECT_GT(g.n_slopes(), 0);
-    EXPECT_EQ(g.grids.size(), g.layers.size());
-    EXPECT_EQ(g.offsets_frames.front(), 0);
+    EXPECT_EQ(g.grids().size(), g.layers().size());
+    EXPECT_EQ(g.offsets_frames().front(), 0);
   }
   EXPECT_EQ(preset_text("no_such_preset"), nullptr);
 }
@@ -181,26 +185,26 @@ TEST(Config, PresetEltWide) {
   const SystemGeometry g = load_config("elt_8lgs_wide");
   EXPECT_EQ(g.n_wfs(), 8);
   EXPECT_EQ(g.n_layers(), 7);
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0, 40}));  // 0.05 s at 800 Hz
-  for (const Wfs& w : g.wfs) {
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0, 40}));  // 0.05 s at 800 Hz
+  for (const Wfs& w : g.wfs()) {
     EXPECT_EQ(w.n_subap, 60);
     EXPECT_DOUBLE_EQ(w.star.range_m, 90000.0);
   }
-  EXPECT_EQ(g.science.size(), 3u);
+  EXPECT_EQ(g.science().size(), 3u);
 }
 
 TEST(Config, PresetEltRing300) {
   const SystemGeometry g = load_config("elt_8lgs_ring300");
-  EXPECT_EQ(g.oversampling, 2);
+  EXPECT_EQ(g.oversampling(), 2);
   EXPECT_DOUBLE_EQ(g.dx_m(), 0.25);
   // Every WFS is an LGS at 90 km: cone coordinates, layer spacing 0.25 m (1 - h/90 km).
-  EXPECT_DOUBLE_EQ(g.cone_range_m, 90000.0);
+  EXPECT_DOUBLE_EQ(g.cone_range_m(), 90000.0);
   for (int l = 0; l < g.n_layers(); ++l)
-    EXPECT_DOUBLE_EQ(g.grids[l].dx, 0.25 * (1.0 - g.layers[l].altitude_m / 90000.0));
+    EXPECT_DOUBLE_EQ(g.grids()[l].dx, 0.25 * (1.0 - g.layers()[l].altitude_m / 90000.0));
   const SystemGeometry plain =
       load_config("elt_8lgs_ring300", {"reconstruction.cone_coordinates=false"});
-  EXPECT_FALSE(std::isfinite(plain.cone_range_m));
-  for (const Grid& grid : plain.grids) EXPECT_DOUBLE_EQ(grid.dx, 0.25);
+  EXPECT_FALSE(std::isfinite(plain.cone_range_m()));
+  for (const Grid& grid : plain.grids()) EXPECT_DOUBLE_EQ(grid.dx, 0.25);
   // Refused where an NGS (or another range) is present.
   try {
     (void)load_config("raven", {"reconstruction.cone_coordinates=true"});
@@ -209,11 +213,11 @@ TEST(Config, PresetEltRing300) {
     EXPECT_EQ(e.key(), "reconstruction.cone_coordinates");
   }
   EXPECT_EQ(g.n_wfs(), 8);
-  EXPECT_DOUBLE_EQ(g.telescope.obstruction_m, 3.6);
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0}));  // dt_s: []
+  EXPECT_DOUBLE_EQ(g.telescope().obstruction_m, 3.6);
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0}));  // dt_s: []
   // Position angles 0, 45, ..., 315 deg on a 300 arcsec ring.
-  EXPECT_NEAR(g.wfs[2].star.direction.x_rad, 0.0, 1e-15);
-  EXPECT_NEAR(g.wfs[2].star.direction.y_rad, 300 * kArcsecRad, 1e-15);
+  EXPECT_NEAR(g.wfs()[2].star.direction.x_rad, 0.0, 1e-15);
+  EXPECT_NEAR(g.wfs()[2].star.direction.y_rad, 300 * kArcsecRad, 1e-15);
 }
 
 TEST(Config, LoadConfigReadsFilesAndOverrides) {
@@ -223,11 +227,11 @@ TEST(Config, LoadConfigReadsFilesAndOverrides) {
     out << kBase;
   }
   const SystemGeometry g = load_config(path, {"atmosphere.r0_m=0.2"});
-  EXPECT_EQ(g.name, "config_test");
-  EXPECT_DOUBLE_EQ(g.r0_m, 0.2);
+  EXPECT_EQ(g.name(), "config_test");
+  EXPECT_DOUBLE_EQ(g.r0_m(), 0.2);
   std::remove(path.c_str());
   // Presets take overrides too.
-  EXPECT_EQ(load_config("small", {"frame_rate_hz=200"}).offsets_frames, (std::vector<int>{0, 6}));
+  EXPECT_EQ(load_config("small", {"frame_rate_hz=200"}).offsets_frames(), (std::vector<int>{0, 6}));
 }
 
 TEST(ConfigError, UnknownSourceNamesConfig) {
@@ -427,7 +431,7 @@ TEST(ConfigError, OversamplingOutOfRange) {
   expect_error(kBase, {"reconstruction.oversampling=5"}, "reconstruction.oversampling", "'5'");
   expect_error(kBase, {"reconstruction.oversampling=0"}, "reconstruction.oversampling", "'0'");
   EXPECT_TRUE(contains(error_of(kBase, {"reconstruction.oversampling=0"}).expected(), "1 to 4"));
-  EXPECT_EQ(parse_config(kBase, {"reconstruction.oversampling=4"}).oversampling, 4);
+  EXPECT_EQ(parse_config(kBase, {"reconstruction.oversampling=4"}).oversampling(), 4);
 }
 
 TEST(ConfigError, GridTooLargeForMemory) {
@@ -474,26 +478,27 @@ TEST(ConfigError, NotYaml) {
 TEST(ConfigOverride, ValueChangesTheGeometry) {
   const SystemGeometry base = parse_config(kBase);
   const SystemGeometry g = parse_config(kBase, {"atmosphere.r0_m=0.1"});
-  EXPECT_DOUBLE_EQ(base.r0_m, 0.15);
-  EXPECT_DOUBLE_EQ(g.r0_m, 0.1);
+  EXPECT_DOUBLE_EQ(base.r0_m(), 0.15);
+  EXPECT_DOUBLE_EQ(g.r0_m(), 0.1);
 
   const SystemGeometry fine = parse_config(kBase, {"wfs.0.subapertures=8"});
   ASSERT_EQ(fine.n_wfs(), 3);
-  EXPECT_EQ(fine.wfs[0].n_subap, 8);
-  EXPECT_DOUBLE_EQ(fine.wfs[0].pitch_m, 0.5);
-  EXPECT_GT(fine.wfs[0].n_valid(), base.wfs[0].n_valid());
-  EXPECT_EQ(fine.wfs[1].n_valid(), base.wfs[1].n_valid());  // the others keep the defaults
+  EXPECT_EQ(fine.wfs()[0].n_subap, 8);
+  EXPECT_DOUBLE_EQ(fine.wfs()[0].pitch_m, 0.5);
+  EXPECT_GT(fine.wfs()[0].n_valid(), base.wfs()[0].n_valid());
+  EXPECT_EQ(fine.wfs()[1].n_valid(), base.wfs()[1].n_valid());  // the others keep the defaults
   EXPECT_GT(fine.n_slopes(), base.n_slopes());
   EXPECT_DOUBLE_EQ(fine.dx_m(), 0.5);  // the finest WFS sets the grid
 
   // Overrides apply in order; the value is YAML (here a mapping).
   const SystemGeometry twice = parse_config(kBase, {"atmosphere.r0_m=0.1", "atmosphere.r0_m=0.2"});
-  EXPECT_DOUBLE_EQ(twice.r0_m, 0.2);
+  EXPECT_DOUBLE_EQ(twice.r0_m(), 0.2);
   const SystemGeometry noise = parse_config(kBase, {"wfs.2.noise={sigma_rad: 2.0e-7}"});
-  EXPECT_DOUBLE_EQ(noise.wfs[2].noise.sigma_rad, 2e-7);
-  EXPECT_DOUBLE_EQ(noise.wfs[0].noise.sigma_rad, 1e-7);
+  EXPECT_DOUBLE_EQ(noise.wfs()[2].noise.sigma_rad, 2e-7);
+  EXPECT_DOUBLE_EQ(noise.wfs()[0].noise.sigma_rad, 1e-7);
   // A key that is absent but allowed can be added.
-  EXPECT_DOUBLE_EQ(parse_config(kBase, {"wfs.0.valid_threshold=0.9"}).wfs[0].valid_threshold, 0.9);
+  EXPECT_DOUBLE_EQ(parse_config(kBase, {"wfs.0.valid_threshold=0.9"}).wfs()[0].valid_threshold,
+                   0.9);
 }
 
 TEST(ConfigOverride, IndexOutOfRange) {
@@ -534,10 +539,10 @@ TEST(ConfigOverride, UnknownKeyIsReported) {
 TEST(ConfigTimeOffsets, CountAndMaximum) {
   const SystemGeometry g =
       parse_config(kBase, {"frame_rate_hz=800", "time_offsets={count: 2, dt_max_s: 0.05}"});
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0, 20, 40}));
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0, 20, 40}));
   EXPECT_DOUBLE_EQ(g.offset_s(1), 0.025);
   EXPECT_DOUBLE_EQ(g.offset_s(2), 0.05);
-  EXPECT_EQ(parse_config(kBase, {"time_offsets={count: 0, dt_max_s: 0.05}"}).offsets_frames,
+  EXPECT_EQ(parse_config(kBase, {"time_offsets={count: 0, dt_max_s: 0.05}"}).offsets_frames(),
             (std::vector<int>{0}));
   // count needs dt_max_s and the other way round.
   expect_error(kBase, {"time_offsets={count: 2}"}, "time_offsets.dt_max_s", "missing");
@@ -548,14 +553,14 @@ TEST(ConfigTimeOffsets, CountAndMaximum) {
 TEST(ConfigTimeOffsets, RoundedToWholeFramesAndSorted) {
   // At 100 Hz: 34 ms is 3.4 frames -> 3, 16 ms is 1.6 frames -> 2, 66 ms -> 7.
   const SystemGeometry g = parse_config(kBase, {"time_offsets.dt_s=[0.034, 0.016, 0.066]"});
-  EXPECT_EQ(g.offsets_frames, (std::vector<int>{0, 2, 3, 7}));
+  EXPECT_EQ(g.offsets_frames(), (std::vector<int>{0, 2, 3, 7}));
   EXPECT_DOUBLE_EQ(g.offset_s(2), 0.03);
   // 6 ms is 0.6 frames: rounds up to one frame.
-  EXPECT_EQ(parse_config(kBase, {"time_offsets.dt_s=[0.006]"}).offsets_frames,
+  EXPECT_EQ(parse_config(kBase, {"time_offsets.dt_s=[0.006]"}).offsets_frames(),
             (std::vector<int>{0, 1}));
-  EXPECT_EQ(parse_config(kBase, {"time_offsets.dt_s=[]"}).offsets_frames, (std::vector<int>{0}));
+  EXPECT_EQ(parse_config(kBase, {"time_offsets.dt_s=[]"}).offsets_frames(), (std::vector<int>{0}));
   // The frame rate decides: 30 ms is 24 frames at 800 Hz.
-  EXPECT_EQ(parse_config(kBase, {"frame_rate_hz=800"}).offsets_frames, (std::vector<int>{0, 24}));
+  EXPECT_EQ(parse_config(kBase, {"frame_rate_hz=800"}).offsets_frames(), (std::vector<int>{0, 24}));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -569,25 +574,25 @@ TEST(ConfigDirections, RingExpands) {
   const double r = 60 * kArcsecRad;
   const double a0 = 30.0 * 3.14159265358979323846 / 180.0;
   const double a1 = 120.0 * 3.14159265358979323846 / 180.0;
-  EXPECT_NEAR(g.wfs[0].star.direction.x_rad, r * std::cos(a0), 1e-15);
-  EXPECT_NEAR(g.wfs[0].star.direction.y_rad, r * std::sin(a0), 1e-15);
-  EXPECT_NEAR(g.wfs[1].star.direction.x_rad, r * std::cos(a1), 1e-15);
-  EXPECT_NEAR(g.wfs[1].star.direction.y_rad, r * std::sin(a1), 1e-15);
+  EXPECT_NEAR(g.wfs()[0].star.direction.x_rad, r * std::cos(a0), 1e-15);
+  EXPECT_NEAR(g.wfs()[0].star.direction.y_rad, r * std::sin(a0), 1e-15);
+  EXPECT_NEAR(g.wfs()[1].star.direction.x_rad, r * std::cos(a1), 1e-15);
+  EXPECT_NEAR(g.wfs()[1].star.direction.y_rad, r * std::sin(a1), 1e-15);
   for (int k = 0; k < 4; ++k) {
-    const Direction& d = g.wfs[k].star.direction;
+    const Direction& d = g.wfs()[k].star.direction;
     EXPECT_NEAR(std::hypot(d.x_rad, d.y_rad), r, 1e-15) << k;
-    EXPECT_EQ(g.wfs[k].n_subap, 4) << k;  // from wfs_defaults
-    EXPECT_FALSE(g.wfs[k].star.is_lgs()) << k;
+    EXPECT_EQ(g.wfs()[k].n_subap, 4) << k;  // from wfs_defaults
+    EXPECT_FALSE(g.wfs()[k].star.is_lgs()) << k;
   }
-  EXPECT_EQ(g.wfs[4].n_subap, 2);
-  EXPECT_TRUE(g.wfs[4].star.is_lgs());
+  EXPECT_EQ(g.wfs()[4].n_subap, 2);
+  EXPECT_TRUE(g.wfs()[4].star.is_lgs());
 
   // angle0_deg defaults to 0; a ring works for science directions too.
   const SystemGeometry s = parse_config(kBase, {"science=[{ring: {count: 3, radius_arcsec: 10}}]"});
-  ASSERT_EQ(s.science.size(), 3u);
-  EXPECT_NEAR(s.science[0].x_rad, 10 * kArcsecRad, 1e-18);
-  EXPECT_NEAR(s.science[0].y_rad, 0.0, 1e-18);
-  EXPECT_NEAR(s.science[1].x_rad, 10 * kArcsecRad * std::cos(2 * 3.14159265358979323846 / 3),
+  ASSERT_EQ(s.science().size(), 3u);
+  EXPECT_NEAR(s.science()[0].x_rad, 10 * kArcsecRad, 1e-18);
+  EXPECT_NEAR(s.science()[0].y_rad, 0.0, 1e-18);
+  EXPECT_NEAR(s.science()[1].x_rad, 10 * kArcsecRad * std::cos(2 * 3.14159265358979323846 / 3),
               1e-18);
   // Ring errors.
   expect_error(kBase, {"science=[{ring: {count: 0, radius_arcsec: 10}}]"}, "science[0].ring.count",
@@ -600,31 +605,32 @@ TEST(ConfigDirections, PolarAndCartesian) {
   const SystemGeometry g =
       parse_config(kBase, {"science=[{radius_arcsec: 30, angle_deg: 90}, {x_arcsec: 5}, "
                            "{radius_arcsec: 12}]"});
-  ASSERT_EQ(g.science.size(), 3u);
+  ASSERT_EQ(g.science().size(), 3u);
   // Position angles from +x counter-clockwise: 90 deg is +y.
-  EXPECT_NEAR(g.science[0].x_rad, 0.0, 1e-18);
-  EXPECT_NEAR(g.science[0].y_rad, 30 * kArcsecRad, 1e-18);
-  EXPECT_NEAR(g.science[1].x_rad, 5 * kArcsecRad, 1e-18);
-  EXPECT_DOUBLE_EQ(g.science[1].y_rad, 0.0);
-  EXPECT_NEAR(g.science[2].x_rad, 12 * kArcsecRad, 1e-18);
-  EXPECT_NEAR(g.science[2].y_rad, 0.0, 1e-18);
+  EXPECT_NEAR(g.science()[0].x_rad, 0.0, 1e-18);
+  EXPECT_NEAR(g.science()[0].y_rad, 30 * kArcsecRad, 1e-18);
+  EXPECT_NEAR(g.science()[1].x_rad, 5 * kArcsecRad, 1e-18);
+  EXPECT_DOUBLE_EQ(g.science()[1].y_rad, 0.0);
+  EXPECT_NEAR(g.science()[2].x_rad, 12 * kArcsecRad, 1e-18);
+  EXPECT_NEAR(g.science()[2].y_rad, 0.0, 1e-18);
   // An angle without a radius.
   expect_error(kBase, {"science=[{angle_deg: 45}]"}, "science[0].radius_arcsec", "missing");
 }
 
 TEST(ConfigUnits, WindDirectionIsTheVelocityDirection) {
-  const SystemGeometry g = parse_config(kBase, {"atmosphere.layers.0.wind_direction_deg=90",
-                                                "atmosphere.layers.1.wind_speed_ms=10",
-                                                "atmosphere.layers.1.wind_direction_deg=180"});
-  EXPECT_NEAR(g.atmosphere[0].wind_x_ms, 0.0, 1e-12);
-  EXPECT_NEAR(g.atmosphere[0].wind_y_ms, 5.0, 1e-12);
-  EXPECT_NEAR(g.atmosphere[1].wind_x_ms, -10.0, 1e-12);
-  EXPECT_NEAR(g.atmosphere[1].wind_y_ms, 0.0, 1e-12);
+  const Configuration config = parse_configuration(
+      kBase, {"atmosphere.layers.0.wind_direction_deg=90", "atmosphere.layers.1.wind_speed_ms=10",
+              "atmosphere.layers.1.wind_direction_deg=180"});
+  EXPECT_NEAR(config.atmosphere.layers[0].wind_x_ms, 0.0, 1e-12);
+  EXPECT_NEAR(config.atmosphere.layers[0].wind_y_ms, 5.0, 1e-12);
+  EXPECT_NEAR(config.atmosphere.layers[1].wind_x_ms, -10.0, 1e-12);
+  EXPECT_NEAR(config.atmosphere.layers[1].wind_y_ms, 0.0, 1e-12);
   // Wind speed and direction default to 0.
-  const SystemGeometry calm =
-      parse_config(kBase, {"atmosphere.layers=[{altitude_m: 0, cn2_fraction: 1}]"});
-  EXPECT_DOUBLE_EQ(calm.atmosphere[0].wind_x_ms, 0.0);
-  EXPECT_DOUBLE_EQ(calm.atmosphere[0].wind_y_ms, 0.0);
+  const AtmosphereConfig calm =
+      parse_configuration(kBase, {"atmosphere.layers=[{altitude_m: 0, cn2_fraction: 1}]"})
+          .atmosphere;
+  EXPECT_DOUBLE_EQ(calm.layers[0].wind_x_ms, 0.0);
+  EXPECT_DOUBLE_EQ(calm.layers[0].wind_y_ms, 0.0);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -634,7 +640,7 @@ TEST(ConfigNoise, PhotonModel) {
   const SystemGeometry g = parse_config(
       kBase, {"wfs_defaults.noise={photons: 500, read_noise_e: 3, spot_fwhm_arcsec: 1.2, "
               "pixel_scale_arcsec: 0.4, window_pixels: 8}"});
-  const SlopeNoise& n = g.wfs[0].noise;
+  const SlopeNoise& n = g.wfs()[0].noise;
   EXPECT_DOUBLE_EQ(n.photons, 500.0);
   EXPECT_DOUBLE_EQ(n.read_noise_e, 3.0);
   EXPECT_NEAR(n.spot_fwhm_rad, 1.2 * kArcsecRad, 1e-18);
@@ -644,7 +650,7 @@ TEST(ConfigNoise, PhotonModel) {
   EXPECT_GT(n.sigma_rad, 0.0);
 
   // Defaults: no read noise, 1 arcsec spot, 0.5 arcsec pixels, 6 x 6 window.
-  const SlopeNoise d = parse_config(kBase, {"wfs_defaults.noise={photons: 500}"}).wfs[1].noise;
+  const SlopeNoise d = parse_config(kBase, {"wfs_defaults.noise={photons: 500}"}).wfs()[1].noise;
   EXPECT_DOUBLE_EQ(d.read_noise_e, 0.0);
   EXPECT_NEAR(d.spot_fwhm_rad, 1.0 * kArcsecRad, 1e-18);
   EXPECT_NEAR(d.pixel_rad, 0.5 * kArcsecRad, 1e-18);
@@ -655,7 +661,7 @@ TEST(ConfigNoise, PhotonModel) {
   const double few =
       parse_config(kBase, {"wfs_defaults.noise={photons: 50, read_noise_e: 3, spot_fwhm_arcsec: "
                            "1.2, pixel_scale_arcsec: 0.4, window_pixels: 8}"})
-          .wfs[0]
+          .wfs()[0]
           .noise.sigma_rad;
   EXPECT_GT(few, n.sigma_rad);
 

@@ -12,7 +12,7 @@ namespace {
 
 TEST(Geometry, ValidSubaperturesAreSymmetricAndFillThePupilArea) {
   const SystemGeometry g = load_config("elt_8lgs_wide");
-  const Wfs& w = g.wfs[0];
+  const Wfs& w = g.wfs()[0];
   const int n = w.n_subap;
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i) {
@@ -26,7 +26,7 @@ TEST(Geometry, ValidSubaperturesAreSymmetricAndFillThePupilArea) {
   // A central obstruction removes about its own area.
   const SystemGeometry o = load_config("elt_8lgs_ring300");
   const double removed = kPi / 4 * std::pow(3.6 / 0.5, 2);
-  EXPECT_NEAR(w.n_valid() - o.wfs[0].n_valid(), removed, 2.0 * 3.6 / 0.5 * kPi);
+  EXPECT_NEAR(w.n_valid() - o.wfs()[0].n_valid(), removed, 2.0 * 3.6 / 0.5 * kPi);
 }
 
 TEST(Geometry, ThresholdSelectsByIlluminatedFraction) {
@@ -47,14 +47,14 @@ TEST(Geometry, ThresholdSelectsByIlluminatedFraction) {
 TEST(Geometry, GridsCoverEveryFootprintWithInterpolationSupport) {
   const SystemGeometry g = load_config("elt_8lgs_wide");
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
-    const double h = g.layers[l].altitude_m;
-    for (const Wfs& w : g.wfs)
+    const Grid& grid = g.grids()[l];
+    const double h = g.layers()[l].altitude_m;
+    for (const Wfs& w : g.wfs())
       for (int k = 0; k < g.n_offsets(); ++k)
         for (double corner : {-1.0, 1.0}) {
           const double half = 0.5 * w.n_subap * w.pitch_m * w.star.cone(h);
-          const double cx = h * w.star.direction.x_rad + g.layers[l].wind_x_ms * g.offset_s(k);
-          const double cy = h * w.star.direction.y_rad + g.layers[l].wind_y_ms * g.offset_s(k);
+          const double cx = h * w.star.direction.x_rad + g.layers()[l].wind_x_ms * g.offset_s(k);
+          const double cy = h * w.star.direction.y_rad + g.layers()[l].wind_y_ms * g.offset_s(k);
           const double x = cx + corner * half, y = cy + corner * half;
           EXPECT_GE(x, grid.x(0) + grid.dx - 1e-9);
           EXPECT_LE(x, grid.x(grid.nx - 1) - grid.dx + 1e-9);

@@ -26,8 +26,8 @@ namespace {
 template <class T>
 std::vector<Vec<T>> telemetry(const SystemGeometry& g, int frames, std::uint64_t seed = 3) {
   sim::ScreenOptions so;
-  so.duration_s = frames / g.frame_rate_hz;
-  const sim::FrozenFlowAtmosphere atm(g, seed, so);
+  so.duration_s = frames / g.frame_rate_hz();
+  const sim::FrozenFlowAtmosphere atm(test::atmosphere_of(g), g, seed, so);
   const sim::ShTelemetry wfs(g, atm, 2, seed + 1);
   std::vector<Vec<T>> out;
   Eigen::VectorXd s(g.n_slopes());
@@ -128,7 +128,7 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
   for (int k = 0; k < 10; ++k) {
     Vec<float> bad = frames[k];
     bad[2] = std::numeric_limits<float>::quiet_NaN();
-    bad[g.wfs[0].n_valid() + 5] = std::numeric_limits<float>::infinity();
+    bad[g.wfs()[0].n_valid() + 5] = std::numeric_limits<float>::infinity();
     const FrameStatus st = rec.reconstruct(bad);
     EXPECT_EQ(st.nonfinite_subapertures, 2);
     EXPECT_TRUE(st.ok());
@@ -152,8 +152,8 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
 TEST(Reconstructor, OutOfRangeFlagsAreRefused) {
   const SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
   Reconstructor<double> rec(g, {});
-  const int n_wfs = int(g.wfs.size());
-  const int nv = g.wfs[0].n_valid();
+  const int n_wfs = int(g.wfs().size());
+  const int nv = g.wfs()[0].n_valid();
   EXPECT_FALSE(rec.flag_wfs(-1));
   EXPECT_FALSE(rec.flag_wfs(n_wfs));
   EXPECT_FALSE(rec.flag_subaperture(0, -1));
@@ -176,10 +176,10 @@ TEST(Reconstructor, FlaggedWfsIsLeftOutForThatFrameOnly) {
   EXPECT_TRUE(rec.flag_wfs(1));
   const FrameStatus st = rec.reconstruct(frames[0]);
   EXPECT_EQ(st.flagged_wfs, 1);
-  EXPECT_EQ(st.flagged_subapertures, g.wfs[1].n_valid());
+  EXPECT_EQ(st.flagged_subapertures, g.wfs()[1].n_valid());
   // Garbage in the flagged WFS must not matter.
   Vec<double> garbage = frames[0];
-  garbage.segment(g.wfs_slope_offset(1), g.wfs[1].n_slopes()).setConstant(1.0);
+  garbage.segment(g.wfs_slope_offset(1), g.wfs()[1].n_slopes()).setConstant(1.0);
   Reconstructor<double> rec2(g, o);
   EXPECT_TRUE(rec2.flag_wfs(1));
   rec2.reconstruct(garbage);
@@ -287,16 +287,16 @@ TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   const auto frames = telemetry<double>(g, 8);
   for (int k = 0; k < 4; ++k) rec.reconstruct(frames[k]);
   rec.update_wind({1.0, -2.0}, {0.5, 3.0});
-  EXPECT_EQ(rec.geometry().layers[0].wind_x_ms, g.layers[0].wind_x_ms);  // not yet
+  EXPECT_EQ(rec.geometry().layers()[0].wind_x_ms, g.layers()[0].wind_x_ms);  // not yet
   const FrameStatus st = rec.reconstruct(frames[4]);
   EXPECT_TRUE(st.model_updated);
-  EXPECT_EQ(rec.geometry().layers[0].wind_x_ms, 1.0);
+  EXPECT_EQ(rec.geometry().layers()[0].wind_x_ms, 1.0);
   EXPECT_FALSE(rec.reconstruct(frames[5]).model_updated);
   rec.update_profile({0.5, 0.5});
   rec.update_noise({2e-7, 2e-7, 3e-7});
   EXPECT_TRUE(rec.reconstruct(frames[6]).model_updated);
-  EXPECT_EQ(rec.geometry().layers[1].cn2_fraction, 0.5);
-  EXPECT_EQ(rec.geometry().wfs[2].noise.sigma_rad, 3e-7);
+  EXPECT_EQ(rec.geometry().layers()[1].cn2_fraction, 0.5);
+  EXPECT_EQ(rec.geometry().wfs()[2].noise.sigma_rad, 3e-7);
   // A wind whose footprints leave the grids is refused and changes nothing.
   EXPECT_THROW(rec.update_wind({500.0, 0.0}, {0.0, 0.0}), std::invalid_argument);
   EXPECT_FALSE(rec.reconstruct(frames[7]).model_updated);

@@ -23,7 +23,7 @@ std::vector<float> frame_of(const SlopeHistory<float>& h, float value) {
 TEST(SlopeHistory, KeepsTheLastDepthFramesInOrder) {
   const SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[0.02, 0.04]"});
   SlopeHistory<float> h(g);
-  ASSERT_EQ(h.depth(), g.offsets_frames.back() + 1);
+  ASSERT_EQ(h.depth(), g.offsets_frames().back() + 1);
   ASSERT_EQ(h.depth(), 5);  // offsets 0, 2 and 4 frames at 100 Hz
   EXPECT_FALSE(h.has(0));
   for (int k = 0; k < 12; ++k) {  // more than twice round the ring
@@ -44,7 +44,7 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
   const SystemGeometry g = test::small_geometry();
   SlopeHistory<float> h(g);
   const int w = 1;
-  const Index nv = g.wfs[w].n_valid();
+  const Index nv = g.wfs()[w].n_valid();
   const Index first = h.wfs_slope_offset(w);
   auto s = frame_of(h, 1.0f);
   s[std::size_t(first + 2)] = std::numeric_limits<float>::quiet_NaN();      // x slope of subap 2
@@ -53,7 +53,7 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
   ASSERT_TRUE(h.flag_wfs(2));
   const auto counts = h.push(s.data());
   EXPECT_EQ(counts.nonfinite_subapertures, 2);
-  EXPECT_EQ(counts.flagged_subapertures, 1 + g.wfs[2].n_valid());
+  EXPECT_EQ(counts.flagged_subapertures, 1 + g.wfs()[2].n_valid());
   EXPECT_EQ(counts.flagged_wfs, 1);
   const float* f = h.frame(0);
   const unsigned char* keep = h.keep(0);
@@ -64,7 +64,7 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
     EXPECT_EQ(f[first + v], dropped ? 0.0f : s[std::size_t(first + v)]);
     EXPECT_EQ(f[first + nv + v], dropped ? 0.0f : s[std::size_t(first + nv + v)]);
   }
-  for (Index v = 0; v < g.wfs[2].n_valid(); ++v) EXPECT_EQ(keep[h.wfs_valid_offset(2) + v], 0);
+  for (Index v = 0; v < g.wfs()[2].n_valid(); ++v) EXPECT_EQ(keep[h.wfs_valid_offset(2) + v], 0);
   // The flags held for that frame only; the first frame keeps its drops.
   const auto clean = frame_of(h, 2.0f);
   const auto next = h.push(clean.data());
@@ -76,7 +76,7 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
 TEST(SlopeHistory, RefusesOutOfRangeFlagsAndFlagsNothing) {
   const SystemGeometry g = test::small_geometry();
   SlopeHistory<double> h(g);
-  const int nv = g.wfs[0].n_valid();
+  const int nv = g.wfs()[0].n_valid();
   for (auto [w, s] : {std::pair{-1, 0},
                       {g.n_wfs(), 0},
                       {0, -1},

@@ -17,13 +17,16 @@ namespace {
 // The advected warm start moves each layer with its wind, in whole cells once the
 // accumulated displacement passes half a cell (warm_start.hpp).
 TEST(Advection, MovesEachLayerByWholeCellsWithItsWind) {
-  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
-  const double dt = 1.0 / g.frame_rate_hz;
-  // Layer 0: 0.35 cells per frame along +x; layer 1: 0.65 cells per frame along -y.
-  g.layers[0].wind_x_ms = 0.35 * g.grids[0].dx / dt;
-  g.layers[0].wind_y_ms = 0.0;
-  g.layers[1].wind_x_ms = 0.0;
-  g.layers[1].wind_y_ms = -0.65 * g.grids[1].dx / dt;
+  const SystemGeometry calm = test::small_geometry({"time_offsets.dt_s=[]"});
+  const double dt = 1.0 / calm.frame_rate_hz();
+  // Layer 0: 0.35 cells per frame along +x; layer 1: 0.65 cells per frame along -y (on the
+  // same grids).
+  GeometryConfig c = calm.config();
+  c.layers[0].wind_x_ms = 0.35 * calm.grids()[0].dx / dt;
+  c.layers[0].wind_y_ms = 0.0;
+  c.layers[1].wind_x_ms = 0.0;
+  c.layers[1].wind_y_ms = -0.65 * calm.grids()[1].dx / dt;
+  const SystemGeometry g(c, calm);
   Advection<double> adv(g);
   const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 11);
   Vec<double> cur = x, next(x.size());
@@ -36,7 +39,7 @@ TEST(Advection, MovesEachLayerByWholeCellsWithItsWind) {
   // layer 1: 0.65 (shift) -> -0.35, 0.3, 0.95 (shift) -> -0.05, 0.6 (shift) -> -0.4, 0.25:
   // 3 cells along -y.
   for (int l = 0; l < 2; ++l) {
-    const Grid& gr = g.grids[l];
+    const Grid& gr = g.grids()[l];
     const int di = l == 0 ? 2 : 0, dj = l == 0 ? 0 : -3;
     for (int j = 0; j < gr.ny; ++j)
       for (int i = 0; i < gr.nx; ++i) {
@@ -75,13 +78,15 @@ TEST(Advection, SeenByWfsCoversTheSupportOfTheForwardModel) {
 // With a mask, a node moves only when it and its source are seen; the others keep their
 // previous value.
 TEST(Advection, MovesOnlySeenNodesFromSeenSources) {
-  SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
-  const double dt = 1.0 / g.frame_rate_hz;
-  const Grid& gr = g.grids[0];
-  for (auto& layer : g.layers) {
-    layer.wind_x_ms = -1.0 * gr.dx / dt;  // layer 0: one cell per frame along -x
+  const SystemGeometry calm = test::small_geometry({"time_offsets.dt_s=[]"});
+  const double dt = 1.0 / calm.frame_rate_hz();
+  GeometryConfig c = calm.config();
+  for (Layer& layer : c.layers) {
+    layer.wind_x_ms = -1.0 * calm.grids()[0].dx / dt;  // layer 0: one cell per frame along -x
     layer.wind_y_ms = 0.0;
   }
+  const SystemGeometry g(c, calm);
+  const Grid& gr = g.grids()[0];
   std::vector<unsigned char> seen(std::size_t(g.n_unknowns()), 1);
   for (int j = 0; j < gr.ny; ++j)  // layer 0: the right half unseen
     for (int i = gr.nx / 2; i < gr.nx; ++i) seen[std::size_t(Index(j) * gr.nx + i)] = 0;
@@ -138,8 +143,8 @@ TEST(WarmStarter, AdvectedStartLowersTheEnergyAndHandsOverItsResidual) {
   // Whole cells per frame (1 m cells at 100 Hz), so that S moves every layer at the first
   // frame: layer 0 by one cell along +x, layer 1 by two along -y.
   const SystemGeometry g = test::small_geometry(kWholeCells);
-  ASSERT_EQ(g.grids[0].dx, 1.0);
-  ASSERT_EQ(g.grids[1].dx, 1.0);
+  ASSERT_EQ(g.grids()[0].dx, 1.0);
+  ASSERT_EQ(g.grids()[1].dx, 1.0);
   const NormalOperator<double> a(g, 1);
   // b = A x_true, and x a shifted, perturbed copy of x_true: the advection can help.
   const Vec<double> x_true = test::random_vector<double>(a.cols(), 5);

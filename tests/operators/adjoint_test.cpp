@@ -29,13 +29,13 @@ TYPED_TEST(AdjointTest, RayTraceEveryBeam) {
   for (const SystemGeometry& g : geometries()) {
     for (int w = 0; w < g.n_wfs(); ++w) {
       for (int k = 0; k < g.n_offsets(); ++k) {
-        const RayTrace<T> h(g, g.wfs[w].nodes(g.oversampling), g.wfs[w].star, g.offset_s(k));
+        const RayTrace<T> h(g, g.wfs()[w].nodes(g.oversampling()), g.wfs()[w].star, g.offset_s(k));
         EXPECT_LE(test::dot_test_mismatch(h, 10 * w + k), test::dot_tolerance<T>())
-            << "wfs " << w << " offset " << k << " os " << g.oversampling;
+            << "wfs " << w << " offset " << k << " os " << g.oversampling();
       }
     }
     // Science direction (NGS geometry, tau = 0).
-    const RayTrace<T> hs(g, g.wfs[0].nodes(g.oversampling), GuideStar{g.science[0]}, 0.0);
+    const RayTrace<T> hs(g, g.wfs()[0].nodes(g.oversampling()), GuideStar{g.science()[0]}, 0.0);
     EXPECT_LE(test::dot_test_mismatch(hs), test::dot_tolerance<T>());
   }
 }
@@ -43,7 +43,7 @@ TYPED_TEST(AdjointTest, RayTraceEveryBeam) {
 TYPED_TEST(AdjointTest, Gradient) {
   using T = TypeParam;
   for (const SystemGeometry& g : geometries()) {
-    const ShGradient<T> grad(g.wfs[0], g.oversampling);
+    const ShGradient<T> grad(g.wfs()[0], g.oversampling());
     EXPECT_LE(test::dot_test_mismatch(grad, 3), test::dot_tolerance<T>());
   }
 }
@@ -51,7 +51,7 @@ TYPED_TEST(AdjointTest, Gradient) {
 TYPED_TEST(AdjointTest, NoiseWeightWithElongatedBlocks) {
   using T = TypeParam;
   const SystemGeometry g = test::small_geometry();
-  NoiseWeight<T> wgt(g.wfs[2]);
+  NoiseWeight<T> wgt(g.wfs()[2]);
   for (Index s = 0; s < wgt.n_valid(); ++s)
     wgt.set_elongated(s, 2e-7 * double(1 + s), 1e-7, 0.3 * double(s));
   const double m = test::dot_test_mismatch(wgt, 4);

@@ -17,7 +17,7 @@ FrameWeights<double> masked_weights(const SystemGeometry& g, int inactive) {
   FrameWeights<double> base(g), w(g);
   for (int b = 0; b < w.n_beams(); ++b) {
     const int wfs = b % g.n_wfs();
-    std::vector<unsigned char> keep(std::size_t(g.wfs[wfs].n_valid()), 1);
+    std::vector<unsigned char> keep(std::size_t(g.wfs()[wfs].n_valid()), 1);
     keep[std::size_t(b) % keep.size()] = 0;
     keep[(std::size_t(b) * 5 + 1) % keep.size()] = 0;
     w.assign_masked(b, base, keep.data());

@@ -19,7 +19,7 @@ using Dense = Mat<double>;
 // H for one beam: row = aperture node, column = unknown; bilinear weights at
 // p = a (1 - h/H) + h theta + v tau on each layer.
 Dense assemble_ray_trace(const SystemGeometry& g, const Wfs& w, double tau) {
-  const int os = g.oversampling;
+  const int os = g.oversampling();
   const int side = w.n_subap * os + 1;
   const double da = w.pitch_m / os;
   Dense h = Dense::Zero(Index(side) * side, g.n_unknowns());
@@ -28,8 +28,8 @@ Dense assemble_ray_trace(const SystemGeometry& g, const Wfs& w, double tau) {
       const double ax = -0.5 * w.n_subap * w.pitch_m + in * da;
       const double ay = -0.5 * w.n_subap * w.pitch_m + jn * da;
       for (int l = 0; l < g.n_layers(); ++l) {
-        const Layer& layer = g.layers[l];
-        const Grid& grid = g.grids[l];
+        const Layer& layer = g.layers()[l];
+        const Grid& grid = g.grids()[l];
         const double s = w.star.is_lgs() ? 1.0 - layer.altitude_m / w.star.range_m : 1.0;
         const double px =
             ax * s + layer.altitude_m * w.star.direction.x_rad + layer.wind_x_ms * tau;
@@ -74,8 +74,8 @@ Dense assemble_gradient(const Wfs& w, int os) {
 Dense assemble_laplacian(const SystemGeometry& g) {
   Dense lap = Dense::Zero(g.n_unknowns(), g.n_unknowns());
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
-    const double alpha = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, grid.dx);
+    const Grid& grid = g.grids()[l];
+    const double alpha = laplacian_scale(g.r0_m(), g.layers()[l].cn2_fraction, grid.dx);
     const Index off = g.layer_offset(l);
     for (int j = 0; j < grid.ny; ++j)
       for (int i = 0; i < grid.nx; ++i) {
@@ -98,7 +98,7 @@ class DenseAssembly : public ::testing::TestWithParam<std::vector<std::string>> 
 
 TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
   const SystemGeometry g = test::small_geometry(GetParam());
-  const int os = g.oversampling;
+  const int os = g.oversampling();
   const ForwardModel<double> model(g, 2);
   // The stacked model, beam by beam, and the weighted normal matrix built from the pieces.
   Dense m_dense = Dense::Zero(model.rows(), model.cols());
@@ -106,13 +106,13 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
   for (int k = 0; k < g.n_offsets(); ++k) {
     for (int w = 0; w < g.n_wfs(); ++w) {
       const int beam = k * g.n_wfs() + w;
-      const Dense h = assemble_ray_trace(g, g.wfs[w], g.offset_s(k));
-      const Dense gr = assemble_gradient(g.wfs[w], os);
+      const Dense h = assemble_ray_trace(g, g.wfs()[w], g.offset_s(k));
+      const Dense gr = assemble_gradient(g.wfs()[w], os);
       EXPECT_LE(rel_diff(to_dense(model.ray(beam)), h), 1e-12) << "H beam " << beam;
       EXPECT_LE(rel_diff(to_dense(model.gradient(w)), gr), 1e-12) << "G wfs " << w;
       const Index row = k * g.n_slopes() + g.wfs_slope_offset(w);
       m_dense.block(row, 0, gr.rows(), h.cols()) = gr * h;
-      const double inv_var = 1.0 / (g.wfs[w].noise.sigma_rad * g.wfs[w].noise.sigma_rad);
+      const double inv_var = 1.0 / (g.wfs()[w].noise.sigma_rad * g.wfs()[w].noise.sigma_rad);
       w_dense.block(row, row, gr.rows(), gr.rows()).diagonal().setConstant(inv_var);
     }
   }
@@ -124,9 +124,9 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
 
   Dense a_dense = m_dense.transpose() * w_dense * m_dense + lap.transpose() * lap;
   for (int l = 0; l < g.n_layers(); ++l) {
-    const double alpha = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx);
-    a_dense.diagonal().segment(g.layer_offset(l), g.grids[l].size()).array() +=
-        g.epsilon * alpha * alpha;
+    const double alpha = laplacian_scale(g.r0_m(), g.layers()[l].cn2_fraction, g.grids()[l].dx);
+    a_dense.diagonal().segment(g.layer_offset(l), g.grids()[l].size()).array() +=
+        g.epsilon() * alpha * alpha;
   }
   const NormalOperator<double> a(g, 2);
   EXPECT_LE(rel_diff(to_dense(a), a_dense), 1e-12);

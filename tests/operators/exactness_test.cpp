@@ -13,7 +13,7 @@ namespace {
 // Fills layer l of x with the plane c0 + cx X + cy Y (X, Y in metres on the layer).
 void fill_plane(const SystemGeometry& g, int l, double c0, double cx, double cy, Vec<double>& x) {
   x.setZero(g.n_unknowns());
-  const Grid& grid = g.grids[l];
+  const Grid& grid = g.grids()[l];
   for (int j = 0; j < grid.ny; ++j)
     for (int i = 0; i < grid.nx; ++i)
       x[g.layer_offset(l) + j * grid.nx + i] = c0 + cx * grid.x(i) + cy * grid.y(j);
@@ -28,10 +28,10 @@ TEST(Exactness, PlaneOnAnyLayerIsInterpolatedExactly) {
       fill_plane(g, l, 0.3, 1.7e-6, -0.9e-6, x);
       for (int w = 0; w < g.n_wfs(); ++w) {
         for (int k = 0; k < g.n_offsets(); ++k) {
-          const Layer& layer = g.layers[l];
-          const GuideStar& star = g.wfs[w].star;
+          const Layer& layer = g.layers()[l];
+          const GuideStar& star = g.wfs()[w].star;
           const double tau = g.offset_s(k);
-          const Grid nodes = g.wfs[w].nodes(os);
+          const Grid nodes = g.wfs()[w].nodes(os);
           const RayTrace<double> h(g, nodes, star, tau);
           Vec<double> phase(h.rows());
           h.apply(x, phase);
@@ -48,10 +48,10 @@ TEST(Exactness, PlaneOnAnyLayerIsInterpolatedExactly) {
             }
           }
           // The slopes of a plane: its gradient, scaled by the cone factor for an LGS.
-          const ShGradient<double> grad(g.wfs[w], os);
+          const ShGradient<double> grad(g.wfs()[w], os);
           Vec<double> s(grad.rows());
           grad.apply(phase, s);
-          const Index nv = g.wfs[w].n_valid();
+          const Index nv = g.wfs()[w].n_valid();
           for (Index v = 0; v < nv; ++v) {
             ASSERT_NEAR(s[v], 1.7e-6 * cone, 1e-14);
             ASSERT_NEAR(s[nv + v], -0.9e-6 * cone, 1e-14);
@@ -72,7 +72,7 @@ TEST(Exactness, QuadraticPhaseGivesAnalyticFriedSlopes) {
   for (int os : {1, 2, 3}) {
     const SystemGeometry g =
         test::small_geometry({"reconstruction.oversampling=" + std::to_string(os)});
-    const Wfs& w = g.wfs[0];
+    const Wfs& w = g.wfs()[0];
     const Grid nodes = w.nodes(os);
     Vec<double> phase(nodes.size());
     for (int j = 0; j < nodes.ny; ++j)
@@ -96,18 +96,19 @@ TEST(Exactness, QuadraticPhaseGivesAnalyticFriedSlopes) {
 TEST(Exactness, FrozenFlowShiftIsATranslation) {
   // Wind moving the pattern by exactly (2, -1) grid cells over the offset: H^tau x must equal
   // H^0 of x translated by (2, -1) cells, for a random pattern.
-  SystemGeometry g = test::small_geometry();
-  const double tau = g.offset_s(1);
-  const double dx = g.dx_m();
-  for (Layer& layer : g.layers) {
+  const SystemGeometry calm = test::small_geometry();
+  const double tau = calm.offset_s(1);
+  const double dx = calm.dx_m();
+  GeometryConfig c = calm.config();
+  for (Layer& layer : c.layers) {
     layer.wind_x_ms = 2.0 * dx / tau;
     layer.wind_y_ms = -1.0 * dx / tau;
   }
-  complete_geometry(g);
+  const SystemGeometry g(std::move(c));
   const Vec<double> x = test::random_vector<double>(g.n_unknowns(), 42);
   Vec<double> shifted = Vec<double>::Zero(g.n_unknowns());
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
+    const Grid& grid = g.grids()[l];
     for (int j = 0; j < grid.ny; ++j)
       for (int i = 0; i < grid.nx; ++i)
         if (i + 2 < grid.nx && j - 1 >= 0)
@@ -115,9 +116,9 @@ TEST(Exactness, FrozenFlowShiftIsATranslation) {
               x[g.layer_offset(l) + (j - 1) * grid.nx + i + 2];
   }
   for (int w = 0; w < g.n_wfs(); ++w) {
-    const Grid nodes = g.wfs[w].nodes(1);
-    const RayTrace<double> now(g, nodes, g.wfs[w].star, 0.0);
-    const RayTrace<double> past(g, nodes, g.wfs[w].star, tau);
+    const Grid nodes = g.wfs()[w].nodes(1);
+    const RayTrace<double> now(g, nodes, g.wfs()[w].star, 0.0);
+    const RayTrace<double> past(g, nodes, g.wfs()[w].star, tau);
     Vec<double> a(nodes.size()), b(nodes.size());
     past.apply(x, a);
     now.apply(shifted, b);

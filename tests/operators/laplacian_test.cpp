@@ -16,18 +16,29 @@
 namespace tomo {
 namespace {
 
+// One layer at 5 km with a grid of spacing dx and about n nodes per side: an on-axis NGS on a
+// pupil of n - 3 (even) subapertures of side dx, sampled once per subaperture.
 SystemGeometry one_layer(double dx, double r0, double fraction, int n) {
-  SystemGeometry g;
-  g.r0_m = r0;
-  g.outer_scale_m = 30.0;
-  g.layers = {Layer{5000.0, fraction, 0.0, 0.0}};
-  g.grids = {Grid{0.0, 0.0, dx, n, n}};
+  GeometryConfig c;
+  const int n_subap = (n - 3) / 2 * 2;
+  c.telescope.diameter_m = n_subap * dx;
+  c.r0_m = r0;
+  c.outer_scale_m = 30.0;
+  c.layers = {Layer{5000.0, fraction, 0.0, 0.0}};
+  WfsConfig w;
+  w.n_subap = n_subap;
+  w.pitch_m = dx;
+  w.noise.sigma_rad = 1e-7;
+  c.wfs = {w};
+  SystemGeometry g(c);
+  EXPECT_DOUBLE_EQ(g.grids()[0].dx, dx);
+  EXPECT_GE(g.grids()[0].nx, n - 1);
   return g;
 }
 
 // The symbol of L^T L measured on a plane wave cos(2 pi f x), away from the grid's edges.
 double measured_symbol(const SystemGeometry& g, double f) {
-  const Grid& grid = g.grids[0];
+  const Grid& grid = g.grids()[0];
   const Laplacian<double> lap(g);
   Vec<double> x(grid.size()), lx(grid.size()), llx(grid.size());
   for (int j = 0; j < grid.ny; ++j)
@@ -81,7 +92,7 @@ TEST(Laplacian, ScaleFollowsR0FractionAndSpacing) {
 TEST(Laplacian, PistonIsInTheNullSpace) {
   const SystemGeometry g = one_layer(0.5, 0.156, 1.0, 9);
   const Laplacian<double> lap(g);
-  const Vec<double> ones = Vec<double>::Ones(g.grids[0].size());
+  const Vec<double> ones = Vec<double>::Ones(g.grids()[0].size());
   Vec<double> out(ones.size());
   lap.apply(ones, out);
   EXPECT_LT(out.lpNorm<Eigen::Infinity>(), 1e-12 * lap.alpha(0));

@@ -43,8 +43,8 @@ TEST_P(NormalOperatorTest, EqualsModelPlusRegulariser) {
   a.regulariser().apply_adjoint(lx, llx);
   Vec<double> expect = mt + llx;
   for (int l = 0; l < g.n_layers(); ++l)
-    expect.segment(g.layer_offset(l), g.grids[l].size()) +=
-        a.epsilon(l) * x.segment(g.layer_offset(l), g.grids[l].size());
+    expect.segment(g.layer_offset(l), g.grids()[l].size()) +=
+        a.epsilon(l) * x.segment(g.layer_offset(l), g.grids()[l].size());
   EXPECT_LE((ax - expect).norm(), 1e-12 * expect.norm());
   // The right-hand side is the weighted adjoint of the model.
   Vec<double> b(a.cols());

@@ -19,6 +19,7 @@
 #include "fft/padded_fft.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
+#include "operators/ray_trace.hpp"
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/half.hpp"
 #include "preconditioners/identity.hpp"
@@ -443,7 +444,7 @@ reconstruction: {cone_coordinates: true}
     const int nx = fd.fft_nx(), ny = fd.fft_ny(), nxc = nx / 2 + 1;
     EXPECT_EQ(fourier_grid(g), (std::array<int, 2>{nx, ny}));
     std::vector<Index> first(std::size_t(L) + 1, 0);
-    for (int l = 0; l < L; ++l) first[l + 1] = first[l] + g.grids[l].size();
+    for (int l = 0; l < L; ++l) first[l + 1] = first[l] + g.grids()[l].size();
     ASSERT_EQ(first[L], fd.rows());
 
     Vec<double> r(fd.rows());
@@ -452,24 +453,38 @@ reconstruction: {cone_coordinates: true}
     Vec<T> z(fd.rows());
     fd.apply(r.cast<T>(), z);
 
-    // The beams: one per WFS and time offset, weight 1/(sigma os)^2, a shift per layer.
+    // The beams: one per WFS and time offset, weight 1/(sigma os)^2, a shift per layer. The
+    // shifts are read off the ray tracing itself, not from fourier.hpp's formula: bilinear
+    // interpolation is exact on a linear function, so tracing the ramps f(i, j) = i and
+    // g(i, j) = j of a layer to the beam's first aperture node gives that node's position in
+    // the layer's grid units. In cone coordinates every later node is a whole number of steps
+    // further, so the beam is that shift; a shift common to all layers of a beam (here the
+    // half pupil from the first node to the centre) cancels in conj(h_bm) h_bl.
     struct Beam {
       double weight, pitch;
       std::vector<double> sx, sy;
     };
     std::vector<Beam> beams;
     for (int k = 0; k < g.n_offsets(); ++k)
-      for (const Wfs& w : g.wfs) {
+      for (const Wfs& w : g.wfs()) {
         Beam b{1.0 / std::pow(w.noise.sigma_rad * os, 2), w.pitch_m, {}, {}};
+        const RayTrace<double> ray(g, w.nodes(g.oversampling()), w.star, g.offset_s(k));
         for (int l = 0; l < L; ++l) {
-          const Layer& layer = g.layers[l];
-          const Grid& grid = g.grids[l];
-          b.sx.push_back((layer.altitude_m * w.star.direction.x_rad +
-                          layer.wind_x_ms * g.offset_s(k) - grid.x0) /
-                         grid.dx);
-          b.sy.push_back((layer.altitude_m * w.star.direction.y_rad +
-                          layer.wind_y_ms * g.offset_s(k) - grid.y0) /
-                         grid.dx);
+          const Grid& grid = g.grids()[l];
+          Vec<double> ramp_x(grid.size()), ramp_y(grid.size());
+          for (int j = 0; j < grid.ny; ++j)
+            for (int i = 0; i < grid.nx; ++i) {
+              ramp_x[Index(j) * grid.nx + i] = i;
+              ramp_y[Index(j) * grid.nx + i] = j;
+            }
+          Vec<double> at_x = Vec<double>::Zero(ray.rows()), at_y = Vec<double>::Zero(ray.rows());
+          ray.add_layer(l, ramp_x.data(), at_x.data());
+          ray.add_layer(l, ramp_y.data(), at_y.data());
+          // Unit steps: node (1, 0) one grid step further along x, node (0, 1) along y.
+          EXPECT_NEAR(at_x[1] - at_x[0], 1.0, 1e-9);
+          EXPECT_NEAR(at_y[ray.nodes().nx] - at_y[0], 1.0, 1e-9);
+          b.sx.push_back(at_x[0]);
+          b.sy.push_back(at_y[0]);
         }
         beams.push_back(b);
       }
@@ -490,8 +505,8 @@ reconstruction: {cone_coordinates: true}
       }
       const double lap = 4 * std::pow(std::sin(0.5 * kx), 2) + 4 * std::pow(std::sin(0.5 * ky), 2);
       for (int l = 0; l < L; ++l) {
-        const double a = laplacian_scale(g.r0_m, g.layers[l].cn2_fraction, g.grids[l].dx);
-        b(l, l) += a * a * (lap * lap + g.epsilon);
+        const double a = laplacian_scale(g.r0_m(), g.layers()[l].cn2_fraction, g.grids()[l].dx);
+        b(l, l) += a * a * (lap * lap + g.epsilon());
       }
       return b;
     };
@@ -505,7 +520,7 @@ reconstruction: {cone_coordinates: true}
         const Eigen::MatrixXcd b = mirrored ? block(kx, -ky).conjugate().eval() : block(kx, ky);
         Eigen::VectorXcd rk(L);  // F P r at k
         for (int l = 0; l < L; ++l) {
-          const Grid& grid = g.grids[l];
+          const Grid& grid = g.grids()[l];
           rk[l] = 0;
           for (int j = 0; j < grid.ny; ++j)
             for (int i = 0; i < grid.nx; ++i)
@@ -515,7 +530,7 @@ reconstruction: {cone_coordinates: true}
         const Eigen::VectorXcd zk = b.ldlt().solve(rk);
         const double weight = (p == 0 || 2 * p == nx ? 1.0 : 2.0) / (double(nx) * ny);
         for (int l = 0; l < L; ++l) {
-          const Grid& grid = g.grids[l];
+          const Grid& grid = g.grids()[l];
           for (int j = 0; j < grid.ny; ++j)
             for (int i = 0; i < grid.nx; ++i)
               want[first[l] + Index(j) * grid.nx + i] +=
@@ -548,7 +563,7 @@ wfs: [{subapertures: 16, x_arcsec: 0, y_arcsec: 0, valid_threshold: 0.01, noise:
   const SystemGeometry g = parse_config(yaml);
   const NormalOperator<double> a(g, 1);
   const FourierPreconditioner<double> fd(g);
-  const Grid& grid = g.grids[0];
+  const Grid& grid = g.grids()[0];
   // A smooth bump well inside the grid, where the aperture covers everything.
   Vec<double> x = Vec<double>::Zero(a.cols());
   for (int j = 0; j < grid.ny; ++j)

@@ -27,23 +27,23 @@ void install_planes(FrozenFlowAtmosphere& atm, const std::vector<std::array<doub
 }
 
 TEST(Atmosphere, PlaneLayersGiveTheirGradientTimesTheCone) {
-  const SystemGeometry g = load_config("small");
-  FrozenFlowAtmosphere atm(g, 1);
+  const Configuration config = load_configuration("small");
+  const SystemGeometry& g = config.geometry;
+  FrozenFlowAtmosphere atm(config, 1);
   ASSERT_EQ(atm.n_layers(), 2);
   const std::vector<std::array<double, 2>> grad = {{{1.3e-6, -0.4e-6}}, {{-0.7e-6, 2.1e-6}}};
   install_planes(atm, grad);
   const ShTelemetry tel(g, atm, kDefaultSimOversampling, 5, /*noise=*/false);
   ASSERT_EQ(tel.n_slopes(), g.n_slopes());
   Eigen::VectorXd s(tel.n_slopes());
-  std::printf("seam-free time of the small case: %.3f s\n", atm.seam_free_time_s());
   for (double t : {0.0, tel.frame_time(3), -tel.frame_time(2)}) {
     ASSERT_LE(std::abs(t), atm.seam_free_time_s());
     tel.frame(t, s);
     for (int w = 0; w < g.n_wfs(); ++w) {
-      const Wfs& wfs = g.wfs[w];
+      const Wfs& wfs = g.wfs()[w];
       double ex = 0.0, ey = 0.0;
       for (int l = 0; l < atm.n_layers(); ++l) {
-        const double cone = wfs.star.cone(g.atmosphere[l].altitude_m);
+        const double cone = wfs.star.cone(config.atmosphere.layers[l].altitude_m);
         ex += cone * grad[l][0];
         ey += cone * grad[l][1];
       }
@@ -56,19 +56,21 @@ TEST(Atmosphere, PlaneLayersGiveTheirGradientTimesTheCone) {
     }
   }
   // The LGS (20 km) sees the 6 km layer's tilt shrunk by the cone 1 - 6/20.
-  EXPECT_TRUE(g.wfs[2].star.is_lgs());
+  EXPECT_TRUE(g.wfs()[2].star.is_lgs());
   tel.frame(0.0, s);
   const Index lgs = g.wfs_slope_offset(2);
   EXPECT_NEAR(s[lgs], grad[0][0] + 0.7 * grad[1][0], 1e-18);
 }
 
 TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
-  const SystemGeometry g = load_config("small");
-  const FrozenFlowAtmosphere atm(g, 3);
+  const Configuration config = load_configuration("small");
+  const SystemGeometry& g = config.geometry;
+  const FrozenFlowAtmosphere atm(config, 3);
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-3.0, 3.0);
   for (int l = 0; l < atm.n_layers(); ++l) {
-    const double vx = g.atmosphere[l].wind_x_ms, vy = g.atmosphere[l].wind_y_ms;
+    const double vx = config.atmosphere.layers[l].wind_x_ms,
+                 vy = config.atmosphere.layers[l].wind_y_ms;
     EXPECT_GT(std::hypot(vx, vy), 1.0);
     for (int k = 0; k < 50; ++k) {
       const double x = u(rng), y = u(rng), t = 0.01 * k;
@@ -79,11 +81,11 @@ TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
     }
   }
   // The path sums the layers at the cone-scaled, shifted positions.
-  for (const Wfs& w : g.wfs) {
+  for (const Wfs& w : g.wfs()) {
     const double ax = 0.37, ay = -1.21, t = 0.02;
     double sum = 0.0;
     for (int l = 0; l < atm.n_layers(); ++l) {
-      const double h = g.atmosphere[l].altitude_m, c = w.star.cone(h);
+      const double h = config.atmosphere.layers[l].altitude_m, c = w.star.cone(h);
       sum +=
           atm.opd(l, ax * c + h * w.star.direction.x_rad, ay * c + h * w.star.direction.y_rad, t);
     }
@@ -94,15 +96,16 @@ TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
 }
 
 TEST(Telemetry, SlopesAreTheTrapezoidalEdgeFormulaOfThePath) {
-  const SystemGeometry g = load_config("small");
-  const FrozenFlowAtmosphere atm(g, 8);
+  const Configuration config = load_configuration("small");
+  const SystemGeometry& g = config.geometry;
+  const FrozenFlowAtmosphere atm(config, 8);
   const double t = 0.013;
   for (int os : {1, 3}) {
     const ShTelemetry tel(g, atm, os, 1, false);
     Eigen::VectorXd s(tel.n_slopes());
     tel.frame(t, s);
     for (int w = 0; w < g.n_wfs(); ++w) {
-      const Wfs& wfs = g.wfs[w];
+      const Wfs& wfs = g.wfs()[w];
       const Grid nodes = wfs.nodes(os);
       const auto phi = [&](int i, int j) { return atm.path(wfs.star, nodes.x(i), nodes.y(j), t); };
       const int nv = wfs.n_valid();
@@ -134,11 +137,12 @@ TEST(Telemetry, SlopesAreTheTrapezoidalEdgeFormulaOfThePath) {
 }
 
 TEST(Telemetry, ScienceSequenceAndFrameTime) {
-  const SystemGeometry g = load_config("small");
-  const FrozenFlowAtmosphere atm(g, 4);
+  const Configuration config = load_configuration("small");
+  const SystemGeometry& g = config.geometry;
+  const FrozenFlowAtmosphere atm(config, 4);
   const ShTelemetry tel(g, atm, 2, 6);
-  EXPECT_DOUBLE_EQ(tel.frame_time(3), 3.0 / g.frame_rate_hz);
-  const Grid nodes = g.wfs[0].nodes(2);
+  EXPECT_DOUBLE_EQ(tel.frame_time(3), 3.0 / g.frame_rate_hz());
+  const Grid nodes = g.wfs()[0].nodes(2);
   Eigen::VectorXd p(nodes.size());
   const Direction d{2e-5, -1e-5};
   tel.science_phase(d, 0.02, nodes, p);
@@ -161,9 +165,11 @@ TEST(Telemetry, ScienceSequenceAndFrameTime) {
 
 TEST(Telemetry, DeterministicFromSeedsWhateverTheThreadCount) {
   // 32 x 32 subapertures: enough samples per frame for the parallel loop.
-  const SystemGeometry g = load_config("small", {"wfs_defaults.subapertures=32"});
-  ASSERT_GE(g.wfs[0].nodes(4).size() * g.n_wfs() * Index(g.atmosphere.size()), Index(1) << 16);
-  const FrozenFlowAtmosphere a1(g, 21), a2(g, 21), b(g, 22);
+  const Configuration config = load_configuration("small", {"wfs_defaults.subapertures=32"});
+  const SystemGeometry& g = config.geometry;
+  ASSERT_GE(g.wfs()[0].nodes(4).size() * g.n_wfs() * Index(config.atmosphere.layers.size()),
+            Index(1) << 16);
+  const FrozenFlowAtmosphere a1(config, 21), a2(config, 21), b(config, 22);
   for (int l = 0; l < a1.n_layers(); ++l) EXPECT_EQ(a1.screen(l).opd, a2.screen(l).opd);
   EXPECT_NE(a1.screen(0).opd, b.screen(0).opd);
   const double t = 0.05;
@@ -179,12 +185,13 @@ TEST(Telemetry, DeterministicFromSeedsWhateverTheThreadCount) {
   ShTelemetry(g, b, 4, 100).frame(t, s4);  // another atmosphere
   EXPECT_NE(s1, s4);
   // With the same atmosphere, the two noise seeds differ by noise only.
-  EXPECT_LT((s1 - s3).cwiseAbs().maxCoeff(), 10.0 * g.wfs[0].noise.sigma_rad);
+  EXPECT_LT((s1 - s3).cwiseAbs().maxCoeff(), 10.0 * g.wfs()[0].noise.sigma_rad);
 }
 
 TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
-  const SystemGeometry g = load_config("small", {"wfs.2.noise.sigma_rad=3e-7"});
-  const FrozenFlowAtmosphere atm(g, 2);
+  const Configuration config = load_configuration("small", {"wfs.2.noise.sigma_rad=3e-7"});
+  const SystemGeometry& g = config.geometry;
+  const FrozenFlowAtmosphere atm(config, 2);
   const ShTelemetry noisy(g, atm, 2, 77, true), clean(g, atm, 2, 77, false);
   const int n_frames = 600;
   std::vector<double> sum(g.n_wfs(), 0.0), sum2(g.n_wfs(), 0.0), count(g.n_wfs(), 0.0);
@@ -196,7 +203,7 @@ TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
     clean.frame(t, c);
     const Eigen::VectorXd e = a - c;
     for (int w = 0; w < g.n_wfs(); ++w) {
-      const auto seg = e.segment(g.wfs_slope_offset(w), g.wfs[w].n_slopes());
+      const auto seg = e.segment(g.wfs_slope_offset(w), g.wfs()[w].n_slopes());
       sum[w] += seg.sum();
       sum2[w] += seg.squaredNorm();
       count[w] += double(seg.size());
@@ -208,7 +215,7 @@ TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
     prev = e;
   }
   for (int w = 0; w < g.n_wfs(); ++w) {
-    const double sigma = g.wfs[w].noise.sigma_rad;
+    const double sigma = g.wfs()[w].noise.sigma_rad;
     const double rms = std::sqrt(sum2[w] / count[w]);
     const double mean = sum[w] / count[w];
     std::printf("wfs %d: noise rms / sigma = %.4f over %.0f slopes (1-sigma %.4f), "
@@ -217,7 +224,7 @@ TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
     EXPECT_NEAR(rms / sigma, 1.0, 0.03);
     EXPECT_LT(std::abs(mean), 4.0 * sigma / std::sqrt(count[w]));
   }
-  EXPECT_NEAR(g.wfs[2].noise.sigma_rad, 3e-7, 1e-20);
+  EXPECT_NEAR(g.wfs()[2].noise.sigma_rad, 3e-7, 1e-20);
   // Successive frames carry independent noise.
   std::printf("frame-to-frame noise correlation %.4f\n", lag / lag_norm);
   EXPECT_LT(std::abs(lag / lag_norm), 0.03);
@@ -225,14 +232,16 @@ TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
 
 TEST(Atmosphere, ScreenLayoutFollowsTheDocumentedRule) {
   // The paper's wide ELT case: spacing pitch / 4, at least twice the footprint, small memory.
-  const SystemGeometry g = load_config("elt_8lgs_wide");
-  const std::vector<ScreenLayout> plan = plan_screens(g);
-  ASSERT_EQ(plan.size(), g.atmosphere.size());
+  const Configuration config = load_configuration("elt_8lgs_wide");
+  const SystemGeometry& g = config.geometry;
+  const std::vector<ScreenLayout> plan = plan_screens(config.atmosphere, g);
+  ASSERT_EQ(plan.size(), config.atmosphere.layers.size());
   std::size_t bytes = 0;
   for (std::size_t l = 0; l < plan.size(); ++l) {
     const ScreenLayout& s = plan[l];
     std::printf("elt_8lgs_wide layer %zu (h = %5.0f m): %4d^2 nodes, dx %.3f m, footprint %.1f m\n",
-                l, g.atmosphere[l].altitude_m, s.n, s.dx, std::max(s.extent_x, s.extent_y));
+                l, config.atmosphere.layers[l].altitude_m, s.n, s.dx,
+                std::max(s.extent_x, s.extent_y));
     EXPECT_DOUBLE_EQ(s.dx, 0.125);
     EXPECT_GE(s.n * s.dx, 2.0 * std::max(s.extent_x, s.extent_y));
     EXPECT_LT(s.n * s.dx, 2.2 * std::max(s.extent_x, s.extent_y) + 8 * s.dx);
@@ -243,12 +252,12 @@ TEST(Atmosphere, ScreenLayoutFollowsTheDocumentedRule) {
   // Long seam-free sequences need larger screens; past 2048^2 the spacing doubles.
   ScreenOptions long_run;
   long_run.duration_s = 10.0;
-  for (const ScreenLayout& s : plan_screens(g, long_run)) {
+  for (const ScreenLayout& s : plan_screens(config.atmosphere, g, long_run)) {
     EXPECT_DOUBLE_EQ(s.dx, 0.25);
     EXPECT_LE(s.n, long_run.max_size);
   }
   // The small case with a 1 s requirement is seam-free for 1 s.
-  const SystemGeometry small = load_config("small");
+  const Configuration small = load_configuration("small");
   ScreenOptions one_second;
   one_second.duration_s = 1.0;
   EXPECT_GE(FrozenFlowAtmosphere(small, 1, one_second).seam_free_time_s(), 1.0 - 0.25 / 5.0);

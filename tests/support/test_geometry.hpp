@@ -38,4 +38,11 @@ inline SystemGeometry small_geometry(const std::vector<std::string>& overrides =
   return parse_config(kSmallYaml, overrides);
 }
 
+// The model's turbulence of `g` as a simulated atmosphere: its layers, r0 and L0 (the
+// configurations of the tests give no separate reconstruction layers, so this is their
+// `atmosphere` section; with edited winds, the truth moves with the model).
+inline AtmosphereConfig atmosphere_of(const SystemGeometry& g) {
+  return {.r0_m = g.r0_m(), .outer_scale_m = g.outer_scale_m(), .layers = g.layers()};
+}
+
 }  // namespace tomo::test

@@ -115,7 +115,7 @@ TEST(Analytic, TracesMatchEquation2C1WrittenOutDensely) {
   const LayerBlocks cov = layer_covariance(g);
   const LayerBlocks inv = inverse(cov);
   const Mat<double> sigma = cov.to_dense();
-  const Mat<double> b = science_operator(g, g.science[0]);
+  const Mat<double> b = science_operator(g, g.science()[0]);
   const double n_nodes = double(b.rows());
   EXPECT_NEAR((b * sigma * b.transpose()).trace() / n_nodes, r.uncorrected_m2[0],
               1e-10 * r.uncorrected_m2[0]);
@@ -182,7 +182,7 @@ TEST(Analytic, FormulaAgreesWithMonteCarlo) {
   const LayerBlocks cov = layer_covariance(g);
   std::vector<Mat<double>> chol;
   for (const Mat<double>& c : cov.blocks) chol.push_back(Eigen::LLT<Mat<double>>(c).matrixL());
-  const Mat<double> b = science_operator(g, g.science[0]);
+  const Mat<double> b = science_operator(g, g.science()[0]);
   const double n_nodes = double(b.rows());
   const NormalOperator<double> a(g, 1);
   // Jacobi: on a case this small the Fourier model does not hold and needs twice the

@@ -116,10 +116,9 @@ TEST(ModelWind, IsAlongAndAcrossEachLayersWind) {
 
 // The test geometry with a few science directions inside the guide-star field.
 SystemGeometry field_geometry() {
-  SystemGeometry g = test::small_geometry();
-  g.science = {{}, {10 * kArcsec, 0}, {0, -15 * kArcsec}};
-  complete_geometry(g);
-  return g;
+  GeometryConfig c = test::small_geometry().config();
+  c.science = {{}, {10 * kArcsec, 0}, {0, -15 * kArcsec}};
+  return SystemGeometry(c);
 }
 
 Options quick() {
@@ -141,9 +140,9 @@ TEST(Simulate, ALongerLoopDelayLowersTheStrehl) {
   const SystemGeometry g = field_geometry();
   Options o = quick();
   o.lag_frames = 0;
-  const Result now = simulate(g, o);
+  const Result now = simulate(g, test::atmosphere_of(g), o);
   o.lag_frames = 4;
-  const Result late = simulate(g, o);
+  const Result late = simulate(g, test::atmosphere_of(g), o);
   ASSERT_EQ(now.directions.size(), 3u);
   for (const DirectionResult& d : now.directions) {
     EXPECT_GT(d.strehl_single, 0.0);
@@ -164,12 +163,12 @@ TEST(Simulate, AWrongWindModelLowersTheMultiStrehlOnly) {
   o.frames = 100;
   o.iterations = 20;
   o.lag_frames = 0;
-  const Result right = simulate(g, o);
+  const Result right = simulate(g, test::atmosphere_of(g), o);
   for (auto [along, across] :
        {std::pair{-15.0, 0.0}, std::pair{15.0, 0.0}, std::pair{0.0, -15.0}, std::pair{0.0, 15.0}}) {
     o.wind_error_parallel_ms = along;
     o.wind_error_perpendicular_ms = across;
-    const Result wrong = simulate(g, o);
+    const Result wrong = simulate(g, test::atmosphere_of(g), o);
     EXPECT_LT(mean_strehl(wrong, true), mean_strehl(right, true) - 0.005)
         << along << ", " << across << " m/s: " << mean_strehl(wrong, true) << " against "
         << mean_strehl(right, true);
@@ -213,20 +212,22 @@ TEST(Simulate, TheMultiTimeStepGainsWithTheTrueWindsAndLosesWithReversedOnes) {
   Options o = quick();
   o.frames = 60;
   o.burn_in = 60;
-  const Result right = simulate(g, o);
+  const Result right = simulate(g, test::atmosphere_of(g), o);
   EXPECT_GT(mean_strehl(right, true), 1.1 * mean_strehl(right, false));  // 0.65 against 0.54
   o.wind_error_parallel_ms = -30;  // -v: every layer's model wind reversed
-  const Result reversed = simulate(g, o);
+  const Result reversed = simulate(g, test::atmosphere_of(g), o);
   EXPECT_LT(mean_strehl(reversed, true), 0.5 * mean_strehl(reversed, false));  // 0.03
 }
 
 TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
-  SystemGeometry g = field_geometry();
+  const SystemGeometry g = field_geometry();
   Options o = quick();
   o.frames = 0;
-  EXPECT_THROW(simulate(g, o), std::invalid_argument);
-  g.offsets_frames = {0};
-  EXPECT_THROW(simulate(g, quick()), std::invalid_argument);
+  EXPECT_THROW(simulate(g, test::atmosphere_of(g), o), std::invalid_argument);
+  GeometryConfig single = g.config();
+  single.offsets_frames = {0};
+  const SystemGeometry s(single);
+  EXPECT_THROW(simulate(s, test::atmosphere_of(s), quick()), std::invalid_argument);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include "core/config.hpp"
 #include "sim/phase_screen.hpp"
+#include "tests/support/test_geometry.hpp"
 #include "tools/alloc_counter/alloc_counter.hpp"
 
 namespace tomo::wind {
@@ -121,7 +122,7 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
   o.burn_in = 50;
   o.delays_s = {0.01, 0.02, 0.04, 0.08, 0.16};
   o.threads = 2;
-  const Result r = estimate_winds(g, o);
+  const Result r = estimate_winds(g, tomo::test::atmosphere_of(g), o);
   EXPECT_EQ(r.frames_not_ok, 0);
   EXPECT_EQ(r.delays_frames, (std::vector<int>{4, 8, 16, 32, 64}));
   const std::vector<LayerWind>& w = r.layers;
@@ -134,9 +135,9 @@ TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
     EXPECT_LT(std::hypot(e.parallel_ms, e.perpendicular_ms), 0.8) << l.altitude_m << " m";
   }
   o.delays_s = {0.001};  // less than a frame
-  EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+  EXPECT_THROW(estimate_winds(g, tomo::test::atmosphere_of(g), o), std::invalid_argument);
   o.delays_s = {0.01, 0.011};  // both 4 frames at 400 Hz
-  EXPECT_THROW(estimate_winds(g, o), std::invalid_argument);
+  EXPECT_THROW(estimate_winds(g, tomo::test::atmosphere_of(g), o), std::invalid_argument);
 }
 
 TEST(LayerWindEstimator, CentresEachWindowOnTheAsterismAtItsAltitude) {
@@ -148,7 +149,7 @@ TEST(LayerWindEstimator, CentresEachWindowOnTheAsterismAtItsAltitude) {
   const LayerWindEstimator est(g, {2});
   ASSERT_EQ(est.n_layers(), 2);
   for (int l = 0; l < 2; ++l) {
-    const double h = g.layers[std::size_t(l)].altitude_m;
+    const double h = g.layers()[std::size_t(l)].altitude_m;
     const double width = 8.0 * (1 - h / 90000), dx = est.dx_m(l);
     EXPECT_DOUBLE_EQ(dx, 0.5);
     EXPECT_EQ(est.window_nodes(l), int(std::lround(width / dx)) + 1) << h;

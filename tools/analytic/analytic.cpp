@@ -59,13 +59,13 @@ Mat<double> LayerBlocks::to_dense() const {
 LayerBlocks layer_covariance(const SystemGeometry& g) {
   LayerBlocks s;
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
+    const Grid& grid = g.grids()[l];
     // The covariance depends on the node separation (di, dj) only: tabulate it once.
     Mat<double> table(grid.nx, grid.ny);
     for (int dj = 0; dj < grid.ny; ++dj)
       for (int di = 0; di < grid.nx; ++di)
-        table(di, dj) = von_karman_covariance(std::hypot(di * grid.dx, dj * grid.dx), g.r0_m,
-                                              g.outer_scale_m, g.layers[l].cn2_fraction);
+        table(di, dj) = von_karman_covariance(std::hypot(di * grid.dx, dj * grid.dx), g.r0_m(),
+                                              g.outer_scale_m(), g.layers()[l].cn2_fraction);
     const Index n = grid.size();
     Mat<double> c(n, n);
     for (Index q = 0; q < n; ++q) {
@@ -100,9 +100,9 @@ LayerBlocks inverse(const LayerBlocks& s) {
 
 ApertureNodes aperture_nodes(const SystemGeometry& g) {
   ApertureNodes a;
-  a.grid = g.wfs.at(0).nodes(g.oversampling);
-  const double r_out = 0.5 * g.telescope.diameter_m + 1e-9;
-  const double r_in = 0.5 * g.telescope.obstruction_m - 1e-9;
+  a.grid = g.wfs().at(0).nodes(g.oversampling());
+  const double r_out = 0.5 * g.telescope().diameter_m + 1e-9;
+  const double r_in = 0.5 * g.telescope().obstruction_m - 1e-9;
   for (int j = 0; j < a.grid.ny; ++j) {
     for (int i = 0; i < a.grid.nx; ++i) {
       const double r = std::hypot(a.grid.x(i), a.grid.y(j));
@@ -205,7 +205,7 @@ TomographicError evaluate(const SystemGeometry& gm, Prior prior, const LayerBloc
         lap.apply_layer(l, yl, t.data() + off);  // L y
         lap.apply_layer(l, t.data() + off, wl);  // L^T L y (L symmetric)
         const double eps = normal.epsilon(l);
-        for (Index i = 0; i < gm.grids[l].size(); ++i) wl[i] += eps * yl[i];
+        for (Index i = 0; i < gm.grids()[l].size(); ++i) wl[i] += eps * yl[i];
       }
     }
     Mat<double> sw;
@@ -233,9 +233,9 @@ Mat<double> science_operator(const SystemGeometry& g, const Direction& d) {
 }
 
 SystemGeometry single_step_geometry(const SystemGeometry& g) {
-  SystemGeometry s = g;
-  s.offsets_frames = {0};
-  return s;
+  GeometryConfig c = g.config();
+  c.offsets_frames = {0};
+  return SystemGeometry(std::move(c), g);  // on g's grids: the same unknowns
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -268,7 +268,7 @@ Vec<double> noise_variances(const SystemGeometry& g) {
   Vec<double> v(g.n_slopes() * g.n_offsets());
   Index k = 0;
   for (int o = 0; o < g.n_offsets(); ++o)
-    for (const Wfs& w : g.wfs)
+    for (const Wfs& w : g.wfs())
       for (Index s = 0; s < w.n_slopes(); ++s) v[k++] = w.noise.sigma_rad * w.noise.sigma_rad;
   return v;
 }
@@ -289,13 +289,13 @@ Mat<double> dense_reconstructor(const SystemGeometry& g, Prior prior, const Laye
 std::size_t analytic_memory_bytes(const SystemGeometry& g, const AnalyticOptions& o) {
   const std::size_t n = g.n_unknowns();
   std::size_t s2 = 0, max2 = 0;
-  for (const Grid& grid : g.grids) {
+  for (const Grid& grid : g.grids()) {
     const std::size_t nl = grid.size();
     s2 += nl * nl;
     max2 = std::max(max2, nl * nl);
   }
   const ApertureNodes nodes = aperture_nodes(g);
-  const std::size_t columns = std::size_t(nodes.size()) * g.science.size();
+  const std::size_t columns = std::size_t(nodes.size()) * g.science().size();
   std::size_t words = n * n + s2 + n * std::size_t(nodes.grid.size()) + 4 * n * columns;
   if (o.exact) words += s2 + max2;
   return words * sizeof(double);
@@ -310,10 +310,10 @@ void check_analytic_memory(const SystemGeometry& g, const AnalyticOptions& o) {
   const ApertureNodes nodes = aperture_nodes(g);
   std::ostringstream s;
   s.precision(3);
-  s << "analytic: configuration '" << g.name << "' is too large for dense matrices: "
+  s << "analytic: configuration '" << g.name() << "' is too large for dense matrices: "
     << "n_unknowns = " << n << " (A alone is n^2 doubles = " << gib(n * n * sizeof(double))
     << " GiB), " << g.n_slopes() * g.n_offsets() << " stacked slopes, " << nodes.size()
-    << " aperture nodes x " << g.science.size() << " directions; the dense matrices need "
+    << " aperture nodes x " << g.science().size() << " directions; the dense matrices need "
     << gib(needed) << " GiB (" << needed << " bytes), more than the " << gib(limit)
     << " GiB allowed ("
     << (o.memory_limit_bytes > 0 ? "the given limit" : "half the physical memory") << ")";
@@ -329,21 +329,21 @@ AnalyticResult analytic_error(const SystemGeometry& g, const AnalyticOptions& o)
   r.n_unknowns = g.n_unknowns();
   r.n_slopes_single = g.n_slopes();
   r.n_slopes_multi = g.n_slopes() * g.n_offsets();
-  r.directions = g.science;
+  r.directions = g.science();
 
   const ApertureNodes nodes = aperture_nodes(g);
   r.n_nodes = nodes.size();
   const Mat<double> t = ptt_removal(nodes);
-  Mat<double> bt(g.n_unknowns(), r.n_nodes * Index(g.science.size()));
-  for (std::size_t k = 0; k < g.science.size(); ++k)
+  Mat<double> bt(g.n_unknowns(), r.n_nodes * Index(g.science().size()));
+  for (std::size_t k = 0; k < g.science().size(); ++k)
     bt.middleCols(Index(k) * r.n_nodes, r.n_nodes) =
-        science_operator_transposed(g, nodes, t, g.science[k]);
+        science_operator_transposed(g, nodes, t, g.science()[k]);
 
   const LayerBlocks cov = layer_covariance(g);
   {
     Mat<double> sb;
     cov.multiply(bt, sb);
-    for (std::size_t k = 0; k < g.science.size(); ++k) {
+    for (std::size_t k = 0; k < g.science().size(); ++k) {
       const Index c0 = Index(k) * r.n_nodes;
       r.uncorrected_m2.push_back(
           bt.middleCols(c0, r.n_nodes).cwiseProduct(sb.middleCols(c0, r.n_nodes)).sum() /

@@ -76,7 +76,7 @@ LayerBlocks layer_covariance(const SystemGeometry& g);
 LayerBlocks inverse(const LayerBlocks& s);
 
 // ---------------------------------------------------------------------------------------------
-// Science projection. The aperture nodes are g.wfs[0].nodes(g.oversampling) (the Fried nodes,
+// Science projection. The aperture nodes are g.wfs()[0].nodes(g.oversampling()) (the Fried nodes,
 // spaced d / os); only the nodes inside the pupil annulus (r0_in <= |a| <= D/2, with 1e-9 m of
 // slack) are kept, each with unit weight: N of them.
 struct ApertureNodes {

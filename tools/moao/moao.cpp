@@ -96,14 +96,15 @@ void check(bool ok, const std::string& what) {
 }
 
 template <class T>
-Result run(const SystemGeometry& g, const Options& o) {
+Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Options& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  SystemGeometry single = g;
-  single.offsets_frames = {0};
-  complete_geometry(single);
-  SystemGeometry multi = g;
-  multi.layers = wind_with_error(g.layers, o.wind_error_parallel_ms, o.wind_error_perpendicular_ms);
-  complete_geometry(multi);
+  GeometryConfig single_config = g.config();
+  single_config.offsets_frames = {0};
+  const SystemGeometry single(std::move(single_config));
+  GeometryConfig multi_config = g.config();
+  multi_config.layers =
+      wind_with_error(g.layers(), o.wind_error_parallel_ms, o.wind_error_perpendicular_ms);
+  const SystemGeometry multi(std::move(multi_config));
 
   ReconstructorOptions ro;
   ro.iterations = o.iterations;
@@ -112,12 +113,12 @@ Result run(const SystemGeometry& g, const Options& o) {
 
   const int n_frames = o.burn_in + o.frames;
   sim::ScreenOptions so;
-  so.duration_s = (n_frames + o.lag_frames) / g.frame_rate_hz;
-  const sim::FrozenFlowAtmosphere atm(g, o.seed, so);
+  so.duration_s = (n_frames + o.lag_frames) / g.frame_rate_hz();
+  const sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
   const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
-  const FinePupil pupil(g.telescope, rec_single.science_nodes(), o.fine_sampling);
+  const FinePupil pupil(g.telescope(), rec_single.science_nodes(), o.fine_sampling);
 
-  const int n_dir = int(g.science.size());
+  const int n_dir = int(g.science().size());
   struct Sums {
     double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0;
   };
@@ -138,7 +139,7 @@ Result run(const SystemGeometry& g, const Options& o) {
       Eigen::VectorXd truth(pupil.grid().size()), r;
 #pragma omp for schedule(static)
       for (int d = 0; d < n_dir; ++d) {
-        wfs.science_phase(g.science[std::size_t(d)], t, pupil.grid(), truth);
+        wfs.science_phase(g.science()[std::size_t(d)], t, pupil.grid(), truth);
         Sums& s = sums[std::size_t(d)];
         pupil.residual(truth, rec_single.science(d), r);
         s.s_single += strehl(r, o.wavelength_m);
@@ -149,10 +150,10 @@ Result run(const SystemGeometry& g, const Options& o) {
       }
     }
   }
-  result.multi_offsets_frames = g.offsets_frames;
+  result.multi_offsets_frames = g.offsets_frames();
   for (int d = 0; d < n_dir; ++d) {
     const Sums& s = sums[std::size_t(d)];
-    result.directions.push_back({g.science[std::size_t(d)], s.s_single / o.frames,
+    result.directions.push_back({g.science()[std::size_t(d)], s.s_single / o.frames,
                                  s.s_multi / o.frames, std::sqrt(s.v_single / o.frames),
                                  std::sqrt(s.v_multi / o.frames)});
   }
@@ -162,10 +163,10 @@ Result run(const SystemGeometry& g, const Options& o) {
 
 }  // namespace
 
-Result simulate(const SystemGeometry& g, const Options& o) {
+Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Options& o) {
   check(g.n_offsets() >= 2, "time offsets " + std::to_string(g.n_offsets() - 1) +
                                 " past: the multi time-step reconstructor needs at least one");
-  check(!g.science.empty(), "no science direction: expected at least one to evaluate");
+  check(!g.science().empty(), "no science direction: expected at least one to evaluate");
   auto at_least = [](const char* name, long v, long min) {
     check(v >= min,
           std::string(name) + " = " + std::to_string(v) + ": expected >= " + std::to_string(min));
@@ -185,7 +186,7 @@ Result simulate(const SystemGeometry& g, const Options& o) {
   check(std::isfinite(o.wind_error_parallel_ms) && std::isfinite(o.wind_error_perpendicular_ms),
         "wind errors " + std::to_string(o.wind_error_parallel_ms) + ", " +
             std::to_string(o.wind_error_perpendicular_ms) + " m/s: expected finite values");
-  return o.single_precision ? run<float>(g, o) : run<double>(g, o);
+  return o.single_precision ? run<float>(g, atmosphere, o) : run<double>(g, atmosphere, o);
 }
 
 }  // namespace tomo::moao

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/config.hpp"
 #include "core/geometry.hpp"
 
 namespace tomo::moao {
@@ -86,7 +87,7 @@ struct DirectionResult {
 };
 
 struct Result {
-  std::vector<DirectionResult> directions;  // in the order of g.science
+  std::vector<DirectionResult> directions;  // in the order of g.science()
   std::vector<int> multi_offsets_frames;
   int frames_not_ok_single = 0, frames_not_ok_multi = 0;  // FrameStatus not ok() (none expected)
   double seconds = 0.0;
@@ -96,7 +97,8 @@ struct Result {
 // time offsets the multi time-step reconstructor's; the single one uses offset 0 only).
 // Throws std::invalid_argument, naming it, when g has no past offset or no science direction,
 // or an option is out of range.
-Result simulate(const SystemGeometry& g, const Options& options);
+Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere,
+                const Options& options);
 
 // The model winds of the multi time-step reconstructor: each layer's wind plus `parallel` m/s
 // along it and `perpendicular` m/s across it (a layer without wind takes +x as its direction).

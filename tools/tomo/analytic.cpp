@@ -61,16 +61,16 @@ int run_analytic(const AnalyticCliOptions& o) {
   nlohmann::json dirs = nlohmann::json::array();
   for (const Direction& d : r.directions) dirs.push_back({d.x_rad / kArcsec, d.y_rad / kArcsec});
   nlohmann::json j;
-  j["name"] = g.name;
+  j["name"] = g.name();
   j["n_unknowns"] = r.n_unknowns;
   j["n_slopes_single"] = r.n_slopes_single;
   j["n_slopes_multi"] = r.n_slopes_multi;
   j["n_aperture_nodes"] = r.n_nodes;
-  j["time_offsets_frames"] = g.offsets_frames;
+  j["time_offsets_frames"] = g.offsets_frames();
   std::vector<double> offsets_s;
   for (int k = 0; k < g.n_offsets(); ++k) offsets_s.push_back(g.offset_s(k));
   j["time_offsets_s"] = offsets_s;
-  for (const Wfs& w : g.wfs) j["noise_sigma_rad"].push_back(w.noise.sigma_rad);
+  for (const Wfs& w : g.wfs()) j["noise_sigma_rad"].push_back(w.noise.sigma_rad);
   j["directions_arcsec"] = dirs;
   for (double u : r.uncorrected_m2) j["sigma_uncorrected_nm"].push_back(nm(u));
   j["regulariser"] = opts.laplacian ? "laplacian" : "exact";
@@ -90,7 +90,7 @@ int run_analytic(const AnalyticCliOptions& o) {
     return 0;
   }
   std::printf("%s: analytic tomographic error (Eq. 2C-1, piston/tip/tilt removed)\n",
-              g.name.c_str());
+              g.name().c_str());
   std::printf("unknowns %td, slopes %td (single) / %td (multi), %td aperture nodes, offsets [s]:",
               r.n_unknowns, r.n_slopes_single, r.n_slopes_multi, r.n_nodes);
   for (double s : offsets_s) std::printf(" %g", s);

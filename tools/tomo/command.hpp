@@ -24,6 +24,8 @@ struct CommonOptions {
     app.add_flag("--json", json, "print a machine-readable summary on standard output");
   }
   [[nodiscard]] SystemGeometry load() const { return load_config(config, overrides); }
+  // The geometry and the simulated atmosphere.
+  [[nodiscard]] Configuration load_all() const { return load_configuration(config, overrides); }
 };
 
 // Each subcommand lives in its own file and registers itself at start-up:

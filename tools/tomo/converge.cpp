@@ -57,13 +57,14 @@ struct ErrorSum {
 };
 
 int run_converge(const ConvergeOptions& o) {
-  const SystemGeometry g = o.common.load();
-  const int depth = g.offsets_frames.back();
+  const Configuration config = o.common.load_all();
+  const SystemGeometry& g = config.geometry;
+  const int depth = g.offsets_frames().back();
   const int first = depth + o.burn_in;
   const int total = first + o.frames;
-  const Telemetry tel(g, total, o.seed, o.sim_oversampling);
+  const Telemetry tel(config, total, o.seed, o.sim_oversampling);
   const PupilMetric metric(g, tel.nodes);
-  const int n_sci = int(g.science.size());
+  const int n_sci = int(g.science().size());
 
   // Converged solutions (double, FDPCG to the tolerance, warm-started from the previous
   // frame's converged solution) for the evaluated frames only: the burn-in frames serve the
@@ -72,7 +73,7 @@ int run_converge(const ConvergeOptions& o) {
   const NormalOperator<double> a(g, o.threads);
   const Preconditioner<double> fd(g, a, {.threads = o.threads});
   std::vector<RayTrace<double>> rays;
-  for (const Direction& d : g.science) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
+  for (const Direction& d : g.science()) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
   std::vector<std::vector<Eigen::VectorXd>> conv(total);  // science phase of x_conv
   std::vector<Eigen::VectorXd> rhs(total);
   PcgWorkspace<double> ws(a.cols());
@@ -95,9 +96,9 @@ int run_converge(const ConvergeOptions& o) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   nlohmann::json j;
-  j["config"] = g.name;
+  j["config"] = g.name();
   j["n_unknowns"] = g.n_unknowns();
-  j["time_offsets_frames"] = g.offsets_frames;
+  j["time_offsets_frames"] = g.offsets_frames();
   j["frames_evaluated"] = o.frames;
   j["converged"] = {{"rel_tolerance", o.tolerance},
                     {"mean_iterations_warm", double(conv_iterations) / o.frames},
@@ -121,8 +122,8 @@ int run_converge(const ConvergeOptions& o) {
   std::FILE* warm_csv = nullptr;
   if (!o.out_dir.empty()) {
     std::filesystem::create_directories(o.out_dir);
-    cold_csv = std::fopen((o.out_dir + "/" + g.name + "_cold.csv").c_str(), "w");
-    warm_csv = std::fopen((o.out_dir + "/" + g.name + "_warm.csv").c_str(), "w");
+    cold_csv = std::fopen((o.out_dir + "/" + g.name() + "_cold.csv").c_str(), "w");
+    warm_csv = std::fopen((o.out_dir + "/" + g.name() + "_warm.csv").c_str(), "w");
     if (cold_csv)
       std::fprintf(cold_csv,
                    "preconditioner,iteration,error_nm,error_vs_converged_nm,rel_residual\n");
@@ -214,8 +215,8 @@ int run_converge(const ConvergeOptions& o) {
     print_json(j);
     return 0;
   }
-  std::printf("%s: %td unknowns, offsets", g.name.c_str(), g.n_unknowns());
-  for (int f : g.offsets_frames) std::printf(" %d", f);
+  std::printf("%s: %td unknowns, offsets", g.name().c_str(), g.n_unknowns());
+  for (int f : g.offsets_frames()) std::printf(" %d", f);
   std::printf(" frames\nuncorrected %.1f nm, converged error %.1f nm (1%% target %.1f nm)\n",
               j["uncorrected_nm"].get<double>(), reference.truth(), target);
   for (const std::string& name : o.preconditioners) {

@@ -42,25 +42,25 @@ double arcsec(double rad) { return rad / kArcsec; }
 int run_info(const InfoOptions& o) {
   const SystemGeometry g = o.common.load();
   nlohmann::json j;
-  j["name"] = g.name;
+  j["name"] = g.name();
   j["n_unknowns"] = g.n_unknowns();
   j["n_slopes"] = g.n_slopes();
   j["n_slopes_stacked"] = g.n_slopes() * g.n_offsets();
-  j["time_offsets_frames"] = g.offsets_frames;
-  j["frame_rate_hz"] = g.frame_rate_hz;
-  j["oversampling"] = g.oversampling;
+  j["time_offsets_frames"] = g.offsets_frames();
+  j["frame_rate_hz"] = g.frame_rate_hz();
+  j["oversampling"] = g.oversampling();
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
-    j["layers"].push_back({{"altitude_m", g.layers[l].altitude_m},
-                           {"cn2_fraction", g.layers[l].cn2_fraction},
-                           {"wind_ms", {g.layers[l].wind_x_ms, g.layers[l].wind_y_ms}},
+    const Grid& grid = g.grids()[l];
+    j["layers"].push_back({{"altitude_m", g.layers()[l].altitude_m},
+                           {"cn2_fraction", g.layers()[l].cn2_fraction},
+                           {"wind_ms", {g.layers()[l].wind_x_ms, g.layers()[l].wind_y_ms}},
                            {"nx", grid.nx},
                            {"ny", grid.ny},
                            {"dx_m", grid.dx},
                            {"origin_m", {grid.x0, grid.y0}},
                            {"n_unknowns", grid.size()}});
   }
-  for (const Wfs& w : g.wfs) {
+  for (const Wfs& w : g.wfs()) {
     j["wfs"].push_back(
         {{"n_subapertures", w.n_subap},
          {"pitch_m", w.pitch_m},
@@ -69,7 +69,7 @@ int run_info(const InfoOptions& o) {
          {"range_m", w.star.is_lgs() ? nlohmann::json(w.star.range_m) : nlohmann::json(nullptr)},
          {"sigma_rad", w.noise.sigma_rad}});
   }
-  for (const Direction& d : g.science)
+  for (const Direction& d : g.science())
     j["science_arcsec"].push_back({arcsec(d.x_rad), arcsec(d.y_rad)});
   const auto [fft_nx, fft_ny] = fourier_grid(g);
   j["fourier_grid"] = {fft_nx, fft_ny};
@@ -86,18 +86,18 @@ int run_info(const InfoOptions& o) {
     return 0;
   }
   std::printf("%s: %.1f m telescope (obstruction %.2f m), %.0f Hz, oversampling %d\n",
-              g.name.c_str(), g.telescope.diameter_m, g.telescope.obstruction_m, g.frame_rate_hz,
-              g.oversampling);
+              g.name().c_str(), g.telescope().diameter_m, g.telescope().obstruction_m,
+              g.frame_rate_hz(), g.oversampling());
   std::printf("\nlayer  altitude [m]  fraction  wind [m/s]      grid       dx [m]  unknowns\n");
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[l];
+    const Grid& grid = g.grids()[l];
     std::printf("%5d  %12.0f  %8.4f  (%5.1f, %5.1f)  %4d x %-4d  %6.3f  %8td\n", l,
-                g.layers[l].altitude_m, g.layers[l].cn2_fraction, g.layers[l].wind_x_ms,
-                g.layers[l].wind_y_ms, grid.nx, grid.ny, grid.dx, grid.size());
+                g.layers()[l].altitude_m, g.layers()[l].cn2_fraction, g.layers()[l].wind_x_ms,
+                g.layers()[l].wind_y_ms, grid.nx, grid.ny, grid.dx, grid.size());
   }
   std::printf("\nwfs  guide star          direction [arcsec]  subaps  valid  sigma [mas]\n");
   for (int w = 0; w < g.n_wfs(); ++w) {
-    const Wfs& s = g.wfs[w];
+    const Wfs& s = g.wfs()[w];
     char star[32];
     if (s.star.is_lgs())
       std::snprintf(star, sizeof star, "LGS %.0f km", s.star.range_m / 1e3);
@@ -108,7 +108,7 @@ int run_info(const InfoOptions& o) {
                 s.n_subap, s.n_valid(), arcsec(s.noise.sigma_rad) * 1e3);
   }
   std::printf("\ntime offsets [frames]:");
-  for (int f : g.offsets_frames) std::printf(" %d", f);
+  for (int f : g.offsets_frames()) std::printf(" %d", f);
   std::printf("\nunknowns: %td   slopes per frame: %td   stacked slopes: %td\n", g.n_unknowns(),
               g.n_slopes(), g.n_slopes() * g.n_offsets());
   std::printf("FD preconditioner grid: %d x %d (the layers zero-padded to it)\n", fft_nx, fft_ny);

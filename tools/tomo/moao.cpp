@@ -55,12 +55,12 @@ int run_moao(MoaoCliOptions o) {
   if (o.radii_arcsec.empty()) throw ConfigError("--radii", "''", "at least one radius");
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.sim.threads > 0) omp_set_num_threads(o.sim.threads);
-  SystemGeometry g = o.common.load();
-  if (g.n_offsets() < 2)
+  const Configuration c = o.common.load_all();
+  if (c.geometry.n_offsets() < 2)
     throw ConfigError("time_offsets.dt_s", "no past time offset",
                       "at least one past time offset for the multi time-step reconstructor");
-  g.science = field(o);
-  complete_geometry(g);
+  GeometryConfig model = c.geometry.config();
+  model.science = field(o);
   // With --wind-from-estimate, the multi time-step model takes the winds that the wind
   // estimator (tools/wind, its defaults: 800 frames after 200) finds on telemetry of another
   // realisation of the same atmosphere (same profile and winds, seed + 1000), as an RTC
@@ -72,33 +72,32 @@ int run_moao(MoaoCliOptions o) {
     wo.seed = o.sim.seed + 1000;
     wo.noise = o.sim.noise;
     wo.sim_oversampling = o.sim.sim_oversampling;
-    SystemGeometry on_axis = g;  // the estimator needs no field directions
+    GeometryConfig on_axis = c.geometry.config();  // the estimator needs no field directions
     on_axis.science.clear();
-    complete_geometry(on_axis);
-    const wind::Result est = wind::estimate_winds(on_axis, wo);
+    const wind::Result est = wind::estimate_winds(SystemGeometry(on_axis), c.atmosphere, wo);
     model_winds = nlohmann::json::array();
-    for (int l = 0; l < g.n_layers(); ++l) {
-      const auto& e = est.layers[std::size_t(l)].estimate;
+    for (std::size_t l = 0; l < model.layers.size(); ++l) {
+      const auto& e = est.layers[l].estimate;
       if (!e.reliable)
         std::fprintf(stderr,
-                     "tomo moao: warning: the estimated wind of layer %d (%g m) is not "
+                     "tomo moao: warning: the estimated wind of layer %zu (%g m) is not "
                      "reliable (tomo wind: no delay moved 2 nodes inside the search region)\n",
-                     l, g.layers[std::size_t(l)].altitude_m);
-      g.layers[std::size_t(l)].wind_x_ms = e.vx_ms;
-      g.layers[std::size_t(l)].wind_y_ms = e.vy_ms;
-      model_winds.push_back({{"altitude_m", g.layers[std::size_t(l)].altitude_m},
+                     l, model.layers[l].altitude_m);
+      model.layers[l].wind_x_ms = e.vx_ms;
+      model.layers[l].wind_y_ms = e.vy_ms;
+      model_winds.push_back({{"altitude_m", model.layers[l].altitude_m},
                              {"wind_x_ms", e.vx_ms},
                              {"wind_y_ms", e.vy_ms},
                              {"reliable", e.reliable}});
     }
-    complete_geometry(g);
   }
+  const SystemGeometry g(model);
   o.sim.wavelength_m = o.wavelength_um * 1e-6;
   o.sim.single_precision = o.precision == "float";
-  const moao::Result r = moao::simulate(g, o.sim);
+  const moao::Result r = moao::simulate(g, c.atmosphere, o.sim);
 
   nlohmann::json j;
-  j["config"] = g.name;
+  j["config"] = g.name();
   j["frames"] = o.sim.frames;
   j["burn_in"] = o.sim.burn_in;
   j["lag_frames"] = o.sim.lag_frames;
@@ -110,7 +109,7 @@ int run_moao(MoaoCliOptions o) {
   j["seed"] = o.sim.seed;
   j["time_offsets_frames"] = r.multi_offsets_frames;
   std::vector<double> dt;
-  for (int f : r.multi_offsets_frames) dt.push_back(f / g.frame_rate_hz);
+  for (int f : r.multi_offsets_frames) dt.push_back(f / g.frame_rate_hz());
   j["time_offsets_s"] = dt;
   j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
                         {"perpendicular", o.sim.wind_error_perpendicular_ms}};
@@ -174,7 +173,7 @@ int run_moao(MoaoCliOptions o) {
   }
   std::printf("%s: MOAO over %d frames (after %d), lag %d frames, Strehl at %.3g um; "
               "multi time-step offsets",
-              g.name.c_str(), o.sim.frames, o.sim.burn_in, o.sim.lag_frames, o.wavelength_um);
+              g.name().c_str(), o.sim.frames, o.sim.burn_in, o.sim.lag_frames, o.wavelength_um);
   for (int f : r.multi_offsets_frames) std::printf(" %d", f);
   std::printf(" frames\n%10s %14s %14s %8s\n", "radius [\"]", "Strehl single", "Strehl multi",
               "k_SR");

@@ -122,13 +122,13 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   const NormalOperator<double> a(g, o.threads);
   const FourierPreconditioner<double> fd(g, {.threads = o.threads});
   std::vector<RayTrace<double>> rays;
-  for (const Direction& d : g.science) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
+  for (const Direction& d : g.science()) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
   const PupilMetric metric(g, tel.nodes);
   PcgWorkspace<double> ws(a.cols());
   Eigen::VectorXd x_ref = Eigen::VectorXd::Zero(a.cols()), b(a.cols()), p(tel.nodes.size());
   // The warm-started solver reaches its steady state over a few hundred frames
   // (docs/solver.md): the accuracy is evaluated after the burn-in only.
-  const int first = std::max(g.offsets_frames.back() + 10, o.burn_in);
+  const int first = std::max(g.offsets_frames().back() + 10, o.burn_in);
   double err2 = 0, ref2 = 0, rt_truth2 = 0, conv_truth2 = 0;
   int evaluated = 0;
   for (int k = 0; k < int(frames.size()); ++k) {
@@ -166,16 +166,17 @@ int run_run(const RunOptions& o) {
   if (o.fd_in_float && o.preconditioner != "fd")
     throw ConfigError("--fd-in-float", "'--preconditioner " + o.preconditioner + "'",
                       "--preconditioner fd");
-  const SystemGeometry g = o.common.load();
+  const Configuration config = o.common.load_all();
+  const SystemGeometry& g = config.geometry;
   const int n_tel =
-      std::max(o.telemetry_frames, g.offsets_frames.back() + 11 + o.accuracy_every) + o.burn_in;
-  const Telemetry tel(g, n_tel, o.seed, o.sim_oversampling);
+      std::max(o.telemetry_frames, g.offsets_frames().back() + 11 + o.accuracy_every) + o.burn_in;
+  const Telemetry tel(config, n_tel, o.seed, o.sim_oversampling);
   nlohmann::json j =
       o.precision == "double" ? run_frames<double>(o, g, tel) : run_frames<float>(o, g, tel);
-  j["config"] = g.name;
+  j["config"] = g.name();
   j["n_unknowns"] = g.n_unknowns();
   j["n_slopes"] = g.n_slopes();
-  j["time_offsets_frames"] = g.offsets_frames;
+  j["time_offsets_frames"] = g.offsets_frames();
   j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
   j["warm_start"] = o.warm;
   j["preconditioner"] = o.preconditioner;
@@ -185,15 +186,15 @@ int run_run(const RunOptions& o) {
   j["fft_plan"] = o.fft_wisdom.empty() ? o.fft_plan : "wisdom";
   j["fft_wisdom"] = o.fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(o.fft_wisdom);
   j["telemetry_frames"] = n_tel;
-  j["frame_budget_ms"] = 1e3 / g.frame_rate_hz;
+  j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
   if (o.common.json) {
     print_json(j);
     return 0;
   }
   const auto& l = j["latency_ms"];
-  std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name.c_str(), g.n_unknowns(),
+  std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name().c_str(), g.n_unknowns(),
               g.n_slopes());
-  for (int f : g.offsets_frames) std::printf(" %d", f);
+  for (int f : g.offsets_frames()) std::printf(" %d", f);
   std::printf(" frames\n%s, %d thread(s), %s preconditioner%s, %s warm start, "
               "%d iterations/frame\n",
               o.precision.c_str(), j["threads"].get<int>(), o.preconditioner.c_str(),
@@ -202,7 +203,7 @@ int run_run(const RunOptions& o) {
   std::printf("latency over %d frames [ms]: median %.3f  p99 %.3f  p99.9 %.3f  max %.3f"
               "  (budget %.3f)\n",
               o.frames, l["median"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
-              l["max"].get<double>(), 1e3 / g.frame_rate_hz);
+              l["max"].get<double>(), 1e3 / g.frame_rate_hz());
   std::printf("one iteration: %.3f ms; allocations per frame: %g\n",
               j["iteration_ms"].get<double>(), j["allocations_per_frame"].get<double>());
   std::printf("science error vs converged: %.1f %%; vs truth %.1f nm (converged %.1f nm)\n",

@@ -28,7 +28,8 @@ class PupilMetric {
 
 // Frozen-flow telemetry, frames 0..n-1 precomputed, and the true science phases.
 struct Telemetry {
-  Telemetry(const SystemGeometry& g, int n_frames, std::uint64_t seed, int sim_oversampling);
+  // Frames of the configuration's atmosphere seen by its geometry.
+  Telemetry(const Configuration& c, int n_frames, std::uint64_t seed, int sim_oversampling);
   std::vector<Eigen::VectorXd> slopes;                // per frame
   std::vector<std::vector<Eigen::VectorXd>> science;  // per frame, per science direction
   Grid nodes;                                         // the science output's nodes

@@ -23,14 +23,15 @@ struct WindCliOptions {
 int run_wind(WindCliOptions o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.est.threads > 0) omp_set_num_threads(o.est.threads);
-  const SystemGeometry g = o.common.load();
+  const Configuration config = o.common.load_all();
+  const SystemGeometry& g = config.geometry;
   // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
   std::vector<long> frames_used;
   for (double ms : o.delays_ms) {
-    const double f = ms * 1e-3 * g.frame_rate_hz;
+    const double f = ms * 1e-3 * g.frame_rate_hz();
     const std::string value = std::to_string(ms) + " ms (" + std::to_string(f) + " frames at " +
-                              std::to_string(g.frame_rate_hz) + " Hz)";
+                              std::to_string(g.frame_rate_hz()) + " Hz)";
     if (!std::isfinite(f) || f < 0.5 || f >= o.est.frames - 0.5)
       throw ConfigError("--delays-ms", value,
                         "delays that round to 1 to --frames - 1 whole frames");
@@ -41,9 +42,9 @@ int run_wind(WindCliOptions o) {
     frames_used.push_back(rounded);
   }
   std::sort(frames_used.begin(), frames_used.end());
-  for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz);
+  for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz());
   const auto t0 = std::chrono::steady_clock::now();
-  const wind::Result result = wind::estimate_winds(g, o.est);
+  const wind::Result result = wind::estimate_winds(g, config.atmosphere, o.est);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -53,7 +54,7 @@ int run_wind(WindCliOptions o) {
   for (const wind::LayerWind& w : result.layers) {
     const auto& e = w.estimate;
     std::vector<double> delays_s;
-    for (int f : e.delays_frames) delays_s.push_back(f / g.frame_rate_hz);
+    for (int f : e.delays_frames) delays_s.push_back(f / g.frame_rate_hz());
     unreliable += e.reliable ? 0 : 1;
     nlohmann::json l = {{"altitude_m", w.altitude_m},
                         {"wind_x_ms", e.vx_ms},
@@ -79,7 +80,7 @@ int run_wind(WindCliOptions o) {
     }
     layers.push_back(l);
   }
-  j["config"] = g.name;
+  j["config"] = g.name();
   j["frames"] = o.est.frames;
   j["burn_in"] = o.est.burn_in;
   j["delays_s"] = o.est.delays_s;
@@ -96,7 +97,7 @@ int run_wind(WindCliOptions o) {
     print_json(j);
     return 0;
   }
-  std::printf("%s: winds from %d reconstructed frames (after %d), delays", g.name.c_str(),
+  std::printf("%s: winds from %d reconstructed frames (after %d), delays", g.name().c_str(),
               o.est.frames, o.est.burn_in);
   for (double s : o.est.delays_s) std::printf(" %g", s * 1e3);
   std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]", "e_par",

@@ -178,18 +178,18 @@ WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
 LayerWindEstimator::LayerWindEstimator(const SystemGeometry& g,
                                        const std::vector<int>& delays_frames, double feed_rate_hz)
     : n_unknowns_(g.n_unknowns()) {
-  const double rate = feed_rate_hz > 0 ? feed_rate_hz : g.frame_rate_hz;
+  const double rate = feed_rate_hz > 0 ? feed_rate_hz : g.frame_rate_hz();
   Direction centre;
-  for (const Wfs& w : g.wfs) {
+  for (const Wfs& w : g.wfs()) {
     centre.x_rad += w.star.direction.x_rad / g.n_wfs();
     centre.y_rad += w.star.direction.y_rad / g.n_wfs();
   }
   for (int l = 0; l < g.n_layers(); ++l) {
-    const Grid& grid = g.grids[std::size_t(l)];
-    const double h = g.layers[std::size_t(l)].altitude_m;
+    const Grid& grid = g.grids()[std::size_t(l)];
+    const double h = g.layers()[std::size_t(l)].altitude_m;
     double cone = 1.0;
-    for (const Wfs& w : g.wfs) cone = std::min(cone, w.star.cone(h));
-    const double width = g.telescope.diameter_m * cone;
+    for (const Wfs& w : g.wfs()) cone = std::min(cone, w.star.cone(h));
+    const double width = g.telescope().diameter_m * cone;
     const int n = std::min({int(std::lround(width / grid.dx)) + 1, grid.nx, grid.ny});
     if (n < 4)
       throw std::invalid_argument("wind: layer " + std::to_string(l) + " at " + std::to_string(h) +
@@ -229,7 +229,8 @@ std::vector<PatternVelocity::Estimate> LayerWindEstimator::estimate() const {
   return e;
 }
 
-Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
+Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosphere,
+                      const Options& o) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
   if (o.frames < 2) fail("frames = " + std::to_string(o.frames) + ": expected >= 2");
   if (o.burn_in < 0) fail("burn_in = " + std::to_string(o.burn_in) + ": expected >= 0");
@@ -238,7 +239,7 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
     fail("sim_oversampling = " + std::to_string(o.sim_oversampling) + ": expected >= 1");
   Result result;
   for (std::size_t i = 0; i < o.delays_s.size(); ++i) {
-    const double s = o.delays_s[i], f = s * g_in.frame_rate_hz;
+    const double s = o.delays_s[i], f = s * g_in.frame_rate_hz();
     if (!std::isfinite(f) || f < 0.5 || f >= o.frames - 0.5)
       fail("delays_s " + std::to_string(s) +
            " s: expected a delay that rounds to 1 to frames - 1 frames");
@@ -250,9 +251,9 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
     result.delays_frames.push_back(rounded);
   }
   // The single time-step reconstructor: it needs no wind.
-  SystemGeometry g = g_in;
-  g.offsets_frames = {0};
-  complete_geometry(g);
+  GeometryConfig single = g_in.config();
+  single.offsets_frames = {0};
+  const SystemGeometry g(std::move(single));
   ReconstructorOptions ro;
   ro.iterations = o.iterations;
   ro.threads = o.threads;
@@ -261,10 +262,10 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   LayerWindEstimator estimator(g, result.delays_frames);
   for (int l = 0; l < g.n_layers(); ++l) {
     LayerWind lw;
-    lw.altitude_m = g.layers[std::size_t(l)].altitude_m;
+    lw.altitude_m = g.layers()[std::size_t(l)].altitude_m;
     lw.window_nodes = estimator.window_nodes(l);
     lw.dx_m = estimator.dx_m(l);
-    for (const Layer& a : g.atmosphere)
+    for (const Layer& a : atmosphere.layers)
       if (std::abs(a.altitude_m - lw.altitude_m) < 1e-6) {
         lw.has_truth = true;
         lw.true_x_ms = a.wind_x_ms;
@@ -274,8 +275,8 @@ Result estimate_winds(const SystemGeometry& g_in, const Options& o) {
   }
 
   sim::ScreenOptions so;
-  so.duration_s = (o.burn_in + o.frames) / g.frame_rate_hz;
-  const sim::FrozenFlowAtmosphere atm(g, o.seed, so);
+  so.duration_s = (o.burn_in + o.frames) / g.frame_rate_hz();
+  const sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
   const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
   Eigen::VectorXd slopes(g.n_slopes());
   Vec<float> frame(g.n_slopes());

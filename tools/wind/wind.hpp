@@ -25,6 +25,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/config.hpp"
 #include "core/geometry.hpp"
 
 namespace tomo::wind {
@@ -90,7 +91,7 @@ class PatternVelocity {
 class LayerWindEstimator {
  public:
   // delays_frames: in frames as fed to add(), which come at feed_rate_hz (0: every frame,
-  // g.frame_rate_hz; feeding every other frame halves the cost). Throws
+  // g.frame_rate_hz(); feeding every other frame halves the cost). Throws
   // std::invalid_argument, naming the layer, if a window would be under 4 nodes.
   LayerWindEstimator(const SystemGeometry& g, const std::vector<int>& delays_frames,
                      double feed_rate_hz = 0.0);
@@ -152,7 +153,8 @@ struct Result {
 // directions), where the layers are best separated. Throws std::invalid_argument on bad
 // options (naming the option and its value: a delay that rounds to no whole frame, or to
 // `frames` or more, two delays of one frame) or a layer whose window would be under 4 nodes.
-Result estimate_winds(const SystemGeometry& g, const Options& options);
+Result estimate_winds(const SystemGeometry& g, const AtmosphereConfig& atmosphere,
+                      const Options& options);
 
 // The error of an estimated wind, along and across the true wind (the paper's e_par and
 // e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
