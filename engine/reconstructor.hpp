@@ -40,7 +40,8 @@ namespace tomo {
 
 struct ReconstructorOptions {
   int iterations = 2;                           // PCG iterations per frame (fixed count)
-  WarmStart warm_start = WarmStart::kPrevious;  // measured best at ELT scale (docs/solver.md)
+  WarmStart warm_start = WarmStart::kPrevious;  // the advected start gains little over it for
+                                                // one more A per frame (docs/solver.md)
   PreconditionerKind preconditioner = PreconditionerKind::kFourier;
   int threads = 0;  // 0: OpenMP's default
   FourierOptions fourier;

@@ -6,9 +6,9 @@
 // it. A 2-D transform is a pass of row transforms (along x) and a pass of column transforms
 // (along y). Here the row pass skips the rows that are all padding: going forward they are zero
 // and transform to zero; coming back they are not wanted. That removes a quarter of the
-// arithmetic on `elt_8lgs_ring300` (measured: half the time of FFTW's own threaded 2-D
-// transforms of the padded grid, bench/RESULTS.md), and the zero padding is never written,
-// so nothing is cleared per call.
+// arithmetic on `elt_8lgs_ring300` (counted; the time against FFTW's own threaded 2-D
+// transforms of the padded grid, BM_PaddedFft against BM_Fft, is in bench/RESULTS.md), and
+// the zero padding is never written, so nothing is cleared per call.
 //
 //   forward:  compact arrays -> the ny_a rows, padded to nx, r2c -> every column c2c (forward),
 //             out of place, into the spectrum;
@@ -22,8 +22,8 @@
 // The spectra are stored row by row or column by column (SpectrumLayout): by rows the column
 // transforms run on strided data, by columns the row transforms do (each row's frequencies
 // ny apart). Which is faster depends on the grid: FFTW copies long strided columns through
-// buffers, and on `elt_8lgs_ring300` columns take a fifth off the transforms; on
-// `elt_8lgs_narrow`, whose columns are 128 points, they add 20-65% (bench/RESULTS.md).
+// buffers, so columns win on `elt_8lgs_ring300` (360-point columns) and rows on
+// `elt_8lgs_narrow` (128-point columns, which FFTW runs well strided; bench/RESULTS.md).
 //
 // The work is cut into chunks of 8 rows and 8 columns, each run by a single-threaded FFTW plan
 // (new-array execution) inside one OpenMP loop per pass, so the chunks, and the results, do not

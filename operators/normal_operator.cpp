@@ -1,26 +1,34 @@
 #include "operators/normal_operator.hpp"
 
 namespace tomo {
+namespace {
+
+// eps_l = epsilon * alpha_l^2 per layer.
+template <class T>
+std::vector<T> epsilons(const SystemGeometry& g, const Laplacian<T>& reg) {
+  std::vector<T> eps;
+  for (int l = 0; l < g.n_layers(); ++l)
+    eps.push_back(static_cast<T>(g.epsilon() * reg.alpha(l) * reg.alpha(l)));
+  return eps;
+}
+
+}  // namespace
 
 template <class T>
 NormalOperator<T>::NormalOperator(const SystemGeometry& g, const FrameWeights<T>& weights,
                                   int threads)
     : data_(g, weights, threads),
       reg_(g),
-      tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {
-  for (int l = 0; l < g.n_layers(); ++l)
-    eps_.push_back(static_cast<T>(g.epsilon() * reg_.alpha(l) * reg_.alpha(l)));
-}
+      eps_(epsilons(g, reg_)),
+      tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {}
 
 template <class T>
 NormalOperator<T>::NormalOperator(const SystemGeometry& g, int threads)
     : own_weights_(std::make_unique<FrameWeights<T>>(g)),
       data_(g, *own_weights_, threads),
       reg_(g),
-      tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {
-  for (int l = 0; l < g.n_layers(); ++l)
-    eps_.push_back(static_cast<T>(g.epsilon() * reg_.alpha(l) * reg_.alpha(l)));
-}
+      eps_(epsilons(g, reg_)),
+      tmp_(std::make_unique<Vec<T>>(Vec<T>::Zero(g.n_unknowns()))) {}
 
 template <class T>
 void NormalOperator<T>::apply(ConstVecView<T> x, VecView<T> out) const noexcept {

@@ -58,9 +58,9 @@ namespace tomo {
 
 struct FourierOptions {
   int threads = 0;       // OpenMP and FFTW threads (0: OpenMP's default)
-  FftPlanning planning;  // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans take a
-                         // fifth off an apply on elt_8lgs_ring300, nothing measurable on
-                         // the smaller cases
+  FftPlanning planning;  // FFTW_ESTIMATE by default (fftw_plan.hpp); measured plans are
+                         // faster on the large grids and change little on the small ones
+                         // (bench/RESULTS.md)
   SpectrumLayout layout = SpectrumLayout::automatic;  // how the spectra are stored (padded_fft.hpp)
 };
 

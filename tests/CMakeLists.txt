@@ -57,19 +57,26 @@ tomo_add_test(sim/telemetry tomo_sim)
 
 # The command-line program: the subcommands answer with the documented JSON keys.
 if(TOMO_BUILD_TOOLS)
+  # tomo_refusal_test(NAME STATUS REGEX ARG...): `tomo ARG...` must exit with STATUS (2 for a
+  # configuration or option error, 1 for another refusal; never a crash, which a bare
+  # PASS_REGULAR_EXPRESSION or WILL_FAIL would let pass) and print a message matching REGEX.
+  function(tomo_refusal_test name status regex)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DCOMMAND=$<TARGET_FILE:tomo>
+             "-DARGS=${ARGN}" -DEXPECT_STATUS=${status}
+             -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_status.cmake)
+    set_tests_properties(${name} PROPERTIES
+                         PASS_REGULAR_EXPRESSION "exit status ${status} as expected.*${regex}")
+  endfunction()
   add_test(NAME tomo_info_json COMMAND tomo info small --json)
   set_tests_properties(tomo_info_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"layers\".*\"altitude_m\".*\"dx_m\".*\"nx\".*\"ny\".*\"n_slopes\".*\"n_unknowns\".*\"time_offsets_frames\".*\"wfs\".*\"n_valid_subapertures\"")
   add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
   set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
-  # A refused configuration: exit status 2 (not a crash, which WILL_FAIL would also pass) and
-  # the message naming the key.
-  add_test(NAME tomo_info_bad_key COMMAND ${CMAKE_COMMAND} -DCOMMAND=$<TARGET_FILE:tomo>
-           "-DARGS=info;small;--set;telescope.diamter_m=3" -DEXPECT_STATUS=2
-           -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_status.cmake)
-  set_tests_properties(tomo_info_bad_key PROPERTIES
-    PASS_REGULAR_EXPRESSION "exit status 2 as expected.*telescope.diamter_m.*unknown key")
+  tomo_refusal_test(tomo_info_bad_key 2 "telescope.diamter_m.*unknown key"
+                    info small --set telescope.diamter_m=3)
+  tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi or none"
+                    run small --preconditioner cg)
 endif()
 
 # The C interface, and the C example program run through it.
@@ -83,9 +90,9 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_analytic_json COMMAND tomo analytic small --json)
   set_tests_properties(tomo_analytic_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"exact_prior\".*\"multi\".*\"sigma_geo_nm\".*\"sigma_noise_nm\".*\"sigma_tomo_nm\".*\"multi\".*\"sigma_tomo_nm\".*\"single\".*\"sigma_tomo_nm\"")
-  add_test(NAME tomo_analytic_refuses_large COMMAND tomo analytic elt_8lgs_ring300)
-  set_tests_properties(tomo_analytic_refuses_large PROPERTIES PASS_REGULAR_EXPRESSION
-    "too large for dense matrices.*n_unknowns = [0-9]+.*GiB")
+  tomo_refusal_test(tomo_analytic_refuses_large 1
+                    "too large for dense matrices.*n_unknowns = [0-9]+.*GiB"
+                    analytic elt_8lgs_ring300)
 endif()
 
 # tomo run and tomo converge answer with the keys their issues name (tiny runs on `small`).
@@ -102,21 +109,20 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_run_wisdom PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fft_plan\": \"wisdom\".*\"fft_wisdom\": \"[^\"]*tomo_run_wisdom_float\""
     FIXTURES_SETUP run_wisdom FIXTURES_REQUIRED run_wisdom_clean)
-  add_test(NAME tomo_run_wisdom_wrong_precision COMMAND tomo run small --frames 5
-           --telemetry-frames 5 --burn-in 0 --precision double --fft-wisdom "${wisdom}")
-  set_tests_properties(tomo_run_wisdom_wrong_precision PROPERTIES
-    FIXTURES_REQUIRED run_wisdom
-    PASS_REGULAR_EXPRESSION "tomo_run_wisdom_float': not FFTW wisdom for double precision")
+  tomo_refusal_test(tomo_run_wisdom_wrong_precision 1
+                    "tomo_run_wisdom_float': not FFTW wisdom for double precision"
+                    run small --frames 5 --telemetry-frames 5 --burn-in 0 --precision double
+                    --fft-wisdom "${wisdom}")
+  set_tests_properties(tomo_run_wisdom_wrong_precision PROPERTIES FIXTURES_REQUIRED run_wisdom)
   # A double run with the FD preconditioner in float: float plans, so the float wisdom file.
   add_test(NAME tomo_run_fd_in_float COMMAND tomo run small --frames 5 --telemetry-frames 5
            --burn-in 0 --precision double --fd-in-float --fft-wisdom "${wisdom}" --json)
   set_tests_properties(tomo_run_fd_in_float PROPERTIES FIXTURES_REQUIRED run_wisdom
     PASS_REGULAR_EXPRESSION "\"fd_precision\": \"float\".*\"precision\": \"double\"")
-  add_test(NAME tomo_run_fd_in_float_needs_fd COMMAND tomo run small --frames 5
-           --telemetry-frames 5 --burn-in 0 --precision double --fd-in-float
-           --preconditioner jacobi)
-  set_tests_properties(tomo_run_fd_in_float_needs_fd PROPERTIES PASS_REGULAR_EXPRESSION
-    "'--fd-in-float': got '--preconditioner jacobi', expected --preconditioner fd")
+  tomo_refusal_test(tomo_run_fd_in_float_needs_fd 2
+                    "'--fd-in-float': got '--preconditioner jacobi', expected --preconditioner fd"
+                    run small --frames 5 --telemetry-frames 5 --burn-in 0 --precision double
+                    --fd-in-float --preconditioner jacobi)
   add_test(NAME tomo_jitter_json COMMAND tomo jitter --frames 50 --work-ms 0.2 --threads 2 --json)
   set_tests_properties(tomo_jitter_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"p999_over_median\"")
@@ -141,12 +147,11 @@ if(TOMO_BUILD_TOOLS)
            --radii 0 --threads 2 --wind-from-estimate --json)
   set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"model_winds\": \\[.*\"altitude_m\".*\"reliable\".*\"wind_x_ms\".*\"wind_y_ms\"")
-  add_test(NAME tomo_moao_radius_twice COMMAND tomo moao small --radii 0,10,10)
-  set_tests_properties(tomo_moao_radius_twice PROPERTIES PASS_REGULAR_EXPRESSION
-    "--radii.*10.* given twice.*expected distinct radii")
-  add_test(NAME tomo_moao_needs_a_past_offset COMMAND tomo moao small --set time_offsets.dt_s=[])
-  set_tests_properties(tomo_moao_needs_a_past_offset PROPERTIES PASS_REGULAR_EXPRESSION
-    "time_offsets.dt_s.*at least one past time offset")
+  tomo_refusal_test(tomo_moao_radius_twice 2 "--radii.*10.* given twice.*expected distinct radii"
+                    moao small --radii 0,10,10)
+  tomo_refusal_test(tomo_moao_needs_a_past_offset 2
+                    "time_offsets.dt_s.*at least one past time offset"
+                    moao small --set time_offsets.dt_s=[])
 endif()
 
 # Wind estimation (tools/wind) and tomo wind.
@@ -156,12 +161,12 @@ if(TOMO_BUILD_TOOLS)
            --threads 2 --json)
   set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\"")
-  add_test(NAME tomo_wind_bad_delay COMMAND tomo wind small --frames 40 --delays-ms 1)
-  set_tests_properties(tomo_wind_bad_delay PROPERTIES PASS_REGULAR_EXPRESSION
-    "--delays-ms.*expected delays that round to 1 to --frames - 1 whole frames")
-  add_test(NAME tomo_wind_same_delay_twice COMMAND tomo wind small --frames 40 --delays-ms 25,25.5)
-  set_tests_properties(tomo_wind_same_delay_twice PROPERTIES PASS_REGULAR_EXPRESSION
-    "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame")
+  tomo_refusal_test(tomo_wind_bad_delay 2
+                    "--delays-ms.*expected delays that round to 1 to --frames - 1 whole frames"
+                    wind small --frames 40 --delays-ms 1)
+  tomo_refusal_test(tomo_wind_same_delay_twice 2
+                    "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame"
+                    wind small --frames 40 --delays-ms 25,25.5)
 endif()
 
 # The tests added here with add_test (the tomo program and the C example): cli.

@@ -83,7 +83,7 @@ void PatternVelocity::add(const double* w) {
     const long delay = d == 0 ? 0 : delays_[d - 1];
     if (frames_ < delay) continue;
     // cross += conj(past) now, on both axes, in real arithmetic (std::complex's operator*
-    // checks for infinities and NaN at every product: 5% of add() here).
+    // checks for infinities and NaN at every product; what that cost is in bench/RESULTS.md).
     const float* p = reinterpret_cast<const float*>(
         ring_[std::size_t((frames_ - delay) % long(ring_.size()))].data());
     const float* q = reinterpret_cast<const float*>(slot.data());

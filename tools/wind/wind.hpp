@@ -84,10 +84,11 @@ class PatternVelocity {
 // or a copy from tomo_rtc_layers on another thread), in frame order, and read estimate() when
 // enough frames are in; its winds are what Reconstructor::update_wind takes. add() allocates
 // nothing; it costs two real FFTs of about (2n)^2 per layer and one cross-spectrum update per
-// delay, bound by the memory traffic of the spectra (bench/wind_bench.cpp: 1.5 ms per frame
-// on the ELT cases, one core; bench/RESULTS.md), so it belongs on a core of its own, not on
-// the real-time thread, and may be fed every other frame. add() and estimate() share the
-// estimators' FFT buffers: call them from one thread (or serialise them).
+// delay, bound by the memory traffic of the spectra (timed by bench/wind_bench.cpp; the
+// figures per frame on the ELT cases are in bench/RESULTS.md), too much to share the
+// real-time thread's frame: it belongs on a core of its own, and may be fed every other frame.
+// add() and estimate() share the estimators' FFT buffers: call them from one thread (or
+// serialise them).
 class LayerWindEstimator {
  public:
   // delays_frames: in frames as fed to add(), which come at feed_rate_hz (0: every frame,
