@@ -9,6 +9,7 @@ option(TOMO_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(TOMO_WERROR "Treat warnings as errors (CI)" OFF)
 
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
@@ -60,6 +61,8 @@ tomo_write_layer_table(${CMAKE_BINARY_DIR}/layers.txt)
 if(TOMO_BUILD_TOOLS)
   add_subdirectory(tools)
 endif()
+include(cmake/TomoInstall.cmake)  # cmake --install: headers, libraries, package files
+
 if(TOMO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

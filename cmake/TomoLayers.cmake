@@ -20,7 +20,12 @@ function(tomo_add_layer name)
   add_library(${name} ${arg_SOURCES})
   target_sources(${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR}
                  FILES ${arg_HEADERS})
-  target_link_libraries(${name} PUBLIC tomo_flags ${arg_LAYERS} PRIVATE tomo_warnings)
+  # The build's flags and warnings stay in the build; an installed layer asks only C++20.
+  target_link_libraries(${name} PUBLIC $<BUILD_INTERFACE:tomo_flags> ${arg_LAYERS}
+                        PRIVATE $<BUILD_INTERFACE:tomo_warnings>)
+  target_compile_features(${name} PUBLIC cxx_std_20)
+  # Position independent: the layers are linked into the shared C library (libtomo_c.so).
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   file(RELATIVE_PATH folder ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   set(folders ${folder})
   foreach(layer IN LISTS arg_LAYERS)

@@ -3,7 +3,15 @@ include(GoogleTest)
 
 add_library(tomo_test_support INTERFACE)
 target_include_directories(tomo_test_support INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(tomo_test_support INTERFACE GTest::gtest GTest::gtest_main tomo_warnings)
+target_link_libraries(tomo_test_support INTERFACE GTest::gtest GTest::gtest_main tomo_warnings
+                      tomo_flags OpenMP::OpenMP_CXX Eigen3::Eigen)
+
+# One precompiled header for every test program: GoogleTest and Eigen, parsed once instead of
+# in every test (the test programs share its flags: tomo_test_support).
+add_library(tomo_test_pch OBJECT support/pch.cpp)
+target_link_libraries(tomo_test_pch PRIVATE tomo_test_support)
+target_precompile_headers(tomo_test_pch PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Cholesky>
+                          <Eigen/Eigenvalues> <cmath> <string> <vector>)
 
 # The layers: no include points up a layer (cmake/check_layers.cmake).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
@@ -32,6 +40,7 @@ function(tomo_add_test path)
   get_filename_component(dir ${path} DIRECTORY)
   add_executable(${name}_test ${path}_test.cpp)
   target_link_libraries(${name}_test PRIVATE tomo_test_support ${ARGN})
+  target_precompile_headers(${name}_test REUSE_FROM tomo_test_pch)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "TOMO_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
                        LABELS ${dir})
@@ -167,6 +176,16 @@ if(TOMO_BUILD_TOOLS)
   tomo_refusal_test(tomo_wind_same_delay_twice 2
                     "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame"
                     wind small --frames 40 --delays-ms 25,25.5)
+endif()
+
+# The install: into a temporary prefix, then the C example and a C++ program built outside the
+# tree against it (find_package, pkg-config) and run (tests/install/check_install.cmake).
+if(TOMO_BUILD_TOOLS)
+  add_test(NAME install COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+           -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
+  set_tests_properties(install PROPERTIES LABELS install PASS_REGULAR_EXPRESSION
+                       "install test: passed" TIMEOUT 600)
 endif()
 
 # The tests added here with add_test (the tomo program and the C example): cli.
