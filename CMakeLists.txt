@@ -7,6 +7,7 @@ option(TOMO_BUILD_TOOLS "Build the tomo command-line program" ON)
 option(TOMO_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
 option(TOMO_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(TOMO_WERROR "Treat warnings as errors (CI)" OFF)
+option(TOMO_BUILD_PYTHON "Build the Python module tomoao (needs pybind11 and numpy)" ON)
 
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 include(GNUInstallDirs)
@@ -60,6 +61,9 @@ tomo_write_layer_table(${CMAKE_BINARY_DIR}/layers.txt)
 
 if(TOMO_BUILD_TOOLS)
   add_subdirectory(tools)
+endif()
+if(TOMO_BUILD_PYTHON)
+  add_subdirectory(python)  # tomoao: the Python module
 endif()
 include(cmake/TomoInstall.cmake)  # cmake --install: headers, libraries, package files
 

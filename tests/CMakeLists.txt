@@ -188,6 +188,17 @@ if(TOMO_BUILD_TOOLS)
                        "install test: passed" TIMEOUT 600)
 endif()
 
+# The Python module (python/): pytest on the module of this build, with the shared C library
+# for the bit-for-bit comparison, and the quickstart of docs/python.md.
+if(TARGET tomoao)
+  set(python_env PYTHONPATH=$<TARGET_FILE_DIR:tomoao> TOMO_LIBTOMO_C=$<TARGET_FILE:tomo_c_shared>)
+  add_test(NAME python COMMAND ${CMAKE_COMMAND} -E env ${python_env} ${TOMO_PYTHON} -m pytest -q
+           -p no:cacheprovider ${PROJECT_SOURCE_DIR}/python/tests)
+  add_test(NAME python_quickstart COMMAND ${CMAKE_COMMAND} -E env ${python_env} ${TOMO_PYTHON}
+           ${PROJECT_SOURCE_DIR}/python/examples/quickstart.py)
+  set_tests_properties(python python_quickstart PROPERTIES LABELS python)
+endif()
+
 # The tests added here with add_test (the tomo program and the C example): cli.
 get_property(plain_tests DIRECTORY PROPERTY TESTS)
 foreach(t IN LISTS plain_tests)
