@@ -181,9 +181,13 @@ endif()
 # The install: into a temporary prefix, then the C example and a C++ program built outside the
 # tree against it (find_package, pkg-config) and run (tests/install/check_install.cmake).
 if(TOMO_BUILD_TOOLS)
+  set(python_args "")
+  if(TARGET tomoao)
+    set(python_args -DPYTHON=${TOMO_PYTHON} -DPYTHON_DIR=${TOMO_PYTHON_INSTALL_DIR})
+  endif()
   add_test(NAME install COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
            -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test
-           -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
+           ${python_args} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
   set_tests_properties(install PROPERTIES LABELS install PASS_REGULAR_EXPRESSION
                        "install test: passed" TIMEOUT 600)
 endif()

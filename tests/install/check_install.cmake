@@ -4,7 +4,9 @@
 #  3. the C example with `pkg-config --cflags --libs tomo`,
 # each built and run; and the shared C library needs no other library of the project and
 # exports the C interface only.
-#   cmake -DBUILD_DIR=... -DSOURCE_DIR=... -DWORK_DIR=... -P check_install.cmake
+# and, with PYTHON and PYTHON_DIR (the site directory under the prefix), the Python module.
+#   cmake -DBUILD_DIR=... -DSOURCE_DIR=... -DWORK_DIR=... [-DPYTHON=... -DPYTHON_DIR=...]
+#         -P check_install.cmake
 function(run what)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
@@ -71,4 +73,14 @@ run("cc with pkg-config" cc -std=c99 ${example} ${flags} -lm -o ${WORK_DIR}/rtc_
 run("the C example (pkg-config)" ${CMAKE_COMMAND} -E env LD_LIBRARY_PATH=${prefix}/lib
     ${WORK_DIR}/rtc_example_pc small 20)
 message("C example (pkg-config): ${out}")
+# The Python module, when the build has it: imported from the installed site directory alone
+# (no ';' in the code: the arguments pass through a CMake list).
+if(PYTHON AND PYTHON_DIR)
+  run("import the installed tomoao" ${CMAKE_COMMAND} -E env PYTHONPATH=${prefix}/${PYTHON_DIR}
+      ${PYTHON} -c "print(__import__('tomoao').__file__, __import__('tomoao').Geometry('small').n_unknowns)")
+  if(NOT out MATCHES "^${prefix}/${PYTHON_DIR}/tomoao")
+    message(FATAL_ERROR "install test: tomoao imported from elsewhere: ${out}")
+  endif()
+  message("Python module (installed): ${out}")
+endif()
 message("install test: passed")
