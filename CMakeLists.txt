@@ -62,8 +62,10 @@ tomo_write_layer_table(${CMAKE_BINARY_DIR}/layers.txt)
 if(TOMO_BUILD_TOOLS)
   add_subdirectory(tools)
 endif()
-if(TOMO_BUILD_PYTHON)
-  add_subdirectory(python)  # tomoao: the Python module
+# tomoao, the Python module. Not in a sanitizer build: the interpreter is not instrumented,
+# and an instrumented module cannot be loaded into it.
+if(TOMO_BUILD_PYTHON AND NOT TOMO_SANITIZE)
+  add_subdirectory(python)
 endif()
 include(cmake/TomoInstall.cmake)  # cmake --install: headers, libraries, package files
 

@@ -82,6 +82,9 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
   set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
+  add_test(NAME tomo_version COMMAND tomo --version)
+  set_tests_properties(tomo_version PROPERTIES PASS_REGULAR_EXPRESSION
+                       "^tomo ${PROJECT_VERSION}\n$")
   tomo_refusal_test(tomo_info_bad_key 2 "telescope.diamter_m.*unknown key"
                     info small --set telescope.diamter_m=3)
   tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi or none"
@@ -178,9 +181,14 @@ if(TOMO_BUILD_TOOLS)
                     wind small --frames 40 --delays-ms 25,25.5)
 endif()
 
+# One version: project()'s, in CITATION.cff too.
+add_test(NAME citation_version COMMAND ${CMAKE_COMMAND} -DFILE=${PROJECT_SOURCE_DIR}/CITATION.cff
+         -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_version.cmake)
+
 # The install: into a temporary prefix, then the C example and a C++ program built outside the
-# tree against it (find_package, pkg-config) and run (tests/install/check_install.cmake).
-if(TOMO_BUILD_TOOLS)
+# tree against it (find_package, pkg-config) and run (tests/install/check_install.cmake). Not
+# in a sanitizer build, whose libraries only instrumented programs can link or load.
+if(TOMO_BUILD_TOOLS AND NOT TOMO_SANITIZE)
   set(python_args "")
   if(TARGET tomoao)
     set(python_args -DPYTHON=${TOMO_PYTHON} -DPYTHON_DIR=${TOMO_PYTHON_INSTALL_DIR})

@@ -416,28 +416,18 @@ TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
                                    {2, SpectrumLayout::columns}}) {
     SCOPED_TRACE("oversampling " + std::to_string(os) +
                  (layout == SpectrumLayout::rows ? ", spectra by rows" : ", spectra by columns"));
-    const SystemGeometry g = parse_config(R"(
-telescope: {diameter_m: 4.0, central_obstruction_m: 0.6}
-frame_rate_hz: 100
-atmosphere:
-  r0_m: 0.15
-  outer_scale_m: 30.0
-  layers:
-    - {altitude_m: 0,    cn2_fraction: 0.5, wind_speed_ms: 5.3,  wind_direction_deg: 30}
-    - {altitude_m: 2300, cn2_fraction: 0.2, wind_speed_ms: 9.1,  wind_direction_deg: 110}
-    - {altitude_m: 5100, cn2_fraction: 0.2, wind_speed_ms: 12.7, wind_direction_deg: 200}
-    - {altitude_m: 9700, cn2_fraction: 0.1, wind_speed_ms: 21.4, wind_direction_deg: 290}
-wfs_defaults:
-  subapertures: 4
-  range_m: 20000
-wfs:
-  - {radius_arcsec: 21.3, angle_deg: 10, noise: {sigma_rad: 1.0e-7}}
-  - {radius_arcsec: 17.9, angle_deg: 130, noise: {sigma_rad: 2.0e-7}}
-  - {radius_arcsec: 19.1, angle_deg: 250, noise: {sigma_rad: 1.5e-7}}
-time_offsets: {dt_s: [0.03]}
-reconstruction: {cone_coordinates: true}
-)",
-                                          {"reconstruction.oversampling=" + std::to_string(os)});
+    // The small test case with four layers and three LGS at 20 km of different noise.
+    const SystemGeometry g = test::small_geometry(
+        {"atmosphere.layers=[{altitude_m: 0, cn2_fraction: 0.5, wind_speed_ms: 5.3, "
+         "wind_direction_deg: 30}, {altitude_m: 2300, cn2_fraction: 0.2, wind_speed_ms: 9.1, "
+         "wind_direction_deg: 110}, {altitude_m: 5100, cn2_fraction: 0.2, wind_speed_ms: 12.7, "
+         "wind_direction_deg: 200}, {altitude_m: 9700, cn2_fraction: 0.1, wind_speed_ms: 21.4, "
+         "wind_direction_deg: 290}]",
+         "wfs_defaults.range_m=20000",
+         "wfs=[{radius_arcsec: 21.3, angle_deg: 10, noise: {sigma_rad: 1.0e-7}}, "
+         "{radius_arcsec: 17.9, angle_deg: 130, noise: {sigma_rad: 2.0e-7}}, "
+         "{radius_arcsec: 19.1, angle_deg: 250, noise: {sigma_rad: 1.5e-7}}]",
+         "reconstruction={cone_coordinates: true, oversampling: " + std::to_string(os) + "}"});
     const int L = g.n_layers();
     ASSERT_EQ(L, 4);
     const FourierPreconditioner<T> fd(g, {.threads = 2, .layout = layout});

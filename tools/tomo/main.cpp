@@ -36,6 +36,7 @@ nlohmann::json latency_summary(const std::vector<double>& latency) {
 
 int main(int argc, char** argv) {
   CLI::App app{"tomo: matrix-free multi time-step tomographic reconstruction"};
+  app.set_version_flag("--version", "tomo " TOMO_VERSION);  // project()'s version
   app.require_subcommand(1);
   int exit_code = 0;
   for (tomo::cli::AddSubcommand add : tomo::cli::subcommands()) add(app, exit_code);
