@@ -80,6 +80,7 @@ template <class T>
 void Reconstructor<T>::reset() noexcept {
   model_->warm.reset();
   x_.setZero();
+  for (Vec<T>& s : science_) s.setZero();
   history_.reset();
 }
 

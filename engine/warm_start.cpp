@@ -18,6 +18,12 @@ const char* to_string(WarmStart w) {
   return "unknown";
 }
 
+std::optional<WarmStart> parse_warm_start(std::string_view name) {
+  for (WarmStart w : {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected})
+    if (name == to_string(w)) return w;
+  return std::nullopt;
+}
+
 std::vector<unsigned char> seen_by_wfs(const SystemGeometry& g) {
   Vec<double> cover = Vec<double>::Zero(g.n_unknowns());
   Vec<double> c(g.n_unknowns());

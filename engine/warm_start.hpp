@@ -21,6 +21,7 @@
 #pragma once
 
 #include <optional>
+#include <string_view>
 #include <vector>
 
 #include "core/geometry.hpp"
@@ -31,7 +32,12 @@ namespace tomo {
 
 enum class WarmStart { kNone, kPrevious, kAdvected };
 
+// "cold", "previous", "advected".
 const char* to_string(WarmStart w);
+// The warm start of a name, or nothing for a name that is none of them.
+std::optional<WarmStart> parse_warm_start(std::string_view name);
+// The names, for messages and option help.
+inline constexpr const char* kWarmStartNames = "cold, previous or advected";
 
 // One flag per unknown: 1 where the rays of some WFS beam (any time offset) from the nodes
 // of its valid subapertures reach the node with a non-zero interpolation weight.

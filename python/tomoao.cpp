@@ -19,6 +19,7 @@
 #include <pybind11/stl.h>
 
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -97,10 +98,7 @@ void bind_operator(py::class_<Op>& c, const char* what) {
           [what](const Op& op, const py::array& x) {
             const auto in = vector_in<double>(x, op.cols(), "x");
             Vec<double> out(op.rows());
-            {
-              py::gil_scoped_release release;
-              op.apply(in, out);
-            }
+            op.apply(in, out);  // with the GIL held: an operator's scratch serves one caller
             return copy_of(out);
           },
           py::arg("x"), (std::string(what) + " x (float64 arrays)").c_str())
@@ -109,10 +107,7 @@ void bind_operator(py::class_<Op>& c, const char* what) {
           [what](const Op& op, const py::array& y) {
             const auto in = vector_in<double>(y, op.rows(), "y");
             Vec<double> out(op.cols());
-            {
-              py::gil_scoped_release release;
-              op.apply_adjoint(in, out);
-            }
+            op.apply_adjoint(in, out);
             return copy_of(out);
           },
           py::arg("y"), (std::string("the adjoint of ") + what + " applied to y").c_str())
@@ -120,6 +115,16 @@ void bind_operator(py::class_<Op>& c, const char* what) {
           "to_dense", [](const Op& op) { return py::cast(Mat<double>(to_dense(op))); },
           "the operator as a dense matrix (small cases only)");
 }
+
+// The reconstructor of a Python object: its frames, flags and resets are serialised (the GIL
+// is released while a frame runs, so two Python threads could otherwise enter it at once);
+// updates are thread-safe in the engine itself. A view of the layers or the science OPD read
+// on one thread while a frame runs on another may show a frame half written.
+struct PyReconstructor {
+  PyReconstructor(const SystemGeometry& g, const ReconstructorOptions& o) : rec(g, o) {}
+  Reconstructor<float> rec;
+  std::mutex mutex;
+};
 
 }  // namespace
 
@@ -201,7 +206,7 @@ strings as tomo's --set takes them. Lengths in metres, angles in radians, times 
           },
           "the science directions (x, y), radians");
 
-  py::class_<Reconstructor<float>>(m, "Reconstructor", R"(The real-time reconstructor (float).
+  py::class_<PyReconstructor>(m, "Reconstructor", R"(The real-time reconstructor (float).
 
 Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0):
 a fixed number of warm-started PCG iterations per frame, nothing allocated per frame, outputs
@@ -211,32 +216,28 @@ bit-identical to the C interface's on the same slopes and options.)")
              ReconstructorOptions o;
              o.iterations = iterations;
              o.threads = threads;
-             if (warm == "cold")
-               o.warm_start = WarmStart::kNone;
-             else if (warm == "previous")
-               o.warm_start = WarmStart::kPrevious;
-             else if (warm == "advected")
-               o.warm_start = WarmStart::kAdvected;
-             else
-               throw py::value_error("warm_start: got '" + warm +
-                                     "', expected cold, previous or advected");
+             const auto start = parse_warm_start(warm);
+             if (!start)
+               throw py::value_error("warm_start: got '" + warm + "', expected " + kWarmStartNames);
+             o.warm_start = *start;
              const auto kind = parse_preconditioner(preconditioner);
              if (!kind)
                throw py::value_error("preconditioner: got '" + preconditioner + "', expected " +
                                      kPreconditionerNames);
              o.preconditioner = *kind;
-             return std::make_unique<Reconstructor<float>>(g, o);
+             return std::make_unique<PyReconstructor>(g, o);
            }),
            py::arg("geometry"), py::arg("iterations") = 2, py::arg("warm_start") = "previous",
            py::arg("preconditioner") = "fd", py::arg("threads") = 0)
       .def(
           "reconstruct",
-          [](Reconstructor<float>& r, const py::array& slopes) {
-            const auto s = vector_in<float>(slopes, r.geometry().n_slopes(), "slopes");
+          [](PyReconstructor& r, const py::array& slopes) {
+            const auto s = vector_in<float>(slopes, r.rec.geometry().n_slopes(), "slopes");
             FrameStatus st;
             {
               py::gil_scoped_release release;
-              st = r.reconstruct(s);
+              const std::lock_guard<std::mutex> lock(r.mutex);
+              st = r.rec.reconstruct(s);
             }
             py::dict d;
             d["frame"] = st.frame;
@@ -256,47 +257,61 @@ bit-identical to the C interface's on the same slopes and options.)")
       .def_property_readonly(
           "layers",
           [](py::object self) {
-            return view_of(self.cast<const Reconstructor<float>&>().layers(), self);
+            return view_of(self.cast<const PyReconstructor&>().rec.layers(), self);
           },
           "the reconstructed layers (float32, read-only view, valid until the next frame)")
       .def(
           "science",
           [](py::object self, int k) {
-            const auto& r = self.cast<const Reconstructor<float>&>();
-            if (k < 0 || k >= r.n_science())
+            const auto& rec = self.cast<const PyReconstructor&>().rec;
+            if (k < 0 || k >= rec.n_science())
               throw py::index_error("science: got " + std::to_string(k) + ", expected 0 <= k < " +
-                                    std::to_string(r.n_science()));
-            return view_of(r.science(k), self);
+                                    std::to_string(rec.n_science()));
+            return view_of(rec.science(k), self);
           },
           py::arg("k"),
           "science direction k's OPD on the pupil nodes (float32 view, metres; science_grid)")
-      .def_property_readonly("science_grid",
-                             [](const Reconstructor<float>& r) {
-                               return grid_dict(r.science_nodes());
-                             })
-      .def_property_readonly("frames", &Reconstructor<float>::frames)
+      .def_property_readonly(
+          "science_grid", [](const PyReconstructor& r) { return grid_dict(r.rec.science_nodes()); })
+      .def_property_readonly("frames", [](const PyReconstructor& r) { return r.rec.frames(); })
       .def(
           "flag_subaperture",
-          [](Reconstructor<float>& r, int w, int s) {
-            if (!r.flag_subaperture(w, s))
+          [](PyReconstructor& r, int w, int s) {
+            const std::lock_guard<std::mutex> lock(r.mutex);
+            if (!r.rec.flag_subaperture(w, s))
               throw py::index_error("flag_subaperture: (wfs " + std::to_string(w) +
                                     ", subaperture " + std::to_string(s) + ") out of range");
           },
           py::arg("wfs"), py::arg("subaperture"), "drop a valid subaperture from the next frame")
       .def(
           "flag_wfs",
-          [](Reconstructor<float>& r, int w) {
-            if (!r.flag_wfs(w))
+          [](PyReconstructor& r, int w) {
+            const std::lock_guard<std::mutex> lock(r.mutex);
+            if (!r.rec.flag_wfs(w))
               throw py::index_error("flag_wfs: " + std::to_string(w) + " out of range");
           },
           py::arg("wfs"), "drop a whole WFS from the next frame")
-      .def("reset", &Reconstructor<float>::reset, "forget the history and the solution")
-      .def("update_wind", &Reconstructor<float>::update_wind, py::arg("wind_x_ms"),
-           py::arg("wind_y_ms"), "new layer winds, from the next frame")
-      .def("update_profile", &Reconstructor<float>::update_profile, py::arg("cn2_fractions"),
-           "new Cn2 fractions, from the next frame")
-      .def("update_noise", &Reconstructor<float>::update_noise, py::arg("sigma_rad"),
-           "new slope noise per WFS, from the next frame");
+      .def(
+          "reset",
+          [](PyReconstructor& r) {
+            const std::lock_guard<std::mutex> lock(r.mutex);
+            r.rec.reset();
+          },
+          "forget the history and the solution")
+      .def(
+          "update_wind",
+          [](PyReconstructor& r, const std::vector<double>& x, const std::vector<double>& y) {
+            r.rec.update_wind(x, y);
+          },
+          py::arg("wind_x_ms"), py::arg("wind_y_ms"), "new layer winds, from the next frame")
+      .def(
+          "update_profile",
+          [](PyReconstructor& r, const std::vector<double>& f) { r.rec.update_profile(f); },
+          py::arg("cn2_fractions"), "new Cn2 fractions, from the next frame")
+      .def(
+          "update_noise",
+          [](PyReconstructor& r, const std::vector<double>& s) { r.rec.update_noise(s); },
+          py::arg("sigma_rad"), "new slope noise per WFS, from the next frame");
 
   py::class_<ForwardModel<double>> fm(m, "ForwardModel",
                                       "M: the stacked layers to the slopes of every WFS at every "
@@ -327,15 +342,16 @@ bit-identical to the C interface's on the same slopes and options.)")
           [](const NormalOperator<double>& op, const SystemGeometry& g, const py::array& b,
              double rel_tolerance, int max_iterations) {
             const auto in = vector_in<double>(b, op.cols(), "b");
+            if (g.n_unknowns() != op.cols())
+              throw py::value_error("geometry: " + std::to_string(g.n_unknowns()) +
+                                    " unknowns, expected the operator's geometry (" +
+                                    std::to_string(op.cols()) + ")");
             const Preconditioner<double> fd(g, op);
             Vec<double> x = Vec<double>::Zero(op.cols());
             PcgWorkspace<double> ws(op.cols());
-            PcgSummary sum;
-            {
-              py::gil_scoped_release release;
-              sum = solve_pcg(op, fd, in, x, ws,
-                              {.max_iterations = max_iterations, .rel_tolerance = rel_tolerance});
-            }
+            const PcgSummary sum =
+                solve_pcg(op, fd, in, x, ws,
+                          {.max_iterations = max_iterations, .rel_tolerance = rel_tolerance});
             py::dict d;
             d["x"] = copy_of(x);
             d["iterations"] = sum.iterations;

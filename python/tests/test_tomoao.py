@@ -96,14 +96,23 @@ def test_bad_input_is_refused_and_changes_nothing():
         rec.reconstruct(good[:-1])
     with pytest.raises(ValueError, match="not contiguous"):
         rec.reconstruct(np.repeat(good, 2)[::2])
-    with pytest.raises(ValueError, match="wind_x_ms"):
-        rec.update_wind([float("nan"), 0.0], [0.0, 0.0])
+    with pytest.raises(ValueError, match=r"wind_x_ms\[0\]: got nan"):
+        rec.update_wind([float("nan")] + [0.0] * (g.n_layers - 1), [0.0] * g.n_layers)
     with pytest.raises(IndexError):
         rec.flag_subaperture(0, 10**9)
     with pytest.raises(ValueError, match="preconditioner: got 'cg'"):
         tomoao.Reconstructor(g, preconditioner="cg")
     assert rec.frames == 1
     assert rec.layers.tobytes() == before.tobytes()
+    # The refused update changed no model: the next frames are those of a reconstructor that
+    # never saw the bad calls.
+    ref = tomoao.Reconstructor(g)
+    ref.reconstruct(frame(g.n_slopes, 0))
+    for k in range(1, 4):
+        status = rec.reconstruct(frame(g.n_slopes, k))
+        assert status["ok"] and not status["model_updated"]
+        ref.reconstruct(frame(g.n_slopes, k))
+        assert rec.layers.tobytes() == ref.layers.tobytes(), f"frame {k}"
 
 
 def dot_mismatch(op, seed):

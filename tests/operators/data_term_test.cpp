@@ -41,7 +41,8 @@ Mat<double> dense_data_term(const SystemGeometry& g, const FrameWeights<double>&
 
 class DataTermTest : public ::testing::TestWithParam<std::vector<std::string>> {};
 
-TEST_P(DataTermTest, PassesTheDotProductTest) {
+// D is its own adjoint: the dot-product test checks that D is symmetric.
+TEST_P(DataTermTest, IsSymmetric) {
   const SystemGeometry g = test::small_geometry(GetParam());
   const FrameWeights<double> w = masked_weights(g, 1);
   EXPECT_LE(test::dot_test_mismatch(DataTerm<double>(g, w, 2)), test::dot_tolerance<double>());

@@ -45,9 +45,7 @@ ReconstructorOptions reconstructor_options(const RunOptions& o) {
   ReconstructorOptions ro;
   ro.iterations = o.iterations;
   ro.threads = o.threads;
-  ro.warm_start = o.warm == "cold"       ? WarmStart::kNone
-                  : o.warm == "previous" ? WarmStart::kPrevious
-                                         : WarmStart::kAdvected;
+  ro.warm_start = parse_warm_start(o.warm).value();                    // checked by CLI
   ro.preconditioner = parse_preconditioner(o.preconditioner).value();  // checked by CLI
   ro.fourier.planning = {.measure = o.fft_plan == "measure", .wisdom_file = o.fft_wisdom};
   ro.fourier_in_float = o.fd_in_float;
@@ -227,7 +225,8 @@ void add_run(CLI::App& app, int& exit_code) {
   sub->add_option("--iterations", o->iterations, "PCG iterations per frame")
       ->check(CLI::PositiveNumber);
   sub->add_option("--warm-start", o->warm, "cold, previous or advected")
-      ->check(CLI::IsMember({"cold", "previous", "advected"}));
+      ->check(CLI::IsMember({to_string(WarmStart::kNone), to_string(WarmStart::kPrevious),
+                             to_string(WarmStart::kAdvected)}));
   sub->add_option("--preconditioner", o->preconditioner, kPreconditionerNames)
       ->check(preconditioner_name());
   sub->add_option("--precision", o->precision, "float or double")
