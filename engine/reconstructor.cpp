@@ -6,7 +6,6 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
-#include <type_traits>
 
 #include "operators/frame_weights.hpp"
 #include "operators/normal_operator.hpp"
@@ -121,8 +120,10 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
     if (have) ++status.offsets_used;
     for (int w = 0; w < g.n_wfs(); ++w) {
       const int beam = k * g.n_wfs() + w;
-      m.frame.set_active(beam, have);
-      if (!have) continue;
+      if (!have) {
+        m.frame.set_active(beam, false);
+        continue;
+      }
       m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w));
       const Index n = g.wfs()[w].n_slopes();
       const T* from = history_.frame(back) + history_.wfs_slope_offset(w);
