@@ -24,7 +24,7 @@ add_test(NAME layering_refuses_upward_include COMMAND ${CMAKE_COMMAND}
          -DTABLE=${CMAKE_CURRENT_SOURCE_DIR}/data/layering/layers.txt
          -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
 set_tests_properties(layering_refuses_upward_include PROPERTIES PASS_REGULAR_EXPRESSION
-  "low/a.hpp: #include \"high/b.hpp\" points at[ \n]+high/.*layering: 1 include"
+  "low/a.hpp:[ \n]+#include[ \n]+\"high/b.hpp\"[ \n]+points[ \n]+at[ \n]+high/.*layering: 1 include"
   LABELS layering)
 
 # Labels: each test carries the folder of what it tests (core, fft, operators, ...,
