@@ -3,6 +3,8 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Boost REQUIRED)
+# The evaluators go into the Python module (a shared object) too.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # tomo_alloc_counter: a counting global allocator for programs that report allocations per
 # frame (tomo run, the tests).
@@ -22,10 +24,16 @@ target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warning
 add_library(tomo_wind wind/wind.cpp)
 target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
 
+# tomo_summaries: the JSON summaries of the evaluations (analytic, moao, wind), for the tomo
+# subcommands' --json and the Python module.
+add_library(tomo_summaries summaries/summaries.cpp)
+target_link_libraries(tomo_summaries PUBLIC tomo_analytic tomo_moao tomo_wind
+                      nlohmann_json::nlohmann_json PRIVATE tomo_warnings)
+
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).
 file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
 add_executable(tomo ${TOMO_SUBCOMMANDS})
-target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_analytic tomo_moao tomo_wind
+target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_summaries
                       tomo_alloc_counter CLI11::CLI11 nlohmann_json::nlohmann_json tomo_warnings)
 target_compile_definitions(tomo PRIVATE TOMO_VERSION="${PROJECT_VERSION}")
 # CLI11, nlohmann/json and Eigen are parsed once for the subcommands, not in each of them.

@@ -1,0 +1,300 @@
+#include "tools/summaries/summaries.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include "tools/analytic/analytic.hpp"
+
+namespace tomo::summary {
+namespace {
+
+double nm(double m2) { return std::sqrt(m2) * 1e9; }
+
+nlohmann::json errors_json(const TomographicError& e, const nlohmann::json& directions) {
+  nlohmann::json j;
+  j["directions_arcsec"] = directions;
+  for (std::size_t k = 0; k < e.geo_m2.size(); ++k) {
+    j["sigma_tomo_nm"].push_back(nm(e.tomo_m2(k)));
+    j["sigma_geo_nm"].push_back(nm(e.geo_m2[k]));
+    j["sigma_noise_nm"].push_back(nm(e.noise_m2[k]));
+  }
+  return j;
+}
+
+std::vector<Direction> field(const MoaoRequest& o) {
+  std::vector<Direction> d;
+  for (double r : o.radii_arcsec) {
+    if (r == 0) {
+      d.push_back({});
+      continue;
+    }
+    for (int k = 0; k < o.azimuths; ++k) {
+      const double a = (o.angle0_deg + 360.0 * k / o.azimuths) * kDeg;
+      d.push_back({r * kArcsec * std::cos(a), r * kArcsec * std::sin(a)});
+    }
+  }
+  return d;
+}
+
+std::string number(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+
+}  // namespace
+
+nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request) {
+  const std::string& reg = request.regulariser;
+  if (reg != "laplacian" && reg != "exact" && reg != "both")
+    throw ConfigError("regulariser (--regulariser)", "'" + reg + "'", "laplacian, exact or both");
+  if (request.threads < 0)
+    throw ConfigError("threads (--threads)", std::to_string(request.threads),
+                      "0 (all) or a positive count");
+  AnalyticOptions opts;
+  opts.laplacian = reg != "exact";
+  opts.exact = reg != "laplacian";
+  opts.threads = request.threads;
+  const AnalyticResult r = analytic_error(g, opts);
+
+  nlohmann::json dirs = nlohmann::json::array();
+  for (const Direction& d : r.directions) dirs.push_back({d.x_rad / kArcsec, d.y_rad / kArcsec});
+  nlohmann::json j;
+  j["name"] = g.name();
+  j["n_unknowns"] = r.n_unknowns;
+  j["n_slopes_single"] = r.n_slopes_single;
+  j["n_slopes_multi"] = r.n_slopes_multi;
+  j["n_aperture_nodes"] = r.n_nodes;
+  j["time_offsets_frames"] = g.offsets_frames();
+  std::vector<double> offsets_s;
+  for (int k = 0; k < g.n_offsets(); ++k) offsets_s.push_back(g.offset_s(k));
+  j["time_offsets_s"] = offsets_s;
+  for (const Wfs& w : g.wfs()) j["noise_sigma_rad"].push_back(w.noise.sigma_rad);
+  j["directions_arcsec"] = dirs;
+  for (double u : r.uncorrected_m2) j["sigma_uncorrected_nm"].push_back(nm(u));
+  j["regulariser"] = opts.laplacian ? "laplacian" : "exact";
+  const TomographicError& top_single = opts.laplacian ? *r.laplacian_single : *r.exact_single;
+  const TomographicError& top_multi = opts.laplacian ? *r.laplacian_multi : *r.exact_multi;
+  j["single"] = errors_json(top_single, dirs);
+  j["multi"] = errors_json(top_multi, dirs);
+  if (opts.exact) {
+    j["exact_prior"]["single"] = errors_json(*r.exact_single, dirs);
+    j["exact_prior"]["multi"] = errors_json(*r.exact_multi, dirs);
+  }
+  j["memory_bytes"] = r.memory_bytes;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
+nlohmann::json moao(const Configuration& c, MoaoRequest o) {
+  if (o.radii_arcsec.empty())
+    throw ConfigError("radii_arcsec (--radii)", "''", "at least one radius");
+  for (std::size_t i = 0; i < o.radii_arcsec.size(); ++i) {
+    const double r = o.radii_arcsec[i];
+    if (!(r >= 0 && r <= 3600))
+      throw ConfigError("radii_arcsec (--radii)", number(r), "radii of 0 to 3600 arcsec");
+    for (std::size_t k = 0; k < i; ++k)
+      if (o.radii_arcsec[k] == r)
+        throw ConfigError("radii_arcsec (--radii)", std::to_string(r) + " given twice",
+                          "distinct radii");
+  }
+  if (o.azimuths < 1 || o.azimuths > 360)
+    throw ConfigError("azimuths (--azimuths)", std::to_string(o.azimuths), "1 to 360");
+  if (!(std::abs(o.angle0_deg) <= 360))
+    throw ConfigError("angle0_deg (--angle0-deg)", number(o.angle0_deg), "-360 to 360");
+  if (!(o.wavelength_um > 0 && std::isfinite(o.wavelength_um)))
+    throw ConfigError("wavelength_um (--wavelength-um)", number(o.wavelength_um),
+                      "a positive wavelength");
+  if (o.precision != "float" && o.precision != "double")
+    throw ConfigError("precision (--precision)", "'" + o.precision + "'", "float or double");
+  if (c.geometry.n_offsets() < 2)
+    throw ConfigError("time_offsets.dt_s", "no past time offset",
+                      "at least one past time offset for the multi time-step reconstructor");
+  GeometryConfig model = c.geometry.config();
+  model.science = field(o);
+  // With wind_from_estimate, the multi time-step model takes the winds that the wind
+  // estimator (tools/wind, its defaults: 800 frames after 200) finds on telemetry of another
+  // realisation of the same atmosphere (same profile and winds, seed + 1000), as an RTC
+  // would from its earlier frames; the truth keeps the configured winds.
+  nlohmann::json model_winds;
+  if (o.wind_from_estimate) {
+    wind::Options wo;
+    wo.threads = o.sim.threads;
+    wo.seed = o.sim.seed + 1000;
+    wo.noise = o.sim.noise;
+    wo.sim_oversampling = o.sim.sim_oversampling;
+    GeometryConfig on_axis = c.geometry.config();  // the estimator needs no field directions
+    on_axis.science.clear();
+    const wind::Result est = wind::estimate_winds(SystemGeometry(on_axis), c.atmosphere, wo);
+    model_winds = nlohmann::json::array();
+    for (std::size_t l = 0; l < model.layers.size(); ++l) {
+      const auto& e = est.layers[l].estimate;
+      if (!e.reliable)
+        std::fprintf(stderr,
+                     "tomo moao: warning: the estimated wind of layer %zu (%g m) is not "
+                     "reliable (tomo wind: no delay moved 2 nodes inside the search region)\n",
+                     l, model.layers[l].altitude_m);
+      model.layers[l].wind_x_ms = e.vx_ms;
+      model.layers[l].wind_y_ms = e.vy_ms;
+      model_winds.push_back({{"altitude_m", model.layers[l].altitude_m},
+                             {"wind_x_ms", e.vx_ms},
+                             {"wind_y_ms", e.vy_ms},
+                             {"reliable", e.reliable}});
+    }
+  }
+  const SystemGeometry g(model);
+  o.sim.wavelength_m = o.wavelength_um * 1e-6;
+  o.sim.single_precision = o.precision == "float";
+  const moao::Result r = moao::simulate(g, c.atmosphere, o.sim);
+
+  nlohmann::json j;
+  j["config"] = g.name();
+  j["frames"] = o.sim.frames;
+  j["burn_in"] = o.sim.burn_in;
+  j["lag_frames"] = o.sim.lag_frames;
+  j["wavelength_m"] = o.sim.wavelength_m;
+  j["fine_sampling"] = o.sim.fine_sampling;
+  j["iterations_per_frame"] = o.sim.iterations;
+  j["precision"] = o.precision;
+  j["noise"] = o.sim.noise;
+  j["seed"] = o.sim.seed;
+  j["time_offsets_frames"] = r.multi_offsets_frames;
+  std::vector<double> dt;
+  for (int f : r.multi_offsets_frames) dt.push_back(f / g.frame_rate_hz());
+  j["time_offsets_s"] = dt;
+  j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
+                        {"perpendicular", o.sim.wind_error_perpendicular_ms}};
+  j["model_winds"] = model_winds;  // null: the configured winds
+  // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
+  std::map<long long, std::vector<const moao::DirectionResult*>> by_radius;
+  nlohmann::json dirs = nlohmann::json::array();
+  double s1 = 0, sm = 0;
+  for (const moao::DirectionResult& d : r.directions) {
+    const double x = d.direction.x_rad / kArcsec, y = d.direction.y_rad / kArcsec;
+    by_radius[std::llround(std::hypot(x, y) * 1e9)].push_back(&d);
+    dirs.push_back({{"x_arcsec", x},
+                    {"y_arcsec", y},
+                    {"strehl_single", d.strehl_single},
+                    {"strehl_multi", d.strehl_multi},
+                    {"residual_nm_single", d.residual_nm_single},
+                    {"residual_nm_multi", d.residual_nm_multi}});
+    s1 += d.strehl_single;
+    sm += d.strehl_multi;
+  }
+  nlohmann::json profile = nlohmann::json::array();
+  for (const auto& [key, list] : by_radius) {
+    double a = 0, b = 0, va = 0, vb = 0;
+    for (const moao::DirectionResult* d : list) {
+      a += d->strehl_single;
+      b += d->strehl_multi;
+      va += d->residual_nm_single * d->residual_nm_single;
+      vb += d->residual_nm_multi * d->residual_nm_multi;
+    }
+    const double n = double(list.size());
+    profile.push_back({{"radius_arcsec", double(key) / 1e9},
+                       {"directions", list.size()},
+                       {"strehl_single", a / n},
+                       {"strehl_multi", b / n},
+                       {"k_sr", a > 0 ? nlohmann::json(b / a) : nlohmann::json()},
+                       {"residual_nm_single", std::sqrt(va / n)},
+                       {"residual_nm_multi", std::sqrt(vb / n)}});
+  }
+  const double n = double(r.directions.size());
+  // k_SR over the field two ways: the ratio of the mean Strehls over all directions, and the
+  // paper's, the mean over the radii of the profile's k_SR.
+  double k_sum = 0;
+  int k_count = 0;
+  for (const auto& p : profile)
+    if (!p["k_sr"].is_null()) {
+      k_sum += p["k_sr"].get<double>();
+      ++k_count;
+    }
+  j["field"] = profile;
+  j["mean"] = {{"strehl_single", s1 / n},
+               {"strehl_multi", sm / n},
+               {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
+               {"k_sr_over_radii", k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json()}};
+  j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
+  j["directions"] = dirs;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
+nlohmann::json wind(const Configuration& c, WindRequest o) {
+  const SystemGeometry& g = c.geometry;
+  // The delays, as whole frames (what the estimator uses), ascending and distinct.
+  o.est.delays_s.clear();
+  std::vector<long> frames_used;
+  for (double ms : o.delays_ms) {
+    const double f = ms * 1e-3 * g.frame_rate_hz();
+    const std::string value = std::to_string(ms) + " ms (" + std::to_string(f) + " frames at " +
+                              std::to_string(g.frame_rate_hz()) + " Hz)";
+    if (!std::isfinite(f) || f < 0.5 || f >= o.est.frames - 0.5)
+      throw ConfigError("delays_ms (--delays-ms)", value,
+                        "delays that round to 1 to --frames - 1 whole frames");
+    const long rounded = std::lround(f);
+    if (std::find(frames_used.begin(), frames_used.end(), rounded) != frames_used.end())
+      throw ConfigError("delays_ms (--delays-ms)",
+                        value + ", " + std::to_string(rounded) + " frames again",
+                        "delays that differ by at least one whole frame");
+    frames_used.push_back(rounded);
+  }
+  if (frames_used.empty()) throw ConfigError("delays_ms (--delays-ms)", "''", "at least one delay");
+  std::sort(frames_used.begin(), frames_used.end());
+  for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz());
+  const auto t0 = std::chrono::steady_clock::now();
+  const wind::Result result = wind::estimate_winds(g, c.atmosphere, o.est);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  nlohmann::json j, layers = nlohmann::json::array();
+  double e2 = 0;
+  int with_truth = 0;
+  for (const wind::LayerWind& w : result.layers) {
+    const auto& e = w.estimate;
+    std::vector<double> delays_s;
+    for (int f : e.delays_frames) delays_s.push_back(f / g.frame_rate_hz());
+    nlohmann::json l = {{"altitude_m", w.altitude_m},
+                        {"wind_x_ms", e.vx_ms},
+                        {"wind_y_ms", e.vy_ms},
+                        {"speed_ms", std::hypot(e.vx_ms, e.vy_ms)},
+                        {"direction_deg", std::atan2(e.vy_ms, e.vx_ms) / kDeg},
+                        {"reliable", e.reliable},
+                        {"window_nodes", w.window_nodes},
+                        {"dx_m", w.dx_m},
+                        {"delays_s", delays_s},
+                        {"shift_x_m", e.shift_x_m},
+                        {"shift_y_m", e.shift_y_m},
+                        {"peak_correlation", e.peak_correlation},
+                        {"delay_used", e.used}};
+    if (w.has_truth) {
+      const wind::WindError err = wind::wind_error(e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
+      l["true_wind_x_ms"] = w.true_x_ms;
+      l["true_wind_y_ms"] = w.true_y_ms;
+      l["error_parallel_ms"] = err.parallel_ms;
+      l["error_perpendicular_ms"] = err.perpendicular_ms;
+      e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
+      ++with_truth;
+    }
+    layers.push_back(l);
+  }
+  j["config"] = g.name();
+  j["frames"] = o.est.frames;
+  j["burn_in"] = o.est.burn_in;
+  j["delays_s"] = o.est.delays_s;
+  j["delays_frames"] = result.delays_frames;
+  j["frames_not_ok"] = result.frames_not_ok;
+  j["iterations_per_frame"] = o.est.iterations;
+  j["noise"] = o.est.noise;
+  j["seed"] = o.est.seed;
+  j["layers"] = layers;
+  j["rms_error_ms"] =
+      with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+  j["seconds"] = seconds;
+  return j;
+}
+
+}  // namespace tomo::summary

@@ -1,0 +1,53 @@
+// The summaries of the paper's evaluations as JSON documents: what `tomo analytic`, `tomo moao`
+// and `tomo wind` print with --json, and what the Python module returns (as dicts of numpy
+// arrays). One place computes them, so that the two give the same numbers.
+//
+// Each takes a configuration and the evaluation's options, checks the options that the
+// evaluation itself does not (ConfigError naming the option, the value and what was expected)
+// and runs it. None changes the process's OpenMP default: `tomo moao --threads` and
+// `tomo wind --threads` set it for the telemetry simulation before they call these.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/config.hpp"
+#include "tools/moao/moao.hpp"
+#include "tools/wind/wind.hpp"
+
+namespace tomo::summary {
+
+// tomo analytic: the dense analytic error of the single and the multi time-step
+// reconstructors in the configuration's science directions (tools/analytic/analytic.hpp).
+struct AnalyticRequest {
+  std::string regulariser = "both";  // laplacian (L^T L, the engine's), exact or both
+  int threads = 0;                   // threads of the dense algebra (0: all)
+};
+nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request);
+
+// tomo moao: the Strehl ratio over a field of one on-axis direction and, for each radius > 0,
+// `azimuths` directions evenly spaced in angle from `angle0_deg` (these replace the
+// configuration's science directions).
+struct MoaoRequest {
+  moao::Options sim;  // its wavelength_m and single_precision are set from the two below
+  double wavelength_um = 1.65;
+  std::string precision = "float";  // float or double
+  std::vector<double> radii_arcsec = {0, 50, 100, 150, 200, 250, 300};
+  int azimuths = 6;
+  double angle0_deg = 0.0;
+  // The multi time-step model's winds from tomo wind's estimator on another realisation of
+  // the same atmosphere (seed + 1000) instead of the configured ones.
+  bool wind_from_estimate = false;
+};
+nlohmann::json moao(const Configuration& c, MoaoRequest request);
+
+// tomo wind: each reconstruction layer's wind from the temporal correlation of the
+// reconstructed layers (tools/wind/wind.hpp), against the simulated wind.
+struct WindRequest {
+  wind::Options est;  // its delays_s are set from delays_ms, rounded to whole frames
+  std::vector<double> delays_ms = {25, 50, 100, 200};
+};
+nlohmann::json wind(const Configuration& c, WindRequest request);
+
+}  // namespace tomo::summary
