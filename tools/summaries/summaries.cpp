@@ -216,7 +216,8 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o) {
   j["mean"] = {{"strehl_single", s1 / n},
                {"strehl_multi", sm / n},
                {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
-               {"k_sr_over_radii", k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json()}};
+               {"k_sr_over_radii",
+                k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json()}};
   j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;

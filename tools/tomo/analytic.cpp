@@ -49,7 +49,8 @@ int run_analytic(const AnalyticCliOptions& o) {
               j["name"].get<std::string>().c_str());
   std::printf("unknowns %td, slopes %td (single) / %td (multi), %td aperture nodes, offsets [s]:",
               j["n_unknowns"].get<std::ptrdiff_t>(), j["n_slopes_single"].get<std::ptrdiff_t>(),
-              j["n_slopes_multi"].get<std::ptrdiff_t>(), j["n_aperture_nodes"].get<std::ptrdiff_t>());
+              j["n_slopes_multi"].get<std::ptrdiff_t>(),
+              j["n_aperture_nodes"].get<std::ptrdiff_t>());
   for (double s : j["time_offsets_s"]) std::printf(" %g", s);
   std::printf("\nuncorrected (PTT removed) [nm]:");
   for (double u : j["sigma_uncorrected_nm"]) std::printf(" %.2f", u);

@@ -52,7 +52,8 @@ int run_moao(const MoaoCliOptions& o) {
               mean["strehl_single"].get<double>(), mean["strehl_multi"].get<double>(),
               k_text(mean["k_sr"]).c_str(), k_text(mean["k_sr_over_radii"]).c_str(),
               j["seconds"].get<double>());
-  const int not_ok_single = j["frames_not_ok"]["single"], not_ok_multi = j["frames_not_ok"]["multi"];
+  const int not_ok_single = j["frames_not_ok"]["single"],
+            not_ok_multi = j["frames_not_ok"]["multi"];
   if (not_ok_single + not_ok_multi > 0)
     std::printf("warning: frames with a solver status that was not ok: %d single, %d multi\n",
                 not_ok_single, not_ok_multi);
@@ -78,8 +79,7 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--radii", r.radii_arcsec, "field radii, arcsec (comma-separated)")
       ->delimiter(',')
       ->check(CLI::Range(0.0, 3600.0));
-  sub->add_option("--azimuths", r.azimuths, "directions per radius > 0")
-      ->check(CLI::Range(1, 360));
+  sub->add_option("--azimuths", r.azimuths, "directions per radius > 0")->check(CLI::Range(1, 360));
   sub->add_option("--angle0-deg", r.angle0_deg, "position angle of the first azimuth, deg")
       ->check(CLI::Range(-360.0, 360.0));
   sub->add_option("--fine-sampling", s.fine_sampling,
