@@ -20,6 +20,10 @@ endif()
 find_package(Python 3.9 COMPONENTS Interpreter Development.Module NumPy)
 set(PYBIND11_FINDPYTHON ON)
 find_package(pybind11 2.6 CONFIG QUIET)
+if(NOT TARGET tomo_summaries)
+  message(STATUS "tomoao (Python module) not built: it needs the tools (TOMO_BUILD_TOOLS)")
+  return()
+endif()
 if(NOT Python_NumPy_FOUND OR NOT pybind11_FOUND)
   message(STATUS "tomoao (Python module) not built: needs pybind11 and numpy "
                  "(scripts/setup.sh installs them)")
@@ -27,7 +31,8 @@ if(NOT Python_NumPy_FOUND OR NOT pybind11_FOUND)
 endif()
 
 pybind11_add_module(tomoao MODULE NO_EXTRAS tomoao.cpp)  # no LTO: link time, not speed, is what it would cost
-target_link_libraries(tomoao PRIVATE tomo_engine $<BUILD_INTERFACE:tomo_warnings>)
+target_link_libraries(tomoao PRIVATE tomo_engine tomo_sim tomo_summaries
+                      $<BUILD_INTERFACE:tomo_warnings>)
 target_compile_definitions(tomoao PRIVATE TOMO_VERSION="${PROJECT_VERSION}")
 set_target_properties(tomoao PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set(TOMO_PYTHON_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages CACHE STRING

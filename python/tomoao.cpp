@@ -1,15 +1,21 @@
 // tomoao: the engine from Python (pybind11, numpy).
 //
 //   Geometry           a configuration (file, preset or YAML text, with key.path=value
-//                      overrides): sizes, layer grids, WFS layouts, directions
+//                      overrides): sizes, layer grids, WFS layouts, directions, and the
+//                      simulated atmosphere
 //   Reconstructor      the real-time reconstructor (float): reconstruct(slopes) on a float32
 //                      array, layers and science OPD as numpy views, flags, updates
-//   ForwardModel, Laplacian, NormalOperator
-//                      the operators M, L and A (double) with matvec and rmatvec, as
-//                      scipy.sparse.linalg.LinearOperator takes them, to_dense() for small
-//                      cases, and NormalOperator.solve(b): the engine's FD-preconditioned CG
+//   ForwardModel, RayTrace, ShGradient, NoiseWeight, Laplacian, NormalOperator
+//                      the operators M (and its H and G per beam), C^-1, L and A (double)
+//                      with matvec and rmatvec, as scipy.sparse.linalg.LinearOperator takes
+//                      them, to_dense() for small cases, and NormalOperator.solve(b): the
+//                      engine's FD-preconditioned CG
+//   simulate           frozen-flow Shack-Hartmann telemetry and the true science OPD
+//   analytic, moao, wind
+//                      the paper's evaluations, returning what tomo's --json summaries hold
+//                      (tools/summaries), lists of numbers as numpy arrays
 //   ConfigError        a configuration error (a ValueError) naming the key, the value and
-//                      what was expected
+//                      what was expected (also as its key, value and expected attributes)
 //
 // Arrays in are checked, never converted: a float32 array of another dtype, length or layout is
 // refused with a TypeError or ValueError, and nothing changes.
@@ -18,8 +24,11 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -30,8 +39,14 @@
 #include "operators/forward_model.hpp"
 #include "operators/laplacian.hpp"
 #include "operators/linear_operator.hpp"
+#include "operators/noise_weight.hpp"
 #include "operators/normal_operator.hpp"
+#include "operators/ray_trace.hpp"
+#include "operators/sh_gradient.hpp"
 #include "preconditioners/preconditioner.hpp"
+#include "sim/atmosphere.hpp"
+#include "sim/telemetry.hpp"
+#include "tools/summaries/summaries.hpp"
 
 namespace py = pybind11;
 using namespace tomo;
@@ -82,9 +97,85 @@ py::dict grid_dict(const Grid& g) {
   return d;
 }
 
-SystemGeometry load(const std::string& source, const std::vector<std::string>& overrides,
-                    bool is_yaml) {
-  return is_yaml ? parse_config(source, overrides) : load_config(source, overrides);
+Configuration load(const std::string& source, const std::vector<std::string>& overrides,
+                   bool is_yaml) {
+  return is_yaml ? parse_configuration(source, overrides) : load_configuration(source, overrides);
+}
+
+py::dict layer_dict(const Layer& l) {
+  py::dict d;
+  d["altitude_m"] = l.altitude_m;
+  d["cn2_fraction"] = l.cn2_fraction;
+  d["wind_x_ms"] = l.wind_x_ms;
+  d["wind_y_ms"] = l.wind_y_ms;
+  return d;
+}
+
+// A JSON summary as Python objects: objects as dicts, arrays of numbers (or of booleans) as
+// 1-D numpy arrays, arrays of equal-length arrays of numbers as 2-D ones, null as None.
+py::object to_python(const nlohmann::json& j) {
+  using T = nlohmann::json::value_t;
+  switch (j.type()) {
+    case T::null: return py::none();
+    case T::boolean: return py::bool_(j.get<bool>());
+    case T::number_integer: return py::int_(j.get<std::int64_t>());
+    case T::number_unsigned: return py::int_(j.get<std::uint64_t>());
+    case T::number_float: return py::float_(j.get<double>());
+    case T::string: return py::str(j.get<std::string>());
+    case T::object: {
+      py::dict d;
+      for (const auto& [key, value] : j.items()) d[py::str(key)] = to_python(value);
+      return d;
+    }
+    case T::array: {
+      const auto all = [&j](auto pred) {
+        return !j.empty() && std::all_of(j.begin(), j.end(), pred);
+      };
+      const auto is_int = [](const nlohmann::json& v) { return v.is_number_integer(); };
+      const auto is_number = [](const nlohmann::json& v) { return v.is_number(); };
+      if (all(is_int)) {
+        py::array_t<std::int64_t> a(py::ssize_t(j.size()));
+        for (std::size_t i = 0; i < j.size(); ++i) a.mutable_data()[i] = j[i].get<std::int64_t>();
+        return a;
+      }
+      if (all(is_number)) {
+        py::array_t<double> a(py::ssize_t(j.size()));
+        for (std::size_t i = 0; i < j.size(); ++i) a.mutable_data()[i] = j[i].get<double>();
+        return a;
+      }
+      if (all([](const nlohmann::json& v) { return v.is_boolean(); })) {
+        py::array_t<bool> a(py::ssize_t(j.size()));
+        for (std::size_t i = 0; i < j.size(); ++i) a.mutable_data()[i] = j[i].get<bool>();
+        return a;
+      }
+      const std::size_t cols = j.empty() || !j[0].is_array() ? 0 : j[0].size();
+      if (cols > 0 && all([&](const nlohmann::json& row) {
+            return row.is_array() && row.size() == cols &&
+                   std::all_of(row.begin(), row.end(), [](const auto& v) { return v.is_number(); });
+          })) {
+        py::array_t<double> a({py::ssize_t(j.size()), py::ssize_t(cols)});
+        for (std::size_t r = 0; r < j.size(); ++r)
+          for (std::size_t c = 0; c < cols; ++c)
+            a.mutable_data()[r * cols + c] = j[r][c].get<double>();
+        return a;
+      }
+      py::list l;
+      for (const auto& v : j) l.append(to_python(v));
+      return l;
+    }
+    default: throw std::logic_error("to_python: a JSON value of an unexpected type");
+  }
+}
+
+// Runs an evaluation without the GIL and returns its summary as Python objects.
+template <class F>
+py::object evaluate(F&& f) {
+  nlohmann::json j;
+  {
+    py::gil_scoped_release release;
+    j = f();
+  }
+  return to_python(j);
 }
 
 // An operator of the engine as scipy expects one: shape, dtype, matvec, rmatvec.
@@ -137,37 +228,47 @@ PYBIND11_MODULE(tomoao, m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const ConfigError& e) {
-      PyErr_SetString(config_error.ptr(), e.what());
+      py::object error = py::reinterpret_borrow<py::object>(config_error.ptr())(e.what());
+      error.attr("key") = e.key();
+      error.attr("value") = e.value();
+      error.attr("expected") = e.expected();
+      PyErr_SetObject(config_error.ptr(), error.ptr());
     }
   });
   m.def("presets", &preset_names, "the names of the embedded presets");
 
-  py::class_<SystemGeometry>(m, "Geometry", R"(A complete geometry of a tomographic AO system.
+  py::class_<Configuration>(m, "Geometry", R"(A complete geometry of a tomographic AO system.
 
 Geometry(source, overrides=[], yaml=False): `source` is a configuration file, the name of a
 preset (tomoao.presets()) or, with yaml=True, YAML text; `overrides` are "key.path=value"
-strings as tomo's --set takes them. Lengths in metres, angles in radians, times in seconds.)")
+strings as tomo's --set takes them. Lengths in metres, angles in radians, times in seconds.
+It holds the configuration's simulated atmosphere too (atmosphere), which simulate(), moao()
+and wind() draw their telemetry from.)")
       .def(py::init(&load), py::arg("source"), py::arg("overrides") = std::vector<std::string>{},
            py::arg("yaml") = false)
-      .def_property_readonly("name", &SystemGeometry::name)
-      .def_property_readonly("n_unknowns", &SystemGeometry::n_unknowns,
-                             "unknowns of the stacked layers")
-      .def_property_readonly("n_slopes", &SystemGeometry::n_slopes, "slopes of one frame")
-      .def_property_readonly("n_layers", &SystemGeometry::n_layers)
-      .def_property_readonly("n_wfs", &SystemGeometry::n_wfs)
-      .def_property_readonly("frame_rate_hz", &SystemGeometry::frame_rate_hz)
-      .def_property_readonly("time_offsets_frames", &SystemGeometry::offsets_frames,
-                             "the time offsets, frames in the past (0 first)")
+      .def_property_readonly("name", [](const Configuration& c) { return c.geometry.name(); })
+      .def_property_readonly(
+          "n_unknowns", [](const Configuration& c) { return c.geometry.n_unknowns(); },
+          "unknowns of the stacked layers")
+      .def_property_readonly(
+          "n_slopes", [](const Configuration& c) { return c.geometry.n_slopes(); },
+          "slopes of one frame")
+      .def_property_readonly("n_layers",
+                             [](const Configuration& c) { return c.geometry.n_layers(); })
+      .def_property_readonly("n_wfs", [](const Configuration& c) { return c.geometry.n_wfs(); })
+      .def_property_readonly("frame_rate_hz",
+                             [](const Configuration& c) { return c.geometry.frame_rate_hz(); })
+      .def_property_readonly(
+          "time_offsets_frames", [](const Configuration& c) { return c.geometry.offsets_frames(); },
+          "the time offsets, frames in the past (0 first)")
       .def_property_readonly(
           "layers",
-          [](const SystemGeometry& g) {
+          [](const Configuration& c) {
+            const SystemGeometry& g = c.geometry;
             py::list out;
             for (int l = 0; l < g.n_layers(); ++l) {
               py::dict d = grid_dict(g.grids()[l]);
-              d["altitude_m"] = g.layers()[l].altitude_m;
-              d["cn2_fraction"] = g.layers()[l].cn2_fraction;
-              d["wind_x_ms"] = g.layers()[l].wind_x_ms;
-              d["wind_y_ms"] = g.layers()[l].wind_y_ms;
+              for (auto item : layer_dict(g.layers()[l])) d[item.first] = item.second;
               d["first_unknown"] = g.layer_offset(l);
               out.append(d);
             }
@@ -176,7 +277,8 @@ strings as tomo's --set takes them. Lengths in metres, angles in radians, times 
           "per reconstruction layer: altitude, Cn2 fraction, wind and its grid")
       .def_property_readonly(
           "wfs",
-          [](const SystemGeometry& g) {
+          [](const Configuration& c) {
+            const SystemGeometry& g = c.geometry;
             py::list out;
             for (int w = 0; w < g.n_wfs(); ++w) {
               const Wfs& s = g.wfs()[w];
@@ -199,23 +301,54 @@ strings as tomo's --set takes them. Lengths in metres, angles in radians, times 
           "per WFS: subapertures, valid map (n x n, x fastest), guide star, first slope")
       .def_property_readonly(
           "science",
-          [](const SystemGeometry& g) {
+          [](const Configuration& c) {
             py::list out;
-            for (const Direction& d : g.science()) out.append(py::make_tuple(d.x_rad, d.y_rad));
+            for (const Direction& d : c.geometry.science())
+              out.append(py::make_tuple(d.x_rad, d.y_rad));
             return out;
           },
-          "the science directions (x, y), radians");
+          "the science directions (x, y), radians")
+      .def_property_readonly(
+          "telescope",
+          [](const Configuration& c) {
+            py::dict d;
+            d["diameter_m"] = c.geometry.telescope().diameter_m;
+            d["obstruction_m"] = c.geometry.telescope().obstruction_m;
+            return d;
+          },
+          "the telescope: diameter and central obstruction (metres)")
+      .def_property_readonly(
+          "atmosphere",
+          [](const Configuration& c) {
+            py::dict d;
+            d["r0_m"] = c.atmosphere.r0_m;
+            d["outer_scale_m"] = c.atmosphere.outer_scale_m;
+            py::list layers;
+            for (const Layer& l : c.atmosphere.layers) layers.append(layer_dict(l));
+            d["layers"] = layers;
+            return d;
+          },
+          "the simulated atmosphere: r0 (500 nm), outer scale and the true layers");
 
   py::class_<PyReconstructor>(m, "Reconstructor", R"(The real-time reconstructor (float).
 
-Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0):
-a fixed number of warm-started PCG iterations per frame, nothing allocated per frame, outputs
-bit-identical to the C interface's on the same slopes and options.)")
-      .def(py::init([](const SystemGeometry& g, int iterations, const std::string& warm,
-                       const std::string& preconditioner, int threads) {
+Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0,
+fft_plan="estimate", fft_wisdom=""): a fixed number of warm-started PCG iterations per frame,
+nothing allocated per frame, outputs bit-identical to the C interface's on the same slopes and
+options. warm_start: cold, previous or advected; preconditioner: fd, jacobi or none; threads:
+OpenMP threads (0: OpenMP's default); fft_plan: estimate or measure (FFTW's planner for the FD
+preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are added to).)")
+      .def(py::init([](const Configuration& c, int iterations, const std::string& warm,
+                       const std::string& preconditioner, int threads, const std::string& fft_plan,
+                       const std::string& fft_wisdom) {
              ReconstructorOptions o;
              o.iterations = iterations;
              o.threads = threads;
+             if (fft_plan != "estimate" && fft_plan != "measure")
+               throw py::value_error("fft_plan: got '" + fft_plan +
+                                     "', expected estimate or "
+                                     "measure");
+             o.fourier.planning = {.measure = fft_plan == "measure", .wisdom_file = fft_wisdom};
              const auto start = parse_warm_start(warm);
              if (!start)
                throw py::value_error("warm_start: got '" + warm + "', expected " + kWarmStartNames);
@@ -225,10 +358,11 @@ bit-identical to the C interface's on the same slopes and options.)")
                throw py::value_error("preconditioner: got '" + preconditioner + "', expected " +
                                      kPreconditionerNames);
              o.preconditioner = *kind;
-             return std::make_unique<PyReconstructor>(g, o);
+             return std::make_unique<PyReconstructor>(c.geometry, o);
            }),
            py::arg("geometry"), py::arg("iterations") = 2, py::arg("warm_start") = "previous",
-           py::arg("preconditioner") = "fd", py::arg("threads") = 0)
+           py::arg("preconditioner") = "fd", py::arg("threads") = 0,
+           py::arg("fft_plan") = "estimate", py::arg("fft_wisdom") = "")
       .def(
           "reconstruct",
           [](PyReconstructor& r, const py::array& slopes) {
@@ -313,20 +447,96 @@ bit-identical to the C interface's on the same slopes and options.)")
           [](PyReconstructor& r, const std::vector<double>& s) { r.rec.update_noise(s); },
           py::arg("sigma_rad"), "new slope noise per WFS, from the next frame");
 
+  py::class_<RayTrace<double>> ray(m, "RayTrace",
+                                   "H of one beam: the stacked layers to the phase on its WFS's "
+                                   "nodes (ForwardModel.ray_trace(beam))");
+  bind_operator(ray, "H");
+  py::class_<ShGradient<double>> grad(m, "ShGradient",
+                                      "G of one WFS: the phase on its nodes to its slopes, x then "
+                                      "y (ForwardModel.gradient(wfs))");
+  bind_operator(grad, "G");
+  py::class_<NoiseWeight<double>> nw(m, "NoiseWeight",
+                                     "C_w^-1 of one WFS: the inverse noise covariance of its "
+                                     "slopes, x then y (NoiseWeight(geometry, wfs))");
+  nw.def(py::init([](const Configuration& c, int w) {
+           if (w < 0 || w >= c.geometry.n_wfs())
+             throw py::index_error("wfs: got " + std::to_string(w) + ", expected 0 <= wfs < " +
+                                   std::to_string(c.geometry.n_wfs()));
+           return std::make_unique<NoiseWeight<double>>(c.geometry.wfs()[w]);
+         }),
+         py::arg("geometry"), py::arg("wfs"));
+  bind_operator(nw, "C^-1");
+
   py::class_<ForwardModel<double>> fm(m, "ForwardModel",
-                                      "M: the stacked layers to the slopes of every WFS at every "
-                                      "time offset (ForwardModel(geometry, threads=0))");
-  fm.def(py::init<const SystemGeometry&, int>(), py::arg("geometry"), py::arg("threads") = 0);
+                                      R"(M: the stacked layers to the slopes of every WFS at every
+time offset (ForwardModel(geometry, threads=0)). Beam b (a WFS at a time offset) holds rows
+beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
+  fm.def(py::init([](const Configuration& c, int threads) {
+           return std::make_unique<ForwardModel<double>>(c.geometry, threads);
+         }),
+         py::arg("geometry"), py::arg("threads") = 0);
   bind_operator(fm, "M");
+  const auto check_beam = [](const ForwardModel<double>& f, int b) {
+    if (b < 0 || b >= f.n_beams())
+      throw py::index_error("beam: got " + std::to_string(b) + ", expected 0 <= beam < " +
+                            std::to_string(f.n_beams()));
+  };
+  fm.def_property_readonly("n_beams", &ForwardModel<double>::n_beams,
+                           "beams: WFS (inner) at each time offset (outer)")
+      .def(
+          "beam_wfs",
+          [check_beam](const ForwardModel<double>& f, int b) {
+            check_beam(f, b);
+            return f.beam_wfs(b);
+          },
+          py::arg("beam"), "the WFS of a beam")
+      .def(
+          "beam_offset",
+          [check_beam](const ForwardModel<double>& f, int b) {
+            check_beam(f, b);
+            return f.beam_offset(b);
+          },
+          py::arg("beam"), "the time offset (its index in time_offsets_frames) of a beam")
+      .def(
+          "beam_slope_offset",
+          [check_beam](const ForwardModel<double>& f, int b) {
+            check_beam(f, b);
+            return f.beam_slope_offset(b);
+          },
+          py::arg("beam"), "the first row of a beam's slopes in M")
+      .def(
+          "ray_trace",
+          [check_beam](const ForwardModel<double>& f, int b) -> const RayTrace<double>& {
+            check_beam(f, b);
+            return f.ray(b);
+          },
+          py::arg("beam"), py::return_value_policy::reference_internal,
+          "H of a beam (valid while the model lives)")
+      .def(
+          "gradient",
+          [](const ForwardModel<double>& f, int w) -> const ShGradient<double>& {
+            bool found = false;
+            for (int b = 0; b < f.n_beams(); ++b) found = found || f.beam_wfs(b) == w;
+            if (!found) throw py::index_error("wfs: got " + std::to_string(w) + ", out of range");
+            return f.gradient(w);
+          },
+          py::arg("wfs"), py::return_value_policy::reference_internal,
+          "G of a WFS (valid while the model lives)");
   py::class_<Laplacian<double>> lap(m, "Laplacian",
                                     "L: the Laplacian regulariser of every layer "
                                     "(Laplacian(geometry))");
-  lap.def(py::init<const SystemGeometry&>(), py::arg("geometry"));
+  lap.def(py::init([](const Configuration& c) {
+            return std::make_unique<Laplacian<double>>(c.geometry);
+          }),
+          py::arg("geometry"));
   bind_operator(lap, "L");
   py::class_<NormalOperator<double>> a(
       m, "NormalOperator",
       "A = M^T C^-1 M + L^T L + eps: the normal operator (NormalOperator(geometry, threads=0))");
-  a.def(py::init<const SystemGeometry&, int>(), py::arg("geometry"), py::arg("threads") = 0);
+  a.def(py::init([](const Configuration& c, int threads) {
+          return std::make_unique<NormalOperator<double>>(c.geometry, threads);
+        }),
+        py::arg("geometry"), py::arg("threads") = 0);
   bind_operator(a, "A");
   a.def(
        "rhs",
@@ -339,8 +549,9 @@ bit-identical to the C interface's on the same slopes and options.)")
        py::arg("slopes"), "b = M^T C^-1 s for the stacked slopes of all time offsets")
       .def(
           "solve",
-          [](const NormalOperator<double>& op, const SystemGeometry& g, const py::array& b,
+          [](const NormalOperator<double>& op, const Configuration& c, const py::array& b,
              double rel_tolerance, int max_iterations) {
+            const SystemGeometry& g = c.geometry;
             const auto in = vector_in<double>(b, op.cols(), "b");
             if (g.n_unknowns() != op.cols())
               throw py::value_error("geometry: " + std::to_string(g.n_unknowns()) +
@@ -362,4 +573,147 @@ bit-identical to the C interface's on the same slopes and options.)")
           py::arg("geometry"), py::arg("b"), py::arg("rel_tolerance") = 1e-10,
           py::arg("max_iterations") = 2000,
           "the engine's FD-preconditioned CG on A x = b from zero, to a relative residual");
+
+  m.def(
+      "simulate",
+      [](const Configuration& c, int frames, std::uint64_t seed, bool noise, int sim_oversampling,
+         bool truth) {
+        const SystemGeometry& g = c.geometry;
+        if (frames < 1)
+          throw py::value_error("frames: got " + std::to_string(frames) +
+                                ", expected a positive count");
+        if (sim_oversampling < 1 || sim_oversampling > 64)
+          throw py::value_error("sim_oversampling: got " + std::to_string(sim_oversampling) +
+                                ", expected 1 to 64");
+        const Grid nodes = g.wfs()[0].nodes(g.oversampling());
+        const auto n_sci = py::ssize_t(g.science().size());
+        py::array_t<double> slopes({py::ssize_t(frames), py::ssize_t(g.n_slopes())});
+        py::array_t<double> times(frames);
+        py::array_t<double> science;
+        if (truth)
+          science = py::array_t<double>({py::ssize_t(frames), n_sci, py::ssize_t(nodes.size())});
+        double* s = slopes.mutable_data();
+        double* t = times.mutable_data();
+        double* sci = truth ? science.mutable_data() : nullptr;
+        {
+          py::gil_scoped_release release;
+          sim::ScreenOptions so;
+          so.duration_s = frames / g.frame_rate_hz();
+          const sim::FrozenFlowAtmosphere atm(c, seed, so);
+          const sim::ShTelemetry wfs(g, atm, sim_oversampling, seed + 1, noise);
+          for (int k = 0; k < frames; ++k) {
+            t[k] = wfs.frame_time(k);
+            wfs.frame(t[k], Eigen::Map<Eigen::VectorXd>(s + Index(k) * g.n_slopes(), g.n_slopes()));
+            for (py::ssize_t d = 0; truth && d < n_sci; ++d)
+              wfs.science_phase(g.science()[std::size_t(d)], t[k], nodes,
+                                Eigen::Map<Eigen::VectorXd>(
+                                    sci + (Index(k) * n_sci + d) * nodes.size(), nodes.size()));
+          }
+        }
+        py::dict out;
+        out["slopes"] = slopes;
+        out["times_s"] = times;
+        if (truth) {
+          out["science_opd"] = science;
+          out["science_grid"] = grid_dict(nodes);
+        }
+        return out;
+      },
+      py::arg("geometry"), py::arg("frames"), py::arg("seed") = 1, py::arg("noise") = true,
+      py::arg("sim_oversampling") = sim::kDefaultSimOversampling, py::arg("truth") = false,
+      R"(Frozen-flow Shack-Hartmann telemetry of the geometry's atmosphere, as tomo run simulates it.
+
+Returns {"slopes": (frames, n_slopes) float64 (radians, the engine's order: WFS after WFS, x
+then y; .astype(numpy.float32) for Reconstructor.reconstruct), "times_s": (frames,)} and, with
+truth=True, "science_opd": (frames, n_science, nodes) float64, the true OPD (metres) in each
+science direction on "science_grid" (the nodes of Reconstructor.science). The same seed gives
+the same telemetry; the noise uses seed + 1.)");
+
+  const summary::AnalyticRequest analytic_defaults;
+  m.def(
+      "analytic",
+      [](const Configuration& c, const std::string& regulariser, int threads) {
+        return evaluate([&] { return summary::analytic(c.geometry, {regulariser, threads}); });
+      },
+      py::arg("geometry"), py::arg("regulariser") = analytic_defaults.regulariser,
+      py::arg("threads") = analytic_defaults.threads,
+      R"(The analytic tomographic error (paper Eq. 2C-1) with dense matrices, as tomo analytic
+--json: regulariser is laplacian, exact or both; small cases only (refused, naming the sizes,
+beyond half the memory).)");
+
+  const summary::MoaoRequest moao_defaults;
+  m.def(
+      "moao",
+      [](const Configuration& c, int frames, int burn_in, int lag_frames, double wavelength_um,
+         int fine_sampling, int iterations, const std::string& precision, int threads,
+         double wind_error_parallel_ms, double wind_error_perpendicular_ms, std::uint64_t seed,
+         int sim_oversampling, bool noise, const std::vector<double>& radii_arcsec, int azimuths,
+         double angle0_deg, bool wind_from_estimate) {
+        summary::MoaoRequest r;
+        r.sim.frames = frames;
+        r.sim.burn_in = burn_in;
+        r.sim.lag_frames = lag_frames;
+        r.sim.fine_sampling = fine_sampling;
+        r.sim.iterations = iterations;
+        r.sim.threads = threads;
+        r.sim.wind_error_parallel_ms = wind_error_parallel_ms;
+        r.sim.wind_error_perpendicular_ms = wind_error_perpendicular_ms;
+        r.sim.seed = seed;
+        r.sim.sim_oversampling = sim_oversampling;
+        r.sim.noise = noise;
+        r.wavelength_um = wavelength_um;
+        r.precision = precision;
+        r.radii_arcsec = radii_arcsec;
+        r.azimuths = azimuths;
+        r.angle0_deg = angle0_deg;
+        r.wind_from_estimate = wind_from_estimate;
+        return evaluate([&] { return summary::moao(c, r); });
+      },
+      py::arg("geometry"), py::arg("frames") = moao_defaults.sim.frames,
+      py::arg("burn_in") = moao_defaults.sim.burn_in,
+      py::arg("lag_frames") = moao_defaults.sim.lag_frames,
+      py::arg("wavelength_um") = moao_defaults.wavelength_um,
+      py::arg("fine_sampling") = moao_defaults.sim.fine_sampling,
+      py::arg("iterations") = moao_defaults.sim.iterations,
+      py::arg("precision") = moao_defaults.precision,
+      py::arg("threads") = moao_defaults.sim.threads,
+      py::arg("wind_error_parallel_ms") = moao_defaults.sim.wind_error_parallel_ms,
+      py::arg("wind_error_perpendicular_ms") = moao_defaults.sim.wind_error_perpendicular_ms,
+      py::arg("seed") = moao_defaults.sim.seed,
+      py::arg("sim_oversampling") = moao_defaults.sim.sim_oversampling,
+      py::arg("noise") = moao_defaults.sim.noise,
+      py::arg("radii_arcsec") = moao_defaults.radii_arcsec,
+      py::arg("azimuths") = moao_defaults.azimuths,
+      py::arg("angle0_deg") = moao_defaults.angle0_deg,
+      py::arg("wind_from_estimate") = moao_defaults.wind_from_estimate,
+      R"(End-to-end MOAO: the Strehl ratio over the field of the single and the multi time-step
+reconstructors on the same telemetry, as tomo moao --json (the same options, named as its
+flags). threads bounds the reconstructors; the telemetry uses OpenMP's default.)");
+
+  const summary::WindRequest wind_defaults;
+  m.def(
+      "wind",
+      [](const Configuration& c, int frames, int burn_in, const std::vector<double>& delays_ms,
+         int iterations, int threads, std::uint64_t seed, int sim_oversampling, bool noise) {
+        summary::WindRequest r;
+        r.est.frames = frames;
+        r.est.burn_in = burn_in;
+        r.est.iterations = iterations;
+        r.est.threads = threads;
+        r.est.seed = seed;
+        r.est.sim_oversampling = sim_oversampling;
+        r.est.noise = noise;
+        r.delays_ms = delays_ms;
+        return evaluate([&] { return summary::wind(c, r); });
+      },
+      py::arg("geometry"), py::arg("frames") = wind_defaults.est.frames,
+      py::arg("burn_in") = wind_defaults.est.burn_in,
+      py::arg("delays_ms") = wind_defaults.delays_ms,
+      py::arg("iterations") = wind_defaults.est.iterations,
+      py::arg("threads") = wind_defaults.est.threads, py::arg("seed") = wind_defaults.est.seed,
+      py::arg("sim_oversampling") = wind_defaults.est.sim_oversampling,
+      py::arg("noise") = wind_defaults.est.noise,
+      R"(Each reconstruction layer's wind from the temporal correlation of the reconstructed
+layers, against the simulated wind, as tomo wind --json (the same options, named as its
+flags).)");
 }

@@ -203,7 +203,8 @@ endif()
 # The Python module (python/): pytest on the module of this build, with the shared C library
 # for the bit-for-bit comparison, and the quickstart of docs/python.md.
 if(TARGET tomoao)
-  set(python_env PYTHONPATH=$<TARGET_FILE_DIR:tomoao> TOMO_LIBTOMO_C=$<TARGET_FILE:tomo_c_shared>)
+  set(python_env PYTHONPATH=$<TARGET_FILE_DIR:tomoao> TOMO_LIBTOMO_C=$<TARGET_FILE:tomo_c_shared>
+                 TOMO_PROGRAM=$<TARGET_FILE:tomo>)
   add_test(NAME python COMMAND ${CMAKE_COMMAND} -E env ${python_env} ${TOMO_PYTHON} -m pytest -q
            -p no:cacheprovider ${PROJECT_SOURCE_DIR}/python/tests)
   add_test(NAME python_quickstart COMMAND ${CMAKE_COMMAND} -E env ${python_env} ${TOMO_PYTHON}

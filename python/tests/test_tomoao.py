@@ -144,3 +144,126 @@ def test_scipy_cg_agrees_with_the_engine_pcg():
     # and both against a dense solve
     dense = np.linalg.solve(a.to_dense(), b)
     assert np.linalg.norm(dense - engine["x"]) <= 1e-8 * np.linalg.norm(dense)
+
+
+def test_configuration_error_carries_key_value_and_expected():
+    with pytest.raises(tomoao.ConfigError) as e:
+        tomoao.Geometry("small", ["telescope.diameter_m=-1"])
+    assert e.value.key == "telescope.diameter_m"
+    assert "-1" in e.value.value
+    assert "diameter" in e.value.expected
+    assert e.value.key in str(e.value)
+
+
+def test_the_forward_model_is_g_times_h_per_beam_and_its_parts_pass_the_dot_product_test():
+    g = tomoao.Geometry("small")
+    m = tomoao.ForwardModel(g)
+    dense = m.to_dense()
+    assert m.n_beams == g.n_wfs * len(g.time_offsets_frames)
+    for b in range(m.n_beams):
+        w = m.beam_wfs(b)
+        h, grad = m.ray_trace(b), m.gradient(w)
+        assert h.shape[1] == g.n_unknowns and grad.shape == (2 * len(g.wfs[w]["valid_index"]),
+                                                             h.shape[0])
+        assert dot_mismatch(h, b) < 1e-12 and dot_mismatch(grad, b) < 1e-12
+        rows = slice(m.beam_slope_offset(b), m.beam_slope_offset(b) + grad.shape[0])
+        assert np.allclose(dense[rows], grad.to_dense() @ h.to_dense(), rtol=0, atol=1e-12)
+    with pytest.raises(IndexError):
+        m.ray_trace(m.n_beams)
+
+
+def test_noise_weight_is_the_inverse_slope_variance():
+    g = tomoao.Geometry("small", ["wfs_defaults.noise.sigma_rad=2e-6"])
+    for w in range(g.n_wfs):
+        c = tomoao.NoiseWeight(g, w)
+        assert c.shape == (2 * len(g.wfs[w]["valid_index"]),) * 2
+        assert np.allclose(c.to_dense(), np.eye(c.shape[0]) / 2e-6**2, rtol=1e-12)
+    with pytest.raises(IndexError):
+        tomoao.NoiseWeight(g, g.n_wfs)
+
+
+def test_simulated_telemetry_is_deterministic_and_its_noise_has_the_configured_rms():
+    g = tomoao.Geometry("small")
+    a = tomoao.simulate(g, 40, seed=3, truth=True)
+    assert a["slopes"].shape == (40, g.n_slopes) and a["slopes"].dtype == np.float64
+    assert np.allclose(np.diff(a["times_s"]), 1.0 / g.frame_rate_hz)
+    grid = a["science_grid"]
+    assert a["science_opd"].shape == (40, len(g.science), grid["nx"] * grid["ny"])
+    assert np.array_equal(a["slopes"], tomoao.simulate(g, 40, seed=3)["slopes"])
+    assert not np.array_equal(a["slopes"], tomoao.simulate(g, 40, seed=4)["slopes"])
+    # The geometric part does not depend on the noise: the difference is the noise alone.
+    clean = tomoao.simulate(g, 40, seed=3, noise=False)["slopes"]
+    sigma = np.array([w["sigma_rad"] for w in g.wfs for _ in range(2 * len(w["valid_index"]))])
+    z = (a["slopes"] - clean) / sigma
+    assert abs(z.std() - 1.0) < 0.05 and abs(z.mean()) < 0.05
+    # The turbulence moves: the true OPD changes from frame to frame.
+    assert np.linalg.norm(a["science_opd"][1] - a["science_opd"][0]) > 0
+    with pytest.raises(ValueError, match="frames: got 0"):
+        tomoao.simulate(g, 0)
+
+
+TOMO = os.environ.get("TOMO_PROGRAM")  # the tomo program of the same build
+
+
+def same_summary(py, cli, path="summary"):
+    """The Python evaluation against tomo's --json, value for value (timings aside)."""
+    if isinstance(cli, dict):
+        assert set(py) == set(cli), path
+        for k in cli:
+            if k != "seconds":
+                same_summary(py[k], cli[k], f"{path}.{k}")
+    elif isinstance(py, np.ndarray):
+        assert py.tolist() == cli, path
+    elif isinstance(cli, list):
+        assert len(py) == len(cli), path
+        for i, (a, b) in enumerate(zip(py, cli)):
+            same_summary(a, b, f"{path}[{i}]")
+    else:
+        assert py == cli, path
+
+
+@pytest.mark.skipif(TOMO is None, reason="TOMO_PROGRAM not set")
+@pytest.mark.parametrize("name, call, args", [
+    ("analytic", lambda g: tomoao.analytic(g), []),
+    ("moao", lambda g: tomoao.moao(g, frames=10, burn_in=5, radii_arcsec=[0, 10], threads=1),
+     ["--frames", "10", "--burn-in", "5", "--radii", "0,10", "--threads", "1"]),
+    ("wind", lambda g: tomoao.wind(g, frames=40, burn_in=5, delays_ms=[10, 20], threads=1),
+     ["--frames", "40", "--burn-in", "5", "--delays-ms", "10,20", "--threads", "1"]),
+])
+def test_evaluations_return_what_tomo_json_prints(name, call, args):
+    import json
+    import subprocess
+    # (the telemetry does not depend on the thread count, so tomo's --threads 1, which bounds
+    # it too, does not change it)
+    out = subprocess.run([TOMO, name, "small", "--json"] + args, check=True,
+                         capture_output=True, text=True).stdout
+    same_summary(call(tomoao.Geometry("small")), json.loads(out))
+
+
+def test_evaluations_refuse_bad_options_naming_them():
+    g = tomoao.Geometry("small")
+    with pytest.raises(tomoao.ConfigError, match="radii_arcsec.*given twice") as e:
+        tomoao.moao(g, radii_arcsec=[0, 10, 10])
+    assert e.value.key.startswith("radii_arcsec")
+    with pytest.raises(tomoao.ConfigError, match="precision.*'half'"):
+        tomoao.moao(g, precision="half")
+    with pytest.raises(tomoao.ConfigError, match="delays_ms"):
+        tomoao.wind(g, frames=40, delays_ms=[1])
+    with pytest.raises(tomoao.ConfigError, match="regulariser.*'mmse'"):
+        tomoao.analytic(g, regulariser="mmse")
+
+
+def test_reconstructor_plans_from_a_wisdom_file(tmp_path):
+    g = tomoao.Geometry("small")
+    wisdom = tmp_path / "small.wisdom"
+    a = tomoao.Reconstructor(g, fft_plan="measure", fft_wisdom=str(wisdom), threads=1)
+    b = tomoao.Reconstructor(g, fft_wisdom=str(wisdom), threads=1)
+    assert wisdom.exists()
+    for k in range(4):
+        s = frame(g.n_slopes, k)
+        a.reconstruct(s)
+        b.reconstruct(s)
+    # Plans from one wisdom file: the same plans, the same outputs.
+    assert a.layers.tobytes() == b.layers.tobytes()
+    with pytest.raises(ValueError, match="fft_plan: got 'patient'"):
+        tomoao.Reconstructor(g, fft_plan="patient")
