@@ -183,7 +183,8 @@ template <class Op>
 void bind_operator(py::class_<Op>& c, const char* what) {
   c.def_property_readonly(
        "shape", [](const Op& op) { return py::make_tuple(op.rows(), op.cols()); }, "(rows, cols)")
-      .def_property_readonly("dtype", [](const Op&) { return py::dtype::of<double>(); })
+      .def_property_readonly(
+          "dtype", [](const Op&) { return py::dtype::of<double>(); }, "float64")
       .def(
           "matvec",
           [what](const Op& op, const py::array& x) {
@@ -224,6 +225,9 @@ PYBIND11_MODULE(tomoao, m) {
   m.attr("__version__") = TOMO_VERSION;
 
   static py::exception<ConfigError> config_error(m, "ConfigError", PyExc_ValueError);
+  config_error.doc() =
+      "A configuration error: the message names the key path, the value and what was expected, "
+      "which are also its attributes key, value and expected.";
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -246,18 +250,23 @@ It holds the configuration's simulated atmosphere too (atmosphere), which simula
 and wind() draw their telemetry from.)")
       .def(py::init(&load), py::arg("source"), py::arg("overrides") = std::vector<std::string>{},
            py::arg("yaml") = false)
-      .def_property_readonly("name", [](const Configuration& c) { return c.geometry.name(); })
+      .def_property_readonly(
+          "name", [](const Configuration& c) { return c.geometry.name(); },
+          "the configuration's name")
       .def_property_readonly(
           "n_unknowns", [](const Configuration& c) { return c.geometry.n_unknowns(); },
           "unknowns of the stacked layers")
       .def_property_readonly(
           "n_slopes", [](const Configuration& c) { return c.geometry.n_slopes(); },
           "slopes of one frame")
-      .def_property_readonly("n_layers",
-                             [](const Configuration& c) { return c.geometry.n_layers(); })
-      .def_property_readonly("n_wfs", [](const Configuration& c) { return c.geometry.n_wfs(); })
-      .def_property_readonly("frame_rate_hz",
-                             [](const Configuration& c) { return c.geometry.frame_rate_hz(); })
+      .def_property_readonly(
+          "n_layers", [](const Configuration& c) { return c.geometry.n_layers(); },
+          "reconstruction layers")
+      .def_property_readonly(
+          "n_wfs", [](const Configuration& c) { return c.geometry.n_wfs(); }, "wavefront sensors")
+      .def_property_readonly(
+          "frame_rate_hz", [](const Configuration& c) { return c.geometry.frame_rate_hz(); },
+          "frames per second")
       .def_property_readonly(
           "time_offsets_frames", [](const Configuration& c) { return c.geometry.offsets_frames(); },
           "the time offsets, frames in the past (0 first)")
@@ -406,8 +415,11 @@ preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are ad
           py::arg("k"),
           "science direction k's OPD on the pupil nodes (float32 view, metres; science_grid)")
       .def_property_readonly(
-          "science_grid", [](const PyReconstructor& r) { return grid_dict(r.rec.science_nodes()); })
-      .def_property_readonly("frames", [](const PyReconstructor& r) { return r.rec.frames(); })
+          "science_grid", [](const PyReconstructor& r) { return grid_dict(r.rec.science_nodes()); },
+          "the nodes of science(k): nx, ny, dx_m, x0_m, y0_m (row-major, x fastest)")
+      .def_property_readonly(
+          "frames", [](const PyReconstructor& r) { return r.rec.frames(); },
+          "frames reconstructed since construction")
       .def(
           "flag_subaperture",
           [](PyReconstructor& r, int w, int s) {

@@ -267,3 +267,18 @@ def test_reconstructor_plans_from_a_wisdom_file(tmp_path):
     assert a.layers.tobytes() == b.layers.tobytes()
     with pytest.raises(ValueError, match="fft_plan: got 'patient'"):
         tomoao.Reconstructor(g, fft_plan="patient")
+
+
+def test_everything_public_has_a_docstring():
+    missing = []
+    for name in dir(tomoao):
+        if name.startswith("_"):
+            continue
+        obj = getattr(tomoao, name)
+        if not (obj.__doc__ or "").strip():
+            missing.append(name)
+        if isinstance(obj, type) and not issubclass(obj, BaseException):
+            for attr, member in vars(obj).items():
+                if not attr.startswith("_") and not (getattr(member, "__doc__", "") or "").strip():
+                    missing.append(f"{name}.{attr}")
+    assert not missing, missing
