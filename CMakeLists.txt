@@ -57,6 +57,7 @@ add_subdirectory(preconditioners)  # tomo_preconditioners: identity, Jacobi, FD;
 add_subdirectory(engine)           # tomo_engine: PCG, warm starts, the real-time reconstructor
 add_subdirectory(c_api)            # tomo_c: the C interface
 add_subdirectory(sim)              # tomo_sim: atmosphere and WFS telemetry (tools, tests)
+add_subdirectory(io)               # tomo_io: FITS files (tools, Python)
 tomo_write_layer_table(${CMAKE_BINARY_DIR}/layers.txt)
 
 if(TOMO_BUILD_TOOLS)

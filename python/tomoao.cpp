@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "core/config.hpp"
+#include "core/version.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/forward_model.hpp"
@@ -167,7 +168,8 @@ py::object to_python(const nlohmann::json& j) {
   }
 }
 
-// Runs an evaluation without the GIL and returns its summary as Python objects.
+// Runs an evaluation without the GIL and returns its summary as Python objects, with the
+// version and the commit as tomo's --json prints them.
 template <class F>
 py::object evaluate(F&& f) {
   nlohmann::json j;
@@ -175,6 +177,8 @@ py::object evaluate(F&& f) {
     py::gil_scoped_release release;
     j = f();
   }
+  j["version"] = version();
+  j["commit"] = commit();
   return to_python(j);
 }
 
@@ -222,7 +226,8 @@ struct PyReconstructor {
 
 PYBIND11_MODULE(tomoao, m) {
   m.doc() = "tomo: matrix-free multi time-step tomographic reconstruction for adaptive optics";
-  m.attr("__version__") = TOMO_VERSION;
+  m.attr("__version__") = version();
+  m.attr("__commit__") = commit();
 
   static py::exception<ConfigError> config_error(m, "ConfigError", PyExc_ValueError);
   config_error.doc() =

@@ -9,6 +9,7 @@ packages=(
   libeigen3-dev libfftw3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libboost-math-dev libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-pybind11 python3-dev python3-numpy python3-scipy python3-pytest
+  libcfitsio-dev python3-astropy python3-matplotlib
   "$@"
 )
 

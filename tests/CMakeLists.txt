@@ -84,7 +84,7 @@ if(TOMO_BUILD_TOOLS)
     "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
   add_test(NAME tomo_version COMMAND tomo --version)
   set_tests_properties(tomo_version PROPERTIES PASS_REGULAR_EXPRESSION
-                       "^tomo ${PROJECT_VERSION}\n$")
+                       "^tomo ${PROJECT_VERSION} \\(commit ${TOMO_GIT_COMMIT}\\)\n$")
   tomo_refusal_test(tomo_info_bad_key 2 "telescope.diamter_m.*unknown key"
                     info small --set telescope.diamter_m=3)
   tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi or none"

@@ -35,7 +35,6 @@ file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.
 add_executable(tomo ${TOMO_SUBCOMMANDS})
 target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_summaries
                       tomo_alloc_counter CLI11::CLI11 nlohmann_json::nlohmann_json tomo_warnings)
-target_compile_definitions(tomo PRIVATE TOMO_VERSION="${PROJECT_VERSION}")
 # CLI11, nlohmann/json and Eigen are parsed once for the subcommands, not in each of them.
 target_precompile_headers(tomo PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <Eigen/Core>)
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/config.hpp"
+#include "engine/reconstructor.hpp"
 #include "preconditioners/preconditioner.hpp"
 
 namespace tomo::cli {
@@ -26,6 +27,25 @@ struct CommonOptions {
   [[nodiscard]] SystemGeometry load() const { return load_config(config, overrides); }
   // The geometry and the simulated atmosphere.
   [[nodiscard]] Configuration load_all() const { return load_configuration(config, overrides); }
+};
+
+// The real-time reconstructor's options on the command line, for tomo run and tomo reconstruct.
+struct ReconstructorFlags {
+  int threads = 0;
+  int iterations = 2;
+  std::string warm = "previous";
+  std::string preconditioner = "fd";
+  std::string precision = "float";
+  std::string fft_plan = "estimate";
+  std::string fft_wisdom;    // FFTW wisdom file (empty: none)
+  bool fd_in_float = false;  // double: the FD preconditioner in float
+
+  void add_to(CLI::App& app);
+  // The options (ConfigError for --fd-in-float without the FD preconditioner).
+  [[nodiscard]] ReconstructorOptions options() const;
+  // Adds what they were to a summary: threads (the count used), iterations_per_frame,
+  // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom.
+  void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 
 // Each subcommand lives in its own file and registers itself at start-up:

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <iostream>
 
+#include "core/version.hpp"
 #include "tools/tomo/command.hpp"
 
 namespace tomo::cli {
@@ -16,7 +17,12 @@ bool register_subcommand(AddSubcommand add) {
   return true;
 }
 const std::vector<AddSubcommand>& subcommands() { return registry(); }
-void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << "\n"; }
+void print_json(const nlohmann::json& j) {
+  nlohmann::json out = j;
+  out["version"] = version();
+  out["commit"] = commit();
+  std::cout << out.dump(2) << "\n";
+}
 
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
@@ -36,7 +42,9 @@ nlohmann::json latency_summary(const std::vector<double>& latency) {
 
 int main(int argc, char** argv) {
   CLI::App app{"tomo: matrix-free multi time-step tomographic reconstruction"};
-  app.set_version_flag("--version", "tomo " TOMO_VERSION);  // project()'s version
+  // project()'s version and the commit of the build
+  app.set_version_flag("--version",
+                       std::string("tomo ") + tomo::version() + " (commit " + tomo::commit() + ")");
   app.require_subcommand(1);
   int exit_code = 0;
   for (tomo::cli::AddSubcommand add : tomo::cli::subcommands()) add(app, exit_code);

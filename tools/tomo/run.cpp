@@ -25,32 +25,14 @@ namespace {
 
 struct RunOptions {
   CommonOptions common;
+  ReconstructorFlags rec;
   int frames = 2000;
   int telemetry_frames = 200;
-  int threads = 0;
-  int iterations = 2;
-  std::string warm = "previous";
-  std::string preconditioner = "fd";
-  std::string precision = "float";
-  std::string fft_plan = "estimate";
-  std::string fft_wisdom;    // FFTW wisdom file (empty: none)
-  bool fd_in_float = false;  // double: the FD preconditioner in float
-  int accuracy_every = 20;   // converged reference every this many frames of the first pass
-  int burn_in = 400;         // simulated frames before the first accuracy evaluation
+  int accuracy_every = 20;  // converged reference every this many frames of the first pass
+  int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
 };
-
-ReconstructorOptions reconstructor_options(const RunOptions& o) {
-  ReconstructorOptions ro;
-  ro.iterations = o.iterations;
-  ro.threads = o.threads;
-  ro.warm_start = parse_warm_start(o.warm).value();                    // checked by CLI
-  ro.preconditioner = parse_preconditioner(o.preconditioner).value();  // checked by CLI
-  ro.fourier.planning = {.measure = o.fft_plan == "measure", .wisdom_file = o.fft_wisdom};
-  ro.fourier_in_float = o.fd_in_float;
-  return ro;
-}
 
 // Median latency (ms) of `n` frames of a reconstructor (frames first, first + 1, ..., cycling
 // through `frames`), and every latency in `all`.
@@ -74,7 +56,7 @@ double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int
 
 template <class T>
 nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Telemetry& tel) {
-  const ReconstructorOptions ro = reconstructor_options(o);
+  const ReconstructorOptions ro = o.rec.options();
   std::vector<Vec<T>> frames;
   for (const auto& s : tel.slopes) frames.push_back(s.template cast<T>());
   nlohmann::json j;
@@ -117,8 +99,8 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   //    the timed run: same inputs, same threads): against the converged solution (double,
   //    FDPCG to 1e-6, warm-started from the previous reference) and against the truth.
   Reconstructor<T> acc(g, ro);
-  const NormalOperator<double> a(g, o.threads);
-  const FourierPreconditioner<double> fd(g, {.threads = o.threads});
+  const NormalOperator<double> a(g, o.rec.threads);
+  const FourierPreconditioner<double> fd(g, {.threads = o.rec.threads});
   std::vector<RayTrace<double>> rays;
   for (const Direction& d : g.science()) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
   const PupilMetric metric(g, tel.nodes);
@@ -154,35 +136,24 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   j["error_vs_truth_nm"] = {{"realtime", std::sqrt(rt_truth2 / m)},
                             {"converged", std::sqrt(conv_truth2 / m)}};
   j["accuracy_evaluations"] = evaluated;
-  j["iterations_per_frame"] = o.iterations;
   j["frames"] = o.frames;
-  j["precision"] = sizeof(T) == 4 ? "float" : "double";
   return j;
 }
 
 int run_run(const RunOptions& o) {
-  if (o.fd_in_float && o.preconditioner != "fd")
-    throw ConfigError("--fd-in-float", "'--preconditioner " + o.preconditioner + "'",
-                      "--preconditioner fd");
+  (void)o.rec.options();  // refused before the telemetry is simulated
   const Configuration config = o.common.load_all();
   const SystemGeometry& g = config.geometry;
   const int n_tel =
       std::max(o.telemetry_frames, g.offsets_frames().back() + 11 + o.accuracy_every) + o.burn_in;
   const Telemetry tel(config, n_tel, o.seed, o.sim_oversampling);
   nlohmann::json j =
-      o.precision == "double" ? run_frames<double>(o, g, tel) : run_frames<float>(o, g, tel);
+      o.rec.precision == "double" ? run_frames<double>(o, g, tel) : run_frames<float>(o, g, tel);
   j["config"] = g.name();
   j["n_unknowns"] = g.n_unknowns();
   j["n_slopes"] = g.n_slopes();
   j["time_offsets_frames"] = g.offsets_frames();
-  j["threads"] = o.threads > 0 ? o.threads : ForwardModel<float>(g, 0).threads();
-  j["warm_start"] = o.warm;
-  j["preconditioner"] = o.preconditioner;
-  j["fd_precision"] = o.preconditioner != "fd" ? nlohmann::json()
-                      : o.fd_in_float          ? nlohmann::json("float")
-                                               : nlohmann::json(o.precision);
-  j["fft_plan"] = o.fft_wisdom.empty() ? o.fft_plan : "wisdom";
-  j["fft_wisdom"] = o.fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(o.fft_wisdom);
+  o.rec.describe(j, g);
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
   if (o.common.json) {
@@ -195,9 +166,9 @@ int run_run(const RunOptions& o) {
   for (int f : g.offsets_frames()) std::printf(" %d", f);
   std::printf(" frames\n%s, %d thread(s), %s preconditioner%s, %s warm start, "
               "%d iterations/frame\n",
-              o.precision.c_str(), j["threads"].get<int>(), o.preconditioner.c_str(),
-              o.fd_in_float && o.precision == "double" ? " (in float)" : "", o.warm.c_str(),
-              o.iterations);
+              o.rec.precision.c_str(), j["threads"].get<int>(), o.rec.preconditioner.c_str(),
+              o.rec.fd_in_float && o.rec.precision == "double" ? " (in float)" : "",
+              o.rec.warm.c_str(), o.rec.iterations);
   std::printf("latency over %d frames [ms]: median %.3f  p99 %.3f  p99.9 %.3f  max %.3f"
               "  (budget %.3f)\n",
               o.frames, l["median"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
@@ -220,32 +191,7 @@ void add_run(CLI::App& app, int& exit_code) {
   sub->add_option("--telemetry-frames", o->telemetry_frames,
                   "frames simulated (replayed cyclically)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")
-      ->check(CLI::NonNegativeNumber);
-  sub->add_option("--iterations", o->iterations, "PCG iterations per frame")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--warm-start", o->warm, "cold, previous or advected")
-      ->check(CLI::IsMember({to_string(WarmStart::kNone), to_string(WarmStart::kPrevious),
-                             to_string(WarmStart::kAdvected)}));
-  sub->add_option("--preconditioner", o->preconditioner, kPreconditionerNames)
-      ->check(preconditioner_name());
-  sub->add_option("--precision", o->precision, "float or double")
-      ->check(CLI::IsMember({"float", "double"}));
-  sub->add_option("--fft-plan", o->fft_plan,
-                  "estimate (bit-reproducible) or measure (FFTW times candidate plans: faster, "
-                  "reproducible within one process only)")
-      ->check(CLI::IsMember({"estimate", "measure"}));
-  sub->add_option("--fft-wisdom", o->fft_wisdom,
-                  "FFTW wisdom file for the preconditioner's plans (one per precision): plans "
-                  "it lacks are measured and added; any run planning from it gets the same "
-                  "plans, so measured speed with reproducible bits")
-      ->check([](const std::string& path) {
-        return path.empty() ? std::string("expected the path of a wisdom file, got ''")
-                            : std::string();
-      });
-  sub->add_flag("--fd-in-float", o->fd_in_float,
-                "run the FD preconditioner in float (with --precision double; float runs always "
-                "do): the right-hand side, A and the iterations stay double");
+  o->rec.add_to(*sub);
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")

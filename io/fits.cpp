@@ -1,0 +1,445 @@
+#include "io/fits.hpp"
+
+#include <fitsio.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+namespace tomo::io {
+namespace {
+
+fitsfile* F(void* p) { return static_cast<fitsfile*>(p); }
+
+// cfitsio's message for a status, and the first line of its error stack.
+std::string cfitsio_message(int status) {
+  char text[FLEN_STATUS] = "";
+  fits_get_errstatus(status, text);
+  std::string m = text;
+  char stack[FLEN_ERRMSG] = "";
+  if (fits_read_errmsg(stack) != 0 && stack[0] != '\0' && m.find(stack) == std::string::npos)
+    m += std::string(" (") + stack + ")";
+  fits_clear_errmsg();
+  return m;
+}
+
+int bitpix_of(Pixel p) {
+  switch (p) {
+    case Pixel::kUint8: return BYTE_IMG;
+    case Pixel::kInt32: return LONG_IMG;
+    case Pixel::kInt64: return LONGLONG_IMG;
+    case Pixel::kFloat32: return FLOAT_IMG;
+    case Pixel::kFloat64: return DOUBLE_IMG;
+  }
+  return FLOAT_IMG;
+}
+
+}  // namespace
+
+const char* to_string(Pixel p) {
+  switch (p) {
+    case Pixel::kUint8: return "uint8 (BITPIX 8)";
+    case Pixel::kInt32: return "int32 (BITPIX 32)";
+    case Pixel::kInt64: return "int64 (BITPIX 64)";
+    case Pixel::kFloat32: return "float32 (BITPIX -32)";
+    case Pixel::kFloat64: return "float64 (BITPIX -64)";
+  }
+  return "?";
+}
+
+std::int64_t ImageInfo::size() const {
+  std::int64_t n = axes.empty() ? 0 : 1;
+  for (std::int64_t a : axes) n *= a;
+  return n;
+}
+
+// ---- writer
+
+FitsWriter::FitsWriter(std::string path) : path_(std::move(path)), partial_(path_ + ".partial") {
+  if (path_.empty()) throw FitsError("FITS output: an empty path");
+  const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
+  if (!dir.empty() && !std::filesystem::is_directory(dir))
+    throw FitsError(path_ + ": cannot write here, no directory " + dir.string());
+  int status = 0;
+  fitsfile* f = nullptr;
+  const std::string name = "!" + partial_;  // '!': replace a stale partial file
+  if (fits_create_diskfile(&f, name.c_str(), &status) != 0)
+    throw FitsError(path_ + ": cannot create " + partial_ + ": " + cfitsio_message(status));
+  file_ = f;
+}
+
+FitsWriter::~FitsWriter() {
+  if (file_ == nullptr) return;
+  int status = 0;
+  fits_close_file(F(file_), &status);
+  std::error_code ec;
+  std::filesystem::remove(partial_, ec);
+}
+
+void FitsWriter::fail(const std::string& what, int status) const {
+  throw FitsError(path_ + " (HDU " + hdu_ + "): " + what +
+                  (status != 0 ? ": " + cfitsio_message(status) : std::string()));
+}
+
+void FitsWriter::check_filled() const {
+  if (image_size_ >= 0 && written_ != image_size_)
+    fail("the image holds " + std::to_string(written_) + " of its " + std::to_string(image_size_) +
+             " pixels",
+         0);
+}
+
+void FitsWriter::begin_image(const std::string& extname, Pixel type,
+                             const std::vector<std::int64_t>& axes) {
+  check_filled();
+  hdu_ = extname;
+  std::vector<LONGLONG> n(axes.begin(), axes.end());
+  int status = 0;
+  if (fits_create_imgll(F(file_), bitpix_of(type), int(n.size()), n.data(), &status) != 0)
+    fail("cannot create the image", status);
+  image_size_ = 1;
+  for (std::int64_t a : axes) image_size_ *= a;
+  written_ = 0;
+  if (!extname.empty()) key("EXTNAME", extname);
+}
+
+void FitsWriter::begin_table(const std::string& extname, const std::vector<Column>& columns,
+                             std::int64_t rows) {
+  check_filled();
+  hdu_ = extname;
+  image_size_ = -1;
+  std::vector<char*> names, formats, units;
+  for (const Column& c : columns) {
+    names.push_back(const_cast<char*>(c.name.c_str()));
+    formats.push_back(const_cast<char*>(c.format.c_str()));
+    units.push_back(const_cast<char*>(c.unit.c_str()));
+  }
+  int status = 0;
+  if (fits_create_tbl(F(file_), BINARY_TBL, LONGLONG(rows), int(columns.size()), names.data(),
+                      formats.data(), units.data(), extname.c_str(), &status) != 0)
+    fail("cannot create the table", status);
+}
+
+void FitsWriter::key(const std::string& name, const std::string& value,
+                     const std::string& comment) {
+  int status = 0;
+  if (fits_update_key_longstr(F(file_), name.c_str(), value.c_str(), comment.c_str(), &status) != 0)
+    fail("cannot write keyword " + name, status);
+}
+
+void FitsWriter::key(const std::string& name, double value, const std::string& comment) {
+  int status = 0;
+  if (fits_update_key_dbl(F(file_), name.c_str(), value, -17, comment.c_str(), &status) != 0)
+    fail("cannot write keyword " + name, status);
+}
+
+void FitsWriter::key(const std::string& name, std::int64_t value, const std::string& comment) {
+  int status = 0;
+  LONGLONG v = value;
+  if (fits_update_key(F(file_), TLONGLONG, name.c_str(), &v, comment.c_str(), &status) != 0)
+    fail("cannot write keyword " + name, status);
+}
+
+void FitsWriter::key(const std::string& name, bool value, const std::string& comment) {
+  int status = 0;
+  int v = value ? 1 : 0;
+  if (fits_update_key(F(file_), TLOGICAL, name.c_str(), &v, comment.c_str(), &status) != 0)
+    fail("cannot write keyword " + name, status);
+}
+
+void FitsWriter::comment(const std::string& text) {
+  int status = 0;
+  if (fits_write_comment(F(file_), text.c_str(), &status) != 0)
+    fail("cannot write a comment", status);
+}
+
+template <class T>
+void FitsWriter::write_pixels(int datatype, const T* values, std::int64_t n) {
+  if (image_size_ < 0) fail("pixels written to a table", 0);
+  if (written_ + n > image_size_)
+    fail("more pixels than the image holds (" + std::to_string(image_size_) + ")", 0);
+  int status = 0;
+  if (n > 0 && fits_write_img(F(file_), datatype, LONGLONG(written_ + 1), LONGLONG(n),
+                              const_cast<T*>(values), &status) != 0)
+    fail("cannot write pixels", status);
+  written_ += n;
+}
+
+void FitsWriter::write(const float* v, std::int64_t n) { write_pixels(TFLOAT, v, n); }
+void FitsWriter::write(const double* v, std::int64_t n) { write_pixels(TDOUBLE, v, n); }
+void FitsWriter::write(const std::int32_t* v, std::int64_t n) { write_pixels(TINT, v, n); }
+void FitsWriter::write(const std::int64_t* v, std::int64_t n) { write_pixels(TLONGLONG, v, n); }
+void FitsWriter::write(const std::uint8_t* v, std::int64_t n) { write_pixels(TBYTE, v, n); }
+
+void FitsWriter::write_column(int col, std::int64_t first_row, const double* values,
+                              std::int64_t n) {
+  int status = 0;
+  if (fits_write_col(F(file_), TDOUBLE, col + 1, first_row + 1, 1, n, const_cast<double*>(values),
+                     &status) != 0)
+    fail("cannot write column " + std::to_string(col + 1), status);
+}
+
+void FitsWriter::write_column(int col, std::int64_t first_row, const std::int64_t* values,
+                              std::int64_t n) {
+  int status = 0;
+  std::vector<LONGLONG> v(values, values + n);
+  if (fits_write_col(F(file_), TLONGLONG, col + 1, first_row + 1, 1, n, v.data(), &status) != 0)
+    fail("cannot write column " + std::to_string(col + 1), status);
+}
+
+void FitsWriter::write_column(int col, std::int64_t first_row, const std::int32_t* values,
+                              std::int64_t n) {
+  int status = 0;
+  if (fits_write_col(F(file_), TINT, col + 1, first_row + 1, 1, n,
+                     const_cast<std::int32_t*>(values), &status) != 0)
+    fail("cannot write column " + std::to_string(col + 1), status);
+}
+
+void FitsWriter::write_column(int col, std::int64_t first_row,
+                              const std::vector<std::string>& values) {
+  std::vector<char*> p;
+  for (const std::string& s : values) p.push_back(const_cast<char*>(s.c_str()));
+  int status = 0;
+  if (fits_write_col(F(file_), TSTRING, col + 1, first_row + 1, 1, LONGLONG(p.size()), p.data(),
+                     &status) != 0)
+    fail("cannot write column " + std::to_string(col + 1), status);
+}
+
+void FitsWriter::commit() {
+  check_filled();
+  int status = 0;
+  fits_close_file(F(file_), &status);
+  file_ = nullptr;
+  if (status != 0) {
+    std::error_code ec;
+    std::filesystem::remove(partial_, ec);
+    throw FitsError(path_ + ": cannot close " + partial_ + ": " + cfitsio_message(status));
+  }
+  std::error_code ec;
+  std::filesystem::rename(partial_, path_, ec);
+  if (ec) {
+    std::filesystem::remove(partial_, ec);
+    throw FitsError(path_ + ": cannot move " + partial_ + " there: " + ec.message());
+  }
+}
+
+// ---- reader
+
+FitsReader::FitsReader(std::string path) : path_(std::move(path)) {
+  if (!std::filesystem::exists(path_)) throw FitsError(path_ + ": no such file");
+  int status = 0;
+  fitsfile* f = nullptr;
+  if (fits_open_diskfile(&f, path_.c_str(), READONLY, &status) != 0)
+    throw FitsError(path_ + ": not a readable FITS file: " + cfitsio_message(status));
+  file_ = f;
+}
+
+FitsReader::~FitsReader() {
+  int status = 0;
+  if (file_ != nullptr) fits_close_file(F(file_), &status);
+}
+
+void FitsReader::fail(const std::string& what, int status) const {
+  throw FitsError(path_ + " (HDU " + hdu_ + "): " + what +
+                  (status != 0 ? ": " + cfitsio_message(status) : std::string()));
+}
+
+void FitsReader::primary() {
+  int status = 0, type = 0;
+  if (fits_movabs_hdu(F(file_), 1, &type, &status) != 0) fail("no primary HDU", status);
+  hdu_ = "primary";
+}
+
+std::vector<std::string> FitsReader::extensions() {
+  int status = 0, n = 0, type = 0, current = 0;
+  fits_get_hdu_num(F(file_), &current);
+  if (fits_get_num_hdus(F(file_), &n, &status) != 0) fail("cannot count the HDUs", status);
+  std::vector<std::string> names;
+  for (int i = 2; i <= n; ++i) {
+    if (fits_movabs_hdu(F(file_), i, &type, &status) != 0)
+      fail("cannot read HDU " + std::to_string(i), status);
+    char value[FLEN_VALUE] = "";
+    int s = 0;
+    fits_read_key(F(file_), TSTRING, "EXTNAME", value, nullptr, &s);
+    names.push_back(s == 0 ? value : "(unnamed " + std::to_string(i) + ")");
+  }
+  fits_movabs_hdu(F(file_), current, &type, &status);
+  return names;
+}
+
+bool FitsReader::has(const std::string& extname) {
+  for (const std::string& e : extensions())
+    if (e == extname) return true;
+  return false;
+}
+
+void FitsReader::move_to(const std::string& extname) {
+  int status = 0;
+  if (fits_movnam_hdu(F(file_), ANY_HDU, const_cast<char*>(extname.c_str()), 0, &status) != 0) {
+    fits_clear_errmsg();
+    std::string there;
+    for (const std::string& e : extensions()) there += (there.empty() ? "" : ", ") + e;
+    fail("no extension " + extname + " (there are: " + (there.empty() ? "none" : there) + ")", 0);
+  }
+  hdu_ = extname;
+}
+
+ImageInfo FitsReader::image() const {
+  int status = 0, type = 0;
+  if (fits_get_hdu_type(F(file_), &type, &status) != 0 || type != IMAGE_HDU)
+    fail("expected an image, found a table", status);
+  int bitpix = 0, naxis = 0;
+  LONGLONG n[9] = {};
+  if (fits_get_img_paramll(F(file_), 9, &bitpix, &naxis, n, &status) != 0)
+    fail("cannot read the image's size", status);
+  ImageInfo info;
+  info.extname = hdu_;
+  info.bitpix = bitpix;
+  info.axes.assign(n, n + std::min(naxis, 9));
+  switch (bitpix) {
+    case BYTE_IMG: info.type = Pixel::kUint8; break;
+    case LONG_IMG: info.type = Pixel::kInt32; break;
+    case LONGLONG_IMG: info.type = Pixel::kInt64; break;
+    case DOUBLE_IMG: info.type = Pixel::kFloat64; break;
+    case FLOAT_IMG: info.type = Pixel::kFloat32; break;
+    default:
+      fail("an image of BITPIX " + std::to_string(bitpix) + ", expected 8, 32, 64, -32 or -64", 0);
+  }
+  return info;
+}
+
+template <class T>
+void FitsReader::read_pixels(int datatype, std::int64_t first, T* out, std::int64_t n) const {
+  int status = 0, anynul = 0;
+  if (n > 0 && fits_read_img(F(file_), datatype, LONGLONG(first + 1), LONGLONG(n), nullptr, out,
+                             &anynul, &status) != 0)
+    fail("cannot read pixels " + std::to_string(first) + " to " + std::to_string(first + n - 1) +
+             " (a truncated file?)",
+         status);
+}
+
+void FitsReader::read(std::int64_t first, float* out, std::int64_t n) const {
+  read_pixels(TFLOAT, first, out, n);
+}
+void FitsReader::read(std::int64_t first, double* out, std::int64_t n) const {
+  read_pixels(TDOUBLE, first, out, n);
+}
+void FitsReader::read(std::int64_t first, std::int32_t* out, std::int64_t n) const {
+  read_pixels(TINT, first, out, n);
+}
+void FitsReader::read(std::int64_t first, std::uint8_t* out, std::int64_t n) const {
+  read_pixels(TBYTE, first, out, n);
+}
+
+std::string FitsReader::key_string(const std::string& name, const std::string& fallback) const {
+  int status = 0;
+  char* value = nullptr;
+  if (fits_read_key_longstr(F(file_), name.c_str(), &value, nullptr, &status) != 0) {
+    fits_clear_errmsg();
+    if (status == KEY_NO_EXIST) return fallback;
+    fail("cannot read keyword " + name, status);
+  }
+  std::string v = value;
+  fits_free_memory(value, &status);
+  return v;
+}
+
+double FitsReader::key_double(const std::string& name, double fallback) const {
+  int status = 0;
+  double v = 0;
+  if (fits_read_key(F(file_), TDOUBLE, name.c_str(), &v, nullptr, &status) != 0) {
+    fits_clear_errmsg();
+    if (status == KEY_NO_EXIST) return fallback;
+    fail("cannot read keyword " + name + " as a number", status);
+  }
+  return v;
+}
+
+std::int64_t FitsReader::key_int(const std::string& name, std::int64_t fallback) const {
+  int status = 0;
+  LONGLONG v = 0;
+  if (fits_read_key(F(file_), TLONGLONG, name.c_str(), &v, nullptr, &status) != 0) {
+    fits_clear_errmsg();
+    if (status == KEY_NO_EXIST) return fallback;
+    fail("cannot read keyword " + name + " as an integer", status);
+  }
+  return v;
+}
+
+std::int64_t FitsReader::table_rows() const {
+  int status = 0, type = 0;
+  if (fits_get_hdu_type(F(file_), &type, &status) != 0 || type != BINARY_TBL)
+    fail("expected a binary table", status);
+  LONGLONG rows = 0;
+  if (fits_get_num_rowsll(F(file_), &rows, &status) != 0) fail("cannot count the rows", status);
+  return rows;
+}
+
+int FitsReader::column_index(const std::string& name) const {
+  int status = 0, col = 0;
+  if (fits_get_colnum(F(file_), CASEINSEN, const_cast<char*>(name.c_str()), &col, &status) != 0) {
+    fits_clear_errmsg();
+    fail("no column " + name, 0);
+  }
+  return col;
+}
+
+std::vector<double> FitsReader::column_double(const std::string& name) const {
+  const std::int64_t rows = table_rows();
+  const int col = column_index(name);
+  std::vector<double> v(static_cast<std::size_t>(rows));
+  int status = 0, anynul = 0;
+  if (rows > 0 &&
+      fits_read_col(F(file_), TDOUBLE, col, 1, 1, rows, nullptr, v.data(), &anynul, &status) != 0)
+    fail("cannot read column " + name, status);
+  return v;
+}
+
+std::vector<std::int64_t> FitsReader::column_int(const std::string& name) const {
+  const std::int64_t rows = table_rows();
+  const int col = column_index(name);
+  std::vector<LONGLONG> v(static_cast<std::size_t>(rows));
+  int status = 0, anynul = 0;
+  if (rows > 0 &&
+      fits_read_col(F(file_), TLONGLONG, col, 1, 1, rows, nullptr, v.data(), &anynul, &status) != 0)
+    fail("cannot read column " + name, status);
+  return {v.begin(), v.end()};
+}
+
+// ---- text
+
+void FitsWriter::write_text(const std::string& extname, const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  std::size_t width = 1;
+  for (std::string line; std::getline(in, line);) {
+    width = std::max(width, line.size());
+    lines.push_back(line);
+  }
+  begin_table(extname, {{"LINE", std::to_string(width) + "A", ""}}, std::int64_t(lines.size()));
+  key("CONTENT", "text, one line per row", "read the rows in order, joined by newlines");
+  if (!lines.empty()) write_column(0, 0, lines);
+}
+
+std::string FitsReader::read_text(const std::string& extname) {
+  move_to(extname);
+  const std::int64_t rows = table_rows();
+  const int col = column_index("LINE");
+  int status = 0, type = 0;
+  long repeat = 0, width = 0;
+  if (fits_get_coltype(F(file_), col, &type, &repeat, &width, &status) != 0 || type != TSTRING)
+    fail("column LINE is not text", status);
+  std::string out;
+  std::vector<char> buffer(std::size_t(repeat) + 1);
+  for (std::int64_t k = 0; k < rows; ++k) {
+    char* p = buffer.data();
+    int anynul = 0;
+    if (fits_read_col(F(file_), TSTRING, col, k + 1, 1, 1, nullptr, &p, &anynul, &status) != 0)
+      fail("cannot read line " + std::to_string(k), status);
+    out += p;
+    out += '\n';
+  }
+  return out;
+}
+
+}  // namespace tomo::io

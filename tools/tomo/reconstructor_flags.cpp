@@ -1,0 +1,62 @@
+// The reconstructor's command-line options (command.hpp), shared by tomo run and reconstruct.
+#include "operators/forward_model.hpp"
+#include "tools/tomo/command.hpp"
+
+namespace tomo::cli {
+
+void ReconstructorFlags::add_to(CLI::App& sub) {
+  sub.add_option("--threads", threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+  sub.add_option("--iterations", iterations, "PCG iterations per frame")
+      ->check(CLI::PositiveNumber);
+  sub.add_option("--warm-start", warm, "cold, previous or advected")
+      ->check(CLI::IsMember({to_string(WarmStart::kNone), to_string(WarmStart::kPrevious),
+                             to_string(WarmStart::kAdvected)}));
+  sub.add_option("--preconditioner", preconditioner, kPreconditionerNames)
+      ->check(preconditioner_name());
+  sub.add_option("--precision", precision, "float or double")
+      ->check(CLI::IsMember({"float", "double"}));
+  sub.add_option("--fft-plan", fft_plan,
+                 "estimate (bit-reproducible) or measure (FFTW times candidate plans: faster, "
+                 "reproducible within one process only)")
+      ->check(CLI::IsMember({"estimate", "measure"}));
+  sub.add_option("--fft-wisdom", fft_wisdom,
+                 "FFTW wisdom file for the preconditioner's plans (one per precision): plans "
+                 "it lacks are measured and added; any run planning from it gets the same "
+                 "plans, so measured speed with reproducible bits")
+      ->check([](const std::string& path) {
+        return path.empty() ? std::string("expected the path of a wisdom file, got ''")
+                            : std::string();
+      });
+  sub.add_flag("--fd-in-float", fd_in_float,
+               "run the FD preconditioner in float (with --precision double; float runs always "
+               "do): the right-hand side, A and the iterations stay double");
+}
+
+ReconstructorOptions ReconstructorFlags::options() const {
+  if (fd_in_float && preconditioner != "fd")
+    throw ConfigError("--fd-in-float", "'--preconditioner " + preconditioner + "'",
+                      "--preconditioner fd");
+  ReconstructorOptions ro;
+  ro.iterations = iterations;
+  ro.threads = threads;
+  ro.warm_start = parse_warm_start(warm).value();                    // checked by CLI
+  ro.preconditioner = parse_preconditioner(preconditioner).value();  // checked by CLI
+  ro.fourier.planning = {.measure = fft_plan == "measure", .wisdom_file = fft_wisdom};
+  ro.fourier_in_float = fd_in_float;
+  return ro;
+}
+
+void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) const {
+  j["threads"] = threads > 0 ? threads : ForwardModel<float>(g, 0).threads();
+  j["iterations_per_frame"] = iterations;
+  j["warm_start"] = warm;
+  j["preconditioner"] = preconditioner;
+  j["precision"] = precision;
+  j["fd_precision"] = preconditioner != "fd" ? nlohmann::json()
+                      : fd_in_float          ? nlohmann::json("float")
+                                             : nlohmann::json(precision);
+  j["fft_plan"] = fft_wisdom.empty() ? fft_plan : "wisdom";
+  j["fft_wisdom"] = fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(fft_wisdom);
+}
+
+}  // namespace tomo::cli
