@@ -155,8 +155,8 @@ struct WithDefaults {
 };
 
 const std::vector<std::string> kWfsKeys = {"subapertures", "valid_threshold", "range_m", "noise"};
-const std::vector<std::string> kDirectionKeys = {"x_arcsec", "y_arcsec", "radius_arcsec",
-                                                 "angle_deg", "ring"};
+const std::vector<std::string> kDirectionKeys = {
+    "x_arcsec", "y_arcsec", "radius_arcsec", "angle_deg", "ring", "x_rad", "y_rad"};
 
 // A list of directions: each entry gives x/y, or radius/angle, or a ring of `count` stars.
 // Calls `add(entry, direction)` for each direction (a ring entry gives several).
@@ -164,9 +164,15 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
   const bool xy = entry.has("x_arcsec") || entry.has("y_arcsec");
   const bool polar = entry.has("radius_arcsec") || entry.has("angle_deg");
   const bool ring = entry.has("ring");
-  if (int(xy) + int(polar) + int(ring) != 1)
+  const bool rad = entry.has("x_rad") || entry.has("y_rad");  // as resolved_yaml writes them
+  if (int(xy) + int(polar) + int(ring) + int(rad) != 1)
     entry.fail("exactly one way to give the direction: x_arcsec/y_arcsec, "
-               "radius_arcsec/angle_deg, or ring");
+               "radius_arcsec/angle_deg, ring, or x_rad/y_rad");
+  if (rad) {
+    add({entry.number_or("x_rad", 0.0, any_number, "a number"),
+         entry.number_or("y_rad", 0.0, any_number, "a number")});
+    return;
+  }
   if (xy) {
     add({entry.number_or("x_arcsec", 0.0, any_number, "a number") * kArcsec,
          entry.number_or("y_arcsec", 0.0, any_number, "a number") * kArcsec});
@@ -197,14 +203,22 @@ std::vector<Layer> read_layers(const Reader& list) {
   double sum = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const Reader r = list.element(i);
-    r.map({"altitude_m", "cn2_fraction", "wind_speed_ms", "wind_direction_deg"});
+    r.map({"altitude_m", "cn2_fraction", "wind_speed_ms", "wind_direction_deg", "wind_x_ms",
+           "wind_y_ms"});
     Layer layer;
     layer.altitude_m = r.number("altitude_m", non_negative, "an altitude >= 0 m");
     layer.cn2_fraction = r.number("cn2_fraction", positive, "a fraction > 0");
-    const double speed = r.number_or("wind_speed_ms", 0.0, non_negative, "a speed >= 0 m/s");
-    const double dir = r.number_or("wind_direction_deg", 0.0, any_number, "an angle, degrees");
-    layer.wind_x_ms = speed * std::cos(dir * kDeg);
-    layer.wind_y_ms = speed * std::sin(dir * kDeg);
+    if (r.has("wind_x_ms") || r.has("wind_y_ms")) {  // components, as resolved_yaml writes them
+      if (r.has("wind_speed_ms") || r.has("wind_direction_deg"))
+        r.fail("the wind as wind_speed_ms/wind_direction_deg or as wind_x_ms/wind_y_ms, not both");
+      layer.wind_x_ms = r.number_or("wind_x_ms", 0.0, any_number, "a wind component, m/s");
+      layer.wind_y_ms = r.number_or("wind_y_ms", 0.0, any_number, "a wind component, m/s");
+    } else {
+      const double speed = r.number_or("wind_speed_ms", 0.0, non_negative, "a speed >= 0 m/s");
+      const double dir = r.number_or("wind_direction_deg", 0.0, any_number, "an angle, degrees");
+      layer.wind_x_ms = speed * std::cos(dir * kDeg);
+      layer.wind_y_ms = speed * std::sin(dir * kDeg);
+    }
     sum += layer.cn2_fraction;
     layers.push_back(layer);
   }
@@ -478,6 +492,79 @@ Configuration parse_configuration(const std::string& yaml_text,
     throw ConfigError("reconstruction.oversampling", v.str(), e.str());
   }
   return {std::move(*geometry), std::move(atmosphere)};
+}
+
+namespace {
+
+void emit_layers(YAML::Emitter& out, const std::vector<Layer>& layers) {
+  out << YAML::BeginSeq;
+  for (const Layer& l : layers)
+    out << YAML::Flow << YAML::BeginMap << YAML::Key << "altitude_m" << YAML::Value << l.altitude_m
+        << YAML::Key << "cn2_fraction" << YAML::Value << l.cn2_fraction << YAML::Key << "wind_x_ms"
+        << YAML::Value << l.wind_x_ms << YAML::Key << "wind_y_ms" << YAML::Value << l.wind_y_ms
+        << YAML::EndMap;
+  out << YAML::EndSeq;
+}
+
+void emit_direction(YAML::Emitter& out, const Direction& d) {
+  out << YAML::Key << "x_rad" << YAML::Value << d.x_rad << YAML::Key << "y_rad" << YAML::Value
+      << d.y_rad;
+}
+
+}  // namespace
+
+std::string resolved_yaml(const Configuration& c) {
+  const GeometryConfig& g = c.geometry.config();
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::Comment("resolved: every override applied, every default filled in");
+  out << YAML::BeginMap;
+  out << YAML::Key << "name" << YAML::Value << g.name;
+  out << YAML::Key << "telescope" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+      << "diameter_m" << YAML::Value << g.telescope.diameter_m << YAML::Key
+      << "central_obstruction_m" << YAML::Value << g.telescope.obstruction_m << YAML::EndMap;
+  out << YAML::Key << "frame_rate_hz" << YAML::Value << g.frame_rate_hz;
+  out << YAML::Key << "atmosphere" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "r0_m" << YAML::Value << c.atmosphere.r0_m;
+  out << YAML::Key << "outer_scale_m" << YAML::Value << c.atmosphere.outer_scale_m;
+  out << YAML::Key << "layers" << YAML::Value;
+  emit_layers(out, c.atmosphere.layers);
+  out << YAML::EndMap;
+  out << YAML::Key << "wfs" << YAML::Value << YAML::BeginSeq;
+  for (const WfsConfig& w : g.wfs) {
+    out << YAML::Flow << YAML::BeginMap;
+    emit_direction(out, w.star.direction);
+    if (w.star.is_lgs()) out << YAML::Key << "range_m" << YAML::Value << w.star.range_m;
+    out << YAML::Key << "subapertures" << YAML::Value << w.n_subap;
+    out << YAML::Key << "valid_threshold" << YAML::Value << w.valid_threshold;
+    // The noise as the slope rms it resolves to (the detector model's inputs are not kept).
+    out << YAML::Key << "noise" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+        << "sigma_rad" << YAML::Value << w.noise.sigma_rad << YAML::EndMap;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "science" << YAML::Value << YAML::BeginSeq;
+  for (const Direction& d : g.science) {
+    out << YAML::Flow << YAML::BeginMap;
+    emit_direction(out, d);
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "time_offsets" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+      << "dt_s" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (std::size_t k = 1; k < g.offsets_frames.size(); ++k)
+    out << g.offsets_frames[k] / g.frame_rate_hz;
+  out << YAML::EndSeq << YAML::EndMap;
+  out << YAML::Key << "reconstruction" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "oversampling" << YAML::Value << g.oversampling;
+  out << YAML::Key << "epsilon" << YAML::Value << g.epsilon;
+  out << YAML::Key << "cone_coordinates" << YAML::Value
+      << (std::isfinite(g.cone_range_m) ? "true" : "false");
+  out << YAML::Key << "layers" << YAML::Value;
+  emit_layers(out, g.layers);
+  out << YAML::EndMap;
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
 }
 
 SystemGeometry parse_config(const std::string& yaml_text,

@@ -55,6 +55,13 @@ Configuration load_configuration(const std::string& source,
 SystemGeometry load_config(const std::string& source,
                            const std::vector<std::string>& overrides = {});
 
+// The configuration as YAML with every override applied and every default filled in (tomo
+// config, and the CONFIG extension of the files the tools write). Parsed again it gives the
+// same geometry and atmosphere, bit for bit: numbers are written with 17 significant digits,
+// directions in radians (x_rad, y_rad), winds as components (wind_x_ms, wind_y_ms), the time
+// offsets in seconds, and each WFS's noise as the slope rms it resolves to.
+std::string resolved_yaml(const Configuration& c);
+
 // Embedded presets, compiled in from configs/*.yaml.
 std::vector<std::string> preset_names();
 const std::string* preset_text(const std::string& name);  // nullptr when unknown

@@ -63,8 +63,9 @@ FitsWriter::FitsWriter(std::string path) : path_(std::move(path)), partial_(path
     throw FitsError(path_ + ": cannot write here, no directory " + dir.string());
   int status = 0;
   fitsfile* f = nullptr;
-  const std::string name = "!" + partial_;  // '!': replace a stale partial file
-  if (fits_create_diskfile(&f, name.c_str(), &status) != 0)
+  std::error_code ec;
+  std::filesystem::remove(partial_, ec);  // a stale one, from a run that was killed
+  if (fits_create_diskfile(&f, partial_.c_str(), &status) != 0)
     throw FitsError(path_ + ": cannot create " + partial_ + ": " + cfitsio_message(status));
   file_ = f;
 }
@@ -78,46 +79,60 @@ FitsWriter::~FitsWriter() {
 }
 
 void FitsWriter::fail(const std::string& what, int status) const {
-  throw FitsError(path_ + " (HDU " + hdu_ + "): " + what +
+  const std::string hdu = current_ >= 0 ? hdus_[std::size_t(current_)].name : "none";
+  throw FitsError(path_ + " (HDU " + hdu + "): " + what +
                   (status != 0 ? ": " + cfitsio_message(status) : std::string()));
 }
 
 void FitsWriter::check_filled() const {
-  if (image_size_ >= 0 && written_ != image_size_)
-    fail("the image holds " + std::to_string(written_) + " of its " + std::to_string(image_size_) +
-             " pixels",
-         0);
+  for (const Hdu& h : hdus_)
+    if (h.image_size >= 0 && h.written != h.image_size)
+      throw FitsError(path_ + " (HDU " + h.name + "): the image holds " +
+                      std::to_string(h.written) + " of its " + std::to_string(h.image_size) +
+                      " pixels");
 }
 
-void FitsWriter::begin_image(const std::string& extname, Pixel type,
-                             const std::vector<std::int64_t>& axes) {
-  check_filled();
-  hdu_ = extname;
+int FitsWriter::begin_image(const std::string& extname, Pixel type,
+                            const std::vector<std::int64_t>& axes) {
   std::vector<LONGLONG> n(axes.begin(), axes.end());
   int status = 0;
+  if (!hdus_.empty()) select(int(hdus_.size()) - 1);  // a new HDU goes after the last one
+  Hdu h{extname, 1, 0};
+  for (std::int64_t a : axes) h.image_size *= a;
+  hdus_.push_back(h);
+  current_ = int(hdus_.size()) - 1;
   if (fits_create_imgll(F(file_), bitpix_of(type), int(n.size()), n.data(), &status) != 0)
     fail("cannot create the image", status);
-  image_size_ = 1;
-  for (std::int64_t a : axes) image_size_ *= a;
-  written_ = 0;
   if (!extname.empty()) key("EXTNAME", extname);
+  return current_;
 }
 
-void FitsWriter::begin_table(const std::string& extname, const std::vector<Column>& columns,
-                             std::int64_t rows) {
-  check_filled();
-  hdu_ = extname;
-  image_size_ = -1;
+int FitsWriter::begin_table(const std::string& extname, const std::vector<Column>& columns,
+                            std::int64_t rows) {
   std::vector<char*> names, formats, units;
   for (const Column& c : columns) {
     names.push_back(const_cast<char*>(c.name.c_str()));
     formats.push_back(const_cast<char*>(c.format.c_str()));
     units.push_back(const_cast<char*>(c.unit.c_str()));
   }
+  if (hdus_.empty()) begin_image("", Pixel::kUint8, {});  // a table cannot be the primary HDU
+  select(int(hdus_.size()) - 1);
+  hdus_.push_back({extname, -1, 0});
+  current_ = int(hdus_.size()) - 1;
   int status = 0;
   if (fits_create_tbl(F(file_), BINARY_TBL, LONGLONG(rows), int(columns.size()), names.data(),
                       formats.data(), units.data(), extname.c_str(), &status) != 0)
     fail("cannot create the table", status);
+  return current_;
+}
+
+void FitsWriter::select(int hdu) {
+  if (hdu < 0 || hdu >= int(hdus_.size())) fail("no HDU " + std::to_string(hdu), 0);
+  if (hdu == current_) return;
+  int status = 0, type = 0;
+  if (fits_movabs_hdu(F(file_), hdu + 1, &type, &status) != 0)
+    fail("cannot move to HDU " + hdus_[std::size_t(hdu)].name, status);
+  current_ = hdu;
 }
 
 void FitsWriter::key(const std::string& name, const std::string& value,
@@ -155,14 +170,16 @@ void FitsWriter::comment(const std::string& text) {
 
 template <class T>
 void FitsWriter::write_pixels(int datatype, const T* values, std::int64_t n) {
-  if (image_size_ < 0) fail("pixels written to a table", 0);
-  if (written_ + n > image_size_)
-    fail("more pixels than the image holds (" + std::to_string(image_size_) + ")", 0);
+  if (current_ < 0) fail("pixels written before any image", 0);
+  Hdu& h = hdus_[std::size_t(current_)];
+  if (h.image_size < 0) fail("pixels written to a table", 0);
+  if (h.written + n > h.image_size)
+    fail("more pixels than the image holds (" + std::to_string(h.image_size) + ")", 0);
   int status = 0;
-  if (n > 0 && fits_write_img(F(file_), datatype, LONGLONG(written_ + 1), LONGLONG(n),
+  if (n > 0 && fits_write_img(F(file_), datatype, LONGLONG(h.written + 1), LONGLONG(n),
                               const_cast<T*>(values), &status) != 0)
     fail("cannot write pixels", status);
-  written_ += n;
+  h.written += n;
 }
 
 void FitsWriter::write(const float* v, std::int64_t n) { write_pixels(TFLOAT, v, n); }
@@ -265,6 +282,23 @@ std::vector<std::string> FitsReader::extensions() {
   }
   fits_movabs_hdu(F(file_), current, &type, &status);
   return names;
+}
+
+void FitsReader::check_complete() {
+  int status = 0, n = 0, type = 0, current = 0;
+  fits_get_hdu_num(F(file_), &current);
+  if (fits_get_num_hdus(F(file_), &n, &status) != 0) fail("cannot count the HDUs", status);
+  LONGLONG head = 0, start = 0, end = 0;
+  if (fits_movabs_hdu(F(file_), n, &type, &status) != 0 ||
+      fits_get_hduaddrll(F(file_), &head, &start, &end, &status) != 0)
+    fail("cannot read the last HDU (a truncated file?)", status);
+  const auto size = std::filesystem::file_size(path_);
+  fits_movabs_hdu(F(file_), current, &type, &status);
+  // The data end is rounded up to whole 2880-byte blocks by FITS; a file shorter than the
+  // data itself is truncated.
+  if (LONGLONG(size) < end)
+    throw FitsError(path_ + ": truncated: " + std::to_string(size) + " bytes, its HDU " +
+                    std::to_string(n) + " ends at byte " + std::to_string(end));
 }
 
 bool FitsReader::has(const std::string& extname) {

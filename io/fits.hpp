@@ -47,11 +47,14 @@ class FitsWriter {
   FitsWriter& operator=(const FitsWriter&) = delete;
 
   // A new image HDU (the primary one first, then extensions) named `extname`, and pixels are
-  // appended to it in order by write(); it must be filled before the next HDU starts.
-  void begin_image(const std::string& extname, Pixel type, const std::vector<std::int64_t>& axes);
+  // appended to it in order by write(). Returns its number (0: primary), for select().
+  int begin_image(const std::string& extname, Pixel type, const std::vector<std::int64_t>& axes);
   // A new binary table HDU with `rows` rows; columns are written by write_column().
-  void begin_table(const std::string& extname, const std::vector<Column>& columns,
-                   std::int64_t rows);
+  int begin_table(const std::string& extname, const std::vector<Column>& columns,
+                  std::int64_t rows);
+  // Makes an HDU begun earlier the current one again: its keywords, pixels (appended after
+  // those written before) or rows. HDUs may so be filled side by side, frame after frame.
+  void select(int hdu);
 
   // Header keywords of the current HDU.
   void key(const std::string& name, const std::string& value, const std::string& comment = "");
@@ -88,14 +91,19 @@ class FitsWriter {
   [[nodiscard]] const std::string& path() const { return path_; }
 
  private:
+  struct Hdu {
+    std::string name;
+    std::int64_t image_size = -1;  // pixels of an image; -1: a table
+    std::int64_t written = 0;
+  };
   template <class T>
   void write_pixels(int datatype, const T* values, std::int64_t n);
   void check_filled() const;
-  void fail(const std::string& what, int status) const;
+  [[noreturn]] void fail(const std::string& what, int status) const;
   std::string path_, partial_;
   void* file_ = nullptr;  // fitsfile*
-  std::string hdu_;       // the current HDU's name (in messages)
-  std::int64_t image_size_ = -1, written_ = 0;
+  std::vector<Hdu> hdus_;
+  int current_ = -1;
 };
 
 // The image HDU of a FitsReader: its name, type and axes (FITS order, fastest first).
@@ -121,6 +129,9 @@ class FitsReader {
   void move_to(const std::string& extname);
   [[nodiscard]] bool has(const std::string& extname);
   [[nodiscard]] std::vector<std::string> extensions();
+  // FitsError when the file ends before the data of its last HDU does (a truncated file:
+  // cfitsio itself would only fail on reading the missing part).
+  void check_complete();
 
   // The current HDU as an image (FitsError if it is a table).
   [[nodiscard]] ImageInfo image() const;

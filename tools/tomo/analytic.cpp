@@ -42,7 +42,7 @@ void print_table(const char* title, const nlohmann::json& single, const nlohmann
 int run_analytic(const AnalyticCliOptions& o) {
   const nlohmann::json j = summary::analytic(o.common.load(), o.request);
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   std::printf("%s: analytic tomographic error (Eq. 2C-1, piston/tip/tilt removed)\n",

@@ -17,16 +17,24 @@ struct CommonOptions {
   std::string config = "elt_8lgs_wide";  // the embedded default case
   std::vector<std::string> overrides;
   bool json = false;
+  bool quiet = false;  // no progress on standard error
 
   void add_to(CLI::App& app) {
     app.add_option("config", config, "configuration file or preset name")->capture_default_str();
     app.add_option("--set", overrides, "override a configuration key: key.path=value")
         ->allow_extra_args(false);
     app.add_flag("--json", json, "print a machine-readable summary on standard output");
+    app.add_flag("--quiet", quiet, "no progress on standard error");
   }
-  [[nodiscard]] SystemGeometry load() const { return load_config(config, overrides); }
+  [[nodiscard]] SystemGeometry load() const { return load_all().geometry; }
   // The geometry and the simulated atmosphere.
-  [[nodiscard]] Configuration load_all() const { return load_configuration(config, overrides); }
+  [[nodiscard]] Configuration load_all() const {
+    Configuration c = load_configuration(config, overrides);
+    resolved = resolved_yaml(c);
+    return c;
+  }
+  // The resolved configuration (YAML) of the last load, for the summaries.
+  mutable std::string resolved;
 };
 
 // The real-time reconstructor's options on the command line, for tomo run and tomo reconstruct.
@@ -67,8 +75,11 @@ inline CLI::Validator preconditioner_name() {
       kPreconditionerNames, "PRECONDITIONER");
 }
 
-// Prints a JSON document on standard output (the --json summaries).
+// Prints a JSON document on standard output (the --json summaries), with the version and the
+// commit of the build, and with `common`, the resolved configuration it loaded
+// (resolved_config: YAML text that tomo takes back as a configuration file).
 void print_json(const nlohmann::json& j);
+void print_json(const nlohmann::json& j, const CommonOptions& common);
 
 // The p-quantile (0 <= p <= 1) of `v`, linearly interpolated between order statistics.
 double percentile(std::vector<double> v, double p);

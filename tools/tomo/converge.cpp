@@ -212,7 +212,7 @@ int run_converge(const ConvergeOptions& o) {
   if (warm_csv) std::fclose(warm_csv);
 
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   std::printf("%s: %td unknowns, offsets", g.name().c_str(), g.n_unknowns());

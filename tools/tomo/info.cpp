@@ -82,7 +82,7 @@ int run_info(const InfoOptions& o) {
   }
 
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   std::printf("%s: %.1f m telescope (obstruction %.2f m), %.0f Hz, oversampling %d\n",

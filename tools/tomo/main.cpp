@@ -23,6 +23,11 @@ void print_json(const nlohmann::json& j) {
   out["commit"] = commit();
   std::cout << out.dump(2) << "\n";
 }
+void print_json(const nlohmann::json& j, const CommonOptions& common) {
+  nlohmann::json out = j;
+  if (!common.resolved.empty()) out["resolved_config"] = common.resolved;
+  print_json(out);
+}
 
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());

@@ -28,7 +28,7 @@ int run_moao(const MoaoCliOptions& o) {
   if (o.request.sim.threads > 0) omp_set_num_threads(o.request.sim.threads);
   const nlohmann::json j = summary::moao(o.common.load_all(), o.request);
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   std::printf("%s: MOAO over %d frames (after %d), lag %d frames, Strehl at %.3g um; "

@@ -157,7 +157,7 @@ int run_run(const RunOptions& o) {
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   const auto& l = j["latency_ms"];

@@ -22,7 +22,7 @@ int run_wind(const WindCliOptions& o) {
   if (o.request.est.threads > 0) omp_set_num_threads(o.request.est.threads);
   const nlohmann::json j = summary::wind(o.common.load_all(), o.request);
   if (o.common.json) {
-    print_json(j);
+    print_json(j, o.common);
     return 0;
   }
   std::printf("%s: winds from %d reconstructed frames (after %d), delays",
