@@ -168,10 +168,10 @@ py::object to_python(const nlohmann::json& j) {
   }
 }
 
-// Runs an evaluation without the GIL and returns its summary as Python objects, with the
-// version and the commit as tomo's --json prints them.
+// Runs an evaluation of `c` without the GIL and returns its summary as Python objects, with
+// the version, the commit and the resolved configuration as tomo's --json prints them.
 template <class F>
-py::object evaluate(F&& f) {
+py::object evaluate(const Configuration& c, F&& f) {
   nlohmann::json j;
   {
     py::gil_scoped_release release;
@@ -179,6 +179,7 @@ py::object evaluate(F&& f) {
   }
   j["version"] = version();
   j["commit"] = commit();
+  j["resolved_config"] = resolved_yaml(c);
   return to_python(j);
 }
 
@@ -322,6 +323,11 @@ and wind() draw their telemetry from.)")
             return out;
           },
           "the science directions (x, y), radians")
+      .def_property_readonly(
+          "resolved_yaml", [](const Configuration& c) { return resolved_yaml(c); },
+          "the configuration as YAML with every override applied and every default filled in "
+          "(tomo config): Geometry(g.resolved_yaml, yaml=True) is the same geometry, bit for "
+          "bit")
       .def_property_readonly(
           "telescope",
           [](const Configuration& c) {
@@ -650,7 +656,7 @@ the same telemetry; the noise uses seed + 1.)");
   m.def(
       "analytic",
       [](const Configuration& c, const std::string& regulariser, int threads) {
-        return evaluate([&] { return summary::analytic(c.geometry, {regulariser, threads}); });
+        return evaluate(c, [&] { return summary::analytic(c.geometry, {regulariser, threads}); });
       },
       py::arg("geometry"), py::arg("regulariser") = analytic_defaults.regulariser,
       py::arg("threads") = analytic_defaults.threads,
@@ -684,7 +690,7 @@ beyond half the memory).)");
         r.azimuths = azimuths;
         r.angle0_deg = angle0_deg;
         r.wind_from_estimate = wind_from_estimate;
-        return evaluate([&] { return summary::moao(c, r); });
+        return evaluate(c, [&] { return summary::moao(c, r); });
       },
       py::arg("geometry"), py::arg("frames") = moao_defaults.sim.frames,
       py::arg("burn_in") = moao_defaults.sim.burn_in,
@@ -721,7 +727,7 @@ flags). threads bounds the reconstructors; the telemetry uses OpenMP's default.)
         r.est.sim_oversampling = sim_oversampling;
         r.est.noise = noise;
         r.delays_ms = delays_ms;
-        return evaluate([&] { return summary::wind(c, r); });
+        return evaluate(c, [&] { return summary::wind(c, r); });
       },
       py::arg("geometry"), py::arg("frames") = wind_defaults.est.frames,
       py::arg("burn_in") = wind_defaults.est.burn_in,

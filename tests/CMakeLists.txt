@@ -63,6 +63,7 @@ tomo_add_test(engine/reconstructor tomo_engine tomo_sim)
 target_link_libraries(reconstructor_test PRIVATE tomo_alloc_counter)
 tomo_add_test(sim/phase_screen tomo_sim)
 tomo_add_test(sim/telemetry tomo_sim)
+tomo_add_test(io/fits tomo_io)
 
 # The command-line program: the subcommands answer with the documented JSON keys.
 if(TOMO_BUILD_TOOLS)
@@ -198,6 +199,15 @@ if(TOMO_BUILD_TOOLS AND NOT TOMO_SANITIZE)
            ${python_args} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
   set_tests_properties(install PROPERTIES LABELS install PASS_REGULAR_EXPRESSION
                        "install test: passed" TIMEOUT 600)
+endif()
+
+# tomo reconstruct over 100,000 frames: a resident memory that does not grow with the frames.
+if(TOMO_BUILD_TOOLS AND TOMO_PYTHON)
+  add_test(NAME reconstruct_memory COMMAND ${TOMO_PYTHON}
+           ${CMAKE_CURRENT_SOURCE_DIR}/tools/replay_memory.py $<TARGET_FILE:tomo>
+           ${CMAKE_CURRENT_BINARY_DIR}/replay_memory)
+  set_tests_properties(reconstruct_memory PROPERTIES PASS_REGULAR_EXPRESSION "replay memory: bounded"
+                       LABELS "tools;slow" TIMEOUT 600)
 endif()
 
 # The Python module (python/): pytest on the module of this build, with the shared C library

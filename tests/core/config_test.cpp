@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/test_geometry.hpp"
+
 namespace tomo {
 namespace {
 
@@ -686,6 +688,96 @@ TEST(ConfigNoise, CentroidNoiseGrowsAsPhotonsDrop) {
   // Read noise adds to it.
   EXPECT_GT(centroid_noise_rad(100.0, 3.0, fwhm, pix, 6),
             centroid_noise_rad(100.0, 0.0, fwhm, pix, 6));
+}
+
+// The resolved configuration (tomo config) parsed again is the same configuration, bit for
+// bit, for every preset and for overrides of every kind of key; and it is a fixed point.
+void expect_same_layers(const std::vector<Layer>& a, const std::vector<Layer>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t l = 0; l < a.size(); ++l) {
+    EXPECT_EQ(a[l].altitude_m, b[l].altitude_m);
+    EXPECT_EQ(a[l].cn2_fraction, b[l].cn2_fraction);
+    EXPECT_EQ(a[l].wind_x_ms, b[l].wind_x_ms);
+    EXPECT_EQ(a[l].wind_y_ms, b[l].wind_y_ms);
+  }
+}
+
+void expect_same_configuration(const Configuration& a, const Configuration& b) {
+  const GeometryConfig &x = a.geometry.config(), &y = b.geometry.config();
+  EXPECT_EQ(x.name, y.name);
+  EXPECT_EQ(x.telescope.diameter_m, y.telescope.diameter_m);
+  EXPECT_EQ(x.telescope.obstruction_m, y.telescope.obstruction_m);
+  EXPECT_EQ(x.r0_m, y.r0_m);
+  EXPECT_EQ(x.outer_scale_m, y.outer_scale_m);
+  EXPECT_EQ(x.frame_rate_hz, y.frame_rate_hz);
+  expect_same_layers(x.layers, y.layers);
+  ASSERT_EQ(x.wfs.size(), y.wfs.size());
+  for (std::size_t w = 0; w < x.wfs.size(); ++w) {
+    EXPECT_EQ(x.wfs[w].n_subap, y.wfs[w].n_subap);
+    EXPECT_EQ(x.wfs[w].pitch_m, y.wfs[w].pitch_m);
+    EXPECT_EQ(x.wfs[w].star.direction.x_rad, y.wfs[w].star.direction.x_rad);
+    EXPECT_EQ(x.wfs[w].star.direction.y_rad, y.wfs[w].star.direction.y_rad);
+    EXPECT_EQ(x.wfs[w].star.range_m, y.wfs[w].star.range_m);
+    EXPECT_EQ(x.wfs[w].valid_threshold, y.wfs[w].valid_threshold);
+    EXPECT_EQ(x.wfs[w].noise.sigma_rad, y.wfs[w].noise.sigma_rad);
+    EXPECT_EQ(a.geometry.wfs()[w].valid_index, b.geometry.wfs()[w].valid_index);
+  }
+  ASSERT_EQ(x.science.size(), y.science.size());
+  for (std::size_t d = 0; d < x.science.size(); ++d) {
+    EXPECT_EQ(x.science[d].x_rad, y.science[d].x_rad);
+    EXPECT_EQ(x.science[d].y_rad, y.science[d].y_rad);
+  }
+  EXPECT_EQ(x.offsets_frames, y.offsets_frames);
+  EXPECT_EQ(x.oversampling, y.oversampling);
+  EXPECT_EQ(x.epsilon, y.epsilon);
+  EXPECT_EQ(x.cone_range_m, y.cone_range_m);
+  ASSERT_EQ(a.geometry.grids().size(), b.geometry.grids().size());
+  for (std::size_t l = 0; l < a.geometry.grids().size(); ++l) {
+    EXPECT_EQ(a.geometry.grids()[l].nx, b.geometry.grids()[l].nx);
+    EXPECT_EQ(a.geometry.grids()[l].ny, b.geometry.grids()[l].ny);
+    EXPECT_EQ(a.geometry.grids()[l].dx, b.geometry.grids()[l].dx);
+    EXPECT_EQ(a.geometry.grids()[l].x0, b.geometry.grids()[l].x0);
+    EXPECT_EQ(a.geometry.grids()[l].y0, b.geometry.grids()[l].y0);
+  }
+  EXPECT_EQ(a.atmosphere.r0_m, b.atmosphere.r0_m);
+  EXPECT_EQ(a.atmosphere.outer_scale_m, b.atmosphere.outer_scale_m);
+  expect_same_layers(a.atmosphere.layers, b.atmosphere.layers);
+}
+
+TEST(ResolvedYaml, ParsesBackToTheSameConfigurationBitForBit) {
+  std::vector<Configuration> cases;
+  for (const std::string& name : preset_names()) cases.push_back(load_configuration(name));
+  // Overrides of each kind: a ring, polar and x/y directions, winds, reconstruction layers of
+  // their own, cone coordinates, a detector noise model, an obstruction.
+  cases.push_back(parse_configuration(
+      test::kSmallYaml,
+      {"science=[{ring: {count: 5, radius_arcsec: 33.3, angle0_deg: 7}}, {x_arcsec: 1.1}]",
+       "reconstruction.layers=[{altitude_m: 0, cn2_fraction: 0.5, wind_speed_ms: 3.3, "
+       "wind_direction_deg: 71}, {altitude_m: 7000, cn2_fraction: 0.5}]",
+       "wfs_defaults.noise={photons: 300, read_noise_e: 3}",
+       "time_offsets={count: 2, dt_max_s: 0.05}", "reconstruction.oversampling=2",
+       "reconstruction.epsilon=3.3e-5"}));
+  cases.push_back(parse_configuration(test::kSmallYaml, test::kConeCoordinates));
+  for (const Configuration& c : cases) {
+    SCOPED_TRACE(c.geometry.name());
+    const std::string yaml = resolved_yaml(c);
+    const Configuration back = parse_configuration(yaml);
+    expect_same_configuration(c, back);
+    EXPECT_EQ(resolved_yaml(back), yaml);  // a fixed point
+  }
+}
+
+TEST(ResolvedYaml, ComponentsAndRadiansAreKeysOfTheirOwn) {
+  EXPECT_THROW(parse_configuration(test::kSmallYaml,
+                                   {"atmosphere.layers.0={altitude_m: 0, cn2_fraction: 0.6, "
+                                    "wind_x_ms: 1, wind_speed_ms: 2}"}),
+               ConfigError);
+  EXPECT_THROW(parse_configuration(test::kSmallYaml, {"science=[{x_rad: 1e-5, x_arcsec: 2}]"}),
+               ConfigError);
+  const Configuration c =
+      parse_configuration(test::kSmallYaml, {"science=[{x_rad: 1.25e-5, y_rad: -2e-6}]"});
+  EXPECT_EQ(c.geometry.science()[0].x_rad, 1.25e-5);
+  EXPECT_EQ(c.geometry.science()[0].y_rad, -2e-6);
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "io/telemetry_files.hpp"
 #include "tools/tomo/command.hpp"
@@ -31,6 +32,7 @@ struct ReconstructOptions {
   CommonOptions common;
   ReconstructorFlags rec;
   std::string slopes, out;
+  std::int64_t frames = 0;  // the first frames of the file only (0: all)
   int layers_every = 0;
   int burn_in = 400;
   int accuracy_every = 20;
@@ -40,7 +42,7 @@ template <class T>
 nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::SlopeFile& in,
                       io::FitsWriter& w, const io::Provenance& p) {
   Reconstructor<T> rec(g, o.rec.options());
-  const std::int64_t frames = in.frames();
+  const std::int64_t frames = o.frames > 0 ? std::min(o.frames, in.frames()) : in.frames();
   const Grid& nodes = rec.science_nodes();
   const auto n_sci = Index(rec.n_science());
   if (in.has_truth() && (in.truth_directions() != n_sci || in.truth_nodes() != nodes.size()))
@@ -88,8 +90,14 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
   std::vector<float> s32(std::size_t(g.n_slopes()));
   Vec<T> slopes(g.n_slopes());
   std::vector<float> out(std::size_t(nodes.size()));
+  // The latencies for the summary: every frame's up to kLatencySample frames, then a uniform
+  // sample of them (reservoir sampling, fixed seed), so that memory does not grow with the
+  // file; the maximum is exact.
+  constexpr std::int64_t kLatencySample = 1 << 16;
   std::vector<double> latency;
-  latency.reserve(std::size_t(std::min<std::int64_t>(frames, 1 << 20)));
+  latency.reserve(std::size_t(std::min(frames, kLatencySample)));
+  std::mt19937_64 pick(1);
+  double max_ms = 0;
   std::int64_t not_ok = 0, nonfinite = 0, flagged = 0;
   // The error against the truth, as tomo run's accuracy pass measures it.
   const PupilMetric metric(g, nodes);
@@ -106,7 +114,12 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
     const FrameStatus st = rec.reconstruct(slopes);
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    if (latency.size() < latency.capacity()) latency.push_back(ms);
+    max_ms = std::max(max_ms, ms);
+    if (k < kLatencySample) {
+      latency.push_back(ms);
+    } else if (const std::uint64_t r = pick() % std::uint64_t(k + 1); r < kLatencySample) {
+      latency[std::size_t(r)] = ms;
+    }
     not_ok += st.ok() ? 0 : 1;
     nonfinite += st.nonfinite_subapertures;
     flagged += st.flagged_subapertures;
@@ -154,6 +167,7 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
   j["nonfinite_subapertures"] = nonfinite;
   j["flagged_subapertures"] = flagged;
   j["latency_ms"] = latency.empty() ? nlohmann::json() : latency_summary(latency);
+  if (!latency.empty()) j["latency_ms"]["max"] = max_ms;
   j["layers_written"] = layer_rows;
   j["slope_order"] = in.order();
   j["error_vs_truth_nm"] =
@@ -209,6 +223,8 @@ void add_reconstruct(CLI::App& app, int& exit_code) {
   sub->add_option("--slopes", o->slopes, "the slope file (FITS, docs/file-formats.md)")->required();
   sub->add_option("--out", o->out, "the FITS file to write")->required();
   o->rec.add_to(*sub);
+  sub->add_option("--frames", o->frames, "replay the first N frames of the file only (0: all)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--layers-every", o->layers_every,
                   "write the reconstructed layers of every K-th frame (0: none)")
       ->check(CLI::Range(0, 1000000000));

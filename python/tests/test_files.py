@@ -1,0 +1,206 @@
+"""The FITS files of tomo simulate and tomo reconstruct read by a real client (astropy): shapes,
+types, units and provenance against the JSON summary of the same run, the contents against the
+Python module and the C interface, bit for bit, and bad files refused with nothing written."""
+import ctypes
+import json
+import os
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+import tomoao
+
+astropy_fits = pytest.importorskip("astropy.io.fits")
+
+TOMO = os.environ.get("TOMO_PROGRAM")
+LIBTOMO_C = os.environ.get("TOMO_LIBTOMO_C")
+pytestmark = pytest.mark.skipif(TOMO is None, reason="TOMO_PROGRAM not set")
+
+
+def tomo(*args, check=True):
+    """Runs tomo with --json --quiet; returns (summary or None, completed process)."""
+    p = subprocess.run([TOMO, *args, "--json", "--quiet"], capture_output=True, text=True)
+    if check:
+        assert p.returncode == 0, p.stderr
+    return (json.loads(p.stdout) if p.returncode == 0 else None), p
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sim") / "small.fits"
+    summary, _ = tomo("simulate", "small", "--frames", "60", "--truth", "--out", str(path))
+    return path, summary
+
+
+def test_simulate_writes_what_its_summary_says(simulated):
+    path, s = simulated
+    g = tomoao.Geometry("small")
+    with astropy_fits.open(path) as f:
+        names = [h.name for h in f]
+        assert names == ["SLOPES"] + [f"WFS{w + 1}" for w in range(g.n_wfs)] + [
+            "SCIENCE", "TRUE_OPD", "TRUE_LAYERS", "LAYERGRID", "CONFIG"]
+        h = f["SLOPES"].header
+        slopes = f["SLOPES"].data
+        assert slopes.dtype == np.dtype(">f4") and slopes.shape == (s["frames"], s["n_slopes"])
+        assert h["BUNIT"] == "rad" and h["SLOPEORD"] == "xxyy" and h["FRATE"] == g.frame_rate_hz
+        assert h["NSLOPES"] == g.n_slopes and h["NFRAMES"] == 60 and h["NWFS"] == s["n_wfs"]
+        assert (h["TOMOVER"], h["TOMOCOMM"], h["CONFIG"]) == (s["version"], s["commit"], "small")
+        for w in range(g.n_wfs):
+            t = f[f"WFS{w + 1}"]
+            assert list(t.data["SUBAP"]) == list(g.wfs[w]["valid_index"])
+            assert t.header["FIRST"] == g.wfs[w]["first_slope"]
+            assert t.header["NSUBAP"] == g.wfs[w]["n_subapertures"]
+            assert t.columns["X_M"].unit == "m"
+            nv = len(g.wfs[w]["valid_index"])
+            assert list(t.data["XSLOPE"]) == list(range(t.header["FIRST"], t.header["FIRST"] + nv))
+        # The slopes and the truth are the Python module's simulation of the same seed, as
+        # tomo run's telemetry (float32 slopes, float64 truth).
+        sim = tomoao.simulate(g, 60, seed=1, sim_oversampling=2, truth=True)
+        assert np.array_equal(slopes, sim["slopes"].astype(np.float32))
+        opd = f["TRUE_OPD"]
+        assert opd.header["BUNIT"] == "m" and opd.data.shape == (60, len(g.science), 25)
+        assert np.array_equal(opd.data, sim["science_opd"])
+        assert f["TRUE_LAYERS"].data.shape == (60, g.n_unknowns)
+        assert list(f["LAYERGRID"].data["NX"]) == [l["nx"] for l in g.layers]
+        yaml = "\n".join(f["CONFIG"].data["LINE"]) + "\n"
+        assert yaml == s["resolved_config"] == g.resolved_yaml
+
+
+def c_interface():
+    c = ctypes.CDLL(LIBTOMO_C)
+    c.tomo_rtc_create_from_file.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int,
+                                            ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
+    c.tomo_rtc_reconstruct.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                                       ctypes.c_void_p]
+    c.tomo_rtc_science.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
+                                   ctypes.c_size_t]
+    c.tomo_rtc_layers.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+    c.tomo_rtc_destroy.argtypes = [ctypes.c_void_p]
+    return c
+
+
+@pytest.mark.skipif(LIBTOMO_C is None, reason="TOMO_LIBTOMO_C not set")
+def test_reconstruct_equals_the_c_interface_bit_for_bit(simulated, tmp_path):
+    path, _ = simulated
+    out = tmp_path / "rec.fits"
+    s, _ = tomo("reconstruct", "small", "--slopes", str(path), "--out", str(out),
+                "--layers-every", "7")
+    g = tomoao.Geometry("small")
+    c = c_interface()
+    handle = ctypes.c_void_p()
+    assert c.tomo_rtc_create_from_file(b"small", None, 0, None, ctypes.byref(handle)) == 0
+    try:
+        with astropy_fits.open(path) as f_in, astropy_fits.open(out) as f:
+            slopes = np.ascontiguousarray(f_in["SLOPES"].data, dtype=np.float32)
+            opd, status, layers = f["SCIENCE_OPD"], f["STATUS"].data, f["LAYERS"]
+            assert opd.header["BUNIT"] == "m" and opd.data.dtype == np.dtype(">f4")
+            assert opd.data.shape == (s["frames"], len(g.science), 25)
+            assert opd.header["TOMOCOMM"] == s["commit"] and opd.header["ITER"] == 2
+            assert layers.data.shape == (s["layers_written"], g.n_unknowns) == (9, g.n_unknowns)
+            assert list(status["FRAME"]) == list(range(60))
+            assert set(status["SOLVER"]) == {"iteration_limit"} and set(status["ITER"]) == {2}
+            assert status["OFFSETS"][0] == 1 and status["OFFSETS"][-1] == 2
+            assert f["STATUS"].columns["LATENCY"].unit == "ms"
+            assert np.all(status["LATENCY"] > 0)
+            sci = np.empty(25, dtype=np.float32)
+            x = np.empty(g.n_unknowns, dtype=np.float32)
+            for k in range(60):
+                row = np.ascontiguousarray(slopes[k])
+                assert c.tomo_rtc_reconstruct(handle, row.ctypes.data, row.size, None) == 0
+                assert c.tomo_rtc_science(handle, 0, sci.ctypes.data, sci.size) == 0
+                assert sci.tobytes() == opd.data[k, 0].astype(np.float32).tobytes(), f"frame {k}"
+                if k % 7 == 0:
+                    assert c.tomo_rtc_layers(handle, x.ctypes.data, x.size) == 0
+                    assert x.tobytes() == layers.data[k // 7].astype(np.float32).tobytes()
+    finally:
+        c.tomo_rtc_destroy(handle)
+
+
+def test_interleaved_slopes_from_another_program_give_the_same_outputs(simulated, tmp_path):
+    path, _ = simulated
+    g = tomoao.Geometry("small")
+    with astropy_fits.open(path) as f:
+        native = np.array(f["SLOPES"].data, dtype=np.float32)
+    inter = np.empty_like(native)
+    for w in g.wfs:
+        first, nv = w["first_slope"], len(w["valid_index"])
+        inter[:, first:first + 2 * nv:2] = native[:, first:first + nv]
+        inter[:, first + 1:first + 2 * nv:2] = native[:, first + nv:first + 2 * nv]
+    other = tmp_path / "interleaved.fits"
+    hdu = astropy_fits.PrimaryHDU(inter)
+    hdu.header["SLOPEORD"] = "xyxy"
+    hdu.writeto(other)
+    a, b = tmp_path / "a.fits", tmp_path / "b.fits"
+    tomo("reconstruct", "small", "--slopes", str(path), "--out", str(a))
+    s, _ = tomo("reconstruct", "small", "--slopes", str(other), "--out", str(b))
+    assert s["slope_order"] == "xyxy"
+    with astropy_fits.open(a) as fa, astropy_fits.open(b) as fb:
+        assert fa["SCIENCE_OPD"].data.tobytes() == fb["SCIENCE_OPD"].data.tobytes()
+
+
+def test_simulate_then_reconstruct_gives_tomo_runs_accuracy(tmp_path):
+    # tomo run simulates burn-in + telemetry frames (400 + 200 by default on small) and
+    # measures the real-time error against the truth from the burn-in on, every 20 frames.
+    run, _ = tomo("run", "small", "--frames", "20")
+    path, out = tmp_path / "s.fits", tmp_path / "r.fits"
+    tomo("simulate", "small", "--frames", "600", "--truth", "--out", str(path))
+    rec, _ = tomo("reconstruct", "small", "--slopes", str(path), "--out", str(out))
+    assert rec["accuracy_evaluations"] == run["accuracy_evaluations"]
+    assert rec["error_vs_truth_nm"] == run["error_vs_truth_nm"]["realtime"]
+
+
+@pytest.mark.parametrize("case", ["wrong_count", "int_image", "truncated", "not_fits",
+                                  "missing", "wrong_layout"])
+def test_bad_slope_files_are_refused_and_nothing_is_written(simulated, tmp_path, case):
+    path, _ = simulated
+    bad = tmp_path / f"{case}.fits"
+    g = tomoao.Geometry("small")
+    if case == "wrong_count":
+        tomo("simulate", "small", "--set", "wfs_defaults.subapertures=3", "--frames", "2",
+             "--out", str(bad))
+        expected = r"slopes per frame .*expects %d" % g.n_slopes
+    elif case == "int_image":
+        astropy_fits.PrimaryHDU(np.zeros((3, g.n_slopes), dtype=np.int32)).writeto(bad)
+        expected = "int32.*expected float32 or float64"
+    elif case == "truncated":
+        data = path.read_bytes()
+        bad.write_bytes(data[:len(data) // 2])  # in the middle of the slopes
+        expected = "truncated"
+    elif case == "not_fits":
+        bad.write_text("frame,slope\n0,1e-6\n")
+        expected = "not a readable FITS file"
+    elif case == "missing":
+        expected = "no such file"
+    else:  # the same slope count, another valid subaperture (a WFS table that disagrees)
+        with astropy_fits.open(path) as f:
+            f["WFS1"].data["SUBAP"][0] += 100
+            f.writeto(bad)
+        expected = "WFS1: valid subaperture 0 is SUBAP"
+    out = tmp_path / "out.fits"
+    _, p = tomo("reconstruct", "small", "--slopes", str(bad), "--out", str(out), check=False)
+    assert p.returncode == 1
+    assert re.search(expected, p.stderr), p.stderr
+    assert not out.exists() and not (tmp_path / "out.fits.partial").exists()
+
+
+def test_the_resolved_configuration_gives_the_same_geometry(tmp_path):
+    overrides = ["time_offsets.dt_s=[0.02, 0.05]", "science=[{ring: {count: 3, radius_arcsec: 9}}]",
+                 "atmosphere.r0_m=0.12"]
+    p = subprocess.run([TOMO, "config", "small"] + [a for o in overrides for a in ("--set", o)],
+                       capture_output=True, text=True, check=True)
+    resolved = tmp_path / "resolved.yaml"
+    resolved.write_text(p.stdout)
+    a, b = tomoao.Geometry("small", overrides), tomoao.Geometry(str(resolved))
+    for key in ("n_unknowns", "n_slopes", "time_offsets_frames", "science", "layers",
+                "atmosphere", "telescope", "frame_rate_hz"):
+        assert getattr(a, key) == getattr(b, key), key
+    for wa, wb in zip(a.wfs, b.wfs):
+        assert np.array_equal(wa["valid_index"], wb["valid_index"])
+        assert (wa["direction_rad"], wa["range_m"], wa["sigma_rad"]) == (
+            wb["direction_rad"], wb["range_m"], wb["sigma_rad"])
+    assert b.resolved_yaml == p.stdout  # a fixed point
+    info_a, _ = tomo("info", "small", *[x for o in overrides for x in ("--set", o)])
+    info_b, _ = tomo("info", str(resolved))
+    assert info_a == info_b

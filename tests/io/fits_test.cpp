@@ -1,0 +1,197 @@
+// The FITS layer: what is written is read back (pixels, keywords, tables, text), a writer that
+// is not committed leaves nothing, and bad files are refused naming what is wrong.
+#include "io/fits.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+
+#include "core/config.hpp"
+#include "io/telemetry_files.hpp"
+#include "tests/support/test_geometry.hpp"
+
+namespace tomo::io {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string temp_path(const std::string& name) {
+  return (fs::temp_directory_path() /
+          (std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+           ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" + name))
+      .string();
+}
+
+TEST(Fits, WritesAndReadsImagesKeywordsTablesAndText) {
+  const std::string path = temp_path("a.fits");
+  {
+    FitsWriter w(path);
+    w.begin_image("FIRST", Pixel::kFloat32, {3, 2});
+    const float a[] = {1.5F, -2.0F, 3.25F};
+    w.write(a, 3);  // streamed: row by row
+    w.write(a, 3);
+    w.key("BUNIT", "rad");
+    w.key("ANSWER", 42);
+    w.key("PI", 3.141592653589793);
+    w.key("FLAG", true);
+    const int second = w.begin_image("SECOND", Pixel::kFloat64, {2});
+    w.begin_table("TAB", {{"K", "1K", ""}, {"X", "1D", "m"}}, 2);
+    const std::int64_t k[] = {7, 8};
+    const double x[] = {0.1, 0.2};
+    w.write_column(0, 0, k, 2);
+    w.write_column(1, 0, x, 2);
+    w.select(second);  // HDUs filled side by side
+    const double b[] = {1e-300, -0.0};
+    w.write(b, 2);
+    w.write_text("TEXT", "line one\n  line two\n");
+    EXPECT_FALSE(fs::exists(path));  // nothing at the path before commit()
+    w.commit();
+  }
+  ASSERT_TRUE(fs::exists(path));
+  EXPECT_FALSE(fs::exists(path + ".partial"));
+  FitsReader r(path);
+  r.check_complete();
+  const ImageInfo first = r.image();
+  EXPECT_EQ(first.type, Pixel::kFloat32);
+  EXPECT_EQ(first.axes, (std::vector<std::int64_t>{3, 2}));
+  std::vector<float> pix(6);
+  r.read(0, pix.data(), 6);
+  EXPECT_EQ(pix, (std::vector<float>{1.5F, -2.0F, 3.25F, 1.5F, -2.0F, 3.25F}));
+  EXPECT_EQ(r.key_string("BUNIT", ""), "rad");
+  EXPECT_EQ(r.key_int("ANSWER", 0), 42);
+  EXPECT_EQ(r.key_double("PI", 0), 3.141592653589793);  // 17 digits: bit for bit
+  EXPECT_EQ(r.key_int("MISSING", -1), -1);
+  EXPECT_EQ(r.extensions(), (std::vector<std::string>{"SECOND", "TAB", "TEXT"}));
+  r.move_to("SECOND");
+  std::vector<double> b(2);
+  r.read(0, b.data(), 2);
+  EXPECT_EQ(b[0], 1e-300);
+  r.move_to("TAB");
+  EXPECT_EQ(r.column_int("K"), (std::vector<std::int64_t>{7, 8}));
+  EXPECT_EQ(r.column_double("X"), (std::vector<double>{0.1, 0.2}));
+  EXPECT_THROW((void)r.column_double("Y"), FitsError);
+  EXPECT_EQ(r.read_text("TEXT"), "line one\n  line two\n");
+  try {
+    r.move_to("NOPE");
+    ADD_FAILURE() << "no error for a missing extension";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("no extension NOPE (there are: SECOND, TAB, TEXT)"),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove(path);
+}
+
+TEST(Fits, AWriterNotCommittedLeavesNothingAndAnImageNotFilledIsRefused) {
+  const std::string path = temp_path("b.fits");
+  {
+    FitsWriter w(path);
+    w.begin_image("X", Pixel::kFloat32, {4});
+    const float a[] = {1, 2};
+    w.write(a, 2);
+    EXPECT_THROW(w.commit(), FitsError);  // 2 of 4 pixels
+  }
+  EXPECT_FALSE(fs::exists(path));
+  EXPECT_FALSE(fs::exists(path + ".partial"));
+  {
+    FitsWriter w(path);
+    w.begin_image("X", Pixel::kFloat32, {1});
+    const float a[] = {1, 2};
+    EXPECT_THROW(w.write(a, 2), FitsError);  // more than the image holds
+  }                                          // destroyed without commit: an exception on the way
+  EXPECT_FALSE(fs::exists(path));
+  EXPECT_THROW(FitsWriter("/nonexistent-directory/x.fits"), FitsError);
+}
+
+TEST(Fits, RefusesMissingNonFitsAndTruncatedFiles) {
+  EXPECT_THROW(FitsReader(temp_path("missing.fits")), FitsError);
+  const std::string text = temp_path("text.fits");
+  std::ofstream(text) << "this is not a FITS file\n";
+  try {
+    FitsReader r(text);
+    ADD_FAILURE() << "a text file was opened";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("not a readable FITS file"), std::string::npos);
+  }
+  const std::string path = temp_path("c.fits");
+  {
+    FitsWriter w(path);
+    w.begin_image("X", Pixel::kFloat64, {1000});
+    std::vector<double> a(1000, 1.0);
+    w.write(a.data(), 1000);
+    w.commit();
+  }
+  fs::resize_file(path, fs::file_size(path) - 2880);  // the last block of data gone
+  FitsReader r(path);
+  try {
+    r.check_complete();
+    ADD_FAILURE() << "a truncated file passed";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
+  }
+  fs::remove(text);
+  fs::remove(path);
+}
+
+// A slope file of the test geometry written by the project's own functions is read back frame
+// by frame in the engine's order, from either slope order, and checked against the geometry.
+TEST(SlopeFile, ReadsBothOrdersAndRefusesAnotherLayout) {
+  const SystemGeometry g = test::small_geometry();
+  const Index n = g.n_slopes();
+  const std::string native = temp_path("native.fits"), inter = temp_path("inter.fits");
+  std::vector<float> frame(static_cast<std::size_t>(n));
+  std::iota(frame.begin(), frame.end(), 0.0F);
+  {
+    FitsWriter w(native);
+    begin_slopes(w, g, 1, {"test", g.name(), ""});
+    w.write(frame.data(), n);
+    write_wfs_tables(w, g);
+    w.commit();
+  }
+  {
+    // The same slopes interleaved (x, y per subaperture) as another program would write them.
+    std::vector<float> xy(static_cast<std::size_t>(n));
+    for (int k = 0; k < g.n_wfs(); ++k) {
+      const Index f = g.wfs_slope_offset(k), nv = g.wfs()[std::size_t(k)].n_valid();
+      for (Index v = 0; v < nv; ++v) {
+        xy[std::size_t(f + 2 * v)] = frame[std::size_t(f + v)];
+        xy[std::size_t(f + 2 * v + 1)] = frame[std::size_t(f + nv + v)];
+      }
+    }
+    FitsWriter w(inter);
+    w.begin_image("SLOPES", Pixel::kFloat32, {n, 1});
+    w.key("SLOPEORD", "xyxy");
+    w.write(xy.data(), n);
+    w.commit();
+  }
+  for (const std::string& path : {native, inter}) {
+    SlopeFile f(path, g);
+    EXPECT_EQ(f.frames(), 1);
+    std::vector<float> out(static_cast<std::size_t>(n));
+    f.read_frame(0, out.data());
+    EXPECT_EQ(out, frame) << path;
+  }
+  EXPECT_TRUE(SlopeFile(native, g).has_wfs_tables());
+  EXPECT_FALSE(SlopeFile(inter, g).has_wfs_tables());
+  // Another geometry: another slope count, named with both sides.
+  const SystemGeometry other = test::small_geometry({"wfs_defaults.subapertures=6"});
+  try {
+    SlopeFile f(native, other);
+    ADD_FAILURE() << "a slope file of another layout was accepted";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find(std::to_string(n) + " slopes per frame"),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("expects " + std::to_string(other.n_slopes())),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove(native);
+  fs::remove(inter);
+}
+
+}  // namespace
+}  // namespace tomo::io
