@@ -132,6 +132,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     frame = slopes.cast<T>();
     result.frames_not_ok_single += rec_single.reconstruct(frame).ok() ? 0 : 1;
     result.frames_not_ok_multi += rec_multi.reconstruct(frame).ok() ? 0 : 1;
+    if (o.progress) o.progress(k + 1, n_frames);
     if (k < o.burn_in) continue;
     const double t = wfs.frame_time(k + o.lag_frames);
 #pragma omp parallel num_threads(threads) if (n_dir > 1)

@@ -27,6 +27,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "core/config.hpp"
@@ -78,6 +79,8 @@ struct Options {
   std::uint64_t seed = 1;
   int sim_oversampling = 2;  // WFS phase samples per subaperture side
   bool noise = true;
+  // Called after each frame with (frames done, frames in all), on the calling thread.
+  std::function<void(int done, int total)> progress;
 };
 
 struct DirectionResult {

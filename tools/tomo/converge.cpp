@@ -20,6 +20,7 @@
 #include "operators/normal_operator.hpp"
 #include "preconditioners/preconditioner.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/tomo/progress.hpp"
 #include "tools/tomo/study.hpp"
 
 namespace tomo::cli {
@@ -133,6 +134,14 @@ int run_converge(const ConvergeOptions& o) {
           "preconditioner,warm_start,iterations_per_frame,error_nm,error_vs_converged_nm\n");
   }
 
+  // Progress: the cold-start frames and the warm-started runs of every preconditioner.
+  std::int64_t cases = 0;
+  for (const std::string& name : o.preconditioners)
+    cases += o.cold_frames + 2 * (parse_preconditioner(name).value() == PreconditionerKind::kFourier
+                                      ? o.warm_max_fd
+                                      : o.warm_max_other);
+  Progress progress("tomo converge: solves", cases, o.common.quiet);
+  std::int64_t done = 0;
   for (const std::string& name : o.preconditioners) {
     const PreconditionerKind kind = parse_preconditioner(name).value();  // checked by CLI
     nlohmann::json pj;
@@ -158,6 +167,7 @@ int run_converge(const ConvergeOptions& o) {
         PcgOptions po;
         po.max_iterations = o.cold_iterations;
         solve_pcg(a, m_inv, rhs[k], xc, ws, po, record);
+        progress.update(++done);
       }
       nlohmann::json cj;
       int to_1pct = -1;
@@ -195,6 +205,7 @@ int run_converge(const ConvergeOptions& o) {
             e.add(metric.rms_nm_diff(rec.science(si), tel.science[k][si]),
                   metric.rms_nm_diff(rec.science(si), conv[k][si]), 0.0);
         }
+        progress.update(++done);
         wj["error_nm"].push_back(e.truth());
         wj["error_vs_converged_nm"].push_back(e.conv());
         if (to_1pct < 0 && e.truth() <= target) to_1pct = n;
@@ -208,6 +219,8 @@ int run_converge(const ConvergeOptions& o) {
     }
     j[name] = pj;
   }
+  progress.update(cases);  // the warm-start curves stop once flat
+  progress.finish();
   if (cold_csv) std::fclose(cold_csv);
   if (warm_csv) std::fclose(warm_csv);
 

@@ -14,6 +14,7 @@
 
 #include "tools/summaries/summaries.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/tomo/progress.hpp"
 
 namespace tomo::cli {
 namespace {
@@ -26,7 +27,11 @@ struct MoaoCliOptions {
 int run_moao(const MoaoCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.request.sim.threads > 0) omp_set_num_threads(o.request.sim.threads);
-  const nlohmann::json j = summary::moao(o.common.load_all(), o.request);
+  auto request = o.request;
+  Progress progress("tomo moao: frames", 0, o.common.quiet);
+  request.sim.progress = [&progress](int done, int total) { progress.update(done, total); };
+  const nlohmann::json j = summary::moao(o.common.load_all(), request);
+  progress.finish();
   if (o.common.json) {
     print_json(j, o.common);
     return 0;

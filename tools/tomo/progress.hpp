@@ -17,8 +17,13 @@ class Progress {
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
 
-  // `done` of the total are done (cheap when nothing is printed: one clock read).
+  // `done` of the total are done (cheap when nothing is printed: one clock read); the second
+  // form also sets the total (work whose size its callee knows).
   void update(std::int64_t done);
+  void update(std::int64_t done, std::int64_t total) {
+    total_ = total;
+    update(done);
+  }
   // The last line (the total and the time taken), once.
   void finish();
 

@@ -18,6 +18,7 @@
 #include "preconditioners/fourier.hpp"
 #include "tools/alloc_counter/alloc_counter.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/tomo/progress.hpp"
 #include "tools/tomo/study.hpp"
 
 namespace tomo::cli {
@@ -36,9 +37,17 @@ struct RunOptions {
 
 // Median latency (ms) of `n` frames of a reconstructor (frames first, first + 1, ..., cycling
 // through `frames`), and every latency in `all`.
+// The progress of the whole run, frame by frame (outside the timed part of each frame).
+struct Ticker {
+  Progress& progress;
+  std::int64_t done = 0;
+  void tick() { progress.update(++done); }
+};
+
 template <class T>
 double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int n,
-                   std::vector<double>* all, std::size_t* allocations, int first = 0) {
+                   std::vector<double>* all, std::size_t* allocations, Ticker& ticker,
+                   int first = 0) {
   std::vector<double> lat;
   lat.reserve(std::size_t(n));
   const std::size_t a0 = allocation_count();
@@ -47,6 +56,7 @@ double time_frames(Reconstructor<T>& rec, const std::vector<Vec<T>>& frames, int
     rec.reconstruct(frames[std::size_t(first + k) % frames.size()]);
     lat.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ticker.tick();
   }
   if (allocations != nullptr) *allocations = allocation_count() - a0;
   const double median = percentile(lat, 0.5);
@@ -60,6 +70,10 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   std::vector<Vec<T>> frames;
   for (const auto& s : tel.slopes) frames.push_back(s.template cast<T>());
   nlohmann::json j;
+  const int chunked = std::min(o.frames, 200);
+  Progress progress("tomo run: frames", std::int64_t(o.frames) + 2 * chunked + int(frames.size()),
+                    o.common.quiet);
+  Ticker ticker{progress};
 
   // 1. Latency: nothing but reconstruct() in the loop. The first frames (threads starting,
   //    caches) are run before the timed ones and before the allocation count.
@@ -70,7 +84,7 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   for (int k = 0; k < warm_up; ++k) rec.reconstruct(frames[std::size_t(k)]);
   std::vector<double> latency;
   std::size_t allocations = 0;
-  time_frames(rec, frames, o.frames, &latency, &allocations);
+  time_frames(rec, frames, o.frames, &latency, &allocations, ticker);
   j["latency_ms"] = latency_summary(latency);
   j["latency_ms"]["mean"] =
       std::accumulate(latency.begin(), latency.end(), 0.0) / double(latency.size());
@@ -83,13 +97,13 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
     ReconstructorOptions more = ro;
     more.iterations = ro.iterations + 4;
     Reconstructor<T> base(g, ro), plus(g, more);
-    const int n = std::min(o.frames, 200), chunk = 10;
+    const int n = chunked, chunk = 10;
     std::vector<double> t0, t1, lat;
     for (int k = 0; k < n; k += chunk) {
       const int m = std::min(chunk, n - k);
-      time_frames(base, frames, m, &lat, nullptr, k);
+      time_frames(base, frames, m, &lat, nullptr, ticker, k);
       t0.insert(t0.end(), lat.begin(), lat.end());
-      time_frames(plus, frames, m, &lat, nullptr, k);
+      time_frames(plus, frames, m, &lat, nullptr, ticker, k);
       t1.insert(t1.end(), lat.begin(), lat.end());
     }
     j["iteration_ms"] = (percentile(t1, 0.5) - percentile(t0, 0.5)) / 4.0;
@@ -113,6 +127,7 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   int evaluated = 0;
   for (int k = 0; k < int(frames.size()); ++k) {
     acc.reconstruct(frames[std::size_t(k)]);
+    ticker.tick();
     if (k < first || (k - first) % o.accuracy_every != 0) continue;
     a.rhs(stacked_slopes(g, tel, k), b);
     PcgOptions po;
@@ -137,6 +152,7 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
                             {"converged", std::sqrt(conv_truth2 / m)}};
   j["accuracy_evaluations"] = evaluated;
   j["frames"] = o.frames;
+  progress.finish();
   return j;
 }
 

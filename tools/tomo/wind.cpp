@@ -8,6 +8,7 @@
 
 #include "tools/summaries/summaries.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/tomo/progress.hpp"
 
 namespace tomo::cli {
 namespace {
@@ -20,7 +21,11 @@ struct WindCliOptions {
 int run_wind(const WindCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.request.est.threads > 0) omp_set_num_threads(o.request.est.threads);
-  const nlohmann::json j = summary::wind(o.common.load_all(), o.request);
+  auto request = o.request;
+  Progress progress("tomo wind: frames", 0, o.common.quiet);
+  request.est.progress = [&progress](int done, int total) { progress.update(done, total); };
+  const nlohmann::json j = summary::wind(o.common.load_all(), request);
+  progress.finish();
   if (o.common.json) {
     print_json(j, o.common);
     return 0;

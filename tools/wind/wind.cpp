@@ -284,6 +284,7 @@ Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosp
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<float>();
     result.frames_not_ok += rec.reconstruct(frame).ok() ? 0 : 1;
+    if (o.progress) o.progress(k + 1, o.burn_in + o.frames);
     if (k < o.burn_in) continue;
     estimator.add(rec.layers());
   }

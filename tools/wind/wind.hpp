@@ -22,6 +22,7 @@
 
 #include <complex>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -130,6 +131,8 @@ struct Options {
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
   bool noise = true;
+  // Called after each frame with (frames done, frames in all), on the calling thread.
+  std::function<void(int done, int total)> progress;
 };
 
 struct LayerWind {
