@@ -97,7 +97,7 @@ int FitsWriter::begin_image(const std::string& extname, Pixel type,
   std::vector<LONGLONG> n(axes.begin(), axes.end());
   int status = 0;
   if (!hdus_.empty()) select(int(hdus_.size()) - 1);  // a new HDU goes after the last one
-  Hdu h{extname, 1, 0};
+  Hdu h{extname, axes.empty() ? 0 : 1, 0};            // no axes: an HDU of header only
   for (std::int64_t a : axes) h.image_size *= a;
   hdus_.push_back(h);
   current_ = int(hdus_.size()) - 1;

@@ -4,10 +4,14 @@
 
 #include <chrono>
 #include <cmath>
+#include <complex>
+#include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
 #include "engine/reconstructor.hpp"
+#include "fft/fftw_plan.hpp"
 #include "sim/atmosphere.hpp"
 #include "sim/telemetry.hpp"
 
@@ -95,6 +99,63 @@ void check(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("moao: " + what);
 }
 
+// Long-exposure PSFs: per thread a complex buffer of the zero-padded fine pupil and one
+// FFTW plan executed on each thread's buffer (FFTW's new-array execute is thread-safe).
+class PsfAccumulator {
+ public:
+  PsfAccumulator(const FinePupil& pupil, int n_dir, int threads)
+      : pupil_(pupil),
+        nx_(2 * pupil.grid().nx),
+        ny_(2 * pupil.grid().ny),
+        sums_(std::size_t(n_dir)) {
+    for (int t = 0; t < threads; ++t) buffers_.emplace_back(std::size_t(nx_) * ny_);
+    for (auto& s : sums_) s.fill(Eigen::ArrayXXd::Zero(nx_, ny_));
+    const auto lock = lock_fftw_planner();
+    auto* b = reinterpret_cast<fftw_complex*>(buffers_[0].data());  // planned on thread 0's
+    plan_ = fftw_plan_dft_2d(ny_, nx_, b, b, FFTW_FORWARD, FFTW_ESTIMATE);
+  }
+  ~PsfAccumulator() {
+    const auto lock = lock_fftw_planner();
+    fftw_destroy_plan(plan_);
+  }
+  PsfAccumulator(const PsfAccumulator&) = delete;
+  PsfAccumulator& operator=(const PsfAccumulator&) = delete;
+
+  // Adds |FFT(P exp(2 pi i r / lambda))|^2 of residual r (at the pupil points) to direction
+  // d's PSF of reconstructor `which`, with thread `t`'s buffer.
+  void add(int d, int which, const Eigen::VectorXd& r, double wavelength_m, int t) {
+    std::complex<double>* buf = buffers_[std::size_t(t)].data();
+    std::fill(buf, buf + buffers_[std::size_t(t)].size(), std::complex<double>(0, 0));
+    const int fnx = pupil_.grid().nx;
+    for (Index p = 0; p < pupil_.n_points(); ++p) {
+      const Index f = pupil_.point_index(p);
+      const Index i = f % fnx, j = f / fnx;
+      buf[std::size_t(j * nx_ + i)] = std::polar(1.0, 2 * kPi * r[p] / wavelength_m);
+    }
+    fftw_execute_dft(plan_, reinterpret_cast<fftw_complex*>(buf),
+                     reinterpret_cast<fftw_complex*>(buf));
+    Eigen::ArrayXXd& sum = sums_[std::size_t(d)][std::size_t(which)];
+    for (int j = 0; j < ny_; ++j)
+      for (int i = 0; i < nx_; ++i)  // centred: frequency 0 at (nx/2, ny/2)
+        sum((i + nx_ / 2) % nx_, (j + ny_ / 2) % ny_) += std::norm(buf[std::size_t(j) * nx_ + i]);
+  }
+  // The PSFs relative to the perfect PSF's peak (n_points^2), over `frames` frames.
+  std::vector<std::array<Eigen::ArrayXXd, 2>> result(int frames) const {
+    const double peak = double(pupil_.n_points()) * double(pupil_.n_points()) * frames;
+    auto out = sums_;
+    for (auto& s : out)
+      for (auto& a : s) a /= peak;
+    return out;
+  }
+
+ private:
+  const FinePupil& pupil_;
+  int nx_, ny_;
+  std::vector<FftwBuffer<std::complex<double>>> buffers_;
+  std::vector<std::array<Eigen::ArrayXXd, 2>> sums_;
+  fftw_plan plan_ = nullptr;
+};
+
 template <class T>
 Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Options& o) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -127,6 +188,15 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   Eigen::VectorXd slopes(g.n_slopes());
   Vec<T> frame(g.n_slopes());
   const int threads = o.threads > 0 ? o.threads : omp_get_max_threads();
+  std::unique_ptr<PsfAccumulator> psf;
+  const int residual_frame = o.residual_frame < 0 ? o.frames - 1 : o.residual_frame;
+  if (o.images) {
+    psf = std::make_unique<PsfAccumulator>(pupil, n_dir, threads);
+    result.images.fine = pupil.grid();
+    result.images.psf_pixel_rad = o.wavelength_m / (2.0 * pupil.grid().nx * pupil.grid().dx);
+    result.images.residual_frame = residual_frame;
+    result.images.residual.resize(std::size_t(n_dir));
+  }
   for (int k = 0; k < n_frames; ++k) {
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<T>();
@@ -142,12 +212,22 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
       for (int d = 0; d < n_dir; ++d) {
         wfs.science_phase(g.science()[std::size_t(d)], t, pupil.grid(), truth);
         Sums& s = sums[std::size_t(d)];
-        pupil.residual(truth, rec_single.science(d), r);
-        s.s_single += strehl(r, o.wavelength_m);
-        s.v_single += std::pow(rms_nm(r), 2);
-        pupil.residual(truth, rec_multi.science(d), r);
-        s.s_multi += strehl(r, o.wavelength_m);
-        s.v_multi += std::pow(rms_nm(r), 2);
+        for (int which = 0; which < 2; ++which) {
+          if (which == 0)
+            pupil.residual(truth, rec_single.science(d), r);
+          else
+            pupil.residual(truth, rec_multi.science(d), r);
+          (which == 0 ? s.s_single : s.s_multi) += strehl(r, o.wavelength_m);
+          (which == 0 ? s.v_single : s.v_multi) += std::pow(rms_nm(r), 2);
+          if (!psf) continue;
+          psf->add(d, which, r, o.wavelength_m, omp_get_thread_num());
+          if (k - o.burn_in == residual_frame) {
+            Eigen::VectorXd map = Eigen::VectorXd::Constant(
+                pupil.grid().size(), std::numeric_limits<double>::quiet_NaN());
+            for (Index p = 0; p < pupil.n_points(); ++p) map[pupil.point_index(p)] = r[p];
+            result.images.residual[std::size_t(d)][std::size_t(which)] = std::move(map);
+          }
+        }
       }
     }
   }
@@ -158,6 +238,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
                                  s.s_multi / o.frames, std::sqrt(s.v_single / o.frames),
                                  std::sqrt(s.v_multi / o.frames)});
   }
+  if (psf) result.images.psf = psf->result(o.frames);
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }
@@ -182,6 +263,9 @@ Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere, con
         "frames + burn_in + lag_frames = " +
             std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +
             ": expected at most 10,000,000");
+  check(o.residual_frame >= -1 && o.residual_frame < o.frames,
+        "residual_frame = " + std::to_string(o.residual_frame) +
+            ": expected -1 (the last) or an evaluated frame, 0 to frames - 1");
   check(o.wavelength_m > 0 && std::isfinite(o.wavelength_m),
         "wavelength_m = " + std::to_string(o.wavelength_m) + ": expected > 0");
   check(std::isfinite(o.wind_error_parallel_ms) && std::isfinite(o.wind_error_perpendicular_ms),

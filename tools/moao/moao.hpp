@@ -26,12 +26,15 @@
 // errors; the truth keeps the configured winds.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <vector>
 
 #include "core/config.hpp"
 #include "core/geometry.hpp"
+
+#include <Eigen/Core>
 
 namespace tomo::moao {
 
@@ -43,6 +46,7 @@ class FinePupil {
 
   [[nodiscard]] const Grid& grid() const { return fine_; }  // the whole fine rectangle
   [[nodiscard]] Index n_points() const { return Index(points_.size()); }  // inside the pupil
+  [[nodiscard]] Index point_index(Index p) const { return points_[std::size_t(p)].fine; }
   // The residual OPD (metres) at the pupil points: truth (on grid()) minus the bilinear
   // interpolation of `dm` (on the nodes). residual.size() == n_points().
   template <class V>
@@ -81,6 +85,25 @@ struct Options {
   bool noise = true;
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
+  // Pictures (Result::images): the long-exposure PSF of every direction and the residual OPD
+  // of evaluated frame `residual_frame` (0-based after the burn-in; -1: the last).
+  bool images = false;
+  int residual_frame = -1;
+};
+
+// The pictures of a run with Options::images: per direction, for the single (index 0) and the
+// multi (1) time-step reconstructor,
+//   psf: the long-exposure PSF at the Strehl wavelength, the mean over the evaluated frames of
+//        |FFT(P exp(2 pi i r / lambda))|^2 on the fine pupil zero-padded to twice its side,
+//        centred (the zero frequency at pixel side/2), relative to the peak of the perfect
+//        PSF: its peak is the long-exposure Strehl ratio; pixels of lambda / (2 side dx_fine);
+//   residual: the residual OPD (metres) of one frame on the fine grid, NaN outside the pupil.
+struct Images {
+  Grid fine;                 // the residual's grid; the PSF is 2 fine.nx x 2 fine.ny
+  double psf_pixel_rad = 0;  // the PSF's pixel scale
+  int residual_frame = 0;
+  std::vector<std::array<Eigen::ArrayXXd, 2>> psf;       // [direction][0 single, 1 multi]
+  std::vector<std::array<Eigen::VectorXd, 2>> residual;  // likewise
 };
 
 struct DirectionResult {
@@ -94,6 +117,7 @@ struct Result {
   std::vector<int> multi_offsets_frames;
   int frames_not_ok_single = 0, frames_not_ok_multi = 0;  // FrameStatus not ok() (none expected)
   double seconds = 0.0;
+  Images images;  // with Options::images
 };
 
 // Runs the simulation on `g` (completed; its science directions are the evaluated ones and its

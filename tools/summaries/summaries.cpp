@@ -89,7 +89,7 @@ nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request)
   return j;
 }
 
-nlohmann::json moao(const Configuration& c, MoaoRequest o) {
+nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   if (o.radii_arcsec.empty())
     throw ConfigError("radii_arcsec (--radii)", "''", "at least one radius");
   for (std::size_t i = 0; i < o.radii_arcsec.size(); ++i) {
@@ -221,10 +221,11 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o) {
   j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;
+  if (raw != nullptr) *raw = r;
   return j;
 }
 
-nlohmann::json wind(const Configuration& c, WindRequest o) {
+nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   const SystemGeometry& g = c.geometry;
   // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
@@ -295,6 +296,7 @@ nlohmann::json wind(const Configuration& c, WindRequest o) {
   j["rms_error_ms"] =
       with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
   j["seconds"] = seconds;
+  if (raw != nullptr) *raw = result;
   return j;
 }
 

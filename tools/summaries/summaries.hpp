@@ -40,7 +40,8 @@ struct MoaoRequest {
   // the same atmosphere (seed + 1000) instead of the configured ones.
   bool wind_from_estimate = false;
 };
-nlohmann::json moao(const Configuration& c, MoaoRequest request);
+// With `raw`, the simulation's result itself too (its pictures with request.sim.images).
+nlohmann::json moao(const Configuration& c, MoaoRequest request, moao::Result* raw = nullptr);
 
 // tomo wind: each reconstruction layer's wind from the temporal correlation of the
 // reconstructed layers (tools/wind/wind.hpp), against the simulated wind.
@@ -48,6 +49,7 @@ struct WindRequest {
   wind::Options est;  // its delays_s are set from delays_ms, rounded to whole frames
   std::vector<double> delays_ms = {25, 50, 100, 200};
 };
-nlohmann::json wind(const Configuration& c, WindRequest request);
+// With `raw`, the estimator's result itself too (its correlation maps).
+nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* raw = nullptr);
 
 }  // namespace tomo::summary

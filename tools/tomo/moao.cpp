@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <string>
 
+#include "io/telemetry_files.hpp"
 #include "tools/summaries/summaries.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/progress.hpp"
@@ -22,16 +23,77 @@ namespace {
 struct MoaoCliOptions {
   CommonOptions common;
   summary::MoaoRequest request;
+  std::string out;  // FITS file of the pictures (empty: none)
 };
+
+// The pictures (moao::Images) and the Strehl of every direction, to a FITS file
+// (docs/file-formats.md).
+void write_pictures(const std::string& path, const moao::Result& r, const nlohmann::json& j,
+                    const io::Provenance& p) {
+  const moao::Images& im = r.images;
+  const auto n_dir = Index(r.directions.size());
+  const Grid& fine = im.fine;
+  io::FitsWriter w(path);
+  w.begin_image("PSF", io::Pixel::kFloat32, {2 * fine.nx, 2 * fine.ny, n_dir, 2});
+  w.key("BUNIT", "", "relative to the perfect PSF's peak: the peak is the Strehl ratio");
+  w.key("WAVELEN", j["wavelength_m"].get<double>(), "[m] PSF and Strehl wavelength");
+  w.key("PIXRAD", im.psf_pixel_rad, "[rad] PSF pixel scale");
+  w.key("PIXSCALE", im.psf_pixel_rad / kArcsec, "[arcsec] PSF pixel scale");
+  w.key("CENTREX", fine.nx, "0-based pixel of the zero frequency (x)");
+  w.key("CENTREY", fine.ny, "0-based pixel of the zero frequency (y)");
+  w.key("NFRAMES", j["frames"].get<int>(), "frames averaged (long exposure)");
+  io::write_provenance_keys(w, p);
+  w.comment("Axes: [reconstructor (0 single, 1 multi time-step), direction (STREHL), y, x].");
+  for (int which = 0; which < 2; ++which)
+    for (Index d = 0; d < n_dir; ++d) {
+      const Eigen::ArrayXXf a = im.psf[std::size_t(d)][std::size_t(which)].cast<float>();
+      w.write(a.data(), a.size());
+    }
+  const int table = w.begin_table("STREHL",
+                                  {{"X_ARCSEC", "1D", "arcsec"},
+                                   {"Y_ARCSEC", "1D", "arcsec"},
+                                   {"STREHL_S", "1D", ""},
+                                   {"STREHL_M", "1D", ""},
+                                   {"RESID_S", "1D", "nm"},
+                                   {"RESID_M", "1D", "nm"}},
+                                  n_dir);
+  (void)table;
+  for (Index d = 0; d < n_dir; ++d) {
+    const moao::DirectionResult& x = r.directions[std::size_t(d)];
+    const double v[] = {
+        x.direction.x_rad / kArcsec, x.direction.y_rad / kArcsec, x.strehl_single, x.strehl_multi,
+        x.residual_nm_single,        x.residual_nm_multi};
+    for (int c = 0; c < 6; ++c) w.write_column(c, d, &v[c], 1);
+  }
+  w.comment("Per direction: the long-exposure Strehl ratio and the residual rms of the single");
+  w.comment("(_S) and the multi (_M) time-step reconstructor: the Strehl map over the field.");
+  w.begin_image("RESIDUAL", io::Pixel::kFloat32, {fine.nx, fine.ny, n_dir, 2});
+  w.key("BUNIT", "m", "residual OPD, NaN outside the pupil");
+  w.key("FRAME", im.residual_frame, "evaluated frame (0-based, after the burn-in)");
+  io::write_grid_keys(w, fine);
+  for (int which = 0; which < 2; ++which)
+    for (Index d = 0; d < n_dir; ++d) {
+      const Eigen::VectorXf v = im.residual[std::size_t(d)][std::size_t(which)].cast<float>();
+      w.write(v.data(), v.size());
+    }
+  io::write_config_extension(w, p);
+  w.commit();
+}
 
 int run_moao(const MoaoCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.request.sim.threads > 0) omp_set_num_threads(o.request.sim.threads);
   auto request = o.request;
+  request.sim.images = !o.out.empty();
   Progress progress("tomo moao: frames", 0, o.common.quiet);
   request.sim.progress = [&progress](int done, int total) { progress.update(done, total); };
-  const nlohmann::json j = summary::moao(o.common.load_all(), request);
+  moao::Result raw;
+  nlohmann::json j = summary::moao(o.common.load_all(), request, &raw);
   progress.finish();
+  if (!o.out.empty()) {
+    write_pictures(o.out, raw, j, {"tomo moao", j["config"].get<std::string>(), o.common.resolved});
+    j["out"] = o.out;
+  }
   if (o.common.json) {
     print_json(j, o.common);
     return 0;
@@ -104,6 +166,12 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_flag("--wind-from-estimate", r.wind_from_estimate,
                 "give the multi time-step model the winds estimated by tomo wind's method (on "
                 "another realisation of the same atmosphere) instead of the configured ones");
+  sub->add_option("--out", o->out,
+                  "a FITS file of pictures: the long-exposure PSF of every direction, the "
+                  "Strehl map over the field and the residual OPD of one frame");
+  sub->add_option("--residual-frame", s.residual_frame,
+                  "the evaluated frame (0-based) whose residual OPD --out writes (-1: the last)")
+      ->check(CLI::Range(-1, 10000000));
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")

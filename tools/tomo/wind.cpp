@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 
+#include "io/telemetry_files.hpp"
 #include "tools/summaries/summaries.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/progress.hpp"
@@ -16,7 +17,42 @@ namespace {
 struct WindCliOptions {
   CommonOptions common;
   summary::WindRequest request;
+  std::string out;  // FITS file of the correlation maps (empty: none)
 };
+
+// The correlation maps of every layer, one image per layer (docs/file-formats.md).
+void write_maps(const std::string& path, const wind::Result& r, const io::Provenance& p) {
+  io::FitsWriter w(path);
+  w.begin_image("", io::Pixel::kUint8, {});  // the maps are the extensions, one per layer
+  io::write_provenance_keys(w, p);
+  w.comment("Extensions CORR1..CORRn: per reconstruction layer, per delay, the temporal");
+  w.comment("correlation map of the layer's gradients (tomo wind, docs/wind.md).");
+  for (std::size_t l = 0; l < r.layers.size(); ++l) {
+    const wind::LayerWind& x = r.layers[l];
+    const auto& e = x.estimate;
+    const std::int64_t n = std::int64_t(e.maps.size()), side = e.map_side;
+    w.begin_image("CORR" + std::to_string(l + 1), io::Pixel::kFloat32, {side, side, n});
+    w.key("BUNIT", "", "relative to the zero-delay correlation at zero shift");
+    w.key("ALT_M", x.altitude_m, "[m] layer altitude");
+    w.key("DX_M", x.dx_m, "[m] shift per pixel (the layer's node spacing)");
+    w.key("CENTRE", side / 2, "0-based pixel of zero shift, on both axes");
+    w.key("WIND_X", e.vx_ms, "[m/s] estimated wind, x");
+    w.key("WIND_Y", e.vy_ms, "[m/s] estimated wind, y");
+    w.key("RELIABLE", e.reliable, "a delay moved the peak 2 nodes or more");
+    if (x.has_truth) {
+      w.key("TRUE_X", x.true_x_ms, "[m/s] simulated wind, x");
+      w.key("TRUE_Y", x.true_y_ms, "[m/s] simulated wind, y");
+    }
+    for (std::size_t d = 0; d < e.maps.size(); ++d) {
+      w.key("DELAY" + std::to_string(d + 1), e.delays_frames[d],
+            "[frames] delay of map " + std::to_string(d + 1));
+      const std::vector<float> m(e.maps[d].begin(), e.maps[d].end());
+      w.write(m.data(), std::int64_t(m.size()));
+    }
+  }
+  io::write_config_extension(w, p);
+  w.commit();
+}
 
 int run_wind(const WindCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
@@ -24,8 +60,13 @@ int run_wind(const WindCliOptions& o) {
   auto request = o.request;
   Progress progress("tomo wind: frames", 0, o.common.quiet);
   request.est.progress = [&progress](int done, int total) { progress.update(done, total); };
-  const nlohmann::json j = summary::wind(o.common.load_all(), request);
+  wind::Result raw;
+  nlohmann::json j = summary::wind(o.common.load_all(), request, &raw);
   progress.finish();
+  if (!o.out.empty()) {
+    write_maps(o.out, raw, {"tomo wind", j["config"].get<std::string>(), o.common.resolved});
+    j["out"] = o.out;
+  }
   if (o.common.json) {
     print_json(j, o.common);
     return 0;
@@ -77,6 +118,7 @@ void add_wind(CLI::App& app, int& exit_code) {
   sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
       ->check(CLI::PositiveNumber);
   sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--out", o->out, "a FITS file of the correlation maps of every layer");
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")

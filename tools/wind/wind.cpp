@@ -120,6 +120,7 @@ PatternVelocity::Estimate PatternVelocity::estimate() const {
   };
   const double zero = map(0)[std::size_t(half) * side + half];
   Estimate e;
+  e.map_side = side;
   std::vector<bool> inside;
   for (std::size_t d = 1; d <= delays_.size(); ++d) {
     if (pairs_[d] == 0) continue;
@@ -140,6 +141,8 @@ PatternVelocity::Estimate PatternVelocity::estimate() const {
     e.shift_x_m.push_back(px * dx_);
     e.shift_y_m.push_back(py * dx_);
     e.peak_correlation.push_back(zero > 0 ? c[best] / zero : 0.0);
+    e.maps.push_back(c);
+    for (double& v : e.maps.back()) v = zero > 0 ? v / zero : 0.0;
     // A peak on the edge of the search region may belong to a shift beyond it.
     const bool edge = std::abs(bx - half) >= half || std::abs(by - half) >= half;
     inside.push_back(!edge);

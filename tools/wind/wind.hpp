@@ -56,6 +56,10 @@ class PatternVelocity {
     // to a single delay: a layer too slow for the longest delay, or too fast for the
     // shortest, and then underestimated).
     bool reliable = false;
+    // Per delay: the correlation map C(D) / C_0(0) for |Dx|, |Dy| <= n/2 nodes (side
+    // 2 (n/2) + 1, row-major, x fastest, zero shift at the centre).
+    std::vector<std::vector<double>> maps;
+    int map_side = 0;
   };
   // Throws std::logic_error before two frames `delays.front()` apart have been added. Uses
   // the object's FFT buffers: not to be called concurrently on one object.
