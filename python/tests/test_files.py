@@ -204,3 +204,48 @@ def test_the_resolved_configuration_gives_the_same_geometry(tmp_path):
     info_a, _ = tomo("info", "small", *[x for o in overrides for x in ("--set", o)])
     info_b, _ = tomo("info", str(resolved))
     assert info_a == info_b
+
+
+def test_moao_pictures_agree_with_its_summary(tmp_path):
+    out = tmp_path / "moao.fits"
+    s, _ = tomo("moao", "small", "--frames", "12", "--burn-in", "6", "--radii", "0,10",
+                "--azimuths", "3", "--out", str(out), "--residual-frame", "4")
+    with astropy_fits.open(out) as f:
+        assert [h.name for h in f] == ["PSF", "STREHL", "RESIDUAL", "CONFIG"]
+        psf, h = f["PSF"].data, f["PSF"].header
+        n_dir = len(s["directions"])
+        assert psf.shape[:2] == (2, n_dir) and psf.dtype == np.dtype(">f4")
+        assert h["WAVELEN"] == s["wavelength_m"] and h["NFRAMES"] == s["frames"]
+        assert h["PIXSCALE"] == pytest.approx(h["PIXRAD"] / (np.pi / 180 / 3600))
+        table = f["STREHL"].data
+        for d, direction in enumerate(s["directions"]):
+            assert table["X_ARCSEC"][d] == direction["x_arcsec"]
+            assert table["STREHL_S"][d] == direction["strehl_single"]
+            assert table["STREHL_M"][d] == direction["strehl_multi"]
+            # The long-exposure PSF at zero frequency is the mean of the frames' Strehls.
+            centre = psf[:, d, h["CENTREY"], h["CENTREX"]]
+            assert centre[0] == pytest.approx(direction["strehl_single"], rel=1e-6)
+            assert centre[1] == pytest.approx(direction["strehl_multi"], rel=1e-6)
+        res = f["RESIDUAL"]
+        assert res.header["BUNIT"] == "m" and res.header["FRAME"] == 4
+        pupil = np.isfinite(res.data[0, 0])
+        # Parseval: each frame's PSF sums to (PSF pixels) / (pupil points), so does the mean.
+        assert psf[0, 0].sum() == pytest.approx(psf.shape[2] * psf.shape[3] / pupil.sum(),
+                                                rel=1e-5)
+        assert 0 < np.nanstd(res.data[0, 0]) < 1e-5
+
+
+def test_wind_maps_agree_with_its_summary(tmp_path):
+    out = tmp_path / "wind.fits"
+    s, _ = tomo("wind", "small", "--frames", "60", "--burn-in", "5", "--delays-ms", "10,20",
+                "--out", str(out))
+    with astropy_fits.open(out) as f:
+        for l, layer in enumerate(s["layers"]):
+            corr = f[f"CORR{l + 1}"]
+            h = corr.header
+            assert h["ALT_M"] == layer["altitude_m"] and h["WIND_X"] == layer["wind_x_ms"]
+            assert corr.data.shape == (len(layer["delays_s"]), 2 * (layer["window_nodes"] // 2) + 1,
+                                       2 * (layer["window_nodes"] // 2) + 1)
+            # The peak of each map is the summary's peak correlation.
+            peaks = corr.data.reshape(corr.data.shape[0], -1).max(axis=1)
+            assert np.allclose(peaks, layer["peak_correlation"], rtol=1e-6)
