@@ -154,7 +154,60 @@ struct WithDefaults {
   }
 };
 
-const std::vector<std::string> kWfsKeys = {"subapertures", "valid_threshold", "range_m", "noise"};
+const std::vector<std::string> kWfsKeys = {"subapertures", "valid_threshold",    "range_m",
+                                           "noise",        "valid_subapertures", "slope_order"};
+
+// A valid-subaperture map: n rows (row 0 at the lowest y) of n flags, each row a list of 0/1
+// or a string of '0'/'1'; or the path of a FITS image of n x n (non-zero: valid).
+std::vector<std::uint8_t> read_valid_map(const Reader& r, int n, const ConfigOptions& o) {
+  const std::string expected = "a valid-subaperture map of " + std::to_string(n) + " x " +
+                               std::to_string(n) +
+                               ": a list of rows of 0/1 (row 0 at the lowest y), or the path "
+                               "of a FITS image of that size";
+  std::vector<std::uint8_t> map;
+  if (r.node().IsScalar()) {
+    std::string path = r.string();
+    if (!path.empty() && path[0] != '/' && !o.base_dir.empty()) path = o.base_dir + "/" + path;
+    if (!o.read_image)
+      r.fail(expected + " (a FITS file is read by the tools and the Python module only)");
+    MapImage img;
+    try {
+      img = o.read_image(path);
+    } catch (const std::exception& e) {
+      throw ConfigError(r.path(), "'" + path + "' (" + e.what() + ")", expected);
+    }
+    if (img.nx != n || img.ny != n)
+      throw ConfigError(r.path(),
+                        "'" + path + "', an image of " + std::to_string(img.nx) + " x " +
+                            std::to_string(img.ny),
+                        expected);
+    for (double v : img.values) {
+      if (!std::isfinite(v))
+        throw ConfigError(r.path(), "'" + path + "' with a non-finite pixel", expected);
+      map.push_back(v != 0 ? 1 : 0);
+    }
+    return map;
+  }
+  if (r.size("rows of the valid-subaperture map") != std::size_t(n)) r.fail(expected);
+  for (int j = 0; j < n; ++j) {
+    const Reader row = r.element(std::size_t(j));
+    if (row.node().IsScalar()) {
+      const std::string text = row.string();
+      if (text.size() != std::size_t(n) || text.find_first_not_of("01") != std::string::npos)
+        row.fail(expected + " (a row of " + std::to_string(n) + " characters 0 or 1)");
+      for (char c : text) map.push_back(c == '1' ? 1 : 0);
+      continue;
+    }
+    if (row.size("flags of a row") != std::size_t(n)) row.fail(expected);
+    for (int i = 0; i < n; ++i) {
+      const Reader f = row.element(std::size_t(i));
+      const int v = f.integer();
+      if (v != 0 && v != 1) f.fail("0 or 1");
+      map.push_back(std::uint8_t(v));
+    }
+  }
+  return map;
+}
 const std::vector<std::string> kDirectionKeys = {
     "x_arcsec", "y_arcsec", "radius_arcsec", "angle_deg", "ring", "x_rad", "y_rad"};
 
@@ -256,7 +309,8 @@ SlopeNoise read_noise(const Reader& r) {
   return n;
 }
 
-void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, GeometryConfig& g) {
+void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, GeometryConfig& g,
+              const ConfigOptions& options) {
   std::unique_ptr<Reader> defaults;
   if (root.has("wfs_defaults")) {
     defaults = std::make_unique<Reader>(root.at("wfs_defaults"));
@@ -300,6 +354,15 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
       }
     }
     w.noise = read_noise(need("noise").at("noise"));
+    if (const Reader* s = src.source("valid_subapertures"))
+      w.valid_map = read_valid_map(s->at("valid_subapertures"), w.n_subap, options);
+    if (const Reader* s = src.source("slope_order")) {
+      const Reader r = s->at("slope_order");
+      const std::string order = r.string();
+      if (order != "xxyy" && order != "xyxy")
+        r.fail("xxyy (all x then all y, the engine's) or xyxy (x, y of each subaperture)");
+      w.slope_order = order == "xyxy" ? SlopeOrder::kXyxy : SlopeOrder::kXxyy;
+    }
     read_directions(entry, [&](Direction d) {
       WfsConfig copy = w;
       copy.star.direction = d;
@@ -391,7 +454,8 @@ void apply_override(YAML::Node& root, const std::string& text) {
 }  // namespace
 
 Configuration parse_configuration(const std::string& yaml_text,
-                                  const std::vector<std::string>& overrides) {
+                                  const std::vector<std::string>& overrides,
+                                  const ConfigOptions& options) {
   YAML::Node doc;
   try {
     doc = YAML::Load(yaml_text);
@@ -438,7 +502,7 @@ Configuration parse_configuration(const std::string& yaml_text,
       if (!(l.node().IsScalar() && l.string() == "atmosphere")) g.layers = read_layers(l);
     }
   }
-  read_wfs(root, atmosphere.layers, g);
+  read_wfs(root, atmosphere.layers, g, options);
   // Cone coordinates: "auto" (default) uses them when every WFS is an LGS at one range.
   {
     std::string mode = "auto";
@@ -537,6 +601,18 @@ std::string resolved_yaml(const Configuration& c) {
     if (w.star.is_lgs()) out << YAML::Key << "range_m" << YAML::Value << w.star.range_m;
     out << YAML::Key << "subapertures" << YAML::Value << w.n_subap;
     out << YAML::Key << "valid_threshold" << YAML::Value << w.valid_threshold;
+    if (!w.valid_map.empty()) {  // written out: the resolved file needs no other file
+      out << YAML::Key << "valid_subapertures" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (int j = 0; j < w.n_subap; ++j) {
+        std::string row;
+        for (int i = 0; i < w.n_subap; ++i)
+          row += w.valid_map[std::size_t(j) * w.n_subap + i] != 0 ? '1' : '0';
+        out << YAML::DoubleQuoted << row;
+      }
+      out << YAML::EndSeq;
+    }
+    if (w.slope_order)
+      out << YAML::Key << "slope_order" << YAML::Value << to_string(*w.slope_order);
     // The noise as the slope rms it resolves to (the detector model's inputs are not kept).
     out << YAML::Key << "noise" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
         << "sigma_rad" << YAML::Value << w.noise.sigma_rad << YAML::EndMap;
@@ -573,14 +649,19 @@ SystemGeometry parse_config(const std::string& yaml_text,
 }
 
 Configuration load_configuration(const std::string& source,
-                                 const std::vector<std::string>& overrides) {
+                                 const std::vector<std::string>& overrides, ConfigOptions options) {
   std::ifstream file(source);
   if (file) {
     std::stringstream text;
     text << file.rdbuf();
-    return parse_configuration(text.str(), overrides);
+    if (options.base_dir.empty()) {
+      const auto slash = source.find_last_of('/');
+      options.base_dir = slash == std::string::npos ? "" : source.substr(0, slash);
+    }
+    return parse_configuration(text.str(), overrides, options);
   }
-  if (const std::string* text = preset_text(source)) return parse_configuration(*text, overrides);
+  if (const std::string* text = preset_text(source))
+    return parse_configuration(*text, overrides, options);
   throw ConfigError("CONFIG", "'" + source + "'",
                     "a readable YAML file or a preset name (" + join(preset_names()) + ")");
 }

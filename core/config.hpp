@@ -3,6 +3,7 @@
 // docs/configuration.md; every key is checked, and an unknown key is an error.
 #pragma once
 
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -40,18 +41,33 @@ struct Configuration {
   AtmosphereConfig atmosphere;
 };
 
+// What the parser needs from outside the core for some keys: the reader of FITS images (the
+// valid-subaperture maps given as a file; io::config_options() provides it, and without one a
+// file is refused) and the folder that relative paths start from.
+struct MapImage {
+  int nx = 0, ny = 0;
+  std::vector<double> values;  // ny rows of nx, x fastest
+};
+struct ConfigOptions {
+  std::function<MapImage(const std::string& path)> read_image;
+  std::string base_dir;  // empty: the current folder
+};
+
 // Parses YAML text, applies `overrides` ("key.path=value", the value itself YAML; sequence
 // elements by index: "wfs.0.noise.sigma_rad=1e-7"), validates everything and returns the
 // completed geometry (valid subapertures and grids included).
 Configuration parse_configuration(const std::string& yaml_text,
-                                  const std::vector<std::string>& overrides = {});
+                                  const std::vector<std::string>& overrides = {},
+                                  const ConfigOptions& options = {});
 // The geometry alone.
 SystemGeometry parse_config(const std::string& yaml_text,
                             const std::vector<std::string>& overrides = {});
 
-// `source` is a file path or the name of an embedded preset (configs/NAME.yaml).
+// `source` is a file path or the name of an embedded preset (configs/NAME.yaml); relative
+// paths in a file start from its folder.
 Configuration load_configuration(const std::string& source,
-                                 const std::vector<std::string>& overrides = {});
+                                 const std::vector<std::string>& overrides = {},
+                                 ConfigOptions options = {});
 SystemGeometry load_config(const std::string& source,
                            const std::vector<std::string>& overrides = {});
 

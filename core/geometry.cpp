@@ -73,15 +73,23 @@ double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int 
   return static_cast<double>(inside) / (kSamples * kSamples);
 }
 
+const char* to_string(SlopeOrder o) { return o == SlopeOrder::kXyxy ? "xyxy" : "xxyy"; }
+
 namespace {
 
 void mark_valid_subapertures(const Telescope& t, Wfs& w) {
   const int n = w.n_subap;
+  const bool given = !w.valid_map.empty();
+  if (given && w.valid_map.size() != std::size_t(n) * n)
+    throw std::invalid_argument("geometry: a valid-subaperture map of " +
+                                std::to_string(w.valid_map.size()) + " flags for " +
+                                std::to_string(n) + " x " + std::to_string(n) + " subapertures");
   w.valid.assign(std::size_t(n) * n, 0);
   w.valid_index.clear();
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i < n; ++i) {
-      if (illuminated_fraction(t, n, w.pitch_m, i, j) >= w.valid_threshold) {
+      if (given ? w.valid_map[std::size_t(j) * n + i] != 0
+                : illuminated_fraction(t, n, w.pitch_m, i, j) >= w.valid_threshold) {
         w.valid[std::size_t(j) * n + i] = 1;
         w.valid_index.push_back(j * n + i);
       }

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -64,12 +65,23 @@ struct SlopeNoise {
 double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_rad,
                           double pixel_rad, int window_pixels);
 
+// The order of one WFS's slopes in a file: all x then all y of its valid subapertures (the
+// engine's), or x, y of each valid subaperture in turn.
+enum class SlopeOrder { kXxyy, kXyxy };
+const char* to_string(SlopeOrder o);
+
 // One wavefront sensor as configured.
 struct WfsConfig {
   int n_subap = 0;       // subapertures across the pupil
   double pitch_m = 0.0;  // subaperture side = D / n_subap
   GuideStar star;
   double valid_threshold = 0.5;  // minimum illuminated fraction of a valid subaperture
+  // The instrument's valid subapertures, n_subap^2 flags (x fastest, row 0 at the lowest y),
+  // which replace the threshold rule; empty: the rule.
+  std::vector<std::uint8_t> valid_map;
+  // The order of this WFS's slopes in the files it reads that do not state theirs (none: the
+  // engine's, xxyy).
+  std::optional<SlopeOrder> slope_order;
   SlopeNoise noise;
 };
 

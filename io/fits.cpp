@@ -476,4 +476,21 @@ std::string FitsReader::read_text(const std::string& extname) {
   return out;
 }
 
+MapImage read_image(const std::string& path) {
+  FitsReader r(path);
+  r.check_complete();
+  const ImageInfo info = r.image();
+  if (info.axes.size() != 2)
+    throw FitsError(path + ": an image of " + std::to_string(info.axes.size()) +
+                    " axes, expected 2");
+  MapImage m;
+  m.nx = int(info.axes[0]);
+  m.ny = int(info.axes[1]);
+  m.values.resize(std::size_t(info.size()));
+  r.read(0, m.values.data(), info.size());
+  return m;
+}
+
+ConfigOptions config_options() { return {.read_image = read_image, .base_dir = ""}; }
+
 }  // namespace tomo::io

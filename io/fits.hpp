@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "core/config.hpp"
+
 namespace tomo::io {
 
 class FitsError : public std::runtime_error {
@@ -166,5 +168,10 @@ class FitsReader {
   void* file_ = nullptr;  // fitsfile*
   std::string hdu_ = "primary";
 };
+
+// The primary image of a FITS file as doubles (a valid-subaperture map), and the parser's
+// options that read such files (core/config.hpp: ConfigOptions::read_image).
+MapImage read_image(const std::string& path);
+ConfigOptions config_options();
 
 }  // namespace tomo::io

@@ -1,5 +1,6 @@
 #include "io/telemetry_files.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/version.hpp"
@@ -153,12 +154,22 @@ SlopeFile::SlopeFile(const std::string& path, const SystemGeometry& g)
                     " slopes per frame (NAXIS1), the configuration '" + g.name() + "' expects " +
                     std::to_string(n_slopes_));
   frames_ = img.axes[1];
-  order_ = file_.key_string("SLOPEORD", "xxyy");
-  if (order_ != "xxyy" && order_ != "xyxy")
+  order_ = file_.key_string("SLOPEORD", "configured");
+  if (order_ != "xxyy" && order_ != "xyxy" && order_ != "configured")
     throw FitsError(path + ": SLOPEORD = '" + order_ + "', expected xxyy or xyxy");
   for (int w = 0; w < g.n_wfs(); ++w) {
+    const Wfs& s = g.wfs()[std::size_t(w)];
     wfs_first_.push_back(g.wfs_slope_offset(w));
-    wfs_valid_.push_back(g.wfs()[std::size_t(w)].n_valid());
+    wfs_valid_.push_back(s.n_valid());
+    SlopeOrder o = s.slope_order.value_or(SlopeOrder::kXxyy);
+    if (order_ != "configured") {
+      const SlopeOrder file = order_ == "xyxy" ? SlopeOrder::kXyxy : SlopeOrder::kXxyy;
+      if (s.slope_order && *s.slope_order != file)
+        throw FitsError(path + ": SLOPEORD = '" + order_ + "', the configuration's WFS " +
+                        std::to_string(w) + " has slope_order " + to_string(*s.slope_order));
+      o = file;
+    }
+    wfs_order_.push_back(o);
   }
   const std::vector<std::string> ext = file_.extensions();
   int tables = 0;
@@ -207,16 +218,18 @@ void SlopeFile::read_frame(std::int64_t k, float* out) {
     throw FitsError(file_.path() + ": frame " + std::to_string(k) + " of " +
                     std::to_string(frames_));
   file_.primary();
-  if (order_ == "xxyy") {
+  if (std::all_of(wfs_order_.begin(), wfs_order_.end(),
+                  [](SlopeOrder o) { return o == SlopeOrder::kXxyy; })) {
     file_.read(k * n_slopes_, out, n_slopes_);
     return;
   }
   file_.read(k * n_slopes_, row_.data(), n_slopes_);
   for (std::size_t w = 0; w < wfs_first_.size(); ++w) {
     const std::int64_t f = wfs_first_[w], nv = wfs_valid_[w];
+    const bool xy = wfs_order_[w] == SlopeOrder::kXyxy;
     for (std::int64_t v = 0; v < nv; ++v) {
-      out[f + v] = row_[std::size_t(f + 2 * v)];
-      out[f + nv + v] = row_[std::size_t(f + 2 * v + 1)];
+      out[f + v] = row_[std::size_t(xy ? f + 2 * v : f + v)];
+      out[f + nv + v] = row_[std::size_t(xy ? f + 2 * v + 1 : f + nv + v)];
     }
   }
 }

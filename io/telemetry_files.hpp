@@ -50,12 +50,15 @@ void write_layer_grid_table(FitsWriter& w, const SystemGeometry& g);
 // A slope file opened against a geometry: everything is checked before the first frame is
 // read (FitsError naming what the file holds and what the configuration expects): FITS, not
 // truncated, a 2-D float32 or float64 image, n_slopes per frame, a known slope order, and,
-// when the file has WFS tables, the same WFS count and valid subapertures.
+// when the file has WFS tables, the same WFS count and valid subapertures. The slope order is
+// the file's SLOPEORD for every WFS when it has one (a WFS configured with another
+// slope_order is refused), else each WFS's slope_order (xxyy when it has none).
 class SlopeFile {
  public:
   SlopeFile(const std::string& path, const SystemGeometry& g);
 
   [[nodiscard]] std::int64_t frames() const { return frames_; }
+  // The file's SLOPEORD, or "configured" when it has none (each WFS's slope_order).
   [[nodiscard]] const std::string& order() const { return order_; }
   [[nodiscard]] bool has_wfs_tables() const { return has_wfs_tables_; }
   // Frame k in the engine's order ("xxyy"), n_slopes values.
@@ -70,6 +73,7 @@ class SlopeFile {
  private:
   FitsReader file_;
   std::vector<std::int64_t> wfs_first_, wfs_valid_;  // per WFS: first slope, valid count
+  std::vector<SlopeOrder> wfs_order_;                // per WFS: its order in the file
   std::int64_t n_slopes_ = 0, frames_ = 0;
   std::string order_ = "xxyy";
   bool has_wfs_tables_ = false;

@@ -31,7 +31,7 @@ if(NOT Python_NumPy_FOUND OR NOT pybind11_FOUND)
 endif()
 
 pybind11_add_module(tomoao MODULE NO_EXTRAS tomoao.cpp)  # no LTO: link time, not speed, is what it would cost
-target_link_libraries(tomoao PRIVATE tomo_engine tomo_sim tomo_summaries
+target_link_libraries(tomoao PRIVATE tomo_engine tomo_sim tomo_io tomo_summaries
                       $<BUILD_INTERFACE:tomo_warnings>)
 set_target_properties(tomoao PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set(TOMO_PYTHON_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages CACHE STRING

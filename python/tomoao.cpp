@@ -37,6 +37,7 @@
 #include "core/version.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
+#include "io/fits.hpp"
 #include "operators/forward_model.hpp"
 #include "operators/laplacian.hpp"
 #include "operators/linear_operator.hpp"
@@ -100,7 +101,10 @@ py::dict grid_dict(const Grid& g) {
 
 Configuration load(const std::string& source, const std::vector<std::string>& overrides,
                    bool is_yaml) {
-  return is_yaml ? parse_configuration(source, overrides) : load_configuration(source, overrides);
+  // FITS valid-subaperture maps are read by the I/O layer (relative paths: from the file's
+  // folder, or the current one for YAML text).
+  return is_yaml ? parse_configuration(source, overrides, io::config_options())
+                 : load_configuration(source, overrides, io::config_options());
 }
 
 py::dict layer_dict(const Layer& l) {
@@ -309,6 +313,8 @@ and wind() draw their telemetry from.)")
               d["valid_index"] =
                   py::array_t<int>(py::ssize_t(s.valid_index.size()), s.valid_index.data());
               d["first_slope"] = g.wfs_slope_offset(w);
+              d["valid_from"] = s.valid_map.empty() ? "threshold" : "map";
+              d["slope_order"] = to_string(s.slope_order.value_or(SlopeOrder::kXxyy));
               out.append(d);
             }
             return out;

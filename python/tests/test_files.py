@@ -249,3 +249,39 @@ def test_wind_maps_agree_with_its_summary(tmp_path):
             # The peak of each map is the summary's peak correlation.
             peaks = corr.data.reshape(corr.data.shape[0], -1).max(axis=1)
             assert np.allclose(peaks, layer["peak_correlation"], rtol=1e-6)
+
+
+def test_an_instruments_mask_and_interleaved_slopes_replay_as_the_native_order(tmp_path):
+    # The instrument's own valid subapertures (a FITS mask beside the configuration) and its
+    # slope order (x, y per subaperture, in a file that does not state it).
+    mask = np.array([[0, 1, 1, 0], [1, 1, 1, 1], [1, 1, 0, 1], [0, 1, 1, 0]], dtype=np.uint8)
+    astropy_fits.PrimaryHDU(mask).writeto(tmp_path / "mask.fits")
+    base = tomoao.Geometry("small").resolved_yaml
+    native_cfg, inter_cfg = tmp_path / "native.yaml", tmp_path / "inter.yaml"
+    native_cfg.write_text(base)
+    inter_cfg.write_text(base)
+    sets = ["--set", "wfs.0.valid_subapertures=mask.fits"]
+    info, _ = tomo("info", str(native_cfg), *sets)
+    assert info["wfs"][0]["valid_from"] == "map"
+    assert info["wfs"][0]["valid_map"] == ["".join(map(str, row)) for row in mask]
+    g = tomoao.Geometry(str(native_cfg), ["wfs.0.valid_subapertures=mask.fits"])
+    assert list(g.wfs[0]["valid_index"]) == [int(k) for k in np.flatnonzero(mask.ravel())]
+    sim = tmp_path / "sim.fits"
+    tomo("simulate", str(native_cfg), *sets, "--frames", "30", "--out", str(sim))
+    with astropy_fits.open(sim) as f:
+        native = np.array(f["SLOPES"].data, dtype=np.float32)
+    inter = native.copy()
+    for w in g.wfs:
+        first, nv = w["first_slope"], len(w["valid_index"])
+        inter[:, first:first + 2 * nv:2] = native[:, first:first + nv]
+        inter[:, first + 1:first + 2 * nv:2] = native[:, first + nv:first + 2 * nv]
+    other = tmp_path / "instrument.fits"
+    astropy_fits.PrimaryHDU(inter).writeto(other)  # no SLOPEORD: the configuration's order
+    a, b = tmp_path / "a.fits", tmp_path / "b.fits"
+    tomo("reconstruct", str(native_cfg), *sets, "--slopes", str(sim), "--out", str(a))
+    s, _ = tomo("reconstruct", str(inter_cfg), *sets, "--set", "wfs_defaults.slope_order=xyxy",
+                "--slopes", str(other), "--out", str(b))
+    assert s["slope_order"] == "configured"
+    with astropy_fits.open(a) as fa, astropy_fits.open(b) as fb:
+        assert fa["SCIENCE_OPD"].data.tobytes() == fb["SCIENCE_OPD"].data.tobytes()
+        assert fa["STATUS"].data["ITER"].tolist() == fb["STATUS"].data["ITER"].tolist()

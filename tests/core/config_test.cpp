@@ -721,6 +721,8 @@ void expect_same_configuration(const Configuration& a, const Configuration& b) {
     EXPECT_EQ(x.wfs[w].valid_threshold, y.wfs[w].valid_threshold);
     EXPECT_EQ(x.wfs[w].noise.sigma_rad, y.wfs[w].noise.sigma_rad);
     EXPECT_EQ(a.geometry.wfs()[w].valid_index, b.geometry.wfs()[w].valid_index);
+    EXPECT_EQ(x.wfs[w].valid_map, y.wfs[w].valid_map);
+    EXPECT_EQ(x.wfs[w].slope_order, y.wfs[w].slope_order);
   }
   ASSERT_EQ(x.science.size(), y.science.size());
   for (std::size_t d = 0; d < x.science.size(); ++d) {
@@ -758,6 +760,9 @@ TEST(ResolvedYaml, ParsesBackToTheSameConfigurationBitForBit) {
        "time_offsets={count: 2, dt_max_s: 0.05}", "reconstruction.oversampling=2",
        "reconstruction.epsilon=3.3e-5"}));
   cases.push_back(parse_configuration(test::kSmallYaml, test::kConeCoordinates));
+  cases.push_back(parse_configuration(test::kSmallYaml,
+                                      {"wfs.1.valid_subapertures=['0110', '1111', '1011', '0110']",
+                                       "wfs.2.slope_order=xyxy"}));
   for (const Configuration& c : cases) {
     SCOPED_TRACE(c.geometry.name());
     const std::string yaml = resolved_yaml(c);
@@ -778,6 +783,42 @@ TEST(ResolvedYaml, ComponentsAndRadiansAreKeysOfTheirOwn) {
       parse_configuration(test::kSmallYaml, {"science=[{x_rad: 1.25e-5, y_rad: -2e-6}]"});
   EXPECT_EQ(c.geometry.science()[0].x_rad, 1.25e-5);
   EXPECT_EQ(c.geometry.science()[0].y_rad, -2e-6);
+}
+
+// An instrument's own valid subapertures replace the threshold rule: rows of 0/1 (lists or
+// strings, row 0 at the lowest y), for one WFS or in wfs_defaults; a map of the wrong size,
+// a FITS file without a reader and a bad slope order are refused naming the key.
+TEST(ValidSubapertureMap, ReplacesTheThresholdRule) {
+  const Configuration c = parse_configuration(
+      test::kSmallYaml, {"wfs.0.valid_subapertures=[[0,0,0,1],[1,1,1,1],'1001','0000']"});
+  EXPECT_EQ(c.geometry.wfs()[0].valid_index, (std::vector<int>{3, 4, 5, 6, 7, 8, 11}));
+  // The others keep the rule (the obstructed annulus of the test pupil).
+  const SystemGeometry rule = test::small_geometry();
+  EXPECT_EQ(c.geometry.wfs()[1].valid_index, rule.wfs()[1].valid_index);
+  EXPECT_EQ(c.geometry.n_slopes(), rule.n_slopes() - 2 * rule.wfs()[0].n_valid() + 2 * 7);
+  const Configuration d = parse_configuration(
+      test::kSmallYaml, {"wfs_defaults.valid_subapertures=['1111','1111','1111','1111']"});
+  for (const Wfs& w : d.geometry.wfs()) EXPECT_EQ(w.n_valid(), 16);
+  auto refused = [](const std::string& override, const std::string& key, const std::string& what) {
+    try {
+      (void)parse_configuration(test::kSmallYaml, {override});
+      ADD_FAILURE() << override << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key().rfind(key, 0), 0U) << e.what();
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  refused("wfs.0.valid_subapertures=['111','111','111']", "wfs[0].valid_subapertures",
+          "a valid-subaperture map of 4 x 4");
+  refused("wfs.0.valid_subapertures=['1111','1111','1111','11x1']", "wfs[0].valid_subapertures",
+          "characters 0 or 1");
+  refused("wfs.0.valid_subapertures=[[0,0,0,2],[1,1,1,1],'1001','0000']",
+          "wfs[0].valid_subapertures", "0 or 1");
+  refused("wfs.0.valid_subapertures=mask.fits", "wfs[0].valid_subapertures",
+          "read by the tools and the Python module only");
+  refused("wfs.0.slope_order=yyxx", "wfs[0].slope_order", "xxyy");
+  refused("wfs.0.valid_subapertures=['0000','0000','0000','0000']", "(geometry)",
+          "no valid subaperture");
 }
 
 }  // namespace

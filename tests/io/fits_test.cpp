@@ -193,5 +193,84 @@ TEST(SlopeFile, ReadsBothOrdersAndRefusesAnotherLayout) {
   fs::remove(inter);
 }
 
+// A valid-subaperture map given as a FITS image, relative to the configuration file's folder,
+// read through the I/O layer's parser options; an image of another size is refused.
+TEST(ValidSubapertureMap, ReadsAFitsImageRelativeToTheConfigurationFile) {
+  const fs::path dir = temp_path("config_dir");
+  fs::create_directories(dir);
+  {
+    FitsWriter w((dir / "mask.fits").string());
+    w.begin_image("", Pixel::kInt32, {4, 4});
+    const std::int32_t m[16] = {0, 1, 1, 0, 1, 1, 1, 1, 1, 0, 0, 1, 0, 1, 1, 0};
+    w.write(m, 16);
+    w.commit();
+  }
+  const fs::path yaml = dir / "c.yaml";
+  std::ofstream(yaml) << test::kSmallYaml;
+  const Configuration c =
+      load_configuration(yaml.string(),
+                         {"wfs.1.valid_subapertures=mask.fits", "wfs.1.slope_order=xyxy"},
+                         config_options());
+  EXPECT_EQ(c.geometry.wfs()[1].valid_index, (std::vector<int>{1, 2, 4, 5, 6, 7, 8, 11, 13, 14}));
+  EXPECT_EQ(c.geometry.wfs()[1].slope_order, SlopeOrder::kXyxy);
+  {
+    FitsWriter w((dir / "small.fits").string());
+    w.begin_image("", Pixel::kFloat32, {3, 3});
+    const float m[9] = {};
+    w.write(m, 9);
+    w.commit();
+  }
+  try {
+    (void)load_configuration(yaml.string(), {"wfs.1.valid_subapertures=small.fits"},
+                             config_options());
+    ADD_FAILURE() << "a 3 x 3 map was accepted for 4 x 4 subapertures";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("an image of 3 x 3"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
+}
+
+// Files without SLOPEORD are read in each WFS's configured order; a file that states one
+// against a WFS configured with another is refused.
+TEST(SlopeFile, ReadsEachWfsInItsConfiguredOrder) {
+  const SystemGeometry g = test::small_geometry({"wfs.2.slope_order=xyxy"});
+  const Index n = g.n_slopes();
+  std::vector<float> native(static_cast<std::size_t>(n));
+  std::iota(native.begin(), native.end(), 1.0F);
+  std::vector<float> file = native;  // WFS 2 interleaved, the others as the engine's
+  const Index f = g.wfs_slope_offset(2), nv = g.wfs()[2].n_valid();
+  for (Index v = 0; v < nv; ++v) {
+    file[std::size_t(f + 2 * v)] = native[std::size_t(f + v)];
+    file[std::size_t(f + 2 * v + 1)] = native[std::size_t(f + nv + v)];
+  }
+  const std::string path = temp_path("mixed.fits");
+  {
+    FitsWriter w(path);
+    w.begin_image("SLOPES", Pixel::kFloat32, {n, 1});
+    w.write(file.data(), n);
+    w.commit();
+  }
+  SlopeFile in(path, g);
+  EXPECT_EQ(in.order(), "configured");
+  std::vector<float> out(static_cast<std::size_t>(n));
+  in.read_frame(0, out.data());
+  EXPECT_EQ(out, native);
+  {
+    FitsWriter w(path);
+    w.begin_image("SLOPES", Pixel::kFloat32, {n, 1});
+    w.key("SLOPEORD", "xxyy");
+    w.write(file.data(), n);
+    w.commit();
+  }
+  try {
+    SlopeFile bad(path, g);
+    ADD_FAILURE() << "a file in xxyy was read for a WFS configured xyxy";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("WFS 2 has slope_order xyxy"), std::string::npos)
+        << e.what();
+  }
+  fs::remove(path);
+}
+
 }  // namespace
 }  // namespace tomo::io

@@ -9,6 +9,7 @@
 
 #include "core/config.hpp"
 #include "engine/reconstructor.hpp"
+#include "io/fits.hpp"
 #include "preconditioners/preconditioner.hpp"
 
 namespace tomo::cli {
@@ -29,7 +30,7 @@ struct CommonOptions {
   [[nodiscard]] SystemGeometry load() const { return load_all().geometry; }
   // The geometry and the simulated atmosphere.
   [[nodiscard]] Configuration load_all() const {
-    Configuration c = load_configuration(config, overrides);
+    Configuration c = load_configuration(config, overrides, io::config_options());
     resolved = resolved_yaml(c);
     return c;
   }

@@ -16,6 +16,7 @@ namespace {
 struct InfoOptions {
   CommonOptions common;
   bool time = false;
+  bool maps = false;  // print the valid-subaperture maps
   int threads = 0;
   int repeats = 20;
 };
@@ -61,8 +62,18 @@ int run_info(const InfoOptions& o) {
                            {"n_unknowns", grid.size()}});
   }
   for (const Wfs& w : g.wfs()) {
+    nlohmann::json rows = nlohmann::json::array();  // row 0 at the lowest y, x along the row
+    for (int r = 0; r < w.n_subap; ++r) {
+      std::string row;
+      for (int i = 0; i < w.n_subap; ++i)
+        row += w.valid[std::size_t(r) * w.n_subap + i] ? '1' : '0';
+      rows.push_back(row);
+    }
     j["wfs"].push_back(
         {{"n_subapertures", w.n_subap},
+         {"valid_map", rows},
+         {"valid_from", w.valid_map.empty() ? "threshold" : "map"},
+         {"slope_order", to_string(w.slope_order.value_or(SlopeOrder::kXxyy))},
          {"pitch_m", w.pitch_m},
          {"n_valid_subapertures", w.n_valid()},
          {"direction_arcsec", {arcsec(w.star.direction.x_rad), arcsec(w.star.direction.y_rad)}},
@@ -107,6 +118,19 @@ int run_info(const InfoOptions& o) {
                 arcsec(s.star.direction.x_rad), arcsec(s.star.direction.y_rad), s.n_subap,
                 s.n_subap, s.n_valid(), arcsec(s.noise.sigma_rad) * 1e3);
   }
+  for (int w = 0; w < g.n_wfs(); ++w) {
+    const Wfs& s = g.wfs()[w];
+    std::printf("wfs %d: valid subapertures from %s, slope order in files %s%s\n", w,
+                s.valid_map.empty() ? "the illuminated-fraction threshold" : "the configured map",
+                to_string(s.slope_order.value_or(SlopeOrder::kXxyy)), o.maps ? ":" : "");
+    if (o.maps)  // the top row first, as the pupil is seen
+      for (int r = s.n_subap - 1; r >= 0; --r) {
+        std::string row;
+        for (int i = 0; i < s.n_subap; ++i)
+          row += s.valid[std::size_t(r) * s.n_subap + i] ? '#' : '.';
+        std::printf("    %s\n", row.c_str());
+      }
+  }
   std::printf("\ntime offsets [frames]:");
   for (int f : g.offsets_frames()) std::printf(" %d", f);
   std::printf("\nunknowns: %td   slopes per frame: %td   stacked slopes: %td\n", g.n_unknowns(),
@@ -132,6 +156,8 @@ void add_info(CLI::App& app, int& exit_code) {
   CLI::App* sub = app.add_subcommand("info", "print the geometry of a configuration");
   opts->common.add_to(*sub);
   sub->add_flag("--time", opts->time, "time one application of the normal operator");
+  sub->add_flag("--maps", opts->maps,
+                "print each WFS's valid subapertures (# valid, top row first)");
   sub->add_option("--threads", opts->threads, "OpenMP threads (0: all)");
   sub->add_option("--repeats", opts->repeats, "timed applications")->check(CLI::PositiveNumber);
   sub->callback([opts, &exit_code] { exit_code = run_info(*opts); });
