@@ -662,7 +662,9 @@ the same telemetry; the noise uses seed + 1.)");
   m.def(
       "analytic",
       [](const Configuration& c, const std::string& regulariser, int threads) {
-        return evaluate(c, [&] { return summary::analytic(c.geometry, {regulariser, threads}); });
+        return evaluate(c, [&] {
+          return summary::analytic(c.geometry, {regulariser, threads, nullptr});
+        });
       },
       py::arg("geometry"), py::arg("regulariser") = analytic_defaults.regulariser,
       py::arg("threads") = analytic_defaults.threads,

@@ -331,6 +331,11 @@ AnalyticResult analytic_error(const SystemGeometry& g, const AnalyticOptions& o)
   r.n_slopes_multi = g.n_slopes() * g.n_offsets();
   r.directions = g.science();
 
+  const int stages = 2 + (o.laplacian ? 2 : 0) + (o.exact ? 3 : 0);
+  int done = 0;
+  auto stage = [&] {
+    if (o.progress) o.progress(++done, stages);
+  };
   const ApertureNodes nodes = aperture_nodes(g);
   r.n_nodes = nodes.size();
   const Mat<double> t = ptt_removal(nodes);
@@ -339,6 +344,7 @@ AnalyticResult analytic_error(const SystemGeometry& g, const AnalyticOptions& o)
     bt.middleCols(Index(k) * r.n_nodes, r.n_nodes) =
         science_operator_transposed(g, nodes, t, g.science()[k]);
 
+  stage();
   const LayerBlocks cov = layer_covariance(g);
   {
     Mat<double> sb;
@@ -350,18 +356,24 @@ AnalyticResult analytic_error(const SystemGeometry& g, const AnalyticOptions& o)
           double(r.n_nodes));
     }
   }
+  stage();
   const SystemGeometry single = single_step_geometry(g);
   const bool has_past = g.n_offsets() > 1;
   if (o.laplacian) {
     r.laplacian_single = evaluate(single, Prior::kLaplacian, cov, nullptr, bt, r.n_nodes);
+    stage();
     r.laplacian_multi = has_past ? evaluate(g, Prior::kLaplacian, cov, nullptr, bt, r.n_nodes)
                                  : *r.laplacian_single;
+    stage();
   }
   if (o.exact) {
     const LayerBlocks inv = inverse(cov);
+    stage();
     r.exact_single = evaluate(single, Prior::kExactPrior, cov, &inv, bt, r.n_nodes);
+    stage();
     r.exact_multi =
         has_past ? evaluate(g, Prior::kExactPrior, cov, &inv, bt, r.n_nodes) : *r.exact_single;
+    stage();
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

@@ -35,6 +35,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <vector>
@@ -121,6 +122,9 @@ struct AnalyticOptions {
   bool exact = true;                   // evaluate the exact prior Sigma_phi^-1
   std::size_t memory_limit_bytes = 0;  // 0: half the physical memory
   int threads = 0;  // threads of the dense algebra (Eigen::setNbThreads; 0: leave as is)
+  // Called after each stage (the science operators, the covariance, each reconstructor's
+  // evaluation) with (stages done, stages in all), on the calling thread.
+  std::function<void(int done, int total)> progress;
 };
 
 // The error variances of one reconstructor, one value per science direction, m^2.

@@ -58,6 +58,7 @@ nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request)
   opts.laplacian = reg != "exact";
   opts.exact = reg != "laplacian";
   opts.threads = request.threads;
+  opts.progress = request.progress;
   const AnalyticResult r = analytic_error(g, opts);
 
   nlohmann::json dirs = nlohmann::json::array();

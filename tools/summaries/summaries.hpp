@@ -8,6 +8,7 @@
 // `tomo wind --threads` set it for the telemetry simulation before they call these.
 #pragma once
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -23,6 +24,7 @@ namespace tomo::summary {
 struct AnalyticRequest {
   std::string regulariser = "both";  // laplacian (L^T L, the engine's), exact or both
   int threads = 0;                   // threads of the dense algebra (0: all)
+  std::function<void(int done, int total)> progress;  // after each stage (AnalyticOptions)
 };
 nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request);
 

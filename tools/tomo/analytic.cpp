@@ -14,6 +14,7 @@
 
 #include "tools/summaries/summaries.hpp"
 #include "tools/tomo/command.hpp"
+#include "tools/tomo/progress.hpp"
 
 namespace tomo::cli {
 
@@ -40,7 +41,11 @@ void print_table(const char* title, const nlohmann::json& single, const nlohmann
 }
 
 int run_analytic(const AnalyticCliOptions& o) {
-  const nlohmann::json j = summary::analytic(o.common.load(), o.request);
+  summary::AnalyticRequest request = o.request;
+  Progress progress("tomo analytic: stages", 0, o.common.quiet);
+  request.progress = [&progress](int done, int total) { progress.update(done, total); };
+  const nlohmann::json j = summary::analytic(o.common.load(), request);
+  progress.finish();
   if (o.common.json) {
     print_json(j, o.common);
     return 0;
