@@ -12,38 +12,21 @@ foreach(preset ${TOMO_PRESETS})
 endforeach()
 configure_file(presets.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp @ONLY)
 
-# The commit the build is configured from: git's HEAD, and a re-configuration whenever HEAD or
-# the branch it names moves (so that the commit is never stale after a build).
-set(TOMO_GIT_COMMIT unknown)
+# The commit the build is made from: cmake/git_commit.cmake writes it (with "-dirty" for
+# uncommitted changes to tracked files) into a header at every build.
 find_package(Git QUIET)
-if(GIT_FOUND AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
-  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --short=12 HEAD
-                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE head
-                  OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE failed ERROR_QUIET)
-  if(NOT failed)
-    set(TOMO_GIT_COMMIT ${head})
-  endif()
-  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --absolute-git-dir
-                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE git_dir
-                  OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-  foreach(ref HEAD packed-refs)
-    if(EXISTS ${git_dir}/${ref})
-      set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${git_dir}/${ref})
-    endif()
-  endforeach()
-  file(STRINGS ${git_dir}/HEAD head_ref REGEX "^ref: ")
-  if(head_ref)
-    string(REGEX REPLACE "^ref: " "" head_ref "${head_ref}")
-    if(EXISTS ${git_dir}/${head_ref})
-      set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${git_dir}/${head_ref})
-    endif()
-  endif()
-endif()
+set(TOMO_COMMIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/tomo_commit.h)
+add_custom_target(tomo_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${TOMO_COMMIT_HEADER}
+          -DGIT=${GIT_EXECUTABLE} -P ${PROJECT_SOURCE_DIR}/cmake/git_commit.cmake
+  BYPRODUCTS ${TOMO_COMMIT_HEADER}
+  COMMENT "The git commit of the build")
 set_source_files_properties(version.cpp PROPERTIES COMPILE_DEFINITIONS
-  "TOMO_PROJECT_VERSION=\"${PROJECT_VERSION}\";TOMO_GIT_COMMIT=\"${TOMO_GIT_COMMIT}\"")
+  "TOMO_PROJECT_VERSION=\"${PROJECT_VERSION}\"" OBJECT_DEPENDS ${TOMO_COMMIT_HEADER})
 
 tomo_add_layer(tomo_core
   SOURCES geometry.cpp config.cpp turbulence.cpp version.cpp ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp
   HEADERS types.hpp geometry.hpp config.hpp turbulence.hpp version.hpp)
 target_link_libraries(tomo_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp)
-set(TOMO_GIT_COMMIT ${TOMO_GIT_COMMIT} PARENT_SCOPE)  # for the tests of the version
+add_dependencies(tomo_core tomo_git_commit)
+target_include_directories(tomo_core PRIVATE $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>)

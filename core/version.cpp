@@ -1,5 +1,7 @@
 #include "core/version.hpp"
 
+#include <tomo_commit.h>  // TOMO_GIT_COMMIT, written at build time (cmake/git_commit.cmake)
+
 namespace tomo {
 
 const char* version() { return TOMO_PROJECT_VERSION; }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages the project builds with, when any is missing, plus any package
-# named on the command line (the study scripts ask for gnuplot-nox and jq this way).
+# named on the command line (the study scripts ask for python3-matplotlib and python3-astropy
+# this way).
 # Silent when everything is already there.
 set -euo pipefail
 

@@ -83,9 +83,10 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
   set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
-  add_test(NAME tomo_version COMMAND tomo --version)
-  set_tests_properties(tomo_version PROPERTIES PASS_REGULAR_EXPRESSION
-                       "^tomo ${PROJECT_VERSION} \\(commit ${TOMO_GIT_COMMIT}\\)\n$")
+  find_package(Git QUIET)
+  add_test(NAME tomo_version COMMAND ${CMAKE_COMMAND} -DTOMO=$<TARGET_FILE:tomo>
+           -DVERSION=${PROJECT_VERSION} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DGIT=${GIT_EXECUTABLE}
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_commit.cmake)
   tomo_refusal_test(tomo_info_bad_key 2 "telescope.diamter_m.*unknown key"
                     info small --set telescope.diamter_m=3)
   tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi or none"

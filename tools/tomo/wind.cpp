@@ -21,7 +21,8 @@ struct WindCliOptions {
 };
 
 // The correlation maps of every layer, one image per layer (docs/file-formats.md).
-void write_maps(const std::string& path, const wind::Result& r, const io::Provenance& p) {
+void write_maps(const std::string& path, const wind::Result& r, double frame_rate_hz,
+                const io::Provenance& p) {
   io::FitsWriter w(path);
   w.begin_image("", io::Pixel::kUint8, {});  // the maps are the extensions, one per layer
   io::write_provenance_keys(w, p);
@@ -35,6 +36,7 @@ void write_maps(const std::string& path, const wind::Result& r, const io::Proven
     w.key("BUNIT", "", "relative to the zero-delay correlation at zero shift");
     w.key("ALT_M", x.altitude_m, "[m] layer altitude");
     w.key("DX_M", x.dx_m, "[m] shift per pixel (the layer's node spacing)");
+    w.key("FRATE", frame_rate_hz, "[Hz] frame rate: a delay of DELAYn frames is DELAYn / FRATE s");
     w.key("CENTRE", side / 2, "0-based pixel of zero shift, on both axes");
     w.key("WIND_X", e.vx_ms, "[m/s] estimated wind, x");
     w.key("WIND_Y", e.vy_ms, "[m/s] estimated wind, y");
@@ -61,10 +63,12 @@ int run_wind(const WindCliOptions& o) {
   Progress progress("tomo wind: frames", 0, o.common.quiet);
   request.est.progress = [&progress](int done, int total) { progress.update(done, total); };
   wind::Result raw;
-  nlohmann::json j = summary::wind(o.common.load_all(), request, &raw);
+  const Configuration c = o.common.load_all();
+  nlohmann::json j = summary::wind(c, request, &raw);
   progress.finish();
   if (!o.out.empty()) {
-    write_maps(o.out, raw, {"tomo wind", j["config"].get<std::string>(), o.common.resolved});
+    write_maps(o.out, raw, c.geometry.frame_rate_hz(),
+               {"tomo wind", j["config"].get<std::string>(), o.common.resolved});
     j["out"] = o.out;
   }
   if (o.common.json) {
