@@ -200,10 +200,11 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                        "%s: options->preconditioner: got %d, expected 0 (fd), 1 (jacobi) or 2 "
                        "(none)",
                        function, in->preconditioner);
-  if (in->threads < 0)
+  if (in->threads < 0 || in->threads > tomo::max_threads())
     return fail_create(TOMO_ERR_ARGUMENT,
-                       "%s: options->threads: got %d, expected >= 0 (0: OpenMP's default)",
-                       function, in->threads);
+                       "%s: options->threads: got %d, expected 0 (OpenMP's default) to %d (4 x "
+                       "the machine's hardware threads)",
+                       function, in->threads, tomo::max_threads());
   if (in->fft_measure != 0 && in->fft_measure != 1)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->fft_measure: got %d, expected 0 (FFTW_ESTIMATE) or 1 "

@@ -93,7 +93,8 @@ typedef struct tomo_rtc_options {
   int iterations;     /* PCG iterations per frame, fixed count, >= 1 (default 2) */
   int warm_start;     /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner; /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
-  int threads;        /* OpenMP threads, >= 0; 0: OpenMP's default (default) */
+  int threads;        /* OpenMP threads, 0 (OpenMP's default; default) to 4 x the
+                         machine's hardware threads */
   int fft_measure;    /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
                           within one process only), 0: FFTW_ESTIMATE (default) */
   const char* fft_wisdom; /* an FFTW wisdom file (float) for the preconditioner's plans: those

@@ -4,6 +4,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -11,8 +12,29 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
 
 namespace tomo {
+
+std::string format_number(double v) {
+  char text[32];
+  const auto r = std::to_chars(text, text + sizeof text, v);
+  return std::string(text, r.ptr);
+}
+
+int max_threads() {
+  const unsigned hw = std::thread::hardware_concurrency();
+  return 4 * int(std::clamp(hw, 1U, 4096U));
+}
+
+void check_threads(int threads, const std::string& key) {
+  if (threads < 0 || threads > max_threads())
+    throw ConfigError(key, std::to_string(threads),
+                      "0 (OpenMP's default) to " + std::to_string(max_threads()) +
+                          " (4 x this machine's " +
+                          std::to_string(std::max(1U, std::thread::hardware_concurrency())) +
+                          " hardware threads)");
+}
 
 ConfigError::ConfigError(std::string key, std::string value, std::string expected)
     : std::runtime_error("configuration error at '" + key + "': got " + value + ", expected " +

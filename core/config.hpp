@@ -71,6 +71,16 @@ Configuration load_configuration(const std::string& source,
 SystemGeometry load_config(const std::string& source,
                            const std::vector<std::string>& overrides = {});
 
+// A number as its shortest text that reads back to it ("0.1", "1e+300"), for messages.
+std::string format_number(double v);
+
+// The largest thread count the engine takes (reconstructor, operators, tools, C interface):
+// 4 times the machine's hardware threads, so that oversubscription can be tried but a count
+// that would exhaust the OpenMP runtime is refused.
+int max_threads();
+// ConfigError naming `key` unless 0 <= threads <= max_threads() (0: OpenMP's default).
+void check_threads(int threads, const std::string& key);
+
 // The configuration as YAML with every override applied and every default filled in (tomo
 // config, and the CONFIG extension of the files the tools write). Parsed again it gives the
 // same geometry and atmosphere, bit for bit: numbers are written with 17 significant digits,

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/config.hpp"
 #include "operators/frame_weights.hpp"
 #include "operators/normal_operator.hpp"
 
@@ -34,20 +35,28 @@ struct Reconstructor<T>::Model {
   std::vector<RayTrace<T>> science;
 };
 
+// The options, checked before anything is built from them (a thread count beyond what the
+// OpenMP runtime survives would crash the building of the model).
+static ReconstructorOptions checked(const ReconstructorOptions& options) {
+  if (options.iterations < 1)
+    throw std::invalid_argument("ReconstructorOptions::iterations: got " +
+                                std::to_string(options.iterations) + ", expected >= 1");
+  if (options.threads < 0 || options.threads > max_threads())
+    throw std::invalid_argument(
+        "ReconstructorOptions::threads: got " + std::to_string(options.threads) +
+        ", expected 0 (OpenMP's default) to " + std::to_string(max_threads()) +
+        " (4 x the machine's hardware threads)");
+  return options;
+}
+
 template <class T>
 Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions options)
-    : options_(options),
-      model_(std::make_unique<Model>(g, options)),
+    : options_(checked(options)),
+      model_(std::make_unique<Model>(g, options_)),
       latest_(g),
       frame_slopes_(g.n_slopes()),
       history_(g),
       ws_(g.n_unknowns()) {
-  if (options.iterations < 1)
-    throw std::invalid_argument("ReconstructorOptions::iterations: got " +
-                                std::to_string(options.iterations) + ", expected >= 1");
-  if (options.threads < 0)
-    throw std::invalid_argument("ReconstructorOptions::threads: got " +
-                                std::to_string(options.threads) + ", expected >= 0");
   stacked_ = Vec<T>::Zero(frame_slopes_ * g.n_offsets());
   b_ = Vec<T>::Zero(g.n_unknowns());
   x_ = Vec<T>::Zero(g.n_unknowns());
@@ -234,7 +243,7 @@ void Reconstructor<T>::update_profile(const std::vector<double>& cn2_fractions) 
       sum += cn2_fractions[l];
     }
     if (std::abs(sum - 1.0) > 1e-3)
-      throw std::invalid_argument("cn2_fractions: sum to " + std::to_string(sum) +
+      throw std::invalid_argument("cn2_fractions: sum to " + format_number(sum) +
                                   ", expected 1 (+-1e-3)");
   });
 }

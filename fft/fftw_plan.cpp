@@ -7,10 +7,12 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <sstream>
@@ -104,10 +106,33 @@ std::unique_lock<std::mutex> lock_fftw_planner() {
 
 namespace {
 
-// An exclusive advisory lock on `path` + ".lock" (created if need be): processes planning
-// from one wisdom file take turns reading, measuring and rewriting it.
+// The wisdom file's path is checked before anything is created: a regular file or none yet,
+// in a folder that exists. A refused path leaves no file behind.
+void check_wisdom_path(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path p(path);
+  const auto status = fs::status(p, ec);
+  if (fs::exists(status) && !fs::is_regular_file(status))
+    throw std::invalid_argument("FFT wisdom file '" + path +
+                                "': not a regular file (a wisdom file, or a path for a new one)");
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  if (!fs::is_directory(dir, ec))
+    throw std::invalid_argument("FFT wisdom file '" + path + "': no folder '" + dir.string() +
+                                "' to write it in");
+}
+
+// An exclusive advisory lock shared by the processes that plan from one wisdom file: they take
+// turns reading, measuring and rewriting it. The lock file is the engine's own, in the system's
+// temporary folder, named by the file's absolute path (never beside the file, where it could
+// meet another program's files).
 int lock_wisdom_file(const std::string& path) {
-  const std::string lock_path = path + ".lock";
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const std::string key = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
+  char name[64];
+  std::snprintf(name, sizeof name, "tomo-fftw-wisdom-%016zx.lock", std::hash<std::string>{}(key));
+  const std::string lock_path = (fs::temp_directory_path(ec) / name).string();
   const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd < 0)
     throw std::runtime_error("FFT wisdom file '" + path + "': cannot open its lock file '" +
@@ -136,6 +161,7 @@ FftwPlanningSession<T>::FftwPlanningSession(const FftPlanning& planning)
       flags_(planning.measure || !planning.wisdom_file.empty() ? FFTW_MEASURE : FFTW_ESTIMATE) {
   using Traits = FftwTraits<T>;
   if (!planning_.wisdom_file.empty()) {
+    check_wisdom_path(planning_.wisdom_file);  // before any lock or file
     file_lock_ = lock_wisdom_file(planning_.wisdom_file);
     try {
       file_wisdom_ = read_file(planning_.wisdom_file);

@@ -119,7 +119,9 @@ struct FftPlanning {
   // measured and added to it (the file is rewritten only then). Every instance, in any
   // process, that plans from the same file gets the same plans, so FFTW_MEASURE speed with
   // FFTW_ESTIMATE's reproducibility. Processes planning from one file at once take turns
-  // (an advisory lock on FILE.lock). Implies measure. Empty: none.
+  // (an advisory lock on a file of the engine's own in the system's temporary folder, named
+  // by the file's path). The path is checked first (a regular file or none yet, in a folder
+  // that exists): a refused one creates nothing. Implies measure. Empty: none.
   std::string wisdom_file;
 };
 

@@ -501,6 +501,7 @@ preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are ad
 time offset (ForwardModel(geometry, threads=0)). Beam b (a WFS at a time offset) holds rows
 beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
   fm.def(py::init([](const Configuration& c, int threads) {
+           check_threads(threads, "threads");
            return std::make_unique<ForwardModel<double>>(c.geometry, threads);
          }),
          py::arg("geometry"), py::arg("threads") = 0);
@@ -563,6 +564,7 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
       m, "NormalOperator",
       "A = M^T C^-1 M + L^T L + eps: the normal operator (NormalOperator(geometry, threads=0))");
   a.def(py::init([](const Configuration& c, int threads) {
+          check_threads(threads, "threads");
           return std::make_unique<NormalOperator<double>>(c.geometry, threads);
         }),
         py::arg("geometry"), py::arg("threads") = 0);

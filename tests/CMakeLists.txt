@@ -116,7 +116,7 @@ if(TOMO_BUILD_TOOLS)
     "\"allocations_per_frame\": 0.0.*\"error_rel_converged\".*\"iteration_ms\".*\"iterations_per_frame\".*\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"n_unknowns\"")
   # A wisdom file: made by the first run, read by the second; a file of another kind refused.
   set(wisdom "${CMAKE_CURRENT_BINARY_DIR}/tomo_run_wisdom_float")
-  add_test(NAME tomo_run_wisdom_clean COMMAND ${CMAKE_COMMAND} -E rm -f "${wisdom}")
+  add_test(NAME tomo_run_wisdom_clean COMMAND ${CMAKE_COMMAND} -E rm -f "${wisdom}" "${wisdom}.lock")
   set_tests_properties(tomo_run_wisdom_clean PROPERTIES FIXTURES_SETUP run_wisdom_clean)
   add_test(NAME tomo_run_wisdom COMMAND tomo run small --frames 5 --telemetry-frames 5
            --burn-in 0 --fft-wisdom "${wisdom}" --json)
@@ -128,6 +128,29 @@ if(TOMO_BUILD_TOOLS)
                     run small --frames 5 --telemetry-frames 5 --burn-in 0 --precision double
                     --fft-wisdom "${wisdom}")
   set_tests_properties(tomo_run_wisdom_wrong_precision PROPERTIES FIXTURES_REQUIRED run_wisdom)
+  # No lock file beside the wisdom file (the engine's own is in the temporary folder), and
+  # paths that cannot be a wisdom file refused before anything is created.
+  add_test(NAME tomo_run_wisdom_no_lock_beside COMMAND ${CMAKE_COMMAND} -DFILE=${wisdom}.lock
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_absent.cmake)
+  set_tests_properties(tomo_run_wisdom_no_lock_beside PROPERTIES FIXTURES_REQUIRED run_wisdom)
+  tomo_refusal_test(tomo_run_wisdom_in_no_folder 1 "no folder '/nonexistent-folder'"
+                    run small --frames 5 --telemetry-frames 5 --burn-in 0
+                    --fft-wisdom /nonexistent-folder/w)
+  tomo_refusal_test(tomo_run_wisdom_a_folder 1 "not a regular file"
+                    run small --frames 5 --telemetry-frames 5 --burn-in 0
+                    --fft-wisdom ${CMAKE_CURRENT_BINARY_DIR})
+  # Counts: bounded before anything is built (a thread count the OpenMP runtime would not
+  # survive, a frame count whose sums overflowed), the bounds printed as the numbers they are;
+  # an unknown subcommand named.
+  tomo_refusal_test(tomo_run_too_many_threads 105 "--threads: got 100000, expected 0 to [0-9]+\n"
+                    run small --threads 100000)
+  tomo_refusal_test(tomo_run_frames_overflow 105
+                    "--frames: got 2000000000, expected 1 to 10000000\n"
+                    run small --frames 2000000000 --telemetry-frames 2000000000)
+  tomo_refusal_test(tomo_moao_bad_wavelength 105 "--wavelength-um: got '-1', expected a finite number > 0"
+                    moao small --wavelength-um -1)
+  tomo_refusal_test(tomo_unknown_subcommand 109 "unknown subcommand 'frobnicate' \\(the subcommands: .*run"
+                    frobnicate small)
   # A double run with the FD preconditioner in float: float plans, so the float wisdom file.
   add_test(NAME tomo_run_fd_in_float COMMAND tomo run small --frames 5 --telemetry-frames 5
            --burn-in 0 --precision double --fd-in-float --fft-wisdom "${wisdom}" --json)

@@ -102,6 +102,10 @@ def test_bad_input_is_refused_and_changes_nothing():
         rec.flag_subaperture(0, 10**9)
     with pytest.raises(ValueError, match="preconditioner: got 'cg'"):
         tomoao.Reconstructor(g, preconditioner="cg")
+    with pytest.raises(ValueError, match="threads: got 1000000, expected 0"):
+        tomoao.Reconstructor(g, threads=10**6)  # not a crash in the OpenMP runtime
+    with pytest.raises(tomoao.ConfigError, match="threads.*got 1000000"):
+        tomoao.NormalOperator(g, threads=10**6)
     assert rec.frames == 1
     assert rec.layers.tobytes() == before.tobytes()
     # The refused update changed no model: the next frames are those of a reconstructor that

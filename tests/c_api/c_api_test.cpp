@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <climits>
+
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -243,7 +245,11 @@ TEST(CApi, CreateChecksItsArguments) {
       {[](tomo_rtc_options& o) { o.warm_start = 3; }, "options->warm_start: got 3, expected 0"},
       {[](tomo_rtc_options& o) { o.warm_start = -1; }, "options->warm_start: got -1"},
       {[](tomo_rtc_options& o) { o.preconditioner = 7; }, "options->preconditioner: got 7"},
-      {[](tomo_rtc_options& o) { o.threads = -2; }, "options->threads: got -2, expected >= 0"},
+      {[](tomo_rtc_options& o) { o.threads = -2; },
+       "options->threads: got -2, expected 0 (OpenMP's default) to"},
+      // A count the OpenMP runtime would not survive: refused, not a crash.
+      {[](tomo_rtc_options& o) { o.threads = INT_MAX; },
+       "options->threads: got 2147483647, expected 0 (OpenMP's default) to"},
       {[](tomo_rtc_options& o) { o.fft_measure = 2; }, "options->fft_measure: got 2, expected 0"},
       {[](tomo_rtc_options& o) { o.fft_wisdom = ""; }, "options->fft_wisdom: got an empty path"},
   };

@@ -39,11 +39,7 @@ std::vector<Direction> field(const MoaoRequest& o) {
   return d;
 }
 
-std::string number(double v) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", v);
-  return text;
-}
+std::string number(double v) { return format_number(v); }
 
 }  // namespace
 
@@ -51,9 +47,7 @@ nlohmann::json analytic(const SystemGeometry& g, const AnalyticRequest& request)
   const std::string& reg = request.regulariser;
   if (reg != "laplacian" && reg != "exact" && reg != "both")
     throw ConfigError("regulariser (--regulariser)", "'" + reg + "'", "laplacian, exact or both");
-  if (request.threads < 0)
-    throw ConfigError("threads (--threads)", std::to_string(request.threads),
-                      "0 (all) or a positive count");
+  check_threads(request.threads, "threads (--threads)");
   AnalyticOptions opts;
   opts.laplacian = reg != "exact";
   opts.exact = reg != "laplacian";
@@ -99,7 +93,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
       throw ConfigError("radii_arcsec (--radii)", number(r), "radii of 0 to 3600 arcsec");
     for (std::size_t k = 0; k < i; ++k)
       if (o.radii_arcsec[k] == r)
-        throw ConfigError("radii_arcsec (--radii)", std::to_string(r) + " given twice",
+        throw ConfigError("radii_arcsec (--radii)", format_number(r) + " given twice",
                           "distinct radii");
   }
   if (o.azimuths < 1 || o.azimuths > 360)
@@ -111,6 +105,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                       "a positive wavelength");
   if (o.precision != "float" && o.precision != "double")
     throw ConfigError("precision (--precision)", "'" + o.precision + "'", "float or double");
+  check_threads(o.sim.threads, "threads (--threads)");
   if (c.geometry.n_offsets() < 2)
     throw ConfigError("time_offsets.dt_s", "no past time offset",
                       "at least one past time offset for the multi time-step reconstructor");
@@ -228,13 +223,14 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
 
 nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   const SystemGeometry& g = c.geometry;
+  check_threads(o.est.threads, "threads (--threads)");
   // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
   std::vector<long> frames_used;
   for (double ms : o.delays_ms) {
     const double f = ms * 1e-3 * g.frame_rate_hz();
-    const std::string value = std::to_string(ms) + " ms (" + std::to_string(f) + " frames at " +
-                              std::to_string(g.frame_rate_hz()) + " Hz)";
+    const std::string value = format_number(ms) + " ms (" + format_number(f) + " frames at " +
+                              format_number(g.frame_rate_hz()) + " Hz)";
     if (!std::isfinite(f) || f < 0.5 || f >= o.est.frames - 0.5)
       throw ConfigError("delays_ms (--delays-ms)", value,
                         "delays that round to 1 to --frames - 1 whole frames");

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -74,6 +75,51 @@ inline CLI::Validator preconditioner_name() {
         return "got '" + name + "', expected " + kPreconditionerNames;
       },
       kPreconditionerNames, "PRECONDITIONER");
+}
+
+// Bounds of the counts on the command line, checked before anything is built or simulated
+// (the options' help shows them).
+inline constexpr long long kMaxFrames = 100'000'000;  // frames, burn-in, evaluation counts
+inline constexpr long long kMaxIterations = 100'000;  // PCG iterations
+inline constexpr long long kMaxSimOversampling = 64;  // WFS phase samples per subaperture side
+
+// A whole number in [lo, hi]: the message names the value and the bounds as they are.
+inline CLI::Validator count_in(long long lo, long long hi) {
+  const std::string range = std::to_string(lo) + " to " + std::to_string(hi);
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        long long v = 0;
+        std::size_t used = 0;
+        try {
+          v = std::stoll(text, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used != text.size() || text.empty())
+          return "got '" + text + "', expected a whole number from " + range;
+        if (v < lo || v > hi) return "got " + text + ", expected " + range;
+        return {};
+      },
+      "INT in " + range);
+}
+// A thread count: 0 (OpenMP's default) to max_threads().
+inline CLI::Validator thread_count() { return count_in(0, max_threads()); }
+// A number > 0 (finite), named as it is.
+inline CLI::Validator positive_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        double v = 0;
+        std::size_t used = 0;
+        try {
+          v = std::stod(text, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used != text.size() || text.empty() || !(v > 0) || !std::isfinite(v))
+          return "got '" + text + "', expected a finite number > 0";
+        return {};
+      },
+      "NUMBER > 0");
 }
 
 // Prints a JSON document on standard output (the --json summaries), with the version and the

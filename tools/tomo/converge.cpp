@@ -251,24 +251,24 @@ void add_converge(CLI::App& app, int& exit_code) {
       "converge", "convergence of CG, Jacobi-PCG and FDPCG: cold, warm and advected starts");
   o->common.add_to(*sub);
   sub->add_option("--frames", o->frames, "steady-state frames evaluated")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 1'000'000));
   sub->add_option("--burn-in", o->burn_in, "frames before the evaluation")
-      ->check(CLI::NonNegativeNumber);
+      ->check(count_in(0, 1'000'000));
   sub->add_option("--cold-frames", o->cold_frames, "frames of the cold-start study")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 10'000));
   sub->add_option("--cold-iterations", o->cold_iterations, "iterations of the cold-start study")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxIterations));
   sub->add_option("--warm-max-fd", o->warm_max_fd, "largest FDPCG count per frame tried")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 1000));
   sub->add_option("--warm-max", o->warm_max_other, "largest CG/Jacobi count per frame tried")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 1000));
   sub->add_option("--tolerance", o->tolerance, "relative residual of the converged solution")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling,
                   "phase samples per subaperture side in the WFS simulation")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)");
+      ->check(count_in(1, kMaxSimOversampling));
+  sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(thread_count());
   sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")
       ->delimiter(',')
       ->check(preconditioner_name());

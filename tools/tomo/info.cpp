@@ -158,8 +158,8 @@ void add_info(CLI::App& app, int& exit_code) {
   sub->add_flag("--time", opts->time, "time one application of the normal operator");
   sub->add_flag("--maps", opts->maps,
                 "print each WFS's valid subapertures (# valid, top row first)");
-  sub->add_option("--threads", opts->threads, "OpenMP threads (0: all)");
-  sub->add_option("--repeats", opts->repeats, "timed applications")->check(CLI::PositiveNumber);
+  sub->add_option("--threads", opts->threads, "OpenMP threads (0: all)")->check(thread_count());
+  sub->add_option("--repeats", opts->repeats, "timed applications")->check(count_in(1, 1'000'000));
   sub->callback([opts, &exit_code] { exit_code = run_info(*opts); });
 }
 const bool registered = register_subcommand(&add_info);

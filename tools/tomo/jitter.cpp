@@ -137,12 +137,12 @@ void add_jitter(CLI::App& app, int& exit_code) {
   auto o = std::make_shared<JitterOptions>();
   CLI::App* sub = app.add_subcommand(
       "jitter", "latency spread of fixed work on this machine (the floor under tomo run's tail)");
-  sub->add_option("--threads", o->threads, "OpenMP threads")->check(CLI::PositiveNumber);
-  sub->add_option("--frames", o->frames, "frames timed")->check(CLI::PositiveNumber);
+  sub->add_option("--threads", o->threads, "OpenMP threads")->check(count_in(1, max_threads()));
+  sub->add_option("--frames", o->frames, "frames timed")->check(count_in(1, kMaxFrames));
   sub->add_option("--regions", o->regions, "OpenMP parallel regions per frame")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 10'000));
   sub->add_option("--work-ms", o->work_ms, "median duration of a frame's work, ms")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   sub->add_option("--memory-mib", o->memory_mib,
                   "stream through a buffer of this many MiB instead of working on registers "
                   "(0: registers)")

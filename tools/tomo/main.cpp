@@ -53,6 +53,19 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   int exit_code = 0;
   for (tomo::cli::AddSubcommand add : tomo::cli::subcommands()) add(app, exit_code);
+  // A first argument that is no option and no subcommand: name it and the subcommands.
+  const std::vector<CLI::App*> subs = app.get_subcommands([](CLI::App*) { return true; });
+  const auto known = [&subs](const std::string& name) {
+    return std::any_of(subs.begin(), subs.end(),
+                       [&name](CLI::App* sub) { return sub->check_name(name); });
+  };
+  if (argc > 1 && argv[1][0] != '-' && !known(argv[1])) {
+    std::string names;
+    for (CLI::App* sub : subs) names += (names.empty() ? "" : ", ") + sub->get_name();
+    std::cerr << "tomo: unknown subcommand '" << argv[1] << "' (the subcommands: " << names
+              << "; tomo --help says what each does)\n";
+    return static_cast<int>(CLI::ExitCodes::ExtrasError);
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -142,7 +142,7 @@ void add_moao(CLI::App& app, int& exit_code) {
                   "frames between the slopes and the DM shape they give meeting the turbulence")
       ->check(CLI::Range(0, 10000));
   sub->add_option("--wavelength-um", r.wavelength_um, "Strehl wavelength, micrometres")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   sub->add_option("--radii", r.radii_arcsec, "field radii, arcsec (comma-separated)")
       ->delimiter(',')
       ->check(CLI::Range(0.0, 3600.0));
@@ -153,10 +153,10 @@ void add_moao(CLI::App& app, int& exit_code) {
                   "residual points per actuator pitch (the DM's fitting error)")
       ->check(CLI::Range(1, 16));
   sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxIterations));
   sub->add_option("--precision", r.precision, "float or double")
       ->check(CLI::IsMember({"float", "double"}));
-  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(thread_count());
   sub->add_option("--wind-error-parallel", s.wind_error_parallel_ms,
                   "m/s added to every layer's wind speed in the multi time-step model")
       ->check(CLI::Range(-100.0, 100.0));
@@ -175,7 +175,7 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_moao(*o); });
 }

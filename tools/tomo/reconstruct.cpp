@@ -224,14 +224,14 @@ void add_reconstruct(CLI::App& app, int& exit_code) {
   sub->add_option("--out", o->out, "the FITS file to write")->required();
   o->rec.add_to(*sub);
   sub->add_option("--frames", o->frames, "replay the first N frames of the file only (0: all)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(count_in(0, kMaxFrames));
   sub->add_option("--layers-every", o->layers_every,
                   "write the reconstructed layers of every K-th frame (0: none)")
       ->check(CLI::Range(0, 1000000000));
   sub->add_option("--burn-in", o->burn_in, "frames before the error against the truth is measured")
-      ->check(CLI::NonNegativeNumber);
+      ->check(count_in(0, kMaxFrames));
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between truth evaluations")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxFrames));
   sub->callback([o, &exit_code] { exit_code = run_reconstruct(*o); });
 }
 const bool registered = register_subcommand(&add_reconstruct);

@@ -5,9 +5,9 @@
 namespace tomo::cli {
 
 void ReconstructorFlags::add_to(CLI::App& sub) {
-  sub.add_option("--threads", threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+  sub.add_option("--threads", threads, "OpenMP threads (0: all)")->check(thread_count());
   sub.add_option("--iterations", iterations, "PCG iterations per frame")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxIterations));
   sub.add_option("--warm-start", warm, "cold, previous or advected")
       ->check(CLI::IsMember({to_string(WarmStart::kNone), to_string(WarmStart::kPrevious),
                              to_string(WarmStart::kAdvected)}));

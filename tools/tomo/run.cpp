@@ -160,8 +160,24 @@ int run_run(const RunOptions& o) {
   (void)o.rec.options();  // refused before the telemetry is simulated
   const Configuration config = o.common.load_all();
   const SystemGeometry& g = config.geometry;
-  const int n_tel =
-      std::max(o.telemetry_frames, g.offsets_frames().back() + 11 + o.accuracy_every) + o.burn_in;
+  // The telemetry is held in memory (double slopes and truth, and the frames in the
+  // reconstructor's precision): refused, naming the counts, beyond half the machine's memory.
+  const std::int64_t n_tel64 =
+      std::max<std::int64_t>(o.telemetry_frames,
+                             std::int64_t(g.offsets_frames().back()) + 11 + o.accuracy_every) +
+      o.burn_in;
+  const Index nodes = g.wfs()[0].nodes(g.oversampling()).size();
+  const double bytes = double(n_tel64) * (double(g.n_slopes()) * 12.0 +
+                                          double(g.science().size()) * double(nodes) * 8.0);
+  if (bytes > double(physical_memory_bytes()) / 2)
+    throw ConfigError("--telemetry-frames, --burn-in",
+                      std::to_string(o.telemetry_frames) + " and " + std::to_string(o.burn_in) +
+                          " (" + std::to_string(n_tel64) + " frames, " +
+                          format_number(bytes / double(1 << 30)) + " GiB of telemetry)",
+                      "telemetry that fits in half the machine's memory (" +
+                          format_number(double(physical_memory_bytes()) / double(1 << 30)) +
+                          " GiB)");
+  const int n_tel = int(n_tel64);
   const Telemetry tel(config, n_tel, o.seed, o.sim_oversampling);
   nlohmann::json j =
       o.rec.precision == "double" ? run_frames<double>(o, g, tel) : run_frames<float>(o, g, tel);
@@ -203,18 +219,18 @@ void add_run(CLI::App& app, int& exit_code) {
   CLI::App* sub =
       app.add_subcommand("run", "run the real-time reconstructor on simulated telemetry");
   o->common.add_to(*sub);
-  sub->add_option("--frames", o->frames, "frames to reconstruct")->check(CLI::PositiveNumber);
+  sub->add_option("--frames", o->frames, "frames to reconstruct")->check(count_in(1, 10'000'000));
   sub->add_option("--telemetry-frames", o->telemetry_frames,
                   "frames simulated (replayed cyclically)")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 1'000'000));
   o->rec.add_to(*sub);
   sub->add_option("--burn-in", o->burn_in, "simulated frames before the accuracy is evaluated")
-      ->check(CLI::NonNegativeNumber);
+      ->check(count_in(0, 1'000'000));
   sub->add_option("--accuracy-every", o->accuracy_every, "frames between converged references")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, 1'000'000));
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxSimOversampling));
   sub->callback([o, &exit_code] { exit_code = run_run(*o); });
 }
 const bool registered = register_subcommand(&add_run);

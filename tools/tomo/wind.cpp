@@ -118,15 +118,15 @@ void add_wind(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0, 1000000));
   sub->add_option("--delays-ms", o->request.delays_ms, "correlation delays, ms (comma-separated)")
       ->delimiter(',')
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(CLI::NonNegativeNumber);
+      ->check(count_in(1, kMaxIterations));
+  sub->add_option("--threads", s.threads, "OpenMP threads (0: all)")->check(thread_count());
   sub->add_option("--out", o->out, "a FITS file of the correlation maps of every layer");
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
-      ->check(CLI::PositiveNumber);
+      ->check(count_in(1, kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_wind(*o); });
 }
