@@ -162,6 +162,17 @@ class Reader {
 };
 
 const auto positive = [](double v) { return v > 0.0; };
+// lo <= v <= hi: the bounds within which the numerics build (docs/configuration.md, "Bounds").
+auto within(double lo, double hi) {
+  return [lo, hi](double v) { return v >= lo && v <= hi; };
+}
+std::string range(double lo, double hi, const std::string& unit) {
+  return format_number(lo) + " to " + format_number(hi) + (unit.empty() ? "" : " " + unit);
+}
+constexpr double kMaxAngleArcsec = 3600;  // a degree off axis
+constexpr double kMaxWindMs = 200;        // faster than any jet stream
+constexpr double kMaxAltitudeM = 1e5;     // the top of the atmosphere
+
 const auto non_negative = [](double v) { return v >= 0.0; };
 const auto any_number = [](double) { return true; };
 
@@ -244,17 +255,23 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
     entry.fail("exactly one way to give the direction: x_arcsec/y_arcsec, "
                "radius_arcsec/angle_deg, ring, or x_rad/y_rad");
   if (rad) {
-    add({entry.number_or("x_rad", 0.0, any_number, "a number"),
-         entry.number_or("y_rad", 0.0, any_number, "a number")});
+    const double max_rad = kMaxAngleArcsec * kArcsec;
+    add({entry.number_or("x_rad", 0.0, within(-max_rad, max_rad),
+                         "an angle of " + range(-max_rad, max_rad, "rad")),
+         entry.number_or("y_rad", 0.0, within(-max_rad, max_rad),
+                         "an angle of " + range(-max_rad, max_rad, "rad"))});
     return;
   }
   if (xy) {
-    add({entry.number_or("x_arcsec", 0.0, any_number, "a number") * kArcsec,
-         entry.number_or("y_arcsec", 0.0, any_number, "a number") * kArcsec});
+    const auto ok = within(-kMaxAngleArcsec, kMaxAngleArcsec);
+    const std::string e = "an angle of " + range(-kMaxAngleArcsec, kMaxAngleArcsec, "arcsec");
+    add({entry.number_or("x_arcsec", 0.0, ok, e) * kArcsec,
+         entry.number_or("y_arcsec", 0.0, ok, e) * kArcsec});
     return;
   }
   if (polar) {
-    const double r = entry.number("radius_arcsec", non_negative, "a radius >= 0 arcsec");
+    const double r = entry.number("radius_arcsec", within(0, kMaxAngleArcsec),
+                                  "a radius of " + range(0, kMaxAngleArcsec, "arcsec"));
     const double a = entry.number_or("angle_deg", 0.0, any_number, "a position angle, degrees");
     add({r * kArcsec * std::cos(a * kDeg), r * kArcsec * std::sin(a * kDeg)});
     return;
@@ -263,7 +280,8 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
   rr.map({"count", "radius_arcsec", "angle0_deg"});
   const int count = rr.integer(
       "count", [](int v) { return v >= 1; }, "a count >= 1");
-  const double r = rr.number("radius_arcsec", non_negative, "a radius >= 0 arcsec");
+  const double r = rr.number("radius_arcsec", within(0, kMaxAngleArcsec),
+                             "a radius of " + range(0, kMaxAngleArcsec, "arcsec"));
   const double a0 = rr.number_or("angle0_deg", 0.0, any_number, "a position angle, degrees");
   for (int k = 0; k < count; ++k) {
     const double a = (a0 + 360.0 * k / count) * kDeg;
@@ -281,15 +299,20 @@ std::vector<Layer> read_layers(const Reader& list) {
     r.map({"altitude_m", "cn2_fraction", "wind_speed_ms", "wind_direction_deg", "wind_x_ms",
            "wind_y_ms"});
     Layer layer;
-    layer.altitude_m = r.number("altitude_m", non_negative, "an altitude >= 0 m");
-    layer.cn2_fraction = r.number("cn2_fraction", positive, "a fraction > 0");
+    layer.altitude_m = r.number("altitude_m", within(0, kMaxAltitudeM),
+                                "an altitude of " + range(0, kMaxAltitudeM, "m"));
+    layer.cn2_fraction =
+        r.number("cn2_fraction", within(1e-6, 1), "a fraction of " + range(1e-6, 1, ""));
     if (r.has("wind_x_ms") || r.has("wind_y_ms")) {  // components, as resolved_yaml writes them
       if (r.has("wind_speed_ms") || r.has("wind_direction_deg"))
         r.fail("the wind as wind_speed_ms/wind_direction_deg or as wind_x_ms/wind_y_ms, not both");
-      layer.wind_x_ms = r.number_or("wind_x_ms", 0.0, any_number, "a wind component, m/s");
-      layer.wind_y_ms = r.number_or("wind_y_ms", 0.0, any_number, "a wind component, m/s");
+      const auto ok = within(-kMaxWindMs, kMaxWindMs);
+      const std::string e = "a wind component of " + range(-kMaxWindMs, kMaxWindMs, "m/s");
+      layer.wind_x_ms = r.number_or("wind_x_ms", 0.0, ok, e);
+      layer.wind_y_ms = r.number_or("wind_y_ms", 0.0, ok, e);
     } else {
-      const double speed = r.number_or("wind_speed_ms", 0.0, non_negative, "a speed >= 0 m/s");
+      const double speed = r.number_or("wind_speed_ms", 0.0, within(0, kMaxWindMs),
+                                       "a speed of " + range(0, kMaxWindMs, "m/s"));
       const double dir = r.number_or("wind_direction_deg", 0.0, any_number, "an angle, degrees");
       layer.wind_x_ms = speed * std::cos(dir * kDeg);
       layer.wind_y_ms = speed * std::sin(dir * kDeg);
@@ -315,19 +338,30 @@ SlopeNoise read_noise(const Reader& r) {
       if (r.has(key))
         r.fail(std::string("either sigma_rad alone or photons with its detector keys, not both (") +
                key + " given with sigma_rad)");
-    n.sigma_rad = r.number("sigma_rad", positive, "a slope noise > 0 rad");
+    // Below 1e-10 rad the float normal equations no longer hold the regulariser.
+    n.sigma_rad =
+        r.number("sigma_rad", within(1e-10, 1e-3), "a slope noise of " + range(1e-10, 1e-3, "rad"));
     return n;
   }
-  n.photons = r.number("photons", positive, "photo-electrons per subaperture and frame > 0");
-  n.read_noise_e = r.number_or("read_noise_e", 0.0, non_negative, "a read noise >= 0 e-");
-  n.spot_fwhm_rad =
-      r.number_or("spot_fwhm_arcsec", 1.0, positive, "a spot FWHM > 0 arcsec") * kArcsec;
-  n.pixel_rad =
-      r.number_or("pixel_scale_arcsec", 0.5, positive, "a pixel scale > 0 arcsec") * kArcsec;
+  n.photons = r.number("photons", within(1e-3, 1e12),
+                       "photo-electrons per subaperture and frame, " + range(1e-3, 1e12, ""));
+  n.read_noise_e =
+      r.number_or("read_noise_e", 0.0, within(0, 1e4), "a read noise of " + range(0, 1e4, "e-"));
+  n.spot_fwhm_rad = r.number_or("spot_fwhm_arcsec", 1.0, within(1e-3, 100),
+                                "a spot FWHM of " + range(1e-3, 100, "arcsec")) *
+                    kArcsec;
+  n.pixel_rad = r.number_or("pixel_scale_arcsec", 0.5, within(1e-3, 100),
+                            "a pixel scale of " + range(1e-3, 100, "arcsec")) *
+                kArcsec;
   n.window_pixels = r.integer_or(
-      "window_pixels", 6, [](int v) { return v >= 2; }, "a window of at least 2 pixels");
+      "window_pixels", 6, [](int v) { return v >= 2 && v <= 1000; },
+      "a window of 2 to 1000 pixels");
   n.sigma_rad =
       centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad, n.window_pixels);
+  if (!(n.sigma_rad >= 1e-10 && n.sigma_rad <= 1e-3))
+    throw ConfigError(r.path(),
+                      "a detector giving a slope noise of " + format_number(n.sigma_rad) + " rad",
+                      "a slope noise of " + range(1e-10, 1e-3, "rad"));
   return n;
 }
 
@@ -368,7 +402,8 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
     if (const Reader* s = src.source("range_m")) {
       const Reader r = s->at("range_m");
       w.star.range_m =
-          s->number("range_m", positive, "a guide-star range > 0 m (leave it out for an NGS)");
+          s->number("range_m", within(1, 1e7),
+                    "a guide-star range of " + range(1, 1e7, "m") + " (leave it out for an NGS)");
       if (w.star.range_m <= top) {
         std::ostringstream e;
         e << "an LGS range above the highest layer (" << top << " m)";
@@ -408,7 +443,8 @@ void read_time_offsets(const Reader& root, GeometryConfig& g) {
   } else if (r.has("count") || r.has("dt_max_s")) {
     const int n = r.integer(
         "count", [](int v) { return v >= 0; }, "a number of steps >= 0");
-    const double dt_max = r.number("dt_max_s", positive, "a time > 0 s");
+    const double dt_max =
+        r.number("dt_max_s", within(1e-6, 1e4), "a time of " + range(1e-6, 1e4, "s"));
     for (int j = 1; j <= n; ++j) dts.emplace_back(dt_max * j / n, r.at("dt_max_s"));
   }
   const double frame = 1.0 / g.frame_rate_hz;
@@ -496,16 +532,20 @@ Configuration parse_configuration(const std::string& yaml_text,
 
   const Reader tel = root.at("telescope");
   tel.map({"diameter_m", "central_obstruction_m"});
-  g.telescope.diameter_m = tel.number("diameter_m", positive, "a diameter > 0 m");
+  g.telescope.diameter_m =
+      tel.number("diameter_m", within(0.1, 1000), "a diameter of " + range(0.1, 1000, "m"));
   g.telescope.obstruction_m = tel.number_or(
       "central_obstruction_m", 0.0, [&](double v) { return v >= 0 && v < g.telescope.diameter_m; },
       "an obstruction >= 0 m and smaller than the diameter");
-  g.frame_rate_hz = root.number("frame_rate_hz", positive, "a loop rate > 0 Hz");
+  g.frame_rate_hz =
+      root.number("frame_rate_hz", within(0.01, 1e6), "a loop rate of " + range(0.01, 1e6, "Hz"));
 
   const Reader atm = root.at("atmosphere");
   atm.map({"r0_m", "outer_scale_m", "layers"});
-  atmosphere.r0_m = atm.number("r0_m", positive, "a Fried parameter > 0 m (at 500 nm)");
-  atmosphere.outer_scale_m = atm.number("outer_scale_m", positive, "an outer scale > 0 m");
+  atmosphere.r0_m = atm.number("r0_m", within(1e-3, 100),
+                               "a Fried parameter of " + range(1e-3, 100, "m") + " (at 500 nm)");
+  atmosphere.outer_scale_m =
+      atm.number("outer_scale_m", within(0.1, 1e6), "an outer scale of " + range(0.1, 1e6, "m"));
   atmosphere.layers = read_layers(atm.at("layers"));
   // The model's turbulence: the atmosphere's r0 and L0, its layers unless
   // reconstruction.layers gives others.
@@ -518,7 +558,8 @@ Configuration parse_configuration(const std::string& yaml_text,
     g.oversampling = rec.integer_or(
         "oversampling", 1, [](int v) { return v >= 1 && v <= 4; },
         "grid points per subaperture side, 1 to 4");
-    g.epsilon = rec.number_or("epsilon", g.epsilon, positive, "a relative Tikhonov weight > 0");
+    g.epsilon = rec.number_or("epsilon", g.epsilon, within(1e-12, 1e6),
+                              "a relative Tikhonov weight of " + range(1e-12, 1e6, ""));
     if (rec.has("layers")) {
       const Reader l = rec.at("layers");
       if (!(l.node().IsScalar() && l.string() == "atmosphere")) g.layers = read_layers(l);

@@ -279,6 +279,11 @@ TEST(CApi, ConfigurationErrorsNameTheKey) {
   const char* negative[] = {"frame_rate_hz=-5"};
   EXPECT_EQ(tomo_rtc_create_from_file("small", negative, 1, nullptr, &out), TOMO_ERR_CONFIG);
   EXPECT_TRUE(Contains(tomo_last_create_error(), "'frame_rate_hz': got '-5'"));
+  // A finite extreme is a configuration error at its key, not an internal one later.
+  const char* tiny_r0[] = {"atmosphere.r0_m=1e-300"};
+  EXPECT_EQ(tomo_rtc_create_from_file("small", tiny_r0, 1, nullptr, &out), TOMO_ERR_CONFIG);
+  EXPECT_NE(std::string(tomo_last_create_error()).find("atmosphere.r0_m"), std::string::npos)
+      << tomo_last_create_error();
   // A misspelt key in the YAML text itself.
   std::string yaml = test::kSmallYaml;
   yaml.replace(yaml.find("outer_scale_m"), std::strlen("outer_scale_m"), "outer_scal_m");

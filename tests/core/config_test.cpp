@@ -438,8 +438,8 @@ TEST(ConfigError, OversamplingOutOfRange) {
 
 TEST(ConfigError, GridTooLargeForMemory) {
   // A 1 km telescope with 100 x 100 subapertures of 10 m at four grid points each, and a wind
-  // that carries the top layer 3000 km in one 30 ms time step: the grid of that layer has
-  // about 1e6 x 4e5 nodes, tens of terabytes. complete_geometry only sizes the grids, so this
+  // that carries the top layer 200,000 km in one time step: the grid of that layer has
+  // about 1e8 x 1e3 nodes, terabytes. complete_geometry only sizes the grids, so this
   // must fail fast and without allocating them.
   const std::vector<std::string> big = {"telescope.diameter_m=1000",
                                         "telescope.central_obstruction_m=0",
@@ -450,7 +450,9 @@ TEST(ConfigError, GridTooLargeForMemory) {
   EXPECT_LT(solver_memory_bytes(fits, sizeof(double)), physical_memory_bytes() / 2);
 
   std::vector<std::string> too_big = big;
-  too_big.push_back("atmosphere.layers.1.wind_speed_ms=1e8");
+  // The fastest wind allowed over the longest time offset allowed (1e6 frames at 1 Hz).
+  too_big.insert(too_big.end(), {"atmosphere.layers.1.wind_speed_ms=200", "frame_rate_hz=1",
+                                 "time_offsets.dt_s=[1000000]"});
   const auto start = std::chrono::steady_clock::now();
   const ConfigError e = error_of(kBase, too_big);
   const double seconds =
@@ -819,6 +821,34 @@ TEST(ValidSubapertureMap, ReplacesTheThresholdRule) {
   refused("wfs.0.slope_order=yyxx", "wfs[0].slope_order", "xxyy");
   refused("wfs.0.valid_subapertures=['0000','0000','0000','0000']", "(geometry)",
           "no valid subaperture");
+}
+
+// Finite extremes are refused at their key, with the bounds the numerics build within, rather
+// than failing later inside the preconditioner with a message that names no key.
+TEST(ConfigError, FiniteExtremesAreRefusedAtTheirKey) {
+  const std::pair<std::string, std::string> cases[] = {
+      {"atmosphere.r0_m=1e-300", "atmosphere.r0_m"},
+      {"atmosphere.r0_m=1e300", "atmosphere.r0_m"},
+      {"telescope.diameter_m=1e300", "telescope.diameter_m"},
+      {"wfs_defaults.noise.sigma_rad=1e-12", "wfs_defaults.noise.sigma_rad"},
+      {"wfs_defaults.noise.sigma_rad=1e300", "wfs_defaults.noise.sigma_rad"},
+      {"reconstruction.epsilon=1e-300", "reconstruction.epsilon"},
+      {"atmosphere.outer_scale_m=1e-300", "atmosphere.outer_scale_m"},
+      {"atmosphere.layers.0.cn2_fraction=1e-300", "atmosphere.layers[0].cn2_fraction"},
+      {"frame_rate_hz=1e300", "frame_rate_hz"},
+      {"atmosphere.layers.1.wind_speed_ms=1e300", "atmosphere.layers[1].wind_speed_ms"},
+  };
+  for (const auto& [override, key] : cases) {
+    const ConfigError e = error_of(kBase, {override});
+    EXPECT_EQ(e.key(), key) << override << ": " << e.what();
+    EXPECT_TRUE(contains(e.expected(), " to ")) << e.what();  // the bounds, as numbers
+    EXPECT_LT(std::string(e.what()).size(), 200U) << e.what();
+  }
+  // The bounds themselves build, and the reconstruction's inputs stay finite there.
+  for (const char* edge : {"atmosphere.r0_m=0.001", "atmosphere.r0_m=100",
+                           "wfs_defaults.noise.sigma_rad=1e-10", "reconstruction.epsilon=1e-12",
+                           "reconstruction.epsilon=1e6", "atmosphere.outer_scale_m=0.1"})
+    EXPECT_NO_THROW((void)parse_config(kBase, {edge})) << edge;
 }
 
 }  // namespace

@@ -352,7 +352,11 @@ TEST(Fourier, InFloatIsTheFloatApplyOnTheRoundedInput) {
 // range, and update() must say so rather than store zeros.
 TYPED_TEST(PreconditionerTest, FactorsOutOfTheirStorageRangeAreAnError) {
   using T = TypeParam;
-  const SystemGeometry g = test::small_geometry({"wfs_defaults.noise.sigma_rad=1.0e-25"});
+  // Beyond the configuration's bounds (so built from an edited GeometryConfig): the C++ API
+  // takes any value, and the preconditioner refuses what its storage cannot hold.
+  GeometryConfig c = test::small_geometry().config();
+  for (WfsConfig& w : c.wfs) w.noise.sigma_rad = 1.0e-25;
+  const SystemGeometry g(c);
   try {
     const FourierPreconditioner<T> fd(g);
     FAIL() << "no error";
