@@ -278,8 +278,9 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
   }
   const Reader rr = entry.at("ring");
   rr.map({"count", "radius_arcsec", "angle0_deg"});
+  // Bounded before the ring is expanded (each star is a WFS or a direction to evaluate).
   const int count = rr.integer(
-      "count", [](int v) { return v >= 1; }, "a count >= 1");
+      "count", [](int v) { return v >= 1 && v <= 1000; }, "a count of 1 to 1000");
   const double r = rr.number("radius_arcsec", within(0, kMaxAngleArcsec),
                              "a radius of " + range(0, kMaxAngleArcsec, "arcsec"));
   const double a0 = rr.number_or("angle0_deg", 0.0, any_number, "a position angle, degrees");
@@ -441,8 +442,9 @@ void read_time_offsets(const Reader& root, GeometryConfig& g) {
     const std::size_t n = list.size("time offsets in seconds");
     for (std::size_t i = 0; i < n; ++i) dts.emplace_back(list.element(i).number(), list.element(i));
   } else if (r.has("count") || r.has("dt_max_s")) {
+    // Bounded before the offsets are expanded and checked pairwise.
     const int n = r.integer(
-        "count", [](int v) { return v >= 0; }, "a number of steps >= 0");
+        "count", [](int v) { return v >= 0 && v <= 1000; }, "a number of steps of 0 to 1000");
     const double dt_max =
         r.number("dt_max_s", within(1e-6, 1e4), "a time of " + range(1e-6, 1e4, "s"));
     for (int j = 1; j <= n; ++j) dts.emplace_back(dt_max * j / n, r.at("dt_max_s"));

@@ -10,6 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
+import c_interface
 import tomoao
 
 astropy_fits = pytest.importorskip("astropy.io.fits")
@@ -68,19 +69,6 @@ def test_simulate_writes_what_its_summary_says(simulated):
         assert yaml == s["resolved_config"] == g.resolved_yaml
 
 
-def c_interface():
-    c = ctypes.CDLL(LIBTOMO_C)
-    c.tomo_rtc_create_from_file.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int,
-                                            ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
-    c.tomo_rtc_reconstruct.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                                       ctypes.c_void_p]
-    c.tomo_rtc_science.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
-                                   ctypes.c_size_t]
-    c.tomo_rtc_layers.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
-    c.tomo_rtc_destroy.argtypes = [ctypes.c_void_p]
-    return c
-
-
 @pytest.mark.skipif(LIBTOMO_C is None, reason="TOMO_LIBTOMO_C not set")
 def test_reconstruct_equals_the_c_interface_bit_for_bit(simulated, tmp_path):
     path, _ = simulated
@@ -88,7 +76,7 @@ def test_reconstruct_equals_the_c_interface_bit_for_bit(simulated, tmp_path):
     s, _ = tomo("reconstruct", "small", "--slopes", str(path), "--out", str(out),
                 "--layers-every", "7")
     g = tomoao.Geometry("small")
-    c = c_interface()
+    c = c_interface.load(LIBTOMO_C)
     handle = ctypes.c_void_p()
     assert c.tomo_rtc_create_from_file(b"small", None, 0, None, ctypes.byref(handle)) == 0
     try:

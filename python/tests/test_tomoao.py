@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as sla
 
+import c_interface
 import tomoao
 
 LIBTOMO_C = os.environ.get("TOMO_LIBTOMO_C")  # the shared C library of the same build
@@ -43,15 +44,7 @@ def test_bad_configuration_is_a_config_error_naming_the_key():
 
 @pytest.mark.skipif(LIBTOMO_C is None, reason="TOMO_LIBTOMO_C not set")
 def test_reconstructor_equals_the_c_interface_bit_for_bit():
-    c = ctypes.CDLL(LIBTOMO_C)
-    c.tomo_rtc_create_from_file.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int,
-                                            ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
-    c.tomo_rtc_reconstruct.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                                       ctypes.c_void_p]
-    c.tomo_rtc_layers.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
-    c.tomo_rtc_n_unknowns.argtypes = [ctypes.c_void_p]
-    c.tomo_rtc_n_unknowns.restype = ctypes.c_size_t
-    c.tomo_rtc_destroy.argtypes = [ctypes.c_void_p]
+    c = c_interface.load(LIBTOMO_C)
     handle = ctypes.c_void_p()
     # NULL options: the defaults (2 iterations, previous warm start, fd, OpenMP's threads).
     assert c.tomo_rtc_create_from_file(b"small", None, 0, None, ctypes.byref(handle)) == 0

@@ -837,6 +837,10 @@ TEST(ConfigError, FiniteExtremesAreRefusedAtTheirKey) {
       {"atmosphere.layers.0.cn2_fraction=1e-300", "atmosphere.layers[0].cn2_fraction"},
       {"frame_rate_hz=1e300", "frame_rate_hz"},
       {"atmosphere.layers.1.wind_speed_ms=1e300", "atmosphere.layers[1].wind_speed_ms"},
+      // Counts bounded before they are expanded (a ring of stars, steps checked pairwise):
+      // refused at once, not after seconds of work.
+      {"science=[{ring: {count: 2000000000, radius_arcsec: 10}}]", "science[0].ring.count"},
+      {"time_offsets={count: 2000000000, dt_max_s: 0.1}", "time_offsets.count"},
   };
   for (const auto& [override, key] : cases) {
     const ConfigError e = error_of(kBase, {override});
