@@ -440,6 +440,7 @@ void read_time_offsets(const Reader& root, GeometryConfig& g) {
       r.fail("either dt_s (a list) or count with dt_max_s, not both");
     const Reader list = r.at("dt_s");
     const std::size_t n = list.size("time offsets in seconds");
+    if (n > 1000) list.fail("at most 1000 time offsets");  // before they are checked pairwise
     for (std::size_t i = 0; i < n; ++i) dts.emplace_back(list.element(i).number(), list.element(i));
   } else if (r.has("count") || r.has("dt_max_s")) {
     // Bounded before the offsets are expanded and checked pairwise.
@@ -452,15 +453,17 @@ void read_time_offsets(const Reader& root, GeometryConfig& g) {
   const double frame = 1.0 / g.frame_rate_hz;
   for (const auto& [dt, where] : dts) {
     const double frames = dt * g.frame_rate_hz;
-    const long rounded = std::lround(frames);
-    if (!std::isfinite(frames) || frames > 1e7 || rounded < 1) {
+    // Whole frames from 1 to 1e7 once rounded (the bound on the rounded count, so that the
+    // resolved configuration's dt = frames / rate reads back to the same count).
+    if (!(frames >= 0.5 && frames < 1e7 + 0.5)) {
       std::ostringstream e;
       e << "a positive time offset that rounds to a whole number of frames from 1 to 1e7 (one "
            "frame is "
         << frame * 1e3 << " ms at " << g.frame_rate_hz << " Hz)";
-      throw ConfigError(where.path(), where.text() + " (" + std::to_string(frames) + " frames)",
+      throw ConfigError(where.path(), where.text() + " (" + format_number(frames) + " frames)",
                         e.str());
     }
+    const long rounded = std::lround(frames);
     if (std::find(g.offsets_frames.begin(), g.offsets_frames.end(), rounded) !=
         g.offsets_frames.end())
       throw ConfigError(where.path(), where.text() + " (" + std::to_string(rounded) + " frames)",

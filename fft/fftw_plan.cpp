@@ -133,7 +133,10 @@ int lock_wisdom_file(const std::string& path) {
   char name[64];
   std::snprintf(name, sizeof name, "tomo-fftw-wisdom-%016zx.lock", std::hash<std::string>{}(key));
   const std::string lock_path = (fs::temp_directory_path(ec) / name).string();
-  const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  // Shared by every user of the file (0666 less the umask; flock works on a read-only
+  // descriptor, for a lock file another user made), never through a link.
+  int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0666);
+  if (fd < 0 && errno == EACCES) fd = ::open(lock_path.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
   if (fd < 0)
     throw std::runtime_error("FFT wisdom file '" + path + "': cannot open its lock file '" +
                              lock_path + "': " + std::strerror(errno));

@@ -56,11 +56,16 @@ std::int64_t ImageInfo::size() const {
 
 // ---- writer
 
-FitsWriter::FitsWriter(std::string path) : path_(std::move(path)), partial_(path_ + ".partial") {
-  if (path_.empty()) throw FitsError("FITS output: an empty path");
-  const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
+void check_output_path(const std::string& path) {
+  if (path.empty()) throw FitsError("FITS output: an empty path");
+  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
   if (!dir.empty() && !std::filesystem::is_directory(dir))
-    throw FitsError(path_ + ": cannot write here, no directory " + dir.string());
+    throw FitsError(path + ": cannot write here, no directory " + dir.string());
+  if (std::filesystem::is_directory(path)) throw FitsError(path + ": a directory, not a file");
+}
+
+FitsWriter::FitsWriter(std::string path) : path_(std::move(path)), partial_(path_ + ".partial") {
+  check_output_path(path_);
   int status = 0;
   fitsfile* f = nullptr;
   std::error_code ec;
@@ -99,10 +104,11 @@ int FitsWriter::begin_image(const std::string& extname, Pixel type,
   if (!hdus_.empty()) select(int(hdus_.size()) - 1);  // a new HDU goes after the last one
   Hdu h{extname, axes.empty() ? 0 : 1, 0};            // no axes: an HDU of header only
   for (std::int64_t a : axes) h.image_size *= a;
-  hdus_.push_back(h);
-  current_ = int(hdus_.size()) - 1;
   if (fits_create_imgll(F(file_), bitpix_of(type), int(n.size()), n.data(), &status) != 0)
-    fail("cannot create the image", status);
+    throw FitsError(path_ + " (HDU " + extname +
+                    "): cannot create the image: " + cfitsio_message(status));
+  hdus_.push_back(h);  // only once cfitsio has it: a refused HDU leaves no trace
+  current_ = int(hdus_.size()) - 1;
   if (!extname.empty()) key("EXTNAME", extname);
   return current_;
 }
@@ -117,12 +123,13 @@ int FitsWriter::begin_table(const std::string& extname, const std::vector<Column
   }
   if (hdus_.empty()) begin_image("", Pixel::kUint8, {});  // a table cannot be the primary HDU
   select(int(hdus_.size()) - 1);
-  hdus_.push_back({extname, -1, 0});
-  current_ = int(hdus_.size()) - 1;
   int status = 0;
   if (fits_create_tbl(F(file_), BINARY_TBL, LONGLONG(rows), int(columns.size()), names.data(),
                       formats.data(), units.data(), extname.c_str(), &status) != 0)
-    fail("cannot create the table", status);
+    throw FitsError(path_ + " (HDU " + extname +
+                    "): cannot create the table: " + cfitsio_message(status));
+  hdus_.push_back({extname, -1, 0});  // only once cfitsio has it
+  current_ = int(hdus_.size()) - 1;
   return current_;
 }
 
@@ -295,10 +302,15 @@ void FitsReader::check_complete() {
   const auto size = std::filesystem::file_size(path_);
   fits_movabs_hdu(F(file_), current, &type, &status);
   // The data end is rounded up to whole 2880-byte blocks by FITS; a file shorter than the
-  // data itself is truncated.
+  // data itself is truncated, and one longer holds a part of an HDU whose header cfitsio could
+  // not read (a file cut inside a header).
   if (LONGLONG(size) < end)
     throw FitsError(path_ + ": truncated: " + std::to_string(size) + " bytes, its HDU " +
                     std::to_string(n) + " ends at byte " + std::to_string(end));
+  if (LONGLONG(size) > end)
+    throw FitsError(path_ + ": truncated or damaged: " + std::to_string(LONGLONG(size) - end) +
+                    " bytes after its last readable HDU (" + std::to_string(n) +
+                    ", ending at byte " + std::to_string(end) + ")");
 }
 
 bool FitsReader::has(const std::string& extname) {

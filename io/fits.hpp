@@ -40,6 +40,10 @@ struct Column {
   std::string unit;
 };
 
+// FitsError unless `path` can be written: not empty, not a directory, in a folder that exists
+// (the tools check their --out before the work whose result it takes).
+void check_output_path(const std::string& path);
+
 class FitsWriter {
  public:
   // Opens PATH.partial for writing (an existing PATH is replaced only at commit()).

@@ -161,14 +161,9 @@ SlopeFile::SlopeFile(const std::string& path, const SystemGeometry& g)
     const Wfs& s = g.wfs()[std::size_t(w)];
     wfs_first_.push_back(g.wfs_slope_offset(w));
     wfs_valid_.push_back(s.n_valid());
+    // A file that states its order is read in it; slope_order is for files that do not.
     SlopeOrder o = s.slope_order.value_or(SlopeOrder::kXxyy);
-    if (order_ != "configured") {
-      const SlopeOrder file = order_ == "xyxy" ? SlopeOrder::kXyxy : SlopeOrder::kXxyy;
-      if (s.slope_order && *s.slope_order != file)
-        throw FitsError(path + ": SLOPEORD = '" + order_ + "', the configuration's WFS " +
-                        std::to_string(w) + " has slope_order " + to_string(*s.slope_order));
-      o = file;
-    }
+    if (order_ != "configured") o = order_ == "xyxy" ? SlopeOrder::kXyxy : SlopeOrder::kXxyy;
     wfs_order_.push_back(o);
   }
   const std::vector<std::string> ext = file_.extensions();
@@ -202,12 +197,24 @@ SlopeFile::SlopeFile(const std::string& path, const SystemGeometry& g)
   }
   for (const std::string& e : ext)
     if (e == "TRUE_OPD") {
+      // The truth of tomo simulate --truth: frames x directions x nodes of the configuration.
       file_.move_to("TRUE_OPD");
       const ImageInfo t = file_.image();
-      if (t.axes.size() == 3 && t.axes[2] == frames_) {
-        truth_nodes_ = t.axes[0];
-        truth_directions_ = t.axes[1];
-      }
+      const auto nodes = std::int64_t(g.wfs()[0].nodes(g.oversampling()).size());
+      const auto dirs = std::int64_t(g.science().size());
+      if (t.axes != std::vector<std::int64_t>{nodes, dirs, frames_})
+        throw FitsError(path + ": TRUE_OPD of " + std::to_string(t.axes.size()) + " axes (" +
+                        [&] {
+                          std::string a;
+                          for (std::int64_t x : t.axes)
+                            a += (a.empty() ? "" : " x ") + std::to_string(x);
+                          return a;
+                        }() +
+                        ", fastest first), the configuration '" + g.name() + "' expects " +
+                        std::to_string(nodes) + " x " + std::to_string(dirs) + " x " +
+                        std::to_string(frames_) + " (nodes, directions, frames)");
+      truth_nodes_ = nodes;
+      truth_directions_ = dirs;
     }
   file_.primary();
   row_.resize(std::size_t(n_slopes_));

@@ -50,9 +50,9 @@ void write_layer_grid_table(FitsWriter& w, const SystemGeometry& g);
 // A slope file opened against a geometry: everything is checked before the first frame is
 // read (FitsError naming what the file holds and what the configuration expects): FITS, not
 // truncated, a 2-D float32 or float64 image, n_slopes per frame, a known slope order, and,
-// when the file has WFS tables, the same WFS count and valid subapertures. The slope order is
-// the file's SLOPEORD for every WFS when it has one (a WFS configured with another
-// slope_order is refused), else each WFS's slope_order (xxyy when it has none).
+// when the file has WFS tables, the same WFS count and valid subapertures, and a TRUE_OPD of
+// the configuration's science directions and nodes. The slope order is the file's SLOPEORD
+// for every WFS when it has one, else each WFS's slope_order (xxyy when it has none).
 class SlopeFile {
  public:
   SlopeFile(const std::string& path, const SystemGeometry& g);

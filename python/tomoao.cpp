@@ -651,7 +651,7 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
         return out;
       },
       py::arg("geometry"), py::arg("frames"), py::arg("seed") = 1, py::arg("noise") = true,
-      py::arg("sim_oversampling") = sim::kDefaultSimOversampling, py::arg("truth") = false,
+      py::arg("sim_oversampling") = 2, py::arg("truth") = false,  // tomo run's
       R"(Frozen-flow Shack-Hartmann telemetry of the geometry's atmosphere, as tomo run simulates it.
 
 Returns {"slopes": (frames, n_slopes) float64 (radians, the engine's order: WFS after WFS, x

@@ -139,8 +139,8 @@ def test_simulate_then_reconstruct_gives_tomo_runs_accuracy(tmp_path):
     assert rec["error_vs_truth_nm"] == run["error_vs_truth_nm"]["realtime"]
 
 
-@pytest.mark.parametrize("case", ["wrong_count", "int_image", "truncated", "not_fits",
-                                  "missing", "wrong_layout"])
+@pytest.mark.parametrize("case", ["wrong_count", "int_image", "truncated", "cut_in_a_header",
+                                  "not_fits", "missing", "wrong_layout"])
 def test_bad_slope_files_are_refused_and_nothing_is_written(simulated, tmp_path, case):
     path, _ = simulated
     bad = tmp_path / f"{case}.fits"
@@ -154,8 +154,13 @@ def test_bad_slope_files_are_refused_and_nothing_is_written(simulated, tmp_path,
         expected = "int32.*expected float32 or float64"
     elif case == "truncated":
         data = path.read_bytes()
-        bad.write_bytes(data[:len(data) // 2])  # in the middle of the slopes
+        bad.write_bytes(data[:len(data) // 2])  # in the data of an extension
         expected = "truncated"
+    elif case == "cut_in_a_header":  # the last extension's header cut: cfitsio cannot see it
+        with astropy_fits.open(path) as f:
+            start = f.fileinfo(len(f) - 1)["hdrLoc"]
+        bad.write_bytes(path.read_bytes()[:start + 1000])
+        expected = "truncated or damaged"
     elif case == "not_fits":
         bad.write_text("frame,slope\n0,1e-6\n")
         expected = "not a readable FITS file"

@@ -267,15 +267,22 @@ def test_reconstructor_plans_from_a_wisdom_file(tmp_path):
 
 
 def test_everything_public_has_a_docstring():
+    def documented(obj, name):
+        # pybind11 starts a function's __doc__ with its signature: that alone is no docstring.
+        lines = (getattr(obj, "__doc__", "") or "").strip().splitlines()
+        if lines and lines[0].startswith(name + "("):
+            lines = lines[1:]
+        return "".join(lines).strip() != ""
+
     missing = []
     for name in dir(tomoao):
         if name.startswith("_"):
             continue
         obj = getattr(tomoao, name)
-        if not (obj.__doc__ or "").strip():
+        if not documented(obj, name):
             missing.append(name)
         if isinstance(obj, type) and not issubclass(obj, BaseException):
             for attr, member in vars(obj).items():
-                if not attr.startswith("_") and not (getattr(member, "__doc__", "") or "").strip():
+                if not attr.startswith("_") and not documented(member, attr):
                     missing.append(f"{name}.{attr}")
     assert not missing, missing

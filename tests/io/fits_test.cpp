@@ -230,8 +230,8 @@ TEST(ValidSubapertureMap, ReadsAFitsImageRelativeToTheConfigurationFile) {
   fs::remove_all(dir);
 }
 
-// Files without SLOPEORD are read in each WFS's configured order; a file that states one
-// against a WFS configured with another is refused.
+// Files without SLOPEORD are read in each WFS's configured order; a file that states its order
+// is read in it, whatever the configuration's slope_order.
 TEST(SlopeFile, ReadsEachWfsInItsConfiguredOrder) {
   const SystemGeometry g = test::small_geometry({"wfs.2.slope_order=xyxy"});
   const Index n = g.n_slopes();
@@ -262,13 +262,10 @@ TEST(SlopeFile, ReadsEachWfsInItsConfiguredOrder) {
     w.write(file.data(), n);
     w.commit();
   }
-  try {
-    SlopeFile bad(path, g);
-    ADD_FAILURE() << "a file in xxyy was read for a WFS configured xyxy";
-  } catch (const FitsError& e) {
-    EXPECT_NE(std::string(e.what()).find("WFS 2 has slope_order xyxy"), std::string::npos)
-        << e.what();
-  }
+  SlopeFile stated(path, g);
+  EXPECT_EQ(stated.order(), "xxyy");
+  stated.read_frame(0, out.data());
+  EXPECT_EQ(out, file);  // read as the file says: xxyy
   fs::remove(path);
 }
 

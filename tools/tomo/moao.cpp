@@ -83,6 +83,7 @@ void write_pictures(const std::string& path, const moao::Result& r, const nlohma
 int run_moao(const MoaoCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.request.sim.threads > 0) omp_set_num_threads(o.request.sim.threads);
+  if (!o.out.empty()) io::check_output_path(o.out);  // before minutes of simulation
   auto request = o.request;
   request.sim.images = !o.out.empty();
   Progress progress("tomo moao: frames", 0, o.common.quiet);

@@ -45,14 +45,6 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
   const std::int64_t frames = o.frames > 0 ? std::min(o.frames, in.frames()) : in.frames();
   const Grid& nodes = rec.science_nodes();
   const auto n_sci = Index(rec.n_science());
-  if (in.has_truth() && (in.truth_directions() != n_sci || in.truth_nodes() != nodes.size()))
-    throw ConfigError("--slopes",
-                      "'" + o.slopes + "' (its TRUE_OPD has " +
-                          std::to_string(in.truth_directions()) + " directions of " +
-                          std::to_string(in.truth_nodes()) + " nodes)",
-                      "the configuration's " + std::to_string(n_sci) + " directions of " +
-                          std::to_string(nodes.size()) + " nodes");
-
   const int opd_hdu =
       w.begin_image("SCIENCE_OPD", io::Pixel::kFloat32, {nodes.size(), n_sci, frames});
   w.key("BUNIT", "m", "reconstructed optical path difference");

@@ -43,8 +43,16 @@ bool layers_match(const Configuration& c) {
 }
 
 int run_simulate(const SimulateOptions& o) {
+  io::check_output_path(o.out);
   const Configuration c = o.common.load_all();
   const SystemGeometry& g = c.geometry;
+  // The screens cover the wind's travel over the whole run: bounded to a day of telemetry.
+  if (double(o.frames) / g.frame_rate_hz() > 86400)
+    throw ConfigError("--frames",
+                      std::to_string(o.frames) + " (" +
+                          format_number(double(o.frames) / g.frame_rate_hz()) + " s at " +
+                          format_number(g.frame_rate_hz()) + " Hz)",
+                      "at most a day of telemetry (86400 s)");
   const auto t0 = std::chrono::steady_clock::now();
   sim::ScreenOptions so;
   so.duration_s = o.frames / g.frame_rate_hz();

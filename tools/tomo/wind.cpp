@@ -59,6 +59,7 @@ void write_maps(const std::string& path, const wind::Result& r, double frame_rat
 int run_wind(const WindCliOptions& o) {
   // --threads bounds the whole run: the telemetry simulation uses OpenMP's default count.
   if (o.request.est.threads > 0) omp_set_num_threads(o.request.est.threads);
+  if (!o.out.empty()) io::check_output_path(o.out);  // before the simulation
   auto request = o.request;
   Progress progress("tomo wind: frames", 0, o.common.quiet);
   request.est.progress = [&progress](int done, int total) { progress.update(done, total); };
