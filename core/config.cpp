@@ -188,7 +188,23 @@ struct WithDefaults {
 };
 
 const std::vector<std::string> kWfsKeys = {"subapertures", "valid_threshold",    "range_m",
-                                           "noise",        "valid_subapertures", "slope_order"};
+                                           "noise",        "valid_subapertures", "pupil_amplitude",
+                                           "slope_order"};
+
+// The FITS image whose path `r` gives (relative to o.base_dir), through o.read_image; its
+// path in `path`. Failures are ConfigErrors at r's key.
+MapImage read_map_file(const Reader& r, const ConfigOptions& o, const std::string& expected,
+                       std::string& path) {
+  path = r.string();
+  if (!path.empty() && path[0] != '/' && !o.base_dir.empty()) path = o.base_dir + "/" + path;
+  if (!o.read_image)
+    r.fail(expected + " (a FITS file is read by the tools and the Python module only)");
+  try {
+    return o.read_image(path);
+  } catch (const std::exception& e) {
+    throw ConfigError(r.path(), "'" + path + "' (" + e.what() + ")", expected);
+  }
+}
 
 // A valid-subaperture map: n rows (row 0 at the lowest y) of n flags, each row a list of 0/1
 // or a string of '0'/'1'; or the path of a FITS image of n x n (non-zero: valid).
@@ -199,16 +215,8 @@ std::vector<std::uint8_t> read_valid_map(const Reader& r, int n, const ConfigOpt
                                "of a FITS image of that size";
   std::vector<std::uint8_t> map;
   if (r.node().IsScalar()) {
-    std::string path = r.string();
-    if (!path.empty() && path[0] != '/' && !o.base_dir.empty()) path = o.base_dir + "/" + path;
-    if (!o.read_image)
-      r.fail(expected + " (a FITS file is read by the tools and the Python module only)");
-    MapImage img;
-    try {
-      img = o.read_image(path);
-    } catch (const std::exception& e) {
-      throw ConfigError(r.path(), "'" + path + "' (" + e.what() + ")", expected);
-    }
+    std::string path;
+    MapImage img = read_map_file(r, o, expected, path);
     if (img.nx != n || img.ny != n)
       throw ConfigError(r.path(),
                         "'" + path + "', an image of " + std::to_string(img.nx) + " x " +
@@ -241,6 +249,64 @@ std::vector<std::uint8_t> read_valid_map(const Reader& r, int n, const ConfigOpt
   }
   return map;
 }
+// A pupil amplitude map: the path of a FITS image, or a list of rows of numbers (row 0 at the
+// lowest y), square, a multiple m of n pixels per side (m pixels per subaperture side, m at
+// most kMaxAmplitudePixels), values finite and >= 0. Sets w.amplitude and w.amplitude_side.
+constexpr int kMaxAmplitudePixels = 64;
+constexpr std::size_t kMaxAmplitudeValues = std::size_t(1) << 22;
+void read_amplitude(const Reader& r, WfsConfig& w, const ConfigOptions& o) {
+  const int n = w.n_subap;
+  const std::string expected =
+      "a pupil amplitude map of m n x m n values >= 0 (n = " + std::to_string(n) +
+      " subapertures, m from 1 to " + std::to_string(kMaxAmplitudePixels) +
+      " pixels per subaperture, at most " + std::to_string(kMaxAmplitudeValues) +
+      " values): the path of a FITS image, or a list of rows (row 0 at the lowest y)";
+  auto check_side = [&](int nx, int ny, const std::string& what) {
+    if (nx != ny || nx < n || nx % n != 0 || nx / n > kMaxAmplitudePixels ||
+        std::size_t(nx) * std::size_t(ny) > kMaxAmplitudeValues)
+      throw ConfigError(r.path(), what + ", " + std::to_string(nx) + " x " + std::to_string(ny),
+                        expected);
+  };
+  std::vector<double> values;
+  int side = 0;
+  if (r.node().IsScalar()) {
+    std::string path;
+    MapImage img = read_map_file(r, o, expected, path);
+    check_side(img.nx, img.ny, "'" + path + "', an image");
+    values = std::move(img.values);
+    side = img.nx;
+    for (double v : values)
+      if (!(v >= 0.0 && std::isfinite(v)))
+        throw ConfigError(r.path(), "'" + path + "' with a pixel of " + format_number(v), expected);
+  } else {
+    const std::size_t rows = r.size("rows of the pupil amplitude map");
+    if (rows > std::size_t(n) * kMaxAmplitudePixels) r.fail(expected);
+    side = int(rows);
+    for (std::size_t j = 0; j < rows; ++j) {
+      const Reader row = r.element(j);
+      if (row.size("values of a row") != rows)
+        check_side(int(row.size("values of a row")), side, "a map with a row");
+      for (std::size_t i = 0; i < rows; ++i) {
+        const Reader e = row.element(i);
+        const double v = e.number();
+        if (!(v >= 0.0 && std::isfinite(v))) e.fail("a finite amplitude >= 0");
+        values.push_back(v);
+      }
+    }
+    check_side(side, side, "a map");
+  }
+  w.amplitude = std::move(values);
+  w.amplitude_side = side;
+  if (w.valid_map.empty()) return;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if (w.valid_map[std::size_t(j) * n + i] != 0 && !(amplitude_fraction(w, i, j) > 0.0))
+        throw ConfigError(r.path(),
+                          "a map with no light in valid subaperture (" + std::to_string(i) + ", " +
+                              std::to_string(j) + ")",
+                          expected + " that lights every valid subaperture");
+}
+
 const std::vector<std::string> kDirectionKeys = {
     "x_arcsec", "y_arcsec", "radius_arcsec", "angle_deg", "ring", "x_rad", "y_rad"};
 
@@ -414,6 +480,8 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
     w.noise = read_noise(need("noise").at("noise"));
     if (const Reader* s = src.source("valid_subapertures"))
       w.valid_map = read_valid_map(s->at("valid_subapertures"), w.n_subap, options);
+    if (const Reader* s = src.source("pupil_amplitude"))
+      read_amplitude(s->at("pupil_amplitude"), w, options);
     if (const Reader* s = src.source("slope_order")) {
       const Reader r = s->at("slope_order");
       const std::string order = r.string();
@@ -676,6 +744,16 @@ std::string resolved_yaml(const Configuration& c) {
         for (int i = 0; i < w.n_subap; ++i)
           row += w.valid_map[std::size_t(j) * w.n_subap + i] != 0 ? '1' : '0';
         out << YAML::DoubleQuoted << row;
+      }
+      out << YAML::EndSeq;
+    }
+    if (!w.amplitude.empty()) {  // written out too
+      out << YAML::Key << "pupil_amplitude" << YAML::Value << YAML::BeginSeq;
+      for (int j = 0; j < w.amplitude_side; ++j) {
+        out << YAML::Flow << YAML::BeginSeq;
+        for (int i = 0; i < w.amplitude_side; ++i)
+          out << w.amplitude[std::size_t(j) * w.amplitude_side + i];
+        out << YAML::EndSeq;
       }
       out << YAML::EndSeq;
     }

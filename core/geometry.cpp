@@ -73,6 +73,71 @@ double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int 
   return static_cast<double>(inside) / (kSamples * kSamples);
 }
 
+namespace {
+
+// Length of the overlap of cell c (of os per subaperture) with map pixel p (of m per
+// subaperture), in units of 1 / (m os) subaperture.
+long overlap(long c, long os, long p, long m) {
+  return std::max(0L, std::min((c + 1) * m, (p + 1) * os) - std::max(c * m, p * os));
+}
+
+void check_amplitude(const WfsConfig& w) {
+  const long side = w.amplitude_side;
+  if (side < w.n_subap || side % w.n_subap != 0 ||
+      w.amplitude.size() != std::size_t(side) * std::size_t(side))
+    throw std::invalid_argument("geometry: a pupil amplitude map of " +
+                                std::to_string(w.amplitude.size()) + " values, side " +
+                                std::to_string(side) + ", for " + std::to_string(w.n_subap) +
+                                " subapertures across");
+  for (double a : w.amplitude)
+    if (!(a >= 0.0 && std::isfinite(a)))
+      throw std::invalid_argument("geometry: a pupil amplitude that is negative or not finite");
+}
+
+}  // namespace
+
+double amplitude_fraction(const WfsConfig& w, int i, int j) {
+  const int m = w.amplitude_side / w.n_subap;
+  const double peak = *std::max_element(w.amplitude.begin(), w.amplitude.end());
+  if (!(peak > 0.0)) return 0.0;
+  double sum = 0.0;
+  for (int b = 0; b < m; ++b)
+    for (int a = 0; a < m; ++a)
+      sum += w.amplitude[std::size_t(j * m + b) * w.amplitude_side + std::size_t(i * m + a)];
+  return sum / (double(m) * m * peak);
+}
+
+std::vector<double> gradient_cell_weights(const Wfs& w, int os) {
+  if (w.amplitude.empty()) return {};
+  check_amplitude(w);
+  const long m = w.amplitude_side / w.n_subap;
+  const std::size_t cells = std::size_t(os) * os;
+  std::vector<double> weights(cells * w.valid_index.size(), 0.0);
+  for (std::size_t s = 0; s < w.valid_index.size(); ++s) {
+    const long i = w.valid_index[s] % w.n_subap;
+    const long j = w.valid_index[s] / w.n_subap;
+    double* cell = weights.data() + s * cells;
+    double total = 0.0;
+    for (long b = 0; b < os; ++b) {
+      for (long a = 0; a < os; ++a) {
+        const long cx = i * os + a, cy = j * os + b;  // the cell on the WFS's cell grid
+        double sum = 0.0;
+        for (long py = cy * m / os; py < ((cy + 1) * m + os - 1) / os; ++py)
+          for (long px = cx * m / os; px < ((cx + 1) * m + os - 1) / os; ++px)
+            sum += w.amplitude[std::size_t(py) * w.amplitude_side + std::size_t(px)] *
+                   double(overlap(cx, os, px, m) * overlap(cy, os, py, m));
+        cell[b * os + a] = sum;
+        total += sum;
+      }
+    }
+    if (!(total > 0.0))
+      throw std::invalid_argument("geometry: valid subaperture (" + std::to_string(i) + ", " +
+                                  std::to_string(j) + ") has no light in the pupil amplitude map");
+    for (std::size_t c = 0; c < cells; ++c) cell[c] /= total;
+  }
+  return weights;
+}
+
 const char* to_string(SlopeOrder o) { return o == SlopeOrder::kXyxy ? "xyxy" : "xxyy"; }
 
 namespace {
@@ -84,12 +149,15 @@ void mark_valid_subapertures(const Telescope& t, Wfs& w) {
     throw std::invalid_argument("geometry: a valid-subaperture map of " +
                                 std::to_string(w.valid_map.size()) + " flags for " +
                                 std::to_string(n) + " x " + std::to_string(n) + " subapertures");
+  if (!w.amplitude.empty()) check_amplitude(w);
   w.valid.assign(std::size_t(n) * n, 0);
   w.valid_index.clear();
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i < n; ++i) {
-      if (given ? w.valid_map[std::size_t(j) * n + i] != 0
-                : illuminated_fraction(t, n, w.pitch_m, i, j) >= w.valid_threshold) {
+      const double light = given                 ? 0.0
+                           : w.amplitude.empty() ? illuminated_fraction(t, n, w.pitch_m, i, j)
+                                                 : amplitude_fraction(w, i, j);
+      if (given ? w.valid_map[std::size_t(j) * n + i] != 0 : light >= w.valid_threshold) {
         w.valid[std::size_t(j) * n + i] = 1;
         w.valid_index.push_back(j * n + i);
       }
@@ -128,6 +196,7 @@ void SystemGeometry::check_and_mark() {
     static_cast<WfsConfig&>(w) = config;
     mark_valid_subapertures(c_.telescope, w);
     if (w.n_valid() == 0) throw std::invalid_argument("geometry: a WFS has no valid subaperture");
+    (void)gradient_cell_weights(w, 1);  // throws if a valid subaperture has no light
     wfs_.push_back(std::move(w));
   }
   if (c_.science.empty()) c_.science.push_back(Direction{});

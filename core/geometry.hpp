@@ -82,6 +82,13 @@ struct WfsConfig {
   // The order of this WFS's slopes in the files it reads that do not state theirs (none: the
   // engine's, xxyy).
   std::optional<SlopeOrder> slope_order;
+  // The pupil amplitude this WFS sees, amplitude_side^2 values >= 0 (x fastest, row 0 at the
+  // lowest y) over its n_subap x n_subap subapertures, amplitude_side a multiple of n_subap:
+  // the weights of each slope's average gradient (gradient_cell_weights) and, without a
+  // valid-subaperture map, the light of the threshold rule (a subaperture's mean amplitude
+  // over the map's maximum). Empty: the telescope pupil, uniform.
+  std::vector<double> amplitude;
+  int amplitude_side = 0;
   SlopeNoise noise;
 };
 
@@ -179,6 +186,20 @@ class SystemGeometry {
 
 // Illuminated fraction of subaperture (i, j) of an n x n grid of pitch d on an annular pupil.
 double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int j);
+// Subaperture (i, j)'s mean pupil amplitude over the map's maximum (w.amplitude not empty).
+double amplitude_fraction(const WfsConfig& w, int i, int j);
+
+// The weights of the os x os cells of each valid subaperture of `w` in its slopes: a slope is
+// the weighted mean of the cells' Fried gradients,
+//
+//   sx = sum_c a_c (p10 + p11 - p00 - p01) / (2 h),   h = pitch / os   (sy likewise),
+//
+// a_c the pupil amplitude averaged over cell c (area overlap with the map's pixels) and
+// normalised to sum 1 over the subaperture. Layout: n_valid blocks of os^2, cell (a, b) at
+// b os + a (a along x). Uniform weights 1/os^2 give exactly the trapezoidal edge rule of
+// operators/sh_gradient.hpp, so an empty result (w has no amplitude map) means that rule.
+// Throws std::invalid_argument when a valid subaperture has no light.
+std::vector<double> gradient_cell_weights(const Wfs& w, int os);
 
 // Bytes the solver needs for one precision (vectors, node buffers, slope history).
 std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_bytes);

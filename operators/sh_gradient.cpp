@@ -14,12 +14,34 @@ ShGradient<T>::ShGradient(const Wfs& wfs, int oversampling)
     const int j = s / wfs.n_subap;
     corner_.push_back(Index(j) * os_ * side_ + Index(i) * os_);
   }
+  if (os_ > 1) {
+    const double scale = 0.5 * os_ / wfs.pitch_m;  // 1 / (2h)
+    for (double a : gradient_cell_weights(wfs, os_)) cell_.push_back(static_cast<T>(a * scale));
+  }
 }
 
 template <class T>
 void ShGradient<T>::apply(const T* phase, T* slopes) const noexcept {
   const Index nv = Index(corner_.size());
   const Index os = os_;
+  if (!cell_.empty()) {
+    for (Index s = 0; s < nv; ++s) {
+      const T* c = cell_.data() + s * os * os;
+      T sx = 0, sy = 0;
+      for (Index b = 0; b < os; ++b) {
+        const T* p = phase + corner_[s] + b * side_;
+        for (Index a = 0; a < os; ++a) {
+          const T d1 = p[a + side_ + 1] - p[a];  // p11 - p00
+          const T d2 = p[a + 1] - p[a + side_];  // p10 - p01
+          sx += c[b * os + a] * (d1 + d2);
+          sy += c[b * os + a] * (d1 - d2);
+        }
+      }
+      slopes[s] = sx;
+      slopes[nv + s] = sy;
+    }
+    return;
+  }
   for (Index s = 0; s < nv; ++s) {
     const T* p = phase + corner_[s];
     T sx = 0, sy = 0;
@@ -36,6 +58,24 @@ template <class T>
 void ShGradient<T>::add_adjoint(const T* slopes, T* phase) const noexcept {
   const Index nv = Index(corner_.size());
   const Index os = os_;
+  if (!cell_.empty()) {
+    for (Index s = 0; s < nv; ++s) {
+      const T* c = cell_.data() + s * os * os;
+      const T gx = slopes[s], gy = slopes[nv + s];
+      for (Index b = 0; b < os; ++b) {
+        T* p = phase + corner_[s] + b * side_;
+        for (Index a = 0; a < os; ++a) {
+          const T d1 = c[b * os + a] * (gx + gy);  // weight of p11 - p00
+          const T d2 = c[b * os + a] * (gx - gy);  // weight of p10 - p01
+          p[a + side_ + 1] += d1;
+          p[a] -= d1;
+          p[a + 1] += d2;
+          p[a + side_] -= d2;
+        }
+      }
+    }
+    return;
+  }
   for (Index s = 0; s < nv; ++s) {
     T* p = phase + corner_[s];
     const T gx = slopes[s] * inv_pitch_;

@@ -8,6 +8,10 @@
 //   sy = (1/d) sum_k t_k [phi(I+k, J+os) - phi(I+k, J)],   t = (1/2, 1, ..., 1, 1/2) / os
 //
 // which for os = 1 is exactly the Fried formula sx = (p10 + p11 - p00 - p01) / (2d).
+// A WFS with a pupil amplitude map weights the os x os cells of each subaperture instead
+// (gradient_cell_weights in core/geometry.hpp: the amplitude-weighted mean of the cells'
+// Fried gradients), which is the rule above for a uniform amplitude and the Fried formula
+// whatever the amplitude at os = 1.
 // Slopes are dimensionless (radians of angle of arrival); the output of one WFS is all x
 // slopes of its valid subapertures, then all y slopes.
 #pragma once
@@ -39,6 +43,7 @@ class ShGradient {
   T inv_pitch_ = 1;            // 1/d
   std::vector<T> edge_;        // trapezoidal weights t_k, k = 0..os
   std::vector<Index> corner_;  // node index of each valid subaperture's lower-left corner
+  std::vector<T> cell_;        // amplitude weights a_c / (2h), os^2 per subaperture; empty: edge_
 };
 
 }  // namespace tomo

@@ -313,13 +313,23 @@ and wind() draw their telemetry from.)")
               d["valid_index"] =
                   py::array_t<int>(py::ssize_t(s.valid_index.size()), s.valid_index.data());
               d["first_slope"] = g.wfs_slope_offset(w);
-              d["valid_from"] = s.valid_map.empty() ? "threshold" : "map";
+              d["valid_from"] = !s.valid_map.empty()   ? "map"
+                                : !s.amplitude.empty() ? "amplitude"
+                                                       : "threshold";
               d["slope_order"] = to_string(s.slope_order.value_or(SlopeOrder::kXxyy));
+              if (s.amplitude.empty()) {
+                d["pupil_amplitude"] = py::none();
+              } else {
+                py::array_t<double> a({s.amplitude_side, s.amplitude_side});
+                std::copy(s.amplitude.begin(), s.amplitude.end(), a.mutable_data());
+                d["pupil_amplitude"] = a;
+              }
               out.append(d);
             }
             return out;
           },
-          "per WFS: subapertures, valid map (n x n, x fastest), guide star, first slope")
+          "per WFS: subapertures, valid map (n x n, x fastest), guide star, first slope, pupil "
+          "amplitude map (None: uniform)")
       .def_property_readonly(
           "science",
           [](const Configuration& c) {

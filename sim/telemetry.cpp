@@ -18,6 +18,7 @@ ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& at
   if (!(g_.frame_rate_hz() > 0.0)) throw std::invalid_argument("telemetry: frame rate must be > 0");
   for (int w = 0; w < g_.n_wfs(); ++w) {
     nodes_.push_back(g_.wfs()[w].nodes(os_));
+    cells_.push_back(gradient_cell_weights(g_.wfs()[w], os_));
     phase_offset_.push_back(n_nodes_);
     n_nodes_ += nodes_.back().size();
     for (int j = 0; j < nodes_.back().ny; ++j) {
@@ -61,6 +62,20 @@ void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
       const int j0 = (wfs.valid_index[s] / wfs.n_subap) * os_;
       const double* p = pw + std::size_t(j0) * side + i0;
       double sx = 0.0, sy = 0.0;
+      if (!cells_[w].empty()) {  // amplitude-weighted cells (core/geometry.hpp)
+        const double* c = cells_[w].data() + std::size_t(s) * os_ * os_;
+        for (int b = 0; b < os_; ++b) {
+          const double* q = p + std::size_t(b) * side;
+          for (int a = 0; a < os_; ++a) {
+            const double d1 = q[a + side + 1] - q[a], d2 = q[a + 1] - q[a + side];
+            sx += c[b * os_ + a] * (d1 + d2);
+            sy += c[b * os_ + a] * (d1 - d2);
+          }
+        }
+        out[s] = sx * 0.5 * os_ * inv_pitch;
+        out[nv + s] = sy * 0.5 * os_ * inv_pitch;
+        continue;
+      }
       for (int k = 0; k <= os_; ++k) {
         const double tk = (k == 0 || k == os_ ? 0.5 : 1.0) / os_;
         sx += tk * (p[std::size_t(k) * side + os_] - p[std::size_t(k) * side]);

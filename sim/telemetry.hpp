@@ -9,7 +9,9 @@
 //   sx = (1/d) sum_k t_k [phi(I+os, J+k) - phi(I, J+k)],
 //   sy = (1/d) sum_k t_k [phi(I+k, J+os) - phi(I+k, J)],   t = (1/2, 1, ..., 1, 1/2) / os,
 //
-// dimensionless (radians of angle of arrival), plus, when noise is on, white Gaussian noise of
+// (with a pupil amplitude map, the amplitude-weighted mean of the os x os cells' Fried
+// gradients, gradient_cell_weights in core/geometry.hpp), dimensionless (radians of angle
+// of arrival), plus, when noise is on, white Gaussian noise of
 // rms w.noise.sigma_rad per slope. Layout: WFS after WFS, each all x slopes of its valid
 // subapertures (row-major order) then all y slopes (g.n_slopes() per frame).
 //
@@ -59,10 +61,11 @@ class ShTelemetry {
   std::uint64_t noise_seed_ = 0;
   bool noise_ = true;
   Index n_slopes_ = 0;
-  std::vector<Grid> nodes_;          // per WFS: the aperture-plane sampling grid
-  std::vector<Index> phase_offset_;  // per WFS: first node in the frame's phase buffer
-  std::vector<int> row_wfs_;         // per node row of all WFS: its WFS
-  std::vector<int> row_index_;       // ... and its row j within that WFS's grid
+  std::vector<Grid> nodes_;                 // per WFS: the aperture-plane sampling grid
+  std::vector<Index> phase_offset_;         // per WFS: first node in the frame's phase buffer
+  std::vector<int> row_wfs_;                // per node row of all WFS: its WFS
+  std::vector<int> row_index_;              // ... and its row j within that WFS's grid
+  std::vector<std::vector<double>> cells_;  // per WFS: gradient_cell_weights (empty: uniform)
   Index n_nodes_ = 0;
 };
 

@@ -62,7 +62,7 @@ tomo_add_test(engine/warm_start tomo_engine)
 tomo_add_test(engine/reconstructor tomo_engine tomo_sim)
 target_link_libraries(reconstructor_test PRIVATE tomo_alloc_counter)
 tomo_add_test(sim/phase_screen tomo_sim)
-tomo_add_test(sim/telemetry tomo_sim)
+tomo_add_test(sim/telemetry tomo_sim tomo_operators)
 tomo_add_test(io/fits tomo_io)
 
 # The command-line program: the subcommands answer with the documented JSON keys.

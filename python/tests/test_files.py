@@ -278,3 +278,72 @@ def test_an_instruments_mask_and_interleaved_slopes_replay_as_the_native_order(t
     with astropy_fits.open(a) as fa, astropy_fits.open(b) as fb:
         assert fa["SCIENCE_OPD"].data.tobytes() == fb["SCIENCE_OPD"].data.tobytes()
         assert fa["STATUS"].data["ITER"].tolist() == fb["STATUS"].data["ITER"].tolist()
+
+
+def test_a_pupil_amplitude_map_from_fits_weights_the_gradients(tmp_path):
+    # A pupil amplitude map written by astropy (a spider across the pupil and a graded
+    # illumination, 4 pixels per subaperture) sets the valid subapertures by the threshold
+    # rule, travels whole in the resolved configuration, and changes the simulated slopes
+    # (sim_oversampling 2) of the subapertures the spider crosses and of no other.
+    n, m = 4, 4
+    y, x = np.mgrid[0:n * m, 0:n * m] + 0.5
+    r = np.hypot(x - n * m / 2, y - n * m / 2) / (n * m / 2)
+    amplitude = np.where((r <= 1.0) & (r >= 0.15), 0.8 + 0.2 * x / (n * m), 0.0)
+    amplitude[:, 7] = 0.0  # the spider: pixel column 7, in subaperture column 1's right cell
+    amplitude = amplitude.astype(np.float32)
+    astropy_fits.PrimaryHDU(amplitude).writeto(tmp_path / "pupil.fits")
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(tomoao.Geometry("small").resolved_yaml)
+    sets = ["--set", "wfs_defaults.pupil_amplitude=pupil.fits"]
+    info, _ = tomo("info", str(cfg), *sets)
+    for w in info["wfs"]:
+        assert w["valid_from"] == "amplitude"
+        assert w["pupil_amplitude"] == {"side_pixels": n * m, "pixels_per_subaperture": m}
+    g = tomoao.Geometry(str(cfg), ["wfs_defaults.pupil_amplitude=pupil.fits"])
+    assert np.array_equal(g.wfs[0]["pupil_amplitude"], amplitude)
+    # The threshold rule on the map's light: the mean amplitude over the map's maximum.
+    light = amplitude.astype(float).reshape(n, m, n, m).mean(axis=(1, 3)) / amplitude.max()
+    assert np.array_equal(g.wfs[0]["valid"], (light >= 0.5).astype(np.uint8))
+    # The resolved configuration carries the map's values: no other file needed.
+    back = tmp_path / "resolved.yaml"
+    back.write_text(g.resolved_yaml)
+    again = tomoao.Geometry(str(back))
+    assert np.array_equal(again.wfs[0]["pupil_amplitude"], g.wfs[0]["pupil_amplitude"])
+    assert again.resolved_yaml == g.resolved_yaml
+    # The gradient at 2 x 2 cells per subaperture (reconstruction.oversampling 2) of
+    # phi = (x^2 + y^2) / 2 is the light centroid of the cells (each cell's Fried gradient is
+    # its centre), computed here from the FITS pixels alone.
+    os_ = 2
+    g2 = tomoao.Geometry(str(cfg), ["wfs_defaults.pupil_amplitude=pupil.fits",
+                                    "reconstruction.oversampling=2"])
+    w0 = g2.wfs[0]
+    grad = tomoao.ForwardModel(g2).gradient(0)
+    side = n * os_ + 1
+    coords = (np.arange(side) - (side - 1) / 2) * w0["pitch_m"] / os_
+    nx, ny = np.meshgrid(coords, coords)
+    slopes = grad.matvec((0.5 * (nx ** 2 + ny ** 2)).ravel())
+    cells = amplitude.astype(float).reshape(n * os_, m // os_, n * os_, m // os_).sum(axis=(1, 3))
+    centres = (np.arange(n * os_) + 0.5 - n * os_ / 2) * w0["pitch_m"] / os_
+    nv = len(w0["valid_index"])
+    for v, k in enumerate(w0["valid_index"]):
+        i, j = k % n, k // n
+        a = cells[j * os_:(j + 1) * os_, i * os_:(i + 1) * os_]
+        xc = (a.sum(axis=0) * centres[i * os_:(i + 1) * os_]).sum() / a.sum()
+        yc = (a.sum(axis=1) * centres[j * os_:(j + 1) * os_]).sum() / a.sum()
+        assert slopes[v] == pytest.approx(xc, abs=1e-12)
+        assert slopes[nv + v] == pytest.approx(yc, abs=1e-12)
+    # The spider moves the centroid of subaperture column 1 by a sixth of a cell (pitch / 12).
+    pitch = w0["pitch_m"]
+    col1 = [v for v, k in enumerate(w0["valid_index"]) if k % n == 1]
+    assert col1 and all(slopes[v] < (1.5 - n / 2) * pitch - 0.05 * pitch for v in col1)
+    # tomo simulate at sim_oversampling 2 uses the same weights: its noiseless slopes are those
+    # of the engine's G on the sampled truth (tests/sim); here, that the map changes them.
+    a_, b_ = tmp_path / "a.fits", tmp_path / "b.fits"
+    valid = ["".join(str(v) for v in row) for row in g.wfs[0]["valid"]]
+    same = ["--set", "wfs_defaults.valid_subapertures=[" + ",".join(f"'{v}'" for v in valid) + "]",
+            "--sim-oversampling", "2"]
+    tomo("simulate", str(cfg), *same, "--frames", "2", "--out", str(a_))
+    tomo("simulate", str(cfg), *same, *sets, "--frames", "2", "--out", str(b_))
+    with astropy_fits.open(a_) as fa, astropy_fits.open(b_) as fb:
+        assert not np.array_equal(fa["SLOPES"].data, fb["SLOPES"].data)
+        assert fa["SLOPES"].data.shape == fb["SLOPES"].data.shape

@@ -725,6 +725,8 @@ void expect_same_configuration(const Configuration& a, const Configuration& b) {
     EXPECT_EQ(a.geometry.wfs()[w].valid_index, b.geometry.wfs()[w].valid_index);
     EXPECT_EQ(x.wfs[w].valid_map, y.wfs[w].valid_map);
     EXPECT_EQ(x.wfs[w].slope_order, y.wfs[w].slope_order);
+    EXPECT_EQ(x.wfs[w].amplitude, y.wfs[w].amplitude);
+    EXPECT_EQ(x.wfs[w].amplitude_side, y.wfs[w].amplitude_side);
   }
   ASSERT_EQ(x.science.size(), y.science.size());
   for (std::size_t d = 0; d < x.science.size(); ++d) {
@@ -765,6 +767,11 @@ TEST(ResolvedYaml, ParsesBackToTheSameConfigurationBitForBit) {
   cases.push_back(parse_configuration(test::kSmallYaml,
                                       {"wfs.1.valid_subapertures=['0110', '1111', '1011', '0110']",
                                        "wfs.2.slope_order=xyxy"}));
+  cases.push_back(parse_configuration(
+      test::kSmallYaml,
+      {test::amplitude_override("wfs.0.pupil_amplitude", 4, 3),
+       "wfs.1.pupil_amplitude=[[0.1,0.3,1,1],[0.7,1,1,1],[1,1,0.2,1],[1,1,1,1e-3]]"}));
+  ASSERT_EQ(cases.back().geometry.wfs()[0].amplitude_side, 12);
   for (const Configuration& c : cases) {
     SCOPED_TRACE(c.geometry.name());
     const std::string yaml = resolved_yaml(c);
@@ -820,6 +827,58 @@ TEST(ValidSubapertureMap, ReplacesTheThresholdRule) {
           "read by the tools and the Python module only");
   refused("wfs.0.slope_order=yyxx", "wfs[0].slope_order", "xxyy");
   refused("wfs.0.valid_subapertures=['0000','0000','0000','0000']", "(geometry)",
+          "no valid subaperture");
+}
+
+// A pupil amplitude map (rows of numbers, or a FITS image through the tools) sets the
+// gradient weights and, without a valid-subaperture map, the light of the threshold rule;
+// maps of a wrong size, negative or non-finite values and a valid subaperture left dark are
+// refused at the key.
+TEST(PupilAmplitude, SetsTheThresholdRuleAndIsCheckedAtItsKey) {
+  // Light only in the upper half of the pupil (rows 2 and 3 of 4 subapertures), one
+  // subaperture there at 40%.
+  std::ostringstream map;
+  map << "wfs_defaults.pupil_amplitude=[";
+  for (int j = 0; j < 8; ++j) {
+    map << (j ? ",[" : "[");
+    for (int i = 0; i < 8; ++i)
+      map << (i ? "," : "") << (j < 4 ? 0.0 : (i < 2 && j >= 6) ? 0.4 : 1.0);
+    map << "]";
+  }
+  map << "]";
+  const std::string rows = map.str();
+  const Configuration c = parse_configuration(test::kSmallYaml, {rows});
+  for (const Wfs& w : c.geometry.wfs()) {
+    EXPECT_EQ(w.amplitude_side, 8);
+    EXPECT_EQ(w.valid_index, (std::vector<int>{8, 9, 10, 11, 13, 14, 15}));  // 12: 40% < 50%
+    EXPECT_DOUBLE_EQ(amplitude_fraction(w, 0, 3), 0.4);
+  }
+  const Configuration low =
+      parse_configuration(test::kSmallYaml, {rows, "wfs_defaults.valid_threshold=0.3"});
+  EXPECT_EQ(low.geometry.wfs()[0].n_valid(), 8);
+  auto refused = [](const std::vector<std::string>& overrides, const std::string& key,
+                    const std::string& what) {
+    try {
+      (void)parse_configuration(test::kSmallYaml, overrides);
+      ADD_FAILURE() << overrides.back() << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key().rfind(key, 0), 0U) << e.what();
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  refused({"wfs.0.pupil_amplitude=[[1,1,1],[1,1,1],[1,1,1]]"}, "wfs[0].pupil_amplitude", "3 x 3");
+  refused({"wfs.0.pupil_amplitude=[[1,1,1,1],[1,1,1],[1,1,1,1],[1,1,1,1]]"},
+          "wfs[0].pupil_amplitude", "3 x 4");
+  refused({"wfs.0.pupil_amplitude=[[1,1,1,1],[1,-1,1,1],[1,1,1,1],[1,1,1,1]]"},
+          "wfs[0].pupil_amplitude[1][1]", "amplitude >= 0");
+  refused({"wfs.0.pupil_amplitude=[[1,1,1,1],[1,.nan,1,1],[1,1,1,1],[1,1,1,1]]"},
+          "wfs[0].pupil_amplitude[1][1]", "amplitude >= 0");
+  refused({"wfs.0.pupil_amplitude=pupil.fits"}, "wfs[0].pupil_amplitude",
+          "read by the tools and the Python module only");
+  refused({"wfs.0.valid_subapertures=['1111','1111','1111','1111']",
+           "wfs.0.pupil_amplitude=[[0,1,1,1],[1,1,1,1],[1,1,1,1],[1,1,1,1]]"},
+          "wfs[0].pupil_amplitude", "no light in valid subaperture (0, 0)");
+  refused({"wfs.0.pupil_amplitude=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]"}, "(geometry)",
           "no valid subaperture");
 }
 

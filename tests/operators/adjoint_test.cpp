@@ -46,6 +46,13 @@ TYPED_TEST(AdjointTest, Gradient) {
     const ShGradient<T> grad(g.wfs()[0], g.oversampling());
     EXPECT_LE(test::dot_test_mismatch(grad, 3), test::dot_tolerance<T>());
   }
+  for (int os : {2, 3}) {  // amplitude-weighted cells
+    const SystemGeometry g =
+        test::small_geometry({"reconstruction.oversampling=" + std::to_string(os),
+                              test::amplitude_override("wfs.0.pupil_amplitude", 4, 2)});
+    const ShGradient<T> grad(g.wfs()[0], os);
+    EXPECT_LE(test::dot_test_mismatch(grad, 3), test::dot_tolerance<T>());
+  }
 }
 
 TYPED_TEST(AdjointTest, NoiseWeightWithElongatedBlocks) {

@@ -93,6 +93,58 @@ TEST(Exactness, QuadraticPhaseGivesAnalyticFriedSlopes) {
   }
 }
 
+// With a pupil amplitude map a slope is the light-weighted mean of the cells' gradients. For
+// phi = x^2 / 2 + y^2 / 2 a cell's Fried gradient is exactly its centre, so the slopes are
+// the centroid of the light over the cells (the weights' own definition), and a uniform map
+// gives the edge rule, exactly; at oversampling 1 the map changes nothing.
+TEST(Exactness, AmplitudeWeightedSlopesAreTheLightCentroid) {
+  for (int os : {1, 2, 3}) {
+    // The same valid subapertures for all three (the threshold rule would take a map's light).
+    const std::string oversampling = "reconstruction.oversampling=" + std::to_string(os);
+    const std::string valid = "wfs.0.valid_subapertures=['0110','1111','1111','0111']";
+    const SystemGeometry plain = test::small_geometry({oversampling, valid});
+    const SystemGeometry lit = test::small_geometry(
+        {oversampling, valid, test::amplitude_override("wfs.0.pupil_amplitude", 4, 5)});
+    const SystemGeometry uniform = test::small_geometry(
+        {oversampling, valid, "wfs.0.pupil_amplitude=[[1,1,1,1],[1,1,1,1],[1,1,1,1],[1,1,1,1]]"});
+    const Wfs& w = lit.wfs()[0];
+    ASSERT_EQ(w.valid_index, plain.wfs()[0].valid_index);
+    const Grid nodes = w.nodes(os);
+    Vec<double> phase(nodes.size()), random = Vec<double>::Random(nodes.size());
+    for (int j = 0; j < nodes.ny; ++j)
+      for (int i = 0; i < nodes.nx; ++i)
+        phase[j * nodes.nx + i] = 0.5 * (nodes.x(i) * nodes.x(i) + nodes.y(j) * nodes.y(j));
+    const ShGradient<double> grad(w, os), edge(plain.wfs()[0], os), flat(uniform.wfs()[0], os);
+    Vec<double> s(grad.rows()), s_edge(grad.rows()), s_flat(grad.rows());
+    grad.apply(phase, s);
+    const std::vector<double> cells = gradient_cell_weights(w, os);
+    const double h = w.pitch_m / os;
+    bool differs = false;
+    for (int v = 0; v < w.n_valid(); ++v) {
+      const int si = w.valid_index[v] % w.n_subap, sj = w.valid_index[v] / w.n_subap;
+      double xc = 0, yc = 0;
+      for (int b = 0; b < os; ++b)
+        for (int a = 0; a < os; ++a) {
+          xc += cells[std::size_t(v) * os * os + b * os + a] * (nodes.x0 + (si * os + a + 0.5) * h);
+          yc += cells[std::size_t(v) * os * os + b * os + a] * (nodes.y0 + (sj * os + b + 0.5) * h);
+        }
+      EXPECT_NEAR(s[v], xc, 1e-12) << "os " << os;
+      EXPECT_NEAR(s[w.n_valid() + v], yc, 1e-12) << "os " << os;
+      const double centre = nodes.x0 + (si + 0.5) * w.pitch_m;
+      if (std::abs(xc - centre) > 1e-3 * w.pitch_m) differs = true;
+    }
+    EXPECT_EQ(differs, os > 1);  // the map moves the centroids only where cells resolve it
+    grad.apply(random, s);
+    edge.apply(random, s_edge);
+    flat.apply(random, s_flat);
+    EXPECT_LE((s_flat - s_edge).norm(), 1e-13 * s_edge.norm()) << "os " << os;
+    if (os == 1)
+      EXPECT_LE((s - s_edge).norm(), 1e-13 * s_edge.norm());
+    else
+      EXPECT_GT((s - s_edge).norm(), 1e-3 * s_edge.norm());
+  }
+}
+
 TEST(Exactness, FrozenFlowShiftIsATranslation) {
   // Wind moving the pattern by exactly (2, -1) grid cells over the offset: H^tau x must equal
   // H^0 of x translated by (2, -1) cells, for a random pattern.

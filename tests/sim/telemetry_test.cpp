@@ -11,7 +11,9 @@
 #include <random>
 
 #include "core/config.hpp"
+#include "operators/sh_gradient.hpp"
 #include "sim/atmosphere.hpp"
+#include "tests/support/test_geometry.hpp"
 
 namespace tomo::sim {
 namespace {
@@ -134,6 +136,35 @@ TEST(Telemetry, SlopesAreTheTrapezoidalEdgeFormulaOfThePath) {
   std::printf("|s1 - s8| / |s8| = %.3f, |s4 - s8| / |s8| = %.3f\n", (s1 - s8).norm() / s8.norm(),
               (s4 - s8).norm() / s8.norm());
   EXPECT_LT((s4 - s8).norm(), 0.5 * (s1 - s8).norm());
+}
+
+// With a pupil amplitude map the simulated slopes are the engine's weighted gradient
+// (operators/sh_gradient.hpp) of the sampled path, at the simulation's oversampling.
+TEST(Telemetry, AmplitudeWeightedSlopesAreTheOperatorsOfThePath) {
+  const Configuration config =
+      load_configuration("small", {test::amplitude_override("wfs_defaults.pupil_amplitude", 4, 3)});
+  ASSERT_EQ(config.geometry.wfs()[0].n_subap, 4);
+  const SystemGeometry& g = config.geometry;
+  const FrozenFlowAtmosphere atm(config, 8);
+  const double t = 0.021;
+  for (int os : {1, 2, 3}) {
+    const ShTelemetry tel(g, atm, os, 1, false);
+    Eigen::VectorXd s(tel.n_slopes());
+    tel.frame(t, s);
+    for (int w = 0; w < g.n_wfs(); ++w) {
+      const Wfs& wfs = g.wfs()[w];
+      const Grid nodes = wfs.nodes(os);
+      Vec<double> phase(nodes.size());
+      for (int j = 0; j < nodes.ny; ++j)
+        for (int i = 0; i < nodes.nx; ++i)
+          phase[j * nodes.nx + i] = atm.path(wfs.star, nodes.x(i), nodes.y(j), t);
+      const ShGradient<double> grad(wfs, os);
+      Vec<double> expect(grad.rows());
+      grad.apply(phase, expect);
+      const Vec<double> got = s.segment(g.wfs_slope_offset(w), wfs.n_slopes());
+      EXPECT_LE((got - expect).norm(), 1e-12 * expect.norm()) << "os " << os << " wfs " << w;
+    }
+  }
 }
 
 TEST(Telemetry, ScienceSequenceAndFrameTime) {

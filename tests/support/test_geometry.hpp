@@ -1,6 +1,7 @@
 // Small geometries for the tests, built through the configuration parser.
 #pragma once
 
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,24 @@ time_offsets: {dt_s: [0.03]}
 // The same with every WFS an LGS at 20 km and cone-coordinate grids.
 inline const std::vector<std::string> kConeCoordinates = {
     "wfs.0.range_m=20000", "wfs.1.range_m=20000", "reconstruction.cone_coordinates=true"};
+
+// A pupil amplitude map for a WFS of `n` subapertures, m pixels per subaperture side, as an
+// override (rows of numbers, row 0 at the lowest y): a non-uniform
+// illumination with the lower-left quarter of the first subaperture dark; `key` is the
+// override's key ("wfs.0.pupil_amplitude").
+inline std::string amplitude_override(const std::string& key, int n, int m) {
+  std::ostringstream s;
+  s << key << '=' << "[";
+  for (int j = 0; j < n * m; ++j) {
+    s << (j ? ",[" : "[");
+    for (int i = 0; i < n * m; ++i)
+      s << (i ? "," : "")
+        << ((2 * i < m && 2 * j < m) ? 0.0 : 0.25 + 0.75 * ((i * 7 + j * 3) % 11) / 10.0);
+    s << "]";
+  }
+  s << "]";
+  return s.str();
+}
 
 inline SystemGeometry small_geometry(const std::vector<std::string>& overrides = {}) {
   return parse_config(kSmallYaml, overrides);

@@ -13,6 +13,12 @@ namespace tomo::cli {
 
 namespace {
 
+// Where a WFS's valid subapertures come from: its map, the threshold on its pupil amplitude
+// map, or the threshold on the telescope pupil.
+std::string valid_from(const Wfs& w) {
+  return !w.valid_map.empty() ? "map" : !w.amplitude.empty() ? "amplitude" : "threshold";
+}
+
 struct InfoOptions {
   CommonOptions common;
   bool time = false;
@@ -69,10 +75,15 @@ int run_info(const InfoOptions& o) {
         row += w.valid[std::size_t(r) * w.n_subap + i] ? '1' : '0';
       rows.push_back(row);
     }
+    nlohmann::json amplitude = nullptr;
+    if (!w.amplitude.empty())
+      amplitude = {{"side_pixels", w.amplitude_side},
+                   {"pixels_per_subaperture", w.amplitude_side / w.n_subap}};
     j["wfs"].push_back(
         {{"n_subapertures", w.n_subap},
          {"valid_map", rows},
-         {"valid_from", w.valid_map.empty() ? "threshold" : "map"},
+         {"valid_from", valid_from(w)},
+         {"pupil_amplitude", amplitude},
          {"slope_order", to_string(w.slope_order.value_or(SlopeOrder::kXxyy))},
          {"pitch_m", w.pitch_m},
          {"n_valid_subapertures", w.n_valid()},
@@ -120,8 +131,16 @@ int run_info(const InfoOptions& o) {
   }
   for (int w = 0; w < g.n_wfs(); ++w) {
     const Wfs& s = g.wfs()[w];
-    std::printf("wfs %d: valid subapertures from %s, slope order in files %s%s\n", w,
-                s.valid_map.empty() ? "the illuminated-fraction threshold" : "the configured map",
+    const std::string from = valid_from(s);
+    std::printf("wfs %d: valid subapertures from %s, %s, slope order in files %s%s\n", w,
+                from == "map"         ? "the configured map"
+                : from == "amplitude" ? "the threshold on the pupil amplitude map"
+                                      : "the illuminated-fraction threshold",
+                s.amplitude.empty()
+                    ? "uniform gradient weights"
+                    : ("gradient weights from the pupil amplitude map (" +
+                       std::to_string(s.amplitude_side / s.n_subap) + " px per subaperture)")
+                          .c_str(),
                 to_string(s.slope_order.value_or(SlopeOrder::kXxyy)), o.maps ? ":" : "");
     if (o.maps)  // the top row first, as the pupil is seen
       for (int r = s.n_subap - 1; r >= 0; --r) {
