@@ -6,12 +6,14 @@ tomo_add_layer(tomo_c
 
 # tomo_c_shared: the same as a shared library, libtomo_c.so, with the whole engine linked in
 # (a C program, ctypes or cffi loads it alone). It exports the C interface only (tomo_*,
-# exports.map), and its soname is the C interface's version (TOMO_API_VERSION, read from tomo_c.h).
+# exports.map). Its soname's number is that of the binary interface: it changes only when a
+# published function or field changes, never for what a version of tomo_c.h appends (functions,
+# enum values, struct fields behind struct_size), which programs built against an older
+# header run with unchanged.
 add_library(tomo_c_shared SHARED c_api.cpp)
-file(STRINGS tomo_c.h api_version REGEX "^#define TOMO_API_VERSION [0-9]+$")
-string(REGEX REPLACE "^#define TOMO_API_VERSION " "" api_version "${api_version}")
+set(tomo_c_soversion 1)
 set_target_properties(tomo_c_shared PROPERTIES OUTPUT_NAME tomo_c VERSION ${PROJECT_VERSION}
-                      SOVERSION ${api_version})
+                      SOVERSION ${tomo_c_soversion})
 target_include_directories(tomo_c_shared INTERFACE $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/tomo>)
 target_link_libraries(tomo_c_shared PRIVATE tomo_engine $<BUILD_INTERFACE:tomo_flags>

@@ -26,6 +26,7 @@ static_assert(int(tomo::PcgStatus::kConverged) == TOMO_SOLVER_CONVERGED);
 static_assert(int(tomo::PcgStatus::kIterationLimit) == TOMO_SOLVER_ITERATION_LIMIT);
 static_assert(int(tomo::PcgStatus::kBreakdown) == TOMO_SOLVER_BREAKDOWN);
 static_assert(int(tomo::PcgStatus::kNonFinite) == TOMO_SOLVER_NONFINITE);
+static_assert(int(tomo::PcgStatus::kImplausible) == TOMO_SOLVER_IMPLAUSIBLE);
 
 namespace {
 
@@ -134,6 +135,13 @@ static_assert(sizeof(void*) != 8 || (kOptionsFirstSize == 40 && kStatusFirstSize
               "the version-1 layouts of tomo_rtc_options and tomo_frame_status moved: fields "
               "may only be appended");
 
+// Whether a caller's struct of `size` bytes holds field [offset, offset + bytes).
+constexpr bool covers(std::size_t size, std::size_t offset, std::size_t bytes) {
+  return size >= offset + bytes;
+}
+#define TOMO_HAS_FIELD(ptr, type, field) \
+  covers((ptr)->struct_size, offsetof(type, field), sizeof(type::field))
+
 // Whether a caller's struct_size is one this library can read and write: from the first
 // published layout up to its own (a larger one comes from a header newer than the library).
 constexpr bool struct_size_ok(std::size_t got, std::size_t first, std::size_t own) {
@@ -221,6 +229,22 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
   out.preconditioner = static_cast<PreconditionerKind>(in->preconditioner);
   out.threads = in->threads;
   out.fourier.planning.measure = in->fft_measure == 1;
+  if (TOMO_HAS_FIELD(in, tomo_rtc_options, outlier_sigma)) {
+    if (!(in->outlier_sigma >= 0 && std::isfinite(in->outlier_sigma)))
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->outlier_sigma: got %s, expected a finite number >= 0 (0: "
+                         "no outlier test)",
+                         function, tomo::format_number(in->outlier_sigma).c_str());
+    out.outlier_sigma = in->outlier_sigma;
+  }
+  if (TOMO_HAS_FIELD(in, tomo_rtc_options, max_slope_rad)) {
+    if (!(in->max_slope_rad >= 0 && std::isfinite(in->max_slope_rad)))
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->max_slope_rad: got %s, expected a finite angle >= 0 rad "
+                         "(0: no range)",
+                         function, tomo::format_number(in->max_slope_rad).c_str());
+    out.max_slope_rad = in->max_slope_rad;
+  }
   if (in->fft_wisdom != nullptr) {
     out.fourier.planning.wisdom_file = in->fft_wisdom;
     try {  // a file that is there must be float wisdom of this FFTW (read, not planned from)
@@ -304,6 +328,7 @@ const char* tomo_solver_status_name(int solver) {
     case TOMO_SOLVER_ITERATION_LIMIT: return "iteration_limit";
     case TOMO_SOLVER_BREAKDOWN: return "breakdown";
     case TOMO_SOLVER_NONFINITE: return "non_finite";
+    case TOMO_SOLVER_IMPLAUSIBLE: return "implausible";
     default: return "unknown";
   }
 }
@@ -327,6 +352,10 @@ int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size
   options->threads = d.threads;
   options->fft_measure = d.fourier.planning.measure ? 1 : 0;
   options->fft_wisdom = nullptr;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, outlier_sigma))
+    options->outlier_sigma = d.outlier_sigma;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, max_slope_rad))
+    options->max_slope_rad = d.max_slope_rad;
   return TOMO_OK;
 }
 
@@ -347,6 +376,9 @@ int tomo_frame_status_init_sized(tomo_frame_status* status, size_t struct_size) 
   status->flagged_subapertures = 0;
   status->flagged_wfs = 0;
   status->model_updated = 0;
+  if (TOMO_HAS_FIELD(status, tomo_frame_status, outlier_subapertures))
+    status->outlier_subapertures = 0;
+  if (TOMO_HAS_FIELD(status, tomo_frame_status, held)) status->held = 0;
   return TOMO_OK;
 }
 
@@ -449,6 +481,9 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
     status->flagged_subapertures = st.flagged_subapertures;
     status->flagged_wfs = st.flagged_wfs;
     status->model_updated = st.model_updated ? 1 : 0;
+    if (TOMO_HAS_FIELD(status, tomo_frame_status, outlier_subapertures))
+      status->outlier_subapertures = st.outlier_subapertures;
+    if (TOMO_HAS_FIELD(status, tomo_frame_status, held)) status->held = st.held ? 1 : 0;
   }
   if (!st.ok())
     return fail(rtc, TOMO_ERR_SOLVER,

@@ -53,7 +53,7 @@ extern "C" {
 #endif
 
 /* Version of this header (see "Versions" above). */
-#define TOMO_API_VERSION 1
+#define TOMO_API_VERSION 2
 
 /* Version of the library linked: a program built against header version V runs with any
  * library whose tomo_api_version() >= V. */
@@ -81,10 +81,13 @@ typedef enum tomo_solver_status {
   TOMO_SOLVER_CONVERGED = 0,       /* tolerance reached, or b = 0 */
   TOMO_SOLVER_ITERATION_LIMIT = 1, /* ran the fixed iteration count: the normal end */
   TOMO_SOLVER_BREAKDOWN = 2,       /* p.Ap <= 0: previous solution kept */
-  TOMO_SOLVER_NONFINITE = 3        /* NaN or Inf in the solve: previous solution kept */
+  TOMO_SOLVER_NONFINITE = 3,       /* NaN or Inf in the solve: previous solution kept */
+  TOMO_SOLVER_IMPLAUSIBLE = 4      /* version 2: a solution of rms beyond 100 x the model
+                                      turbulence's OPD rms: previous solution kept */
 } tomo_solver_status;
 
-/* Name of a solver status ("converged", "iteration_limit", "breakdown", "non_finite"). */
+/* Name of a solver status ("converged", "iteration_limit", "breakdown", "non_finite",
+ * "implausible"). */
 const char* tomo_solver_status_name(int solver);
 
 /* Reconstructor options (tomo::ReconstructorOptions). */
@@ -102,6 +105,13 @@ typedef struct tomo_rtc_options {
                              from it, in any process, gets the same plans (FFTW_MEASURE speed,
                              reproducible bits). NULL: none (default). The path is copied at
                              creation; the updates' rebuilds plan from the file again. */
+  /* Version 2: outlier rejection. A subaperture whose x or y slope exceeds outlier_sigma times
+   * its WFS's expected slope rms (the noise and the model turbulence's G-tilt over the
+   * subaperture, docs/physics.md), or max_slope_rad (the WFS's range), is left out of that
+   * frame and counted (tomo_frame_status.outlier_subapertures). 0 turns a test off. Defaults
+   * 8 and 0. */
+  double outlier_sigma;
+  double max_slope_rad;
 } tomo_rtc_options;
 
 /* Sets options->struct_size to `struct_size` and fills the fields that fit in it with the
@@ -127,6 +137,10 @@ typedef struct tomo_frame_status {
   int flagged_subapertures;   /* flagged by the caller, whole WFS included */
   int flagged_wfs;            /* WFS with every valid subaperture flagged */
   int model_updated;          /* 1: a pending update took effect at this frame */
+  /* Version 2. */
+  int outlier_subapertures; /* rejected as outliers (tomo_rtc_options.outlier_sigma) */
+  int held;                 /* 1: no subaperture of this frame kept (all rejected or
+                               flagged): not solved, the previous solution held (TOMO_OK) */
 } tomo_frame_status;
 
 /* Sets status->struct_size to `struct_size` and zeroes the fields that fit in it, as

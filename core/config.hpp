@@ -71,6 +71,11 @@ Configuration load_configuration(const std::string& source,
 SystemGeometry load_config(const std::string& source,
                            const std::vector<std::string>& overrides = {});
 
+// The bounds of a slope noise, rad (below the lower one the float normal equations no longer
+// hold the regulariser).
+inline constexpr double kMinSigmaRad = 1e-10;
+inline constexpr double kMaxSigmaRad = 1e-3;
+
 // A number as its shortest text that reads back to it ("0.1", "1e+300"), for messages.
 std::string format_number(double v);
 

@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/turbulence.hpp"
+
 namespace tomo {
 
 double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_rad,
@@ -61,6 +63,17 @@ double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int 
   const double r_in = 0.5 * t.obstruction_m;
   const double x0 = -0.5 * n * pitch + i * pitch;
   const double y0 = -0.5 * n * pitch + j * pitch;
+  // A subaperture clear of both edges of the annulus (its nearest and farthest points on the
+  // same side of each circle, with a margin far above rounding) has all samples in or all out:
+  // the sampling is needed on the edges only (O(n) of the n^2 subapertures).
+  const double x1 = x0 + pitch, y1 = y0 + pitch;
+  const double near = std::hypot(x0 > 0 ? x0 : (x1 < 0 ? -x1 : 0.0),
+                                 y0 > 0 ? y0 : (y1 < 0 ? -y1 : 0.0));
+  const double far = std::hypot(std::max(std::abs(x0), std::abs(x1)),
+                                std::max(std::abs(y0), std::abs(y1)));
+  constexpr double kMargin = 1e-9;
+  if (near > r_out * (1 + kMargin) || far < r_in * (1 - kMargin)) return 0.0;
+  if (far < r_out * (1 - kMargin) && (r_in <= 0.0 || near > r_in * (1 + kMargin))) return 1.0;
   int inside = 0;
   for (int b = 0; b < kSamples; ++b) {
     for (int a = 0; a < kSamples; ++a) {
@@ -270,6 +283,16 @@ std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_byte
   const std::size_t words = 7 * n + 2 * nodes * g.n_offsets() +
                             std::size_t(g.n_slopes()) * (g.offsets_frames().back() + 1) + spectra;
   return words * scalar_bytes;
+}
+
+double expected_slope_rms(const SystemGeometry& g, int w) {
+  const Wfs& wfs = g.wfs()[std::size_t(w)];
+  double variance = wfs.noise.sigma_rad * wfs.noise.sigma_rad;
+  for (const Layer& layer : g.layers()) {
+    const double c = wfs.star.cone(layer.altitude_m);
+    variance += std::pow(c, 5.0 / 3.0) * gtilt_variance(wfs.pitch_m, g.r0_m(), layer.cn2_fraction);
+  }
+  return std::sqrt(variance);
 }
 
 }  // namespace tomo

@@ -204,4 +204,10 @@ std::vector<double> gradient_cell_weights(const Wfs& w, int os);
 // Bytes the solver needs for one precision (vectors, node buffers, slope history).
 std::size_t solver_memory_bytes(const SystemGeometry& g, std::size_t scalar_bytes);
 
+// The expected rms of one slope axis of WFS w, radians: sqrt(noise^2 + turbulence), the
+// turbulence the G-tilt of each model layer over the subaperture's footprint on it (side
+// d c_l, c_l the cone factor; the pupil-plane slope is c_l times the layer's, so the layer
+// gives c_l^(5/3) gtilt_variance(d)), with the model's r0 (core/turbulence.hpp).
+double expected_slope_rms(const SystemGeometry& g, int w);
+
 }  // namespace tomo

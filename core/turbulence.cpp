@@ -20,4 +20,14 @@ double kolmogorov_psd(double f, double r0_500nm, double fraction) {
   return turbulence_psd_amplitude(r0_500nm, fraction) * std::pow(f, -11.0 / 3.0);
 }
 
+double von_karman_opd_variance(double r0_500nm, double outer_scale, double fraction) {
+  const double k = kR0Wavelength / (2.0 * kPi);
+  return 0.0863 * std::pow(outer_scale / r0_500nm, 5.0 / 3.0) * k * k * fraction;
+}
+
+double gtilt_variance(double d, double r0_500nm, double fraction) {
+  return 0.170 * kR0Wavelength * kR0Wavelength * std::pow(d, -1.0 / 3.0) *
+         std::pow(r0_500nm, -5.0 / 3.0) * fraction;
+}
+
 }  // namespace tomo

@@ -19,4 +19,14 @@ double von_karman_psd(double f, double r0_500nm, double outer_scale, double frac
 // Its Kolmogorov limit (infinite outer scale): amplitude * f^(-11/3).
 double kolmogorov_psd(double f, double r0_500nm, double fraction);
 
+// Variance of the OPD of a von Karman layer (piston included, infinite aperture), m^2:
+//   0.0863 (L0 / r0)^(5/3) (lambda0 / 2 pi)^2 fraction
+// (the integral of Phi over the plane). The bound of a plausible reconstruction.
+double von_karman_opd_variance(double r0_500nm, double outer_scale, double fraction);
+// One-axis variance of the gradient tilt (G-tilt: the average slope, radians of angle of
+// arrival) of Kolmogorov turbulence over a square aperture of side d (Tyler 1994):
+//   0.170 (lambda0 / d)^2 (d / r0)^(5/3) fraction = 0.170 lambda0^2 d^(-1/3) r0^(-5/3) fraction
+// An outer scale only lowers it: the upper estimate of a subaperture's turbulent slope.
+double gtilt_variance(double d, double r0_500nm, double fraction);
+
 }  // namespace tomo

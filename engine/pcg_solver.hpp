@@ -33,6 +33,7 @@ enum class PcgStatus {
   kIterationLimit,  // ran max_iterations (the normal end in fixed-count mode)
   kBreakdown,       // p . A p <= 0: A (or M^-1) is not positive definite
   kNonFinite,       // NaN or Inf met in an inner product; x untouched
+  kImplausible,     // the solution's rms exceeds PcgOptions::max_rms; x untouched
 };
 
 const char* to_string(PcgStatus s);
@@ -43,6 +44,7 @@ struct PcgOptions {
   double rel_tolerance = 0.0;     // 0: fixed count, no norms
   int true_residual_period = 50;  // tolerance mode: recompute r = b - A x this often
   bool residual_given = false;    // ws.r holds b - A x on entry (saves the first A apply)
+  double max_rms = 0.0;           // > 0: a solution of larger rms is refused (kImplausible)
 };
 
 struct PcgSummary {
@@ -129,19 +131,6 @@ void residual(const B& b, const Vec<T>& q, Vec<T>& r, int threads) {
     const Index i = k * kBlock, m = std::min(kBlock, n - i);
     r.segment(i, m) = b.segment(i, m) - q.segment(i, m);
   }
-}
-
-// Whether every value is finite.
-template <class T>
-bool all_finite(const Vec<T>& v, int threads) {
-  const Index n = v.size(), nb = blocks(n);
-  bool finite = true;
-#pragma omp parallel for schedule(static) num_threads(threads) reduction(&& : finite)
-  for (Index k = 0; k < nb; ++k) {
-    const Index i = k * kBlock, m = std::min(kBlock, n - i);
-    finite = finite && v.segment(i, m).allFinite();
-  }
-  return finite;
 }
 
 }  // namespace detail
@@ -234,8 +223,15 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     rz = rz_next;
     detail::update_direction(beta, ws.z, ws.p, threads);  // p = z + beta p
   }
-  if (!detail::all_finite(ws.x, threads)) {
+  // One pass for both checks: the sum of squares is not finite when an element is not (or
+  // when it overflows, which no plausible solution does).
+  const double xx = dot(ws.x, ws.x);
+  if (!std::isfinite(xx)) {
     summary.status = PcgStatus::kNonFinite;
+    return summary;
+  }
+  if (options.max_rms > 0.0 && xx > options.max_rms * options.max_rms * double(ws.x.size())) {
+    summary.status = PcgStatus::kImplausible;
     return summary;
   }
   detail::copy(ws.x, x, threads);
@@ -248,6 +244,7 @@ inline const char* to_string(PcgStatus s) {
     case PcgStatus::kIterationLimit: return "iteration_limit";
     case PcgStatus::kBreakdown: return "breakdown";
     case PcgStatus::kNonFinite: return "non_finite";
+    case PcgStatus::kImplausible: return "implausible";
   }
   return "unknown";
 }

@@ -3,11 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include "core/config.hpp"
+#include "core/turbulence.hpp"
 #include "operators/frame_weights.hpp"
 #include "operators/normal_operator.hpp"
 
@@ -21,9 +24,17 @@ struct Reconstructor<T>::Model {
         frame(geom),
         a(geom, frame, o.threads),
         preconditioner(geom, a, o.preconditioner_options()),
-        warm(geom, o.warm_start) {
+        warm(geom, o.warm_start),
+        max_rms(kPlausibleFactor *
+                std::sqrt(von_karman_opd_variance(geom.r0_m(), geom.outer_scale_m(), 1.0))) {
     const Grid nodes = geom.wfs()[0].nodes(geom.oversampling());
     for (const Direction& d : geom.science()) science.emplace_back(geom, nodes, GuideStar{d}, 0.0);
+    for (int w = 0; w < geom.n_wfs(); ++w) {
+      double limit = o.outlier_sigma > 0 ? o.outlier_sigma * expected_slope_rms(geom, w)
+                                         : std::numeric_limits<double>::infinity();
+      if (o.max_slope_rad > 0) limit = std::min(limit, o.max_slope_rad);
+      slope_limit.push_back(static_cast<T>(limit));
+    }
   }
 
   SystemGeometry g;
@@ -33,7 +44,25 @@ struct Reconstructor<T>::Model {
   Preconditioner<T> preconditioner;
   WarmStarter<T> warm;  // keeps the accumulated sub-cell displacement between frames
   std::vector<RayTrace<T>> science;
+  std::vector<T> slope_limit;  // per WFS: the largest |slope| kept
+  double max_rms;              // the plausible solution's largest rms
 };
+
+// The geometry's noise, checked for a float reconstructor (kMinFloatSigmaRad).
+template <class T>
+const SystemGeometry& checked_noise(const SystemGeometry& g) {
+  if constexpr (std::is_same_v<T, float>) {
+    for (int w = 0; w < g.n_wfs(); ++w)
+      if (!(g.wfs()[w].noise.sigma_rad >= kMinFloatSigmaRad))
+        throw std::invalid_argument(
+            "wfs[" + std::to_string(w) + "].noise.sigma_rad: got " +
+            format_number(g.wfs()[w].noise.sigma_rad) +
+            ", expected >= " + format_number(kMinFloatSigmaRad) +
+            " rad in float (below, the weights exceed what the float normal equations resolve; "
+            "use double precision)");
+  }
+  return g;
+}
 
 // The options, checked before anything is built from them (a thread count beyond what the
 // OpenMP runtime survives would crash the building of the model).
@@ -41,6 +70,14 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
   if (options.iterations < 1)
     throw std::invalid_argument("ReconstructorOptions::iterations: got " +
                                 std::to_string(options.iterations) + ", expected >= 1");
+  if (!(options.outlier_sigma >= 0 && std::isfinite(options.outlier_sigma)))
+    throw std::invalid_argument("ReconstructorOptions::outlier_sigma: got " +
+                                format_number(options.outlier_sigma) +
+                                ", expected a finite number >= 0 (0: no outlier test)");
+  if (!(options.max_slope_rad >= 0 && std::isfinite(options.max_slope_rad)))
+    throw std::invalid_argument("ReconstructorOptions::max_slope_rad: got " +
+                                format_number(options.max_slope_rad) +
+                                ", expected a finite angle >= 0 rad (0: no range)");
   if (options.threads < 0 || options.threads > max_threads())
     throw std::invalid_argument(
         "ReconstructorOptions::threads: got " + std::to_string(options.threads) +
@@ -52,7 +89,7 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
 template <class T>
 Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions options)
     : options_(checked(options)),
-      model_(std::make_unique<Model>(g, options_)),
+      model_(std::make_unique<Model>(checked_noise<T>(g), options_)),
       latest_(g),
       frame_slopes_(g.n_slopes()),
       history_(g),
@@ -116,10 +153,12 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
 
   // 1. Into the history, sanitised: a subaperture with a non-finite slope, or flagged, is
   //    dropped from this frame.
-  const typename SlopeHistory<T>::Counts counts = history_.push(slopes.data());
+  const typename SlopeHistory<T>::Counts counts =
+      history_.push(slopes.data(), m.slope_limit.data());
   status.nonfinite_subapertures = counts.nonfinite_subapertures;
   status.flagged_subapertures = counts.flagged_subapertures;
   status.flagged_wfs = counts.flagged_wfs;
+  status.outlier_subapertures = counts.outlier_subapertures;
 
   // 2. This frame's weights: the beams of the offsets in the history, each with the keep
   //    flags of the frame it sees; and the stacked slopes and b.
@@ -139,20 +178,29 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
       std::copy(from, from + n, stacked_.data() + m.a.model().beam_slope_offset(beam));
     }
   }
+  if (counts.kept == 0) {  // nothing new to solve with: hold the previous solution
+    status.held = true;
+    status.iterations = 0;
+    ++frames_;
+    return status;
+  }
   m.a.rhs(stacked_, b_);
 
   // 3. Warm start and a fixed number of iterations.
   PcgOptions po;
   po.max_iterations = options_.iterations;
   po.threads = m.a.model().threads();
+  po.max_rms = m.max_rms;
   po.residual_given = m.warm.prepare(m.a, b_, x_, x_start_, ws_);
   const bool in_place = m.warm.in_place();
   const PcgSummary sum = solve_pcg(m.a, m.preconditioner, b_, in_place ? x_ : x_start_, ws_, po);
   status.solver = sum.status;
   status.iterations = sum.iterations;
 
-  // 4. Keep the solution only when it is sound; project it to the science directions.
+  // 4. Keep the solution only when it is sound (else the frame leaves the history); project
+  //    it to the science directions.
   if (sum.ok() && !in_place) x_ = x_start_;
+  if (!sum.ok()) history_.drop_newest();
   for (int k = 0; k < n_science(); ++k) m.science[k].apply(x_, science_[k]);
   ++frames_;
   return status;
@@ -253,8 +301,8 @@ void Reconstructor<T>::update_noise(const std::vector<double>& sigma_rad) {
   update_with([&](GeometryConfig& g) {
     check_count("sigma_rad", sigma_rad.size(), int(g.wfs.size()), "one per WFS");
     for (std::size_t w = 0; w < sigma_rad.size(); ++w) {
-      if (!(sigma_rad[w] > 0) || !std::isfinite(sigma_rad[w]))
-        refuse("sigma_rad", w, sigma_rad[w], "a finite slope noise > 0 rad");
+      if (!(sigma_rad[w] >= kMinSigmaRad && sigma_rad[w] <= kMaxSigmaRad))
+        refuse("sigma_rad", w, sigma_rad[w], "a slope noise from 1e-10 to 1e-3 rad");
       g.wfs[w].noise.sigma_rad = sigma_rad[w];
     }
   });

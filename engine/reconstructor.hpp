@@ -3,17 +3,24 @@
 //
 // Per frame, reconstruct(slopes_now):
 //  1. pushes the frame into the slope history (SlopeHistory: a ring as deep as the largest
-//     offset), which drops every subaperture with a NaN/Inf slope or flagged by the caller
-//     for this frame (flag_subaperture / flag_wfs), counted in the status;
+//     offset), which drops every subaperture with a NaN/Inf slope, flagged by the caller
+//     for this frame (flag_subaperture / flag_wfs), or an outlier (an x or y slope beyond
+//     outlier_sigma times its WFS's expected rms, or beyond max_slope_rad), counted in the
+//     status;
 //  2. sets this frame's weights (FrameWeights: each beam's C^-1 with the subapertures its
 //     frame dropped zeroed; a past frame not yet in the history, the first frames after start,
 //     leaves its beams out of A and b, so the first frames use the offsets they have), which
 //     the normal operator reads, and builds b from the current and the past frames;
 //  3. runs `iterations` PCG iterations from the warm start (WarmStarter: the previous
 //     solution, advected by the wind, or zero);
-//  4. keeps the new solution only if the solver ended without breakdown (otherwise the
-//     previous one stays, and the status says why), then ray-traces it to each science
-//     direction (the MOAO outputs: aperture-plane OPD on the pupil nodes, NGS geometry).
+//  4. keeps the new solution only if the solver ended without breakdown, with finite values
+//     and a plausible rms (at most kPlausibleFactor times the model turbulence's OPD rms);
+//     otherwise the previous one stays, the status says why, and the frame leaves the
+//     history (later frames do not replay it); then ray-traces it to each science direction
+//     (the MOAO outputs: aperture-plane OPD on the pupil nodes, NGS geometry).
+// A frame of which no subaperture is kept (all of it rejected or flagged) is not solved: the
+// previous solution is held (status.held; the past frames it would add were in it already),
+// so a burst of garbage leaves the warm start where the last good frame put it.
 //
 // Updates (new winds, Cn2 fractions or noise, as an estimator supplies) are built by
 // update_*() on the caller's thread, off the real-time path, and take effect at the start of
@@ -31,6 +38,7 @@
 #include <mutex>
 #include <vector>
 
+#include "core/config.hpp"
 #include "engine/pcg_solver.hpp"
 #include "engine/slope_history.hpp"
 #include "engine/warm_start.hpp"
@@ -50,6 +58,12 @@ struct ReconstructorOptions {
   // Float reconstructors always do, so there it changes nothing.
   bool fourier_in_float = false;
 
+  // Outlier rejection (step 1 above): the number of expected rms (expected_slope_rms in
+  // core/geometry.hpp: noise and turbulence) beyond which a slope is an outlier, 0: no such
+  // test; and the WFS's range, radians, 0: none.
+  double outlier_sigma = 8.0;
+  double max_slope_rad = 0.0;
+
   // The preconditioner factory's options (preconditioner.hpp) these make.
   [[nodiscard]] PreconditionerOptions preconditioner_options() const {
     return {.kind = preconditioner,
@@ -67,12 +81,21 @@ struct FrameStatus {
   int nonfinite_subapertures = 0;  // rejected for a NaN or Inf slope
   int flagged_subapertures = 0;    // flagged by the caller (including whole WFS)
   int flagged_wfs = 0;
+  int outlier_subapertures = 0;  // rejected as outliers (ReconstructorOptions::outlier_sigma)
+  bool held = false;  // no subaperture of this frame kept: not solved, the previous solution held
   bool model_updated = false;  // a pending update took effect at this frame
   bool wrong_size = false;     // the slope vector had the wrong length: frame refused
   [[nodiscard]] bool ok() const {
     return !wrong_size && (solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit);
   }
 };
+
+// A solution whose rms exceeds this many times the model turbulence's OPD rms
+// (von_karman_opd_variance) is refused (PcgStatus::kImplausible).
+inline constexpr double kPlausibleFactor = 100.0;
+// The smallest slope noise a float reconstructor takes: below it the weights exceed what the
+// float normal equations resolve (a silent loss of accuracy); double takes any.
+inline constexpr double kMinFloatSigmaRad = kMinSigmaRad;
 
 template <class T>
 class Reconstructor {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace tomo {
 
@@ -38,7 +39,7 @@ bool SlopeHistory<T>::flag_wfs(int wfs) noexcept {
 }
 
 template <class T>
-typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes) noexcept {
+typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T* limits) noexcept {
   Counts counts;
   ++pushed_;
   T* frame = slopes_.data() + std::size_t(slot(0)) * frame_slopes_;
@@ -47,17 +48,22 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes) noexcept
     const Index nv = n_valid_wfs_[w];
     const T* in = slopes + wfs_slope_offset_[w];
     T* out = frame + wfs_slope_offset_[w];
+    const T limit = limits != nullptr ? limits[w] : std::numeric_limits<T>::infinity();
     bool whole = true;
     for (Index s = 0; s < nv; ++s) {
       const Index v = wfs_valid_offset_[w] + s;
       const bool finite = std::isfinite(in[s]) && std::isfinite(in[nv + s]);
       const bool flagged = flag_next_[v] != 0;
+      const bool outlier = finite && !(std::abs(in[s]) <= limit && std::abs(in[nv + s]) <= limit);
       whole = whole && flagged;
       if (flagged)
         ++counts.flagged_subapertures;
       else if (!finite)
         ++counts.nonfinite_subapertures;
-      keep[v] = (finite && !flagged) ? 1 : 0;
+      else if (outlier)
+        ++counts.outlier_subapertures;
+      keep[v] = (finite && !flagged && !outlier) ? 1 : 0;
+      counts.kept += keep[v];
       out[s] = keep[v] ? in[s] : T(0);
       out[nv + s] = keep[v] ? in[nv + s] : T(0);
       flag_next_[v] = 0;
@@ -65,6 +71,13 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes) noexcept
     if (whole && nv > 0) ++counts.flagged_wfs;
   }
   return counts;
+}
+
+template <class T>
+void SlopeHistory<T>::drop_newest() noexcept {
+  if (pushed_ == start_) return;
+  std::fill_n(slopes_.begin() + std::ptrdiff_t(slot(0)) * frame_slopes_, frame_slopes_, T(0));
+  std::fill_n(keep_.begin() + std::ptrdiff_t(slot(0)) * n_valid(), n_valid(), 0);
 }
 
 template <class T>

@@ -2,9 +2,10 @@
 // (depth = the largest time offset + 1), each stored sanitised with the flags of the
 // subapertures it keeps.
 //
-// push() stores one frame: a valid subaperture with a NaN or Inf slope, or flagged by the
-// caller for this frame (flag_subaperture, flag_wfs; the flags hold for one frame only), is
-// not kept: its slopes are stored as zeros and its keep flag is 0, so the noise weights of
+// push() stores one frame: a valid subaperture with a NaN or Inf slope, flagged by the caller
+// for this frame (flag_subaperture, flag_wfs; the flags hold for one frame only), or with an
+// x or y slope beyond its WFS's limit (an outlier: the reconstructor's limits are a number of
+// expected rms, and the WFS's range) is not kept: its slopes are stored as zeros and its keep flag is 0, so the noise weights of
 // every beam that later sees this frame drop it (FrameWeights::assign_masked). The frames are
 // a ring indexed by the frame counter; nothing allocates after construction.
 #pragma once
@@ -37,9 +38,15 @@ class SlopeHistory {
     int nonfinite_subapertures = 0;  // not kept for a NaN or Inf slope
     int flagged_subapertures = 0;    // not kept for a flag (including whole WFS)
     int flagged_wfs = 0;             // WFS all of whose subapertures were flagged
+    int outlier_subapertures = 0;    // not kept for a slope beyond its WFS's limit
+    Index kept = 0;                  // subapertures kept
   };
   // Stores `slopes` (frame_slopes() values) as the newest frame and clears the flags.
-  Counts push(const T* slopes) noexcept;
+  // `limits`: per WFS, the largest |slope| kept (infinity: no limit); nullptr: none.
+  Counts push(const T* slopes, const T* limits = nullptr) noexcept;
+  // Marks the newest frame as holding nothing (every keep flag 0, its slopes zero): a frame
+  // whose solve failed is not replayed by the later frames' time offsets.
+  void drop_newest() noexcept;
 
   // Whether the frame `back` frames before the newest was pushed since construction or the
   // last reset (back = 0: the newest, once one was pushed).

@@ -347,3 +347,39 @@ def test_a_pupil_amplitude_map_from_fits_weights_the_gradients(tmp_path):
     with astropy_fits.open(a_) as fa, astropy_fits.open(b_) as fb:
         assert not np.array_equal(fa["SLOPES"].data, fb["SLOPES"].data)
         assert fa["SLOPES"].data.shape == fb["SLOPES"].data.shape
+
+
+def test_outliers_held_frames_and_failed_frames_in_a_replay(simulated, tmp_path):
+    # One slope of 1 rad (frame 10), a burst of 0.01 rad garbage (frames 20-24): rejected as
+    # outliers, the burst held; counted in STATUS and the summary, exit status 0. Without the
+    # outlier test the garbage reaches the solver, whose implausible solutions are refused:
+    # those frames failed, and tomo reconstruct says so by its exit status (3), having
+    # written the whole file.
+    path, _ = simulated
+    with astropy_fits.open(path) as f:
+        slopes = np.array(f["SLOPES"].data, dtype=np.float32)
+    n_slopes = slopes.shape[1]
+    slopes[10, 3] = 1.0
+    slopes[20:25] = 0.01
+    bad = tmp_path / "bad.fits"
+    astropy_fits.PrimaryHDU(slopes).writeto(bad)
+    out = tmp_path / "out.fits"
+    s, _ = tomo("reconstruct", "small", "--slopes", str(bad), "--out", str(out))
+    assert s["outlier_subapertures"] == 1 + 5 * n_slopes // 2
+    assert s["frames_held"] == 5 and s["frames_not_ok"] == 0
+    with astropy_fits.open(out) as f:
+        status = f["STATUS"].data
+        assert status["OUTLIERS"][10] == 1 and list(status["HELD"][20:25]) == [1] * 5
+        assert status["HELD"].sum() == 5 and status["ITER"][20] == 0
+        opd = f["SCIENCE_OPD"].data
+        assert np.array_equal(opd[20:25], np.repeat(opd[19:20], 5, axis=0))  # held
+    failed = tmp_path / "failed.fits"
+    s, p = tomo("reconstruct", "small", "--slopes", str(bad), "--out", str(failed),
+                "--outlier-sigma", "0", check=False)
+    assert p.returncode == 3, p.stderr
+    assert "frame(s) failed" in p.stderr
+    with astropy_fits.open(failed) as f:
+        status = f["STATUS"].data
+        assert set(status["SOLVER"][20:25]) == {"implausible"}
+        assert status["OUTLIERS"].sum() == 0
+        assert np.isfinite(f["SCIENCE_OPD"].data).all()

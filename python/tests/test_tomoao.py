@@ -97,10 +97,21 @@ def test_bad_input_is_refused_and_changes_nothing():
         tomoao.Reconstructor(g, preconditioner="cg")
     with pytest.raises(ValueError, match="threads: got 1000000, expected 0"):
         tomoao.Reconstructor(g, threads=10**6)  # not a crash in the OpenMP runtime
+    with pytest.raises(ValueError, match="outlier_sigma: got -1"):
+        tomoao.Reconstructor(g, outlier_sigma=-1)
+    with pytest.raises(ValueError, match="max_slope_rad: got nan"):
+        tomoao.Reconstructor(g, max_slope_rad=float("nan"))
     with pytest.raises(tomoao.ConfigError, match="threads.*got 1000000"):
         tomoao.NormalOperator(g, threads=10**6)
     assert rec.frames == 1
     assert rec.layers.tobytes() == before.tobytes()
+    # A finite outlier is counted and left out; a frame of garbage is held.
+    other = tomoao.Reconstructor(g)
+    spiked = frame(g.n_slopes, 0)
+    spiked[3] = 1.0
+    assert other.reconstruct(spiked)["outlier_subapertures"] == 1
+    held = other.reconstruct(np.full(g.n_slopes, 0.01, dtype=np.float32))
+    assert held["held"] and held["ok"] and held["iterations"] == 0
     # The refused update changed no model: the next frames are those of a reconstructor that
     # never saw the bad calls.
     ref = tomoao.Reconstructor(g)

@@ -109,15 +109,30 @@ std::string served(std::size_t first, std::size_t own) {
 }
 
 TEST(CApi, VersionAndStructSizes) {
-  // This file tests the version-1 interface field by field (kOptionsFirst, kStatusFirst and
-  // the checks below): a library or header of another version fails here until its tests
-  // are written. The library reports the version of the header it was built with.
-  EXPECT_EQ(TOMO_API_VERSION, 1);
-  EXPECT_EQ(tomo_api_version(), 1);
+  // This file tests the interface of version 2 field by field (version 1's fields from
+  // kOptionsFirst and kStatusFirst down, version 2's appended ones, and the checks below): a
+  // library or header of another version fails here until its tests are written. The
+  // library reports the version of the header it was built with.
+  EXPECT_EQ(TOMO_API_VERSION, 2);
+  EXPECT_EQ(tomo_api_version(), 2);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
   EXPECT_EQ(o.struct_size, sizeof o);
+  EXPECT_EQ(o.outlier_sigma, ReconstructorOptions{}.outlier_sigma);
+  EXPECT_EQ(o.max_slope_rad, 0.0);
+  // A version-1 caller's options (struct_size kOptionsFirst): the version-2 fields are
+  // neither written nor read (the defaults apply: outliers are rejected).
+  tomo_rtc_options v1;
+  std::memset(&v1, 0xff, sizeof v1);  // NaN in the version-2 fields, refused if read
+  ASSERT_EQ(tomo_rtc_default_options_sized(&v1, kOptionsFirst), TOMO_OK);
+  unsigned char tail[sizeof v1];
+  std::memcpy(tail, &v1, sizeof v1);
+  for (std::size_t i = kOptionsFirst; i < sizeof tail; ++i) EXPECT_EQ(tail[i], 0xff) << i;
+  {
+    Handle old("small", &v1);
+    ASSERT_NE(old.rtc, nullptr);
+  }
   tomo_frame_status st;
   std::memset(&st, 0x7f, sizeof st);
   EXPECT_EQ(tomo_frame_status_init(&st), TOMO_OK);
@@ -125,6 +140,8 @@ TEST(CApi, VersionAndStructSizes) {
   EXPECT_EQ(st.frame, 0u);
   EXPECT_EQ(st.iterations, 0);
   EXPECT_EQ(st.model_updated, 0);
+  EXPECT_EQ(st.outlier_subapertures, 0);
+  EXPECT_EQ(st.held, 0);
   EXPECT_EQ(tomo_frame_status_init(nullptr), TOMO_OK);  // no-op
   EXPECT_EQ(tomo_rtc_default_options(nullptr), TOMO_OK);
 
@@ -691,6 +708,7 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
   tomo_rtc_options o;
   tomo_rtc_default_options(&o);
   o.threads = 2;
+  o.outlier_sigma = 0;  // so that the huge frame reaches the solver and fails there
   Handle h("small", &o);
   ASSERT_NE(h.rtc, nullptr);
   tomo_rtc* r = h.rtc;
@@ -734,7 +752,10 @@ TEST(CApi, RealTimeCallsAllocateNothing) {
 // A frame whose right-hand side overflows float: the solver reports a non-finite value,
 // the call returns TOMO_ERR_SOLVER with the status filled, and the solution is kept.
 TEST(CApi, SolverFailureKeepsThePreviousSolution) {
-  Handle h("small");
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.outlier_sigma = 0;  // no outlier test: the huge slopes reach the solver
+  Handle h("small", &o);
   ASSERT_NE(h.rtc, nullptr);
   const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
   const std::vector<float> frame = synthetic_frame(ns, 3);
@@ -748,6 +769,40 @@ TEST(CApi, SolverFailureKeepsThePreviousSolution) {
   EXPECT_EQ(st.solver, TOMO_SOLVER_NONFINITE);
   EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "frame 1: the solver ended in non_finite"));
   EXPECT_TRUE(same_bits(layers(h.rtc), before));
+}
+
+// Version 2: finite outliers are counted and left out, a frame of garbage is held (TOMO_OK,
+// the solution unchanged), and the options' bounds are checked.
+TEST(CApi, OutliersAreCountedAndGarbageIsHeld) {
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  tomo_frame_status st;
+  tomo_frame_status_init(&st);
+  std::vector<float> f = synthetic_frame(ns, 0);
+  f[3] = 1.0f;
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, f.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.outlier_subapertures, 1);
+  EXPECT_EQ(st.held, 0);
+  const std::vector<float> before = layers(h.rtc);
+  const std::vector<float> garbage(ns, 1e-2f);
+  ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, garbage.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.held, 1);
+  EXPECT_EQ(st.iterations, 0);
+  EXPECT_EQ(st.outlier_subapertures, int(ns / 2));
+  EXPECT_TRUE(same_bits(layers(h.rtc), before));
+  tomo_rtc_options o;
+  tomo_rtc_default_options(&o);
+  o.outlier_sigma = -1;
+  tomo_rtc* out = nullptr;
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "options->outlier_sigma: got -1"));
+  o.outlier_sigma = 8;
+  o.max_slope_rad = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "options->max_slope_rad: got inf"));
+  EXPECT_EQ(out, nullptr);
+  EXPECT_STREQ(tomo_solver_status_name(TOMO_SOLVER_IMPLAUSIBLE), "implausible");
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <new>
 
@@ -146,6 +147,169 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
   const FrameStatus st = rec.reconstruct(nan);
   EXPECT_EQ(st.nonfinite_subapertures, g.n_slopes() / 2);
   EXPECT_TRUE(rec.layers().allFinite());
+}
+
+// A finite outlier (one slope of 1 rad, the case) is rejected as a flagged
+// subaperture would be: counted, and the solution bit-identical to flagging it; the
+// threshold is outlier_sigma times the expected rms, and the WFS's range rejects too.
+TEST(Reconstructor, FiniteOutliersAreRejectedLikeFlags) {
+  const SystemGeometry g = test::small_geometry();
+  Reconstructor<float> rec(g, {}), clean(g, {});
+  const auto frames = telemetry<float>(g, 12);
+  const double limit = ReconstructorOptions{}.outlier_sigma * expected_slope_rms(g, 1);
+  for (int k = 0; k < 12; ++k) {
+    Vec<float> bad = frames[k];
+    const Index first = g.wfs_slope_offset(1), nv = g.wfs()[1].n_valid();
+    if (k == 3) bad[first + 4] = 1.0f;                                   // the x slope of 4
+    if (k == 5) bad[first + nv + 2] = static_cast<float>(-1.5 * limit);  // the y slope of 2
+    if (k == 6) bad[first + 1] = static_cast<float>(0.9 * limit);        // inside: kept
+    const FrameStatus st = rec.reconstruct(bad);
+    if (k == 3) {
+      EXPECT_TRUE(clean.flag_subaperture(1, 4));
+    }
+    if (k == 5) {
+      EXPECT_TRUE(clean.flag_subaperture(1, 2));
+    }
+    const FrameStatus cs = clean.reconstruct(k == 6 ? bad : frames[k]);
+    EXPECT_EQ(st.outlier_subapertures, k == 3 || k == 5 ? 1 : 0) << "frame " << k;
+    EXPECT_EQ(cs.outlier_subapertures, 0);
+    EXPECT_TRUE(st.ok());
+    ASSERT_EQ(rec.layers(), clean.layers()) << "frame " << k;
+  }
+  // The range: a slope inside outlier_sigma rms but beyond max_slope_rad is rejected.
+  ReconstructorOptions ranged;
+  ranged.outlier_sigma = 0;  // the rms test off
+  ranged.max_slope_rad = 5e-6;
+  Reconstructor<float> r2(g, ranged);
+  Vec<float> f = frames[0];
+  f[0] = 6e-6f;
+  f[1] = -4e-6f;
+  EXPECT_EQ(r2.reconstruct(f).outlier_subapertures, 1);
+  // Bad options are refused before anything is built.
+  for (double bad :
+       {-1.0, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()}) {
+    ReconstructorOptions o;
+    o.outlier_sigma = bad;
+    EXPECT_THROW(Reconstructor<float>(g, o), std::invalid_argument);
+    o = {};
+    o.max_slope_rad = bad;
+    EXPECT_THROW(Reconstructor<float>(g, o), std::invalid_argument);
+  }
+}
+
+// The expected slope rms of a WFS: the G-tilt of the model turbulence over a subaperture
+// (Kolmogorov, an upper estimate under a finite outer scale) and the noise; the simulated
+// slopes (von Karman, L0 = 30 m, 4 samples per subaperture side) stay below it and near it.
+TEST(Reconstructor, ExpectedSlopeRmsBoundsTheSimulatedSlopes) {
+  const SystemGeometry g = test::small_geometry({"wfs_defaults.noise.sigma_rad=1e-10"});
+  sim::ScreenOptions so;
+  so.duration_s = 200 / g.frame_rate_hz();
+  double sum = 0, count = 0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    const sim::FrozenFlowAtmosphere atm(test::atmosphere_of(g), g, seed, so);
+    const sim::ShTelemetry wfs(g, atm, 4, seed, false);
+    Eigen::VectorXd s(g.n_slopes());
+    for (int k = 0; k < 200; k += 10) {
+      wfs.frame(wfs.frame_time(k), s);
+      const Eigen::VectorXd ngs = s.segment(0, g.wfs()[0].n_slopes());
+      sum += ngs.squaredNorm();
+      count += double(ngs.size());
+    }
+  }
+  const double measured = std::sqrt(sum / count), expected = expected_slope_rms(g, 0);
+  std::printf("slope rms: simulated %.3g rad, expected (Kolmogorov G-tilt) %.3g rad\n", measured,
+              expected);
+  EXPECT_LT(measured, expected);
+  EXPECT_GT(measured, 0.5 * expected);
+  // The LGS (cone factor < 1 on the upper layer) expects less than the NGS.
+  EXPECT_LT(expected_slope_rms(g, 2), expected_slope_rms(g, 0));
+}
+
+// A burst of finite garbage (20 frames of 0.01 rad slopes, the case) is rejected
+// whole: those frames are held (no solve; the solution stays), they never enter the multi
+// time-step history as data, and after the burst the science output is back within 1% of a
+// run that never saw it within a bounded number of frames.
+TEST(Reconstructor, ABurstOfGarbageIsHeldAndRecoveredFrom) {
+  const SystemGeometry g = test::small_geometry();
+  Reconstructor<float> rec(g, {}), clean(g, {});
+  const int burst_start = 200, burst = 20, total = 400;
+  const auto frames = telemetry<float>(g, total);
+  int recovered_at = -1;
+  for (int k = 0; k < total; ++k) {
+    const bool garbage = k >= burst_start && k < burst_start + burst;
+    Vec<float> in = frames[k];
+    if (garbage)
+      for (Index i = 0; i < in.size(); ++i) in[i] = (i % 3 == 0 ? -0.01f : 0.01f);
+    const Vec<float> before = rec.layers();
+    const FrameStatus st = rec.reconstruct(in);
+    clean.reconstruct(frames[k]);
+    if (garbage) {
+      EXPECT_TRUE(st.held) << k;
+      EXPECT_EQ(st.iterations, 0);
+      EXPECT_EQ(st.outlier_subapertures, g.n_slopes() / 2);
+      ASSERT_EQ(rec.layers(), before);
+    } else {
+      EXPECT_FALSE(st.held) << k;
+      EXPECT_EQ(st.outlier_subapertures, 0) << k;
+    }
+    if (k >= burst_start + burst && recovered_at < 0) {
+      const double diff = (rec.science(0) - clean.science(0)).norm() / clean.science(0).norm();
+      if (diff <= 0.01) recovered_at = k - (burst_start + burst);
+    }
+  }
+  std::printf("back within 1%% of the clean run %d frames after a %d-frame burst\n", recovered_at,
+              burst);
+  ASSERT_GE(recovered_at, 0);
+  EXPECT_LE(recovered_at, 200);  // 138 measured (docs/robustness.md)
+}
+
+// A solution beyond the plausible rms (outlier test off, so 1e-2 rad slopes reach the
+// solver) is refused: the previous one stays, the status says why, and the frame leaves the
+// history, so the later frames are those of a run in which it held nothing.
+TEST(Reconstructor, AnImplausibleSolutionIsRefusedAndNotReplayed) {
+  const SystemGeometry g = test::small_geometry();  // one previous step, 3 frames back
+  ReconstructorOptions o;
+  o.outlier_sigma = 0;
+  Reconstructor<float> rec(g, o), ref(g, o);
+  const auto frames = telemetry<float>(g, 12);
+  const Vec<float> huge = Vec<float>::Constant(g.n_slopes(), 1e-2f);
+  const Vec<float> nan =
+      Vec<float>::Constant(g.n_slopes(), std::numeric_limits<float>::quiet_NaN());
+  for (int k = 0; k < 12; ++k) {
+    const Vec<float> before = rec.layers();
+    const FrameStatus st = rec.reconstruct(k == 5 ? huge : frames[k]);
+    const FrameStatus rs = ref.reconstruct(k == 5 ? nan : frames[k]);
+    if (k == 5) {
+      EXPECT_EQ(st.solver, PcgStatus::kImplausible);
+      EXPECT_FALSE(st.ok());
+      EXPECT_EQ(rec.layers(), before);
+      EXPECT_TRUE(rs.held);
+    } else {
+      EXPECT_TRUE(st.ok()) << k;
+    }
+    ASSERT_EQ(rec.layers(), ref.layers()) << "frame " << k;  // frame 8 would replay frame 5
+  }
+}
+
+// Float refuses a slope noise below kMinFloatSigmaRad (the weights would exceed what its
+// normal equations resolve: a silent wrong answer), naming the WFS; double takes it; an
+// update below the configuration's bound is refused for both.
+TEST(Reconstructor, FloatRefusesANoiseItCannotResolve) {
+  GeometryConfig c = test::small_geometry().config();
+  c.wfs[1].noise.sigma_rad = 1e-12;
+  const SystemGeometry g(c);
+  try {
+    Reconstructor<float> rec(g, {});
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("wfs[1].noise.sigma_rad: got 1e-12"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_NO_THROW(Reconstructor<double>(g, {}));
+  Reconstructor<float> rec(test::small_geometry(), {});
+  EXPECT_THROW(rec.update_noise({1e-7, 1e-12, 1e-7}), std::invalid_argument);
+  EXPECT_THROW(rec.update_noise({1e-7, 1e-2, 1e-7}), std::invalid_argument);
+  EXPECT_NO_THROW(rec.update_noise({1e-7, 1e-10, 1e-7}));
 }
 
 // Out-of-range flags are refused (false) and flag nothing: the next frame counts none.

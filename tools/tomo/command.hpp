@@ -40,6 +40,11 @@ struct CommonOptions {
 };
 
 // The real-time reconstructor's options on the command line, for tomo run and tomo reconstruct.
+// The exit status of tomo run and tomo reconstruct when a frame failed (its solution was not
+// trustworthy: the solver broke down, or its result was not finite or not plausible); the
+// outputs are complete, the summary counts the frames.
+inline constexpr int kExitFramesFailed = 3;
+
 struct ReconstructorFlags {
   int threads = 0;
   int iterations = 2;
@@ -49,12 +54,15 @@ struct ReconstructorFlags {
   std::string fft_plan = "estimate";
   std::string fft_wisdom;    // FFTW wisdom file (empty: none)
   bool fd_in_float = false;  // double: the FD preconditioner in float
+  double outlier_sigma = ReconstructorOptions{}.outlier_sigma;
+  double max_slope_rad = 0.0;
 
   void add_to(CLI::App& app);
   // The options (ConfigError for --fd-in-float without the FD preconditioner).
   [[nodiscard]] ReconstructorOptions options() const;
   // Adds what they were to a summary: threads (the count used), iterations_per_frame,
-  // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom.
+  // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom,
+  // outlier_sigma, max_slope_rad.
   void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 
@@ -104,22 +112,39 @@ inline CLI::Validator count_in(long long lo, long long hi) {
 }
 // A thread count: 0 (OpenMP's default) to max_threads().
 inline CLI::Validator thread_count() { return count_in(0, max_threads()); }
+// Reads all of `text` as a number; false when it is not one.
+inline bool read_number(const std::string& text, double& v) {
+  std::size_t used = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    return false;
+  }
+  return !text.empty() && used == text.size();
+}
 // A number > 0 (finite), named as it is.
 inline CLI::Validator positive_number() {
   return CLI::Validator(
       [](std::string& text) -> std::string {
         double v = 0;
-        std::size_t used = 0;
-        try {
-          v = std::stod(text, &used);
-        } catch (const std::exception&) {
-          used = 0;
-        }
-        if (used != text.size() || text.empty() || !(v > 0) || !std::isfinite(v))
+        if (!read_number(text, v) || !(v > 0) || !std::isfinite(v))
           return "got '" + text + "', expected a finite number > 0";
         return {};
       },
       "NUMBER > 0");
+}
+
+// A finite number in [lo, hi], named as it is.
+inline CLI::Validator finite_in(double lo, double hi) {
+  const std::string range = format_number(lo) + " to " + format_number(hi);
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        double v = 0;
+        if (!read_number(text, v) || !(v >= lo && v <= hi))
+          return "got '" + text + "', expected a number from " + range;
+        return {};
+      },
+      "NUMBER in " + range);
 }
 
 // Prints a JSON document on standard output (the --json summaries), with the version and the

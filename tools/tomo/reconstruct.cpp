@@ -65,11 +65,15 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
                                         {"OFFSETS", "1J", ""},
                                         {"NONFINIT", "1J", ""},
                                         {"FLAGGED", "1J", ""},
-                                        {"LATENCY", "1D", "ms"}},
+                                        {"LATENCY", "1D", "ms"},
+                                        {"OUTLIERS", "1J", ""},
+                                        {"HELD", "1J", ""}},
                                        frames);
   w.comment("Per frame: the solver's end (converged, iteration_limit, ...), PCG iterations,");
   w.comment("time offsets whose frame was in the history, subapertures left out for a");
-  w.comment("non-finite slope and flagged ones, and the reconstruct() latency in ms.");
+  w.comment("non-finite slope and flagged ones, the reconstruct() latency in ms, the");
+  w.comment("subapertures rejected as outliers, and whether the frame was held (none kept:");
+  w.comment("not solved, the previous solution held).");
   int layer_hdu = -1;
   const std::int64_t layer_rows =
       o.layers_every > 0 ? (frames + o.layers_every - 1) / o.layers_every : 0;
@@ -90,7 +94,7 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
   latency.reserve(std::size_t(std::min(frames, kLatencySample)));
   std::mt19937_64 pick(1);
   double max_ms = 0;
-  std::int64_t not_ok = 0, nonfinite = 0, flagged = 0;
+  std::int64_t not_ok = 0, nonfinite = 0, flagged = 0, outliers = 0, held = 0;
   // The error against the truth, as tomo run's accuracy pass measures it.
   const PupilMetric metric(g, nodes);
   std::vector<double> truth(std::size_t(in.has_truth() ? n_sci * nodes.size() : 0));
@@ -115,6 +119,8 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
     not_ok += st.ok() ? 0 : 1;
     nonfinite += st.nonfinite_subapertures;
     flagged += st.flagged_subapertures;
+    outliers += st.outlier_subapertures;
+    held += st.held ? 1 : 0;
     w.select(opd_hdu);
     for (int d = 0; d < rec.n_science(); ++d) {
       const Vec<T>& sci = rec.science(d);
@@ -124,7 +130,9 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
     w.select(status_hdu);
     const std::int64_t frame = std::int64_t(st.frame);
     const std::int32_t iter = st.iterations, offsets = st.offsets_used,
-                       nf = st.nonfinite_subapertures, fl = st.flagged_subapertures;
+                       nf = st.nonfinite_subapertures, fl = st.flagged_subapertures,
+                       ol = st.outlier_subapertures;
+    const std::int32_t hd = st.held ? 1 : 0;
     w.write_column(0, k, &frame, 1);
     w.write_column(1, k, std::vector<std::string>{to_string(st.solver)});
     w.write_column(2, k, &iter, 1);
@@ -132,6 +140,8 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
     w.write_column(4, k, &nf, 1);
     w.write_column(5, k, &fl, 1);
     w.write_column(6, k, &ms, 1);
+    w.write_column(7, k, &ol, 1);
+    w.write_column(8, k, &hd, 1);
     if (layer_hdu >= 0 && k % o.layers_every == 0) {
       w.select(layer_hdu);
       std::vector<float> x(rec.layers().data(), rec.layers().data() + rec.layers().size());
@@ -158,6 +168,8 @@ nlohmann::json replay(const ReconstructOptions& o, const SystemGeometry& g, io::
   j["frames_not_ok"] = not_ok;
   j["nonfinite_subapertures"] = nonfinite;
   j["flagged_subapertures"] = flagged;
+  j["outlier_subapertures"] = outliers;
+  j["frames_held"] = held;
   j["latency_ms"] = latency.empty() ? nlohmann::json() : latency_summary(latency);
   if (!latency.empty()) j["latency_ms"]["max"] = max_ms;
   j["layers_written"] = layer_rows;
@@ -187,9 +199,16 @@ int run_reconstruct(const ReconstructOptions& o) {
   j["time_offsets_frames"] = g.offsets_frames();
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
   o.rec.describe(j, g);
+  const int status = j["frames_not_ok"].get<std::int64_t>() > 0 ? kExitFramesFailed : 0;
+  if (status != 0)
+    std::fprintf(stderr,
+                 "tomo reconstruct: %lld of %lld frame(s) failed (a solution not finite, not "
+                 "plausible or from a broken-down solve; the previous one was kept)\n",
+                 static_cast<long long>(j["frames_not_ok"].get<std::int64_t>()),
+                 static_cast<long long>(j["frames"].get<std::int64_t>()));
   if (o.common.json) {
     print_json(j, o.common);
-    return 0;
+    return status;
   }
   std::printf("%s: %lld frames of %s reconstructed into %s (%.1f s)\n", g.name().c_str(),
               static_cast<long long>(j["frames"].get<std::int64_t>()), o.slopes.c_str(),
@@ -201,10 +220,13 @@ int run_reconstruct(const ReconstructOptions& o) {
   if (!j["error_vs_truth_nm"].is_null())
     std::printf("science error vs the file's truth: %.1f nm\n",
                 j["error_vs_truth_nm"].get<double>());
-  if (j["frames_not_ok"].get<std::int64_t>() > 0)
-    std::printf("warning: %lld frame(s) with a solver status that was not ok\n",
-                static_cast<long long>(j["frames_not_ok"].get<std::int64_t>()));
-  return 0;
+  std::printf("frames held %lld; subapertures rejected as outliers %lld, non-finite %lld, "
+              "flagged %lld\n",
+              static_cast<long long>(j["frames_held"].get<std::int64_t>()),
+              static_cast<long long>(j["outlier_subapertures"].get<std::int64_t>()),
+              static_cast<long long>(j["nonfinite_subapertures"].get<std::int64_t>()),
+              static_cast<long long>(j["flagged_subapertures"].get<std::int64_t>()));
+  return status;
 }
 
 void add_reconstruct(CLI::App& app, int& exit_code) {

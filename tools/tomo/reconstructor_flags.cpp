@@ -27,6 +27,14 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
         return path.empty() ? std::string("expected the path of a wisdom file, got ''")
                             : std::string();
       });
+  sub.add_option("--outlier-sigma", outlier_sigma,
+                 "reject a subaperture whose slope exceeds this many expected rms (noise and "
+                 "turbulence) for that frame; 0: no such test")
+      ->check(finite_in(0, 1e6));
+  sub.add_option("--max-slope-rad", max_slope_rad,
+                 "reject a subaperture whose slope exceeds this angle (the WFS's range) for "
+                 "that frame; 0: none")
+      ->check(finite_in(0, 1));
   sub.add_flag("--fd-in-float", fd_in_float,
                "run the FD preconditioner in float (with --precision double; float runs always "
                "do): the right-hand side, A and the iterations stay double");
@@ -43,6 +51,8 @@ ReconstructorOptions ReconstructorFlags::options() const {
   ro.preconditioner = parse_preconditioner(preconditioner).value();  // checked by CLI
   ro.fourier.planning = {.measure = fft_plan == "measure", .wisdom_file = fft_wisdom};
   ro.fourier_in_float = fd_in_float;
+  ro.outlier_sigma = outlier_sigma;
+  ro.max_slope_rad = max_slope_rad;
   return ro;
 }
 
@@ -57,6 +67,8 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
                                              : nlohmann::json(precision);
   j["fft_plan"] = fft_wisdom.empty() ? fft_plan : "wisdom";
   j["fft_wisdom"] = fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(fft_wisdom);
+  j["outlier_sigma"] = outlier_sigma;
+  j["max_slope_rad"] = max_slope_rad;
 }
 
 }  // namespace tomo::cli

@@ -125,8 +125,13 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   const int first = std::max(g.offsets_frames().back() + 10, o.burn_in);
   double err2 = 0, ref2 = 0, rt_truth2 = 0, conv_truth2 = 0;
   int evaluated = 0;
+  std::int64_t failed = 0, held = 0, outliers = 0, nonfinite = 0;
   for (int k = 0; k < int(frames.size()); ++k) {
-    acc.reconstruct(frames[std::size_t(k)]);
+    const FrameStatus st = acc.reconstruct(frames[std::size_t(k)]);
+    failed += st.ok() ? 0 : 1;
+    held += st.held ? 1 : 0;
+    outliers += st.outlier_subapertures;
+    nonfinite += st.nonfinite_subapertures;
     ticker.tick();
     if (k < first || (k - first) % o.accuracy_every != 0) continue;
     a.rhs(stacked_slopes(g, tel, k), b);
@@ -151,6 +156,11 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   j["error_vs_truth_nm"] = {{"realtime", std::sqrt(rt_truth2 / m)},
                             {"converged", std::sqrt(conv_truth2 / m)}};
   j["accuracy_evaluations"] = evaluated;
+  // What the accuracy pass's reconstructor reported over the whole telemetry.
+  j["frames_failed"] = failed;
+  j["frames_held"] = held;
+  j["outlier_subapertures"] = outliers;
+  j["nonfinite_subapertures"] = nonfinite;
   j["frames"] = o.frames;
   progress.finish();
   return j;
@@ -188,9 +198,16 @@ int run_run(const RunOptions& o) {
   o.rec.describe(j, g);
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
+  const std::int64_t failed = j["frames_failed"].get<std::int64_t>();
+  const int status = failed > 0 ? kExitFramesFailed : 0;
+  if (failed > 0)
+    std::fprintf(stderr,
+                 "tomo run: %lld of %d frame(s) failed (a solution not finite, not plausible or "
+                 "from a broken-down solve; the previous one was kept)\n",
+                 static_cast<long long>(failed), n_tel);
   if (o.common.json) {
     print_json(j, o.common);
-    return 0;
+    return status;
   }
   const auto& l = j["latency_ms"];
   std::printf("%s: %td unknowns, %td slopes per frame, offsets", g.name().c_str(), g.n_unknowns(),
@@ -211,7 +228,13 @@ int run_run(const RunOptions& o) {
               100 * j["error_rel_converged"].get<double>(),
               j["error_vs_truth_nm"]["realtime"].get<double>(),
               j["error_vs_truth_nm"]["converged"].get<double>());
-  return 0;
+  std::printf("frames failed %lld, held %lld; subapertures rejected as outliers %lld, "
+              "non-finite %lld\n",
+              static_cast<long long>(failed),
+              static_cast<long long>(j["frames_held"].get<std::int64_t>()),
+              static_cast<long long>(j["outlier_subapertures"].get<std::int64_t>()),
+              static_cast<long long>(j["nonfinite_subapertures"].get<std::int64_t>()));
+  return status;
 }
 
 void add_run(CLI::App& app, int& exit_code) {
