@@ -114,6 +114,14 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_run_json COMMAND tomo run small --frames 30 --telemetry-frames 30 --json)
   set_tests_properties(tomo_run_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"allocations_per_frame\": 0.0.*\"error_rel_converged\".*\"iteration_ms\".*\"iterations_per_frame\".*\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"n_unknowns\"")
+  # A short soak through the C interface: corrupted input and updates from another thread,
+  # no allocation on the real-time thread, no non-finite output, every return code expected
+  # (exit status 0; the drift limit is loose over so short a quiet tail).
+  add_test(NAME tomo_soak_short COMMAND tomo soak small --frames 6000 --telemetry-frames 200
+                                        --update-every 1000 --quiet-tail 1000 --max-drift 1
+                                        --threads 1 --json --quiet)
+  set_tests_properties(tomo_soak_short PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"allocations_realtime_thread\": 0,.*\"nonfinite_outputs\": 0,.*\"ok\": true.*\"unexpected_return_codes\": 0")
   # A wisdom file: made by the first run, read by the second; a file of another kind refused.
   set(wisdom "${CMAKE_CURRENT_BINARY_DIR}/tomo_run_wisdom_float")
   add_test(NAME tomo_run_wisdom_clean COMMAND ${CMAKE_COMMAND} -E rm -f "${wisdom}" "${wisdom}.lock")

@@ -33,7 +33,7 @@ target_link_libraries(tomo_summaries PUBLIC tomo_analytic tomo_moao tomo_wind
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).
 file(GLOB TOMO_SUBCOMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tomo/*.cpp)
 add_executable(tomo ${TOMO_SUBCOMMANDS})
-target_link_libraries(tomo PRIVATE tomo_engine tomo_sim tomo_io tomo_summaries
+target_link_libraries(tomo PRIVATE tomo_engine tomo_c tomo_sim tomo_io tomo_summaries
                       tomo_alloc_counter CLI11::CLI11 nlohmann_json::nlohmann_json tomo_warnings)
 # CLI11, nlohmann/json and Eigen are parsed once for the subcommands, not in each of them.
 target_precompile_headers(tomo PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <Eigen/Core>)

@@ -7,14 +7,17 @@
 
 namespace {
 std::atomic<std::size_t> g_count{0};
+thread_local std::size_t t_count = 0;
 
 void* counted(std::size_t n) {
   g_count.fetch_add(1, std::memory_order_relaxed);
+  ++t_count;
   if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
   throw std::bad_alloc();
 }
 void* counted_aligned(std::size_t n, std::size_t a) {
   g_count.fetch_add(1, std::memory_order_relaxed);
+  ++t_count;
   const std::size_t size = ((n == 0 ? 1 : n) + a - 1) / a * a;
   if (void* p = std::aligned_alloc(a, size)) return p;
   throw std::bad_alloc();
@@ -23,6 +26,7 @@ void* counted_aligned(std::size_t n, std::size_t a) {
 
 namespace tomo {
 std::size_t allocation_count() noexcept { return g_count.load(std::memory_order_relaxed); }
+std::size_t thread_allocation_count() noexcept { return t_count; }
 }  // namespace tomo
 
 void* operator new(std::size_t n) { return counted(n); }

@@ -6,5 +6,9 @@
 #include <cstddef>
 
 namespace tomo {
+// Allocations since the start, by every thread.
 std::size_t allocation_count() noexcept;
+// Allocations since the start by the calling thread (a real-time thread's, with another
+// thread building updates beside it).
+std::size_t thread_allocation_count() noexcept;
 }  // namespace tomo

@@ -39,11 +39,12 @@ struct CommonOptions {
   mutable std::string resolved;
 };
 
-// The real-time reconstructor's options on the command line, for tomo run and tomo reconstruct.
 // The exit status of tomo run and tomo reconstruct when a frame failed (its solution was not
 // trustworthy: the solver broke down, or its result was not finite or not plausible); the
 // outputs are complete, the summary counts the frames.
 inline constexpr int kExitFramesFailed = 3;
+
+// The real-time reconstructor's options on the command line, for tomo run and tomo reconstruct.
 
 struct ReconstructorFlags {
   int threads = 0;
