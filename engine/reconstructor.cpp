@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -247,9 +246,8 @@ namespace {
 // "NAME[i]: got V, expected WHAT": the one wording of a refused update value, which the C
 // interface passes on behind its function's name.
 [[noreturn]] void refuse(const char* name, std::size_t i, double value, const char* expected) {
-  char text[160];
-  std::snprintf(text, sizeof text, "%s[%zu]: got %g, expected %s", name, i, value, expected);
-  throw std::invalid_argument(text);
+  throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "]: got " +
+                              format_number(value) + ", expected " + expected);
 }
 
 void check_count(const char* name, std::size_t got, int expected, const char* what) {

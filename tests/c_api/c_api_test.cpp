@@ -805,5 +805,60 @@ TEST(CApi, OutliersAreCountedAndGarbageIsHeld) {
   EXPECT_STREQ(tomo_solver_status_name(TOMO_SOLVER_IMPLAUSIBLE), "implausible");
 }
 
+// Every entry point that takes an index or a count, at the limits of its type (INT_MIN,
+// INT_MAX, SIZE_MAX, and -1): refused with TOMO_ERR_ARGUMENT or TOMO_ERR_SIZE, no crash, no
+// read or write out of bounds (the sanitized pass runs this too), and nothing changed.
+TEST(CApi, IndicesAndCountsAtTheLimitsOfTheirTypes) {
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  tomo_rtc* r = h.rtc;
+  const std::size_t ns = tomo_rtc_n_slopes(r);
+  const std::vector<float> frame = synthetic_frame(ns, 1);
+  ASSERT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns, nullptr), TOMO_OK);
+  const std::vector<float> before = layers(r);
+  std::vector<float> buf(std::max(ns, tomo_rtc_n_unknowns(r)));
+  std::vector<double> d(64, 1.0);
+  constexpr int kInts[] = {INT_MIN, -1, INT_MAX};
+  constexpr std::size_t kSizes[] = {SIZE_MAX, SIZE_MAX / 2, SIZE_MAX / 4 + 1};
+  for (const int i : kInts) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(tomo_rtc_flag_wfs(r, i), TOMO_ERR_ARGUMENT);
+    EXPECT_EQ(tomo_rtc_flag_subaperture(r, i, 0), TOMO_ERR_ARGUMENT);
+    EXPECT_EQ(tomo_rtc_flag_subaperture(r, 0, i), TOMO_ERR_ARGUMENT);
+    EXPECT_EQ(tomo_rtc_flag_subaperture(r, i, i), TOMO_ERR_ARGUMENT);
+    int n_sub = 0;
+    std::size_t first = 0;
+    EXPECT_EQ(tomo_rtc_wfs_layout(r, i, &n_sub, &first), TOMO_ERR_ARGUMENT);
+    EXPECT_EQ(tomo_rtc_science(r, i, buf.data(), tomo_rtc_science_size(r)), TOMO_ERR_ARGUMENT);
+    EXPECT_NE(tomo_rtc_update_wind(r, d.data(), d.data(), i), TOMO_OK);
+    EXPECT_NE(tomo_rtc_update_profile(r, d.data(), i), TOMO_OK);
+    EXPECT_NE(tomo_rtc_update_noise(r, d.data(), i), TOMO_OK);
+    EXPECT_NE(tomo_rtc_wind(r, d.data(), d.data(), i), TOMO_OK);
+    tomo_rtc* out = nullptr;
+    const char* one[] = {"frame_rate_hz=100"};
+    EXPECT_EQ(tomo_rtc_create_from_file("small", i > 0 ? one : nullptr, i, nullptr, &out),
+              TOMO_ERR_ARGUMENT);
+    EXPECT_EQ(out, nullptr);
+    EXPECT_STREQ(tomo_error_name(i), "unknown");
+    EXPECT_STREQ(tomo_solver_status_name(i), "unknown");
+  }
+  for (const std::size_t n : kSizes) {
+    SCOPED_TRACE(n);
+    EXPECT_EQ(tomo_rtc_reconstruct(r, frame.data(), n, nullptr), TOMO_ERR_SIZE);
+    EXPECT_EQ(tomo_rtc_science(r, 0, buf.data(), n), TOMO_ERR_SIZE);
+    EXPECT_EQ(tomo_rtc_layers(r, buf.data(), n), TOMO_ERR_SIZE);
+    tomo_rtc_options o;
+    EXPECT_EQ(tomo_rtc_default_options_sized(&o, n), TOMO_ERR_ARGUMENT);
+    tomo_frame_status st;
+    EXPECT_EQ(tomo_frame_status_init_sized(&st, n), TOMO_ERR_ARGUMENT);
+  }
+  EXPECT_TRUE(same_bits(layers(r), before));
+  tomo_frame_status st;
+  tomo_frame_status_init(&st);
+  ASSERT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.frame, 1u);                // the refused calls consumed no frame
+  EXPECT_EQ(st.flagged_subapertures, 0);  // and flagged nothing
+}
+
 }  // namespace
 }  // namespace tomo

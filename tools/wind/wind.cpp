@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/config.hpp"
 #include "engine/reconstructor.hpp"
 #include "fft/fft_size.hpp"
 #include "fft/fftw_plan.hpp"
@@ -39,9 +40,9 @@ PatternVelocity::PatternVelocity(int n, double dx_m, double frame_rate_hz,
   if (n < 4)
     fail("window of " + std::to_string(n) + " x " + std::to_string(n) +
          " nodes: expected at least 4 x 4");
-  if (!(dx_m > 0)) fail("node spacing " + std::to_string(dx_m) + " m: expected > 0");
+  if (!(dx_m > 0)) fail("node spacing " + format_number(dx_m) + " m: expected > 0");
   if (!(frame_rate_hz > 0))
-    fail("frame rate " + std::to_string(frame_rate_hz) + " Hz: expected > 0");
+    fail("frame rate " + format_number(frame_rate_hz) + " Hz: expected > 0");
   if (delays_.empty()) fail("no delay: expected at least one");
   std::sort(delays_.begin(), delays_.end());
   if (delays_.front() < 1)
@@ -195,7 +196,7 @@ LayerWindEstimator::LayerWindEstimator(const SystemGeometry& g,
     const double width = g.telescope().diameter_m * cone;
     const int n = std::min({int(std::lround(width / grid.dx)) + 1, grid.nx, grid.ny});
     if (n < 4)
-      throw std::invalid_argument("wind: layer " + std::to_string(l) + " at " + std::to_string(h) +
+      throw std::invalid_argument("wind: layer " + std::to_string(l) + " at " + format_number(h) +
                                   " m: a window of " + std::to_string(n) +
                                   " nodes across the beam's footprint, expected at least 4");
     const auto start = [&](double c, double x0, int size) {
@@ -244,12 +245,12 @@ Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosp
   for (std::size_t i = 0; i < o.delays_s.size(); ++i) {
     const double s = o.delays_s[i], f = s * g_in.frame_rate_hz();
     if (!std::isfinite(f) || f < 0.5 || f >= o.frames - 0.5)
-      fail("delays_s " + std::to_string(s) +
+      fail("delays_s " + format_number(s) +
            " s: expected a delay that rounds to 1 to frames - 1 frames");
     const int rounded = int(std::lround(f));
     for (std::size_t k = 0; k < i; ++k)
       if (result.delays_frames[k] == rounded)
-        fail("delays_s " + std::to_string(o.delays_s[k]) + " and " + std::to_string(s) +
+        fail("delays_s " + format_number(o.delays_s[k]) + " and " + format_number(s) +
              " s: both round to " + std::to_string(rounded) + " frames, expected distinct frames");
     result.delays_frames.push_back(rounded);
   }
