@@ -5,7 +5,8 @@
 # folder given (default: build/soak) and prints the summaries. One thread per reconstructor,
 # so that the two reconstructors and the updating thread share 2 cores without oversubscribing
 # them. Exit status: non-zero when a run found an allocation on the real-time thread, a
-# non-finite output, an unexpected return code, or a final drift beyond 5%.
+# non-finite output, an unexpected return code, or a final drift beyond 0.25 (docs/robustness.md:
+# the drift measures the solver's memory and does not vanish).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-build/soak}
@@ -18,7 +19,7 @@ run() {
   local name=$1
   shift
   echo "soak: $name" >&2
-  build/release/bin/tomo soak "$@" --threads 1 --quiet-tail 10000 --max-drift 0.05 --json \
+  build/release/bin/tomo soak "$@" --threads 1 --quiet-tail 10000 --max-drift 0.25 --json \
     >"$out/$name.json" || status=1
   "$(scripts/python.sh)" -c "import json,sys; j=json.load(open(sys.argv[1])); \
 print({k: j[k] for k in ('config', 'frames', 'seconds', 'allocations_realtime_thread', \
