@@ -170,7 +170,6 @@ std::string range(double lo, double hi, const std::string& unit) {
   return format_number(lo) + " to " + format_number(hi) + (unit.empty() ? "" : " " + unit);
 }
 constexpr double kMaxAngleArcsec = 3600;  // a degree off axis
-constexpr double kMaxWindMs = 200;        // faster than any jet stream
 constexpr double kMaxAltitudeM = 1e5;     // the top of the atmosphere
 
 const auto non_negative = [](double v) { return v >= 0.0; };
@@ -359,7 +358,7 @@ void read_directions(const Reader& entry, const std::function<void(Direction)>& 
 std::vector<Layer> read_layers(const Reader& list) {
   std::vector<Layer> layers;
   const std::size_t n = list.size("layers");
-  if (n == 0) list.fail("at least one layer");
+  if (n == 0 || n > 1000) list.fail("1 to 1000 layers");
   double sum = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const Reader r = list.element(i);
@@ -406,8 +405,8 @@ SlopeNoise read_noise(const Reader& r) {
         r.fail(std::string("either sigma_rad alone or photons with its detector keys, not both (") +
                key + " given with sigma_rad)");
     // Below 1e-10 rad the float normal equations no longer hold the regulariser.
-    n.sigma_rad =
-        r.number("sigma_rad", within(1e-10, 1e-3), "a slope noise of " + range(1e-10, 1e-3, "rad"));
+    n.sigma_rad = r.number("sigma_rad", within(kMinSigmaRad, kMaxSigmaRad),
+                           "a slope noise of " + range(kMinSigmaRad, kMaxSigmaRad, "rad"));
     return n;
   }
   n.photons = r.number("photons", within(1e-3, 1e12),
@@ -425,15 +424,33 @@ SlopeNoise read_noise(const Reader& r) {
       "a window of 2 to 1000 pixels");
   n.sigma_rad =
       centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad, n.window_pixels);
-  if (!(n.sigma_rad >= 1e-10 && n.sigma_rad <= 1e-3))
+  if (!(n.sigma_rad >= kMinSigmaRad && n.sigma_rad <= kMaxSigmaRad))
     throw ConfigError(r.path(),
                       "a detector giving a slope noise of " + format_number(n.sigma_rad) + " rad",
-                      "a slope noise of " + range(1e-10, 1e-3, "rad"));
+                      "a slope noise of " + range(kMinSigmaRad, kMaxSigmaRad, "rad"));
   return n;
+}
+
+// The error of a configuration that needs more than half the machine's memory: its grids
+// `need` bytes, or (`early`: before the geometry is built) its grids and maps at least that.
+[[noreturn]] void refuse_memory(int oversampling, std::size_t need, bool early) {
+  std::ostringstream v, e;
+  v << oversampling << (early ? " (the grids and maps need at least " : " (the grids need ")
+    << static_cast<double>(need) / double(1 << 30) << " GiB)";
+  e << "grids that fit in half the machine's memory ("
+    << static_cast<double>(physical_memory_bytes()) / double(1 << 30) << " GiB)";
+  throw ConfigError("reconstruction.oversampling", v.str(), e.str());
 }
 
 void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, GeometryConfig& g,
               const ConfigOptions& options) {
+  // The memory check of parse_configuration, made as the WFS are read, before an entry is
+  // copied (a ring entry makes one copy per star) or built: on a lower bound of the grids'
+  // memory (solver_memory_bytes: two node buffers of doubles per WFS and time offset) plus
+  // the maps the WFS carry, in the three copies parsing keeps (this list, the geometry's
+  // configuration and its WFS). Without it a ring of 1000 WFS of 2000 x 2000 subapertures
+  // took hours to be refused, and one of 1000 amplitude maps of 2048 x 2048 ran out of memory.
+  std::size_t memory = 0;
   std::unique_ptr<Reader> defaults;
   if (root.has("wfs_defaults")) {
     defaults = std::make_unique<Reader>(root.at("wfs_defaults"));
@@ -489,11 +506,18 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
         r.fail("xxyy (all x then all y, the engine's) or xyxy (x, y of each subaperture)");
       w.slope_order = order == "xyxy" ? SlopeOrder::kXyxy : SlopeOrder::kXxyy;
     }
-    read_directions(entry, [&](Direction d) {
+    const auto side = std::size_t(w.n_subap) * std::size_t(g.oversampling) + 1;
+    const std::size_t per_wfs = 2 * side * side * sizeof(double) +
+                                3 * (w.amplitude.size() * sizeof(double) + w.valid_map.size());
+    std::vector<Direction> directions;
+    read_directions(entry, [&](Direction d) { directions.push_back(d); });
+    memory += directions.size() * per_wfs;
+    if (memory > physical_memory_bytes() / 2) refuse_memory(g.oversampling, memory, true);
+    for (const Direction& d : directions) {
       WfsConfig copy = w;
       copy.star.direction = d;
       g.wfs.push_back(copy);
-    });
+    }
   }
 }
 
@@ -682,15 +706,7 @@ Configuration parse_configuration(const std::string& yaml_text,
     throw ConfigError("(geometry)", e.what(), "a geometry the engine can reconstruct");
   }
   const std::size_t need = solver_memory_bytes(*geometry, sizeof(double));
-  const std::size_t have = physical_memory_bytes();
-  if (need > have / 2) {
-    std::ostringstream v, e;
-    v << g.oversampling << " (the grids need " << static_cast<double>(need) / double(1 << 30)
-      << " GiB)";
-    e << "grids that fit in half the machine's memory ("
-      << static_cast<double>(have) / double(1 << 30) << " GiB)";
-    throw ConfigError("reconstruction.oversampling", v.str(), e.str());
-  }
+  if (need > physical_memory_bytes() / 2) refuse_memory(g.oversampling, need, false);
   return {std::move(*geometry), std::move(atmosphere)};
 }
 

@@ -67,10 +67,10 @@ double illuminated_fraction(const Telescope& t, int n, double pitch, int i, int 
   // same side of each circle, with a margin far above rounding) has all samples in or all out:
   // the sampling is needed on the edges only (O(n) of the n^2 subapertures).
   const double x1 = x0 + pitch, y1 = y0 + pitch;
-  const double near = std::hypot(x0 > 0 ? x0 : (x1 < 0 ? -x1 : 0.0),
-                                 y0 > 0 ? y0 : (y1 < 0 ? -y1 : 0.0));
-  const double far = std::hypot(std::max(std::abs(x0), std::abs(x1)),
-                                std::max(std::abs(y0), std::abs(y1)));
+  const double near =
+      std::hypot(x0 > 0 ? x0 : (x1 < 0 ? -x1 : 0.0), y0 > 0 ? y0 : (y1 < 0 ? -y1 : 0.0));
+  const double far =
+      std::hypot(std::max(std::abs(x0), std::abs(x1)), std::max(std::abs(y0), std::abs(y1)));
   constexpr double kMargin = 1e-9;
   if (near > r_out * (1 + kMargin) || far < r_in * (1 - kMargin)) return 0.0;
   if (far < r_out * (1 - kMargin) && (r_in <= 0.0 || near > r_in * (1 + kMargin))) return 1.0;

@@ -268,8 +268,12 @@ void Reconstructor<T>::update_wind(const std::vector<double>& wind_x_ms,
     check_count("wind_y_ms", wind_y_ms.size(), int(g.layers.size()),
                 "one per reconstruction layer");
     for (std::size_t l = 0; l < wind_x_ms.size(); ++l) {
-      if (!std::isfinite(wind_x_ms[l])) refuse("wind_x_ms", l, wind_x_ms[l], "a finite m/s");
-      if (!std::isfinite(wind_y_ms[l])) refuse("wind_y_ms", l, wind_y_ms[l], "a finite m/s");
+      // Bounded as the configuration bounds them (a wind of 1e300 m/s would put the
+      // footprints beyond any index before the grids refused it).
+      if (!(std::abs(wind_x_ms[l]) <= kMaxWindMs))
+        refuse("wind_x_ms", l, wind_x_ms[l], "a wind component of -200 to 200 m/s");
+      if (!(std::abs(wind_y_ms[l]) <= kMaxWindMs))
+        refuse("wind_y_ms", l, wind_y_ms[l], "a wind component of -200 to 200 m/s");
       g.layers[l].wind_x_ms = wind_x_ms[l];
       g.layers[l].wind_y_ms = wind_y_ms[l];
     }

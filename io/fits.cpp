@@ -3,9 +3,14 @@
 #include <fitsio.h>
 
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <optional>
 #include <sstream>
+#include <string_view>
 
 namespace tomo::io {
 namespace {
@@ -22,6 +27,197 @@ std::string cfitsio_message(int status) {
     m += std::string(" (") + stack + ")";
   fits_clear_errmsg();
   return m;
+}
+
+// Numbers in keywords are read from the keyword's text here, not by cfitsio's conversions
+// (fits_read_key with a numeric type): up to cfitsio 4.6.2 those write past a buffer when they
+// report a value they cannot convert (heasarc/cfitsio#132), so that a slope file with a value
+// such as "(  0" made the reader abort (found by fuzzing, docs/fuzzing.md).
+
+// The value of keyword `name` of the current HDU as its card writes it (a string with its
+// quotes), blanks trimmed; `status` as cfitsio sets it (KEY_NO_EXIST: no such keyword).
+std::string key_text(fitsfile* f, const std::string& name, int& status) {
+  char value[FLEN_VALUE] = "", comment[FLEN_COMMENT] = "";
+  status = 0;
+  if (fits_read_keyword(f, name.c_str(), value, comment, &status) != 0) {
+    fits_clear_errmsg();
+    return "";
+  }
+  std::string text = value;
+  const auto first = text.find_first_not_of(' ');
+  if (first == std::string::npos) return "";
+  return text.substr(first, text.find_last_not_of(' ') - first + 1);
+}
+
+// A FITS number: an integer, or a real with an E or D exponent; a leading + allowed.
+std::optional<double> fits_real(std::string text) {
+  if (!text.empty() && text[0] == '+') text.erase(0, 1);
+  std::replace(text.begin(), text.end(), 'D', 'E');
+  std::replace(text.begin(), text.end(), 'd', 'e');
+  double v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (r.ec != std::errc() || r.ptr != text.data() + text.size() || !std::isfinite(v)) return {};
+  return v;
+}
+
+// An integer keyword, as cfitsio reads one: digits, or a real (with a decimal point) cut
+// towards zero, or a logical (T: 1, F: 0).
+std::optional<std::int64_t> fits_integer(std::string text) {
+  if (text == "T" || text == "F") return text == "T" ? 1 : 0;
+  if (text.find('.') != std::string::npos) {
+    const std::optional<double> v = fits_real(text);
+    // Within the range of int64 (2^63), where the cut is defined.
+    if (!v || !(std::abs(*v) < 9223372036854775808.0)) return {};
+    return static_cast<std::int64_t>(*v);
+  }
+  if (!text.empty() && text[0] == '+') text.erase(0, 1);
+  std::int64_t v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (r.ec != std::errc() || r.ptr != text.data() + text.size()) return {};
+  return v;
+}
+
+std::string_view trimmed(std::string_view v) {
+  const auto first = v.find_first_not_of(' ');
+  if (first == std::string_view::npos) return {};
+  return v.substr(first, v.find_last_not_of(' ') - first + 1);
+}
+
+// A FITS integer within 64 bits (signed, or unsigned as BZERO = 2^63 of uint64 images), or a
+// finite real, in at most 28 characters (cfitsio's messages quote 30 of a value it cannot
+// convert into buffers some of which hold 28 more).
+bool fits_number(std::string_view v) {
+  if (v.empty() || v.size() > 28) return false;
+  if (v.find_first_of(".EeDd") != std::string_view::npos)
+    return fits_real(std::string(v)).has_value();
+  if (v[0] == '+') v.remove_prefix(1);
+  const char* end = v.data() + v.size();
+  std::int64_t i = 0;
+  std::uint64_t u = 0;
+  const auto as_signed = std::from_chars(v.data(), end, i);
+  const auto as_unsigned = std::from_chars(v.data(), end, u);
+  return (as_signed.ec == std::errc() && as_signed.ptr == end) ||
+         (as_unsigned.ec == std::errc() && as_unsigned.ptr == end);
+}
+
+// The value of a header card ("KEYWORD = value / comment", "=" in column 9) as cfitsio
+// parses it: a string with its quotes, a complex "(re, im)", or the text before the comment,
+// blanks trimmed.
+std::string_view card_value(std::string_view card) {
+  std::string_view v = trimmed(card.substr(9));
+  if (v.empty() || v[0] == '\'') return v;
+  if (v[0] == '(')
+    return v.substr(0, v.find(')') == std::string_view::npos ? v.size() : v.find(')') + 1);
+  return trimmed(v.substr(0, v.find('/')));
+}
+
+// Whether a card's value is one of FITS's: nothing, a string, a logical, a number or a
+// complex of two numbers (in at most 28 characters, as a number).
+bool fits_value(std::string_view v) {
+  if (v.empty() || v[0] == '\'' || v == "T" || v == "F") return true;
+  if (v[0] != '(') return fits_number(v);
+  if (v.size() > 28 || v.back() != ')') return false;
+  const std::string_view inside = v.substr(1, v.size() - 2);
+  const auto comma = inside.find(',');
+  return comma != std::string_view::npos && fits_number(trimmed(inside.substr(0, comma))) &&
+         fits_number(trimmed(inside.substr(comma + 1)));
+}
+
+// Whether cfitsio reads keyword `key` as a number while it parses a header (the structure,
+// the scalings and null values; TNULLn of an ASCII table is a string): its value must be one.
+bool numeric_keyword(std::string_view key, bool ascii_table) {
+  for (std::string_view k :
+       {"BITPIX",  "NAXIS",   "PCOUNT", "GCOUNT", "TFIELDS", "THEAP",   "TBCOL",  "TSCAL",
+        "TZERO",   "TNULL",   "BSCALE", "BZERO",  "BLANK",   "ZBITPIX", "ZNAXIS", "ZTILE",
+        "ZPCOUNT", "ZGCOUNT", "ZBLANK", "ZSCALE", "ZZERO",   "ZTHEAP"}) {
+    if (key.substr(0, k.size()) != k ||
+        key.find_first_not_of("0123456789", k.size()) != std::string_view::npos)
+      continue;
+    return !(ascii_table && k == "TNULL");
+  }
+  return false;
+}
+
+// cfitsio (4.2 here, and later versions) writes past its buffers on some values that are not
+// FITS values while it parses a header: an unquoted TTYPEn of 70 characters (found by fuzzing,
+// docs/fuzzing.md), or values it cannot convert to the numbers it expects (heasarc/cfitsio#132).
+// The headers of a file that begins as FITS are checked here before cfitsio reads them:
+// FitsError naming the first card whose value is not a FITS value, or not a number where
+// cfitsio expects one. The HDUs are followed by their sizes (BITPIX, NAXISn,
+// PCOUNT, GCOUNT); where a header or data unit is cut, or the size is not plain (random
+// groups), the check ends and cfitsio's own reports the rest.
+void check_headers(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  const auto size = static_cast<std::uint64_t>(std::filesystem::file_size(path));
+  std::uint64_t at = 0;
+  char card[80];
+  for (int hdu = 1; at + 80 <= size; ++hdu) {
+    std::int64_t bitpix = 0, naxis = 0, pcount = 0, gcount = 1;
+    std::vector<std::int64_t> axes;
+    bool ascii_table = false;
+    for (bool end = false; !end;) {
+      if (at + 80 > size) return;  // cut inside the header
+      in.seekg(std::streamoff(at));
+      if (!in.read(card, sizeof card)) return;
+      const std::string_view c(card, sizeof card);
+      if (hdu == 1 && at == 0 && c.substr(0, 9) != "SIMPLE  =") return;  // not FITS: cfitsio says
+      at += 80;
+      const std::string_view key = trimmed(c.substr(0, 8));
+      end = key == "END";
+      // Commentary keywords take any text after them.
+      if (end || key.empty() || key == "COMMENT" || key == "HISTORY" || c[8] != '=') continue;
+      const std::string_view v = card_value(c);
+      if (key == "XTENSION") ascii_table = v.substr(0, 6) == "'TABLE";
+      const bool numeric = numeric_keyword(key, ascii_table);
+      const auto refuse = [&](const std::string& expected) {
+        throw FitsError(path + ": not a readable FITS file: HDU " + std::to_string(hdu) +
+                        ", keyword " + std::string(key) + " = " + std::string(v) + ": not " +
+                        expected);
+      };
+      if (!fits_value(v) || (numeric && !fits_number(v)))
+        refuse(numeric ? "a number" : "a FITS value");
+      // cfitsio divides by the tile sizes of a compressed image (SIGFPE for 0).
+      if (key.substr(0, 5) == "ZTILE" && numeric && !(fits_integer(std::string(v)).value_or(0) > 0))
+        refuse("a tile size >= 1");
+      auto integer = [&](std::int64_t& out) {
+        const std::optional<std::int64_t> i = fits_integer(std::string(v));
+        if (i) out = *i;
+      };
+      if (key == "BITPIX") integer(bitpix);
+      if (key == "NAXIS") integer(naxis);
+      if (key == "PCOUNT") integer(pcount);
+      if (key == "GCOUNT") integer(gcount);
+      if (key.size() > 5 && key.substr(0, 5) == "NAXIS") {
+        const std::optional<std::int64_t> n = fits_integer(std::string(key.substr(5)));
+        if (n && *n >= 1 && *n <= 999) {
+          if (axes.size() < std::size_t(*n)) axes.resize(std::size_t(*n), 0);
+          integer(axes[std::size_t(*n - 1)]);
+        }
+      }
+    }
+    at = (at + 2879) / 2880 * 2880;
+    // The data unit's size (|BITPIX| / 8 GCOUNT (PCOUNT + NAXIS1 ... NAXISn) bytes); anything
+    // out of the ordinary, or beyond the file, ends the check.
+    if (!(naxis >= 0 && naxis <= 999 && axes.size() <= std::size_t(naxis) && pcount >= 0 &&
+          gcount >= 0 &&
+          (bitpix == 8 || bitpix == 16 || bitpix == 32 || bitpix == 64 || bitpix == -32 ||
+           bitpix == -64)))
+      return;
+    axes.resize(std::size_t(naxis), 0);
+    if (naxis > 1 && axes[0] == 0) return;  // random groups
+    std::uint64_t pixels = naxis > 0 ? 1 : 0;
+    for (std::int64_t a : axes) {
+      if (a < 0 || (a > 0 && pixels > size / std::uint64_t(a))) return;
+      pixels *= std::uint64_t(a);
+    }
+    if (at > size || std::uint64_t(pcount) > size || pixels > size) return;
+    const std::uint64_t per_group = std::uint64_t(pcount) + pixels;  // at most 2 x size
+    if (gcount > 0 && per_group > size / std::uint64_t(gcount)) return;
+    const std::uint64_t bytes =
+        std::uint64_t(std::abs(bitpix) / 8) * std::uint64_t(gcount) * per_group;
+    if (bytes > size - at) return;
+    at += (bytes + 2879) / 2880 * 2880;
+  }
 }
 
 int bitpix_of(Pixel p) {
@@ -251,6 +447,7 @@ void FitsWriter::commit() {
 
 FitsReader::FitsReader(std::string path) : path_(std::move(path)) {
   if (!std::filesystem::exists(path_)) throw FitsError(path_ + ": no such file");
+  if (std::filesystem::is_regular_file(path_)) check_headers(path_);
   int status = 0;
   fitsfile* f = nullptr;
   if (fits_open_diskfile(&f, path_.c_str(), READONLY, &status) != 0)
@@ -392,24 +589,23 @@ std::string FitsReader::key_string(const std::string& name, const std::string& f
 
 double FitsReader::key_double(const std::string& name, double fallback) const {
   int status = 0;
-  double v = 0;
-  if (fits_read_key(F(file_), TDOUBLE, name.c_str(), &v, nullptr, &status) != 0) {
-    fits_clear_errmsg();
-    if (status == KEY_NO_EXIST) return fallback;
-    fail("cannot read keyword " + name + " as a number", status);
-  }
-  return v;
+  const std::string text = key_text(F(file_), name, status);
+  if (status == KEY_NO_EXIST) return fallback;
+  if (status != 0) fail("cannot read keyword " + name, status);
+  if (text == "T" || text == "F") return text == "T" ? 1.0 : 0.0;  // as cfitsio reads them
+  const std::optional<double> v = fits_real(text);
+  if (!v) fail("cannot read keyword " + name + " as a number: got '" + text + "'", 0);
+  return *v;
 }
 
 std::int64_t FitsReader::key_int(const std::string& name, std::int64_t fallback) const {
   int status = 0;
-  LONGLONG v = 0;
-  if (fits_read_key(F(file_), TLONGLONG, name.c_str(), &v, nullptr, &status) != 0) {
-    fits_clear_errmsg();
-    if (status == KEY_NO_EXIST) return fallback;
-    fail("cannot read keyword " + name + " as an integer", status);
-  }
-  return v;
+  const std::string text = key_text(F(file_), name, status);
+  if (status == KEY_NO_EXIST) return fallback;
+  if (status != 0) fail("cannot read keyword " + name, status);
+  const std::optional<std::int64_t> v = fits_integer(text);
+  if (!v) fail("cannot read keyword " + name + " as an integer: got '" + text + "'", 0);
+  return *v;
 }
 
 std::int64_t FitsReader::table_rows() const {

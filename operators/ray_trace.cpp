@@ -14,24 +14,26 @@ namespace {
 template <class Axis>
 Axis make_axis(double c0, double dc, int n, double scale, double shift, double g0, double dg,
                int ng, int layer) {
+  const auto leaves = [&](double u) {
+    std::ostringstream s;
+    s << "ray footprint leaves the grid of layer " << layer << " (grid coordinate " << u
+      << ", grid has " << ng << " nodes)";
+    throw std::invalid_argument(s.str());
+  };
   Axis a;
   a.i0.resize(n);
   a.w0.resize(n);
   a.w1.resize(n);
   for (int i = 0; i < n; ++i) {
     const double u = ((c0 + i * dc) * scale + shift - g0) / dg;
+    if (!(u >= 0.0 && u <= double(ng - 1) + 1e-9)) leaves(u);  // before u is an index
     int i0 = static_cast<int>(std::floor(u));
     double w = u - i0;
     if (i0 == ng - 1 && w < 1e-9) {  // exactly on the last node: use the cell below it
       i0 = ng - 2;
       w = 1.0;
     }
-    if (i0 < 0 || i0 + 1 > ng - 1) {
-      std::ostringstream s;
-      s << "ray footprint leaves the grid of layer " << layer << " (grid coordinate " << u
-        << ", grid has " << ng << " nodes)";
-      throw std::invalid_argument(s.str());
-    }
+    if (i0 < 0 || i0 + 1 > ng - 1) leaves(u);
     a.i0[i] = i0;
     a.w1[i] = static_cast<typename decltype(a.w1)::value_type>(w);
     a.w0[i] = static_cast<typename decltype(a.w0)::value_type>(1.0 - w);

@@ -92,6 +92,20 @@ std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const System
 FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const SystemGeometry& g,
                                            std::uint64_t seed, const ScreenOptions& options)
     : layers_(atm.layers), layouts_(plan_screens(atm, g, options)) {
+  // The screens (double), and the complex spectrum each is drawn from, against half the
+  // machine's memory: refused at the key, before any is drawn.
+  double bytes = 0;
+  for (const ScreenLayout& s : layouts_) bytes += double(s.n) * s.n * sizeof(double);
+  double largest = 0;
+  for (const ScreenLayout& s : layouts_) largest = std::max(largest, double(s.n) * s.n * 16.0);
+  const double have = double(physical_memory_bytes()) / 2;
+  if (bytes + largest > have)
+    throw ConfigError("atmosphere.layers",
+                      std::to_string(layouts_.size()) + " layers whose phase screens need " +
+                          format_number(std::round((bytes + largest) / double(1 << 20))) + " MiB",
+                      "screens that fit in half the machine's memory (" +
+                          format_number(std::round(have / double(1 << 20))) +
+                          " MiB): fewer layers, or a shorter simulation");
   for (int l = 0; l < n_layers(); ++l) {
     const ScreenLayout& s = layouts_[l];
     screens_.push_back(

@@ -640,7 +640,7 @@ TEST(CApi, UpdatesTakeEffectAtTheNextFrame) {
   EXPECT_EQ(st.model_updated, 1);
 
   // A wind whose footprints leave the grids is refused, names why, and changes nothing.
-  const double far[2] = {500.0, 0.0}, zero[2] = {0.0, 0.0};
+  const double far[2] = {199.0, 0.0}, zero[2] = {0.0, 0.0};  // within the bound
   EXPECT_EQ(tomo_rtc_update_wind(h.rtc, far, zero, 2), TOMO_ERR_ARGUMENT);
   EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "tomo_rtc_update_wind: "));
   EXPECT_TRUE(Contains(tomo_rtc_last_error(h.rtc), "footprint"));
@@ -851,6 +851,16 @@ TEST(CApi, IndicesAndCountsAtTheLimitsOfTheirTypes) {
     EXPECT_EQ(tomo_rtc_default_options_sized(&o, n), TOMO_ERR_ARGUMENT);
     tomo_frame_status st;
     EXPECT_EQ(tomo_frame_status_init_sized(&st, n), TOMO_ERR_ARGUMENT);
+  }
+  // A finite wind beyond the configuration's bound (a fuzzing finding: 3e298 m/s put the
+  // footprints beyond any index, undefined behaviour before the grids refused it).
+  const int nl = tomo_rtc_n_layers(r);
+  std::vector<double> wx(std::size_t(nl), 0.0), wy(std::size_t(nl), 0.0);
+  for (const double v : {1e300, -3e298, 200.5}) {
+    wx[0] = v;
+    EXPECT_EQ(tomo_rtc_update_wind(r, wx.data(), wy.data(), nl), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "expected a wind component of -200 to 200 m/s"))
+        << tomo_rtc_last_error(r);
   }
   EXPECT_TRUE(same_bits(layers(r), before));
   tomo_frame_status st;

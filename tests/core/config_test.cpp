@@ -464,6 +464,49 @@ TEST(ConfigError, GridTooLargeForMemory) {
   EXPECT_LT(seconds, 1.0);
 }
 
+// Found while fuzzing the configuration (docs/fuzzing.md): WFS too many and too large for the
+// memory are refused as they are read, before they are copied or built (a ring of 1000 WFS of
+// 2000 x 2000 subapertures took hours to be refused; 1000 copies of an amplitude map of
+// 2048 x 2048, 32 GiB, ran out of memory).
+TEST(ConfigError, WfsBeyondTheMemoryRefusedAsRead) {
+  // Each needs over 60 GiB: a machine of more than twice that takes them.
+  if (physical_memory_bytes() / 2 > (std::size_t(60) << 30)) GTEST_SKIP() << "a large machine";
+  auto refused_fast = [](const std::vector<std::string>& overrides, const ConfigOptions& o) {
+    const auto start = std::chrono::steady_clock::now();
+    try {
+      (void)parse_configuration(kBase, overrides, o);
+      ADD_FAILURE() << "no ConfigError was thrown";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key(), "reconstruction.oversampling") << e.what();
+      EXPECT_TRUE(contains(e.value(), "need at least")) << e.what();
+      EXPECT_TRUE(contains(e.expected(), "half the machine's memory")) << e.what();
+    }
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 5.0);
+  };
+  const std::string ring = "wfs.2={ring: {count: 1000, radius_arcsec: 10}, subapertures: ";
+  refused_fast({ring + "2000, noise: {sigma_rad: 1e-7}}"}, {});
+  ConfigOptions maps;
+  maps.read_image = [](const std::string&) {
+    return MapImage{2048, 2048, std::vector<double>(std::size_t(2048) * 2048, 1.0)};
+  };
+  refused_fast({ring + "32, noise: {sigma_rad: 1e-7}, pupil_amplitude: map.fits}"}, maps);
+}
+
+// Found with the above: marking the valid subapertures of a WFS of 2000 x 2000 subapertures
+// took 23 s (16 x 16 samples of each, 6 s for 1000 x 1000); only those on the pupil's edges
+// are sampled now.
+TEST(Config, LargeWfsParsesInSeconds) {
+  const auto start = std::chrono::steady_clock::now();
+  const SystemGeometry g = parse_config(kBase, {"telescope.diameter_m=30",
+                                                "wfs=[{x_arcsec: 0, subapertures: 1000, noise: "
+                                                "{sigma_rad: 1e-7}}]"});
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 5.0);
+  // The annulus of 30 m with a 0.5 m obstruction in subapertures of 3 cm: pi/4 (1 - (0.5 /
+  // 30)^2) of the 1000^2, within the subapertures on the edges.
+  const double expected = 0.25 * 3.14159265358979 * (1 - 0.25 / 900) * 1000.0 * 1000.0;
+  EXPECT_NEAR(double(g.wfs()[0].n_valid()), expected, 4 * 1000.0);
+}
+
 TEST(ConfigError, ImpossibleGeometry) {
   // An obstruction so large that no subaperture is half illuminated.
   const ConfigError e = error_of(kBase, {"telescope.central_obstruction_m=3.99"});
@@ -880,6 +923,29 @@ TEST(PupilAmplitude, SetsTheThresholdRuleAndIsCheckedAtItsKey) {
           "wfs[0].pupil_amplitude", "no light in valid subaperture (0, 0)");
   refused({"wfs.0.pupil_amplitude=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]"}, "(geometry)",
           "no valid subaperture");
+}
+
+// Every whole-number key at the limits of int and beyond (INT_MIN, -1, INT_MAX, 2^31, 2^64):
+// refused at its key with its bounds, before anything is expanded; none overflows.
+TEST(ConfigError, WholeNumbersAtTheLimitsOfTheirType) {
+  const std::string keys[] = {"wfs_defaults.subapertures", "reconstruction.oversampling",
+                              "science=[{ring: {radius_arcsec: 10, count: VALUE}}]",
+                              "time_offsets={dt_max_s: 0.01, count: VALUE}",
+                              "wfs_defaults.noise={photons: 700, window_pixels: VALUE}"};
+  const std::string expected_key[] = {"wfs_defaults.subapertures", "reconstruction.oversampling",
+                                      "science[0].ring.count", "time_offsets.count",
+                                      "wfs_defaults.noise.window_pixels"};
+  for (const char* value :
+       {"-2147483648", "-1", "2147483647", "2147483648", "18446744073709551616"}) {
+    for (std::size_t k = 0; k < std::size(keys); ++k) {
+      std::string o = keys[k];
+      const std::size_t at = o.find("VALUE");
+      o = at == std::string::npos ? o + "=" + value : o.replace(at, 5, value);
+      SCOPED_TRACE(o);
+      const ConfigError e = error_of(test::kSmallYaml, {o});
+      EXPECT_EQ(e.key(), expected_key[k]);
+    }
+  }
 }
 
 // Finite extremes are refused at their key, with the bounds the numerics build within, rather

@@ -461,8 +461,10 @@ TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   EXPECT_TRUE(rec.reconstruct(frames[6]).model_updated);
   EXPECT_EQ(rec.geometry().layers()[1].cn2_fraction, 0.5);
   EXPECT_EQ(rec.geometry().wfs()[2].noise.sigma_rad, 3e-7);
-  // A wind whose footprints leave the grids is refused and changes nothing.
-  EXPECT_THROW(rec.update_wind({500.0, 0.0}, {0.0, 0.0}), std::invalid_argument);
+  // A wind whose footprints leave the grids is refused and changes nothing, as is one beyond
+  // the configuration's bound (200 m/s), before any footprint is computed from it.
+  EXPECT_THROW(rec.update_wind({199.0, 0.0}, {0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(rec.update_wind({1e300, 0.0}, {0.0, 0.0}), std::invalid_argument);
   EXPECT_FALSE(rec.reconstruct(frames[7]).model_updated);
   EXPECT_THROW(rec.update_profile({0.5}), std::invalid_argument);
   EXPECT_THROW(rec.update_noise({-1.0, 1.0, 1.0}), std::invalid_argument);

@@ -136,6 +136,62 @@ TEST(Fits, RefusesMissingNonFitsAndTruncatedFiles) {
   fs::remove(path);
 }
 
+// Found by fuzzing (docs/fuzzing.md): cfitsio (4.2, and later) writes past its buffers, and
+// the program aborts, on header values that are not FITS values (an unquoted TTYPEn of 70
+// characters) or that it cannot convert to the number it expects (a numeric keyword read as
+// "(  0 / ...", heasarc/cfitsio#132), and divides by a tile size of 0 (SIGFPE). The reader
+// checks the headers first and refuses such files, and reads numbers from a keyword's text
+// itself.
+std::string write_header(const std::string& path, const std::vector<std::string>& cards) {
+  std::string header;
+  for (std::string c : cards) {
+    c.resize(80, ' ');
+    header += c;
+  }
+  header.resize(2880, ' ');
+  std::ofstream(path, std::ios::binary) << header;
+  return path;
+}
+
+TEST(Fits, RefusesHeaderValuesThatAreNoFitsValues) {
+  const std::vector<std::string> start = {"SIMPLE  =                    T",
+                                          "BITPIX  =                    8",
+                                          "NAXIS   =                    0"};
+  for (const std::string& bad : std::vector<std::string>{
+           "FIRST   =             (      0 / first slope of this WFS in a frame (0-based)",
+           "BIG     = 123456789012345678901234567890123456789012",
+           "TTYPE1  =" + std::string(70, 'x'), "NAXIS1  = 'four'",
+           "ZTILE2  =                    0"}) {
+    std::vector<std::string> cards = start;
+    cards.insert(cards.end(), {bad, "END"});
+    const std::string path = write_header(temp_path("bad.fits"), cards);
+    try {
+      FitsReader r(path);
+      ADD_FAILURE() << "opened: " << bad;
+    } catch (const FitsError& e) {
+      EXPECT_NE(std::string(e.what()).find("keyword " + bad.substr(0, bad.find(' '))),
+                std::string::npos)
+          << e.what();
+    }
+    fs::remove(path);
+  }
+  std::vector<std::string> cards = start;
+  cards.insert(cards.end(), {"TEXT    = 'seven   '", "REAL    =                 2.75",
+                             "EXPD    =               1.5D+2", "NEG     =                 -3.9",
+                             "FLAG    =                    T",
+                             "COMMENT = any text (commentary: not a value)", "END"});
+  const std::string path = write_header(temp_path("keys.fits"), cards);
+  FitsReader r(path);
+  EXPECT_THROW((void)r.key_int("TEXT", 0), FitsError);
+  EXPECT_THROW((void)r.key_double("TEXT", 0), FitsError);
+  EXPECT_EQ(r.key_int("REAL", 0), 2);  // cut towards zero, as cfitsio does
+  EXPECT_EQ(r.key_int("NEG", 0), -3);
+  EXPECT_EQ(r.key_double("EXPD", 0), 150.0);
+  EXPECT_EQ(r.key_int("FLAG", 0), 1);
+  EXPECT_EQ(r.key_int("MISSING", -1), -1);
+  fs::remove(path);
+}
+
 // A slope file of the test geometry written by the project's own functions is read back frame
 // by frame in the engine's order, from either slope order, and checked against the geometry.
 TEST(SlopeFile, ReadsBothOrdersAndRefusesAnotherLayout) {

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <sstream>
 
 #include "core/config.hpp"
 #include "operators/sh_gradient.hpp"
@@ -165,6 +166,33 @@ TEST(Telemetry, AmplitudeWeightedSlopesAreTheOperatorsOfThePath) {
       EXPECT_LE((got - expect).norm(), 1e-12 * expect.norm()) << "os " << os << " wfs " << w;
     }
   }
+}
+
+// A simulation whose phase screens would not fit in half the machine's memory (1000 fast
+// layers over a long run: 1000 screens of 4096^2) is refused at the key before any screen
+// is drawn, rather than dying in the allocator.
+TEST(Atmosphere, ScreensBeyondTheMemoryAreRefusedFirst) {
+  std::ostringstream layers;
+  layers << "atmosphere.layers=[";
+  for (int l = 0; l < 1000; ++l)
+    layers << (l ? "," : "") << "{altitude_m: " << 10 * l
+           << ", cn2_fraction: 0.001, wind_speed_ms: 30, wind_direction_deg: 0}";
+  layers << "]";
+  const Configuration c = load_configuration(
+      "small", {layers.str(), "reconstruction.layers=[{altitude_m: 0, cn2_fraction: 1}]"});
+  ScreenOptions so;
+  so.duration_s = 1000;
+  try {
+    const FrozenFlowAtmosphere atm(c, 1, so);
+    ADD_FAILURE() << "built";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "atmosphere.layers");
+    EXPECT_NE(std::string(e.what()).find("1000 layers whose phase screens need"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(load_configuration("small",
+                                  {"atmosphere.layers=[" + std::string(1001 * 0, ' ') + "]"}),
+               ConfigError);  // no layer
 }
 
 TEST(Telemetry, ScienceSequenceAndFrameTime) {
