@@ -268,9 +268,10 @@ int create(const char* function, bool from_file, const char* source, const char*
     return fail_create(TOMO_ERR_ARGUMENT, "%s: %s: got NULL, expected %s", function,
                        from_file ? "config_path_or_preset" : "yaml",
                        from_file ? "a file path or a preset name" : "YAML text");
-  if (n_overrides < 0)
-    return fail_create(TOMO_ERR_ARGUMENT, "%s: n_overrides: got %d, expected >= 0", function,
-                       n_overrides);
+  constexpr int kMaxOverrides = 100000;  // checked before the array is read
+  if (n_overrides < 0 || n_overrides > kMaxOverrides)
+    return fail_create(TOMO_ERR_ARGUMENT, "%s: n_overrides: got %d, expected 0 to %d", function,
+                       n_overrides, kMaxOverrides);
   if (n_overrides > 0 && overrides == nullptr)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: overrides: got NULL, expected an array of %d strings (n_overrides)",

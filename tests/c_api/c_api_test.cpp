@@ -245,7 +245,7 @@ TEST(CApi, CreateChecksItsArguments) {
   EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_create_from_string: yaml: got NULL"));
 
   EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, -1, nullptr, &out), TOMO_ERR_ARGUMENT);
-  EXPECT_TRUE(Contains(tomo_last_create_error(), "n_overrides: got -1, expected >= 0"));
+  EXPECT_TRUE(Contains(tomo_last_create_error(), "n_overrides: got -1, expected 0 to 100000"));
   EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 2, nullptr, &out), TOMO_ERR_ARGUMENT);
   EXPECT_TRUE(Contains(tomo_last_create_error(), "overrides: got NULL"));
   const char* overrides[] = {"frame_rate_hz=200", nullptr};
@@ -835,9 +835,11 @@ TEST(CApi, IndicesAndCountsAtTheLimitsOfTheirTypes) {
     EXPECT_NE(tomo_rtc_update_noise(r, d.data(), i), TOMO_OK);
     EXPECT_NE(tomo_rtc_wind(r, d.data(), d.data(), i), TOMO_OK);
     tomo_rtc* out = nullptr;
+    // INT_MAX is beyond the bound on the count (100,000), refused before the array is read.
     const char* one[] = {"frame_rate_hz=100"};
     EXPECT_EQ(tomo_rtc_create_from_file("small", i > 0 ? one : nullptr, i, nullptr, &out),
               TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_last_create_error(), "n_overrides: got " + std::to_string(i)));
     EXPECT_EQ(out, nullptr);
     EXPECT_STREQ(tomo_error_name(i), "unknown");
     EXPECT_STREQ(tomo_solver_status_name(i), "unknown");

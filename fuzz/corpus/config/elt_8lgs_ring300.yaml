@@ -1,0 +1,30 @@
+name: elt_8lgs_ring300
+description: >
+  The ELT case an established C simulator was timed on: 30 m pupil with a 3.6 m central
+  obscuration, 60x60 subapertures of 0.5 m, 8 LGS at 90 km on a 300 arcsec ring at position
+  angles 0, 45, ..., 315 deg, the paper's 7-layer profile, reconstruction grid 0.25 m (two
+  points per subaperture).
+telescope: {diameter_m: 30.0, central_obstruction_m: 3.6}
+frame_rate_hz: 800
+atmosphere:
+  r0_m: 0.156          # at 500 nm
+  outer_scale_m: 30.0
+  layers:              # the paper's 7-layer profile (Table "setting")
+    - {altitude_m: 16000, cn2_fraction: 0.0826, wind_speed_ms: 7.0,  wind_direction_deg: 0}
+    - {altitude_m: 8000,  cn2_fraction: 0.0684, wind_speed_ms: 33.0, wind_direction_deg: 45}
+    - {altitude_m: 4000,  cn2_fraction: 0.0869, wind_speed_ms: 19.7, wind_direction_deg: 90}
+    - {altitude_m: 2000,  cn2_fraction: 0.0372, wind_speed_ms: 11.6, wind_direction_deg: 135}
+    - {altitude_m: 1000,  cn2_fraction: 0.0325, wind_speed_ms: 9.0,  wind_direction_deg: 180}
+    - {altitude_m: 500,   cn2_fraction: 0.0963, wind_speed_ms: 8.0,  wind_direction_deg: 225}
+    - {altitude_m: 0,     cn2_fraction: 0.5960, wind_speed_ms: 7.0,  wind_direction_deg: 270}
+wfs_defaults:
+  subapertures: 60     # 0.5 m subapertures
+  valid_threshold: 0.5
+  range_m: 90000       # sodium LGS
+  noise: {photons: 700, read_noise_e: 3, spot_fwhm_arcsec: 1.0, pixel_scale_arcsec: 0.5, window_pixels: 6}
+wfs:
+  - ring: {count: 8, radius_arcsec: 300, angle0_deg: 0}
+science:
+  - {x_arcsec: 0, y_arcsec: 0}
+time_offsets: {dt_s: []}
+reconstruction: {oversampling: 2}
