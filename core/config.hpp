@@ -77,6 +77,9 @@ inline constexpr double kMinSigmaRad = 1e-10;
 inline constexpr double kMaxSigmaRad = 1e-3;
 // The bound of a wind component or speed, m/s (faster than any jet stream).
 inline constexpr double kMaxWindMs = 200;
+// The bound of a PCG iteration count, per frame or per solve (the reconstructor, the tools and
+// the C interface).
+inline constexpr int kMaxIterations = 100'000;
 
 // A number as its shortest text that reads back to it ("0.1", "1e+300"), for messages.
 std::string format_number(double v);

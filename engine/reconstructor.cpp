@@ -66,9 +66,10 @@ const SystemGeometry& checked_noise(const SystemGeometry& g) {
 // The options, checked before anything is built from them (a thread count beyond what the
 // OpenMP runtime survives would crash the building of the model).
 static ReconstructorOptions checked(const ReconstructorOptions& options) {
-  if (options.iterations < 1)
+  if (options.iterations < 1 || options.iterations > kMaxIterations)
     throw std::invalid_argument("ReconstructorOptions::iterations: got " +
-                                std::to_string(options.iterations) + ", expected >= 1");
+                                std::to_string(options.iterations) + ", expected 1 to " +
+                                std::to_string(kMaxIterations));
   if (!(options.outlier_sigma >= 0 && std::isfinite(options.outlier_sigma)))
     throw std::invalid_argument("ReconstructorOptions::outlier_sigma: got " +
                                 format_number(options.outlier_sigma) +

@@ -603,6 +603,12 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
              double rel_tolerance, int max_iterations) {
             const SystemGeometry& g = c.geometry;
             const auto in = vector_in<double>(b, op.cols(), "b");
+            if (max_iterations < 1 || max_iterations > kMaxIterations)
+              throw py::value_error("max_iterations: got " + std::to_string(max_iterations) +
+                                    ", expected 1 to " + std::to_string(kMaxIterations));
+            if (!(rel_tolerance > 0 && rel_tolerance < 1))
+              throw py::value_error("rel_tolerance: got " + format_number(rel_tolerance) +
+                                    ", expected a number in (0, 1)");
             if (g.n_unknowns() != op.cols())
               throw py::value_error("geometry: " + std::to_string(g.n_unknowns()) +
                                     " unknowns, expected the operator's geometry (" +
@@ -632,9 +638,9 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
         if (frames < 1)
           throw py::value_error("frames: got " + std::to_string(frames) +
                                 ", expected a positive count");
-        if (sim_oversampling < 1 || sim_oversampling > 64)
+        if (sim_oversampling < 1 || sim_oversampling > sim::kMaxSimOversampling)
           throw py::value_error("sim_oversampling: got " + std::to_string(sim_oversampling) +
-                                ", expected 1 to 64");
+                                ", expected 1 to " + std::to_string(sim::kMaxSimOversampling));
         const Grid nodes = g.wfs()[0].nodes(g.oversampling());
         const auto n_sci = py::ssize_t(g.science().size());
         py::array_t<double> slopes({py::ssize_t(frames), py::ssize_t(g.n_slopes())});

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <stdexcept>
+#include <string>
 
 namespace tomo::sim {
 
@@ -14,7 +15,9 @@ ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& at
       noise_seed_(noise_seed),
       noise_(noise),
       n_slopes_(g.n_slopes()) {
-  if (os_ < 1) throw std::invalid_argument("telemetry: sim_oversampling must be >= 1");
+  if (os_ < 1 || os_ > kMaxSimOversampling)
+    throw std::invalid_argument("sim_oversampling: got " + std::to_string(os_) +
+                                ", expected 1 to " + std::to_string(kMaxSimOversampling));
   if (!(g_.frame_rate_hz() > 0.0)) throw std::invalid_argument("telemetry: frame rate must be > 0");
   for (int w = 0; w < g_.n_wfs(); ++w) {
     nodes_.push_back(g_.wfs()[w].nodes(os_));

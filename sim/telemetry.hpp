@@ -33,6 +33,9 @@
 namespace tomo::sim {
 
 inline constexpr int kDefaultSimOversampling = 4;
+// The bound of sim_oversampling, the phase samples per subaperture side (beyond it the cells of
+// a 60x60 WFS no longer fit an int).
+inline constexpr int kMaxSimOversampling = 64;
 
 class ShTelemetry {
  public:

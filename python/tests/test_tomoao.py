@@ -123,6 +123,56 @@ def test_bad_input_is_refused_and_changes_nothing():
         assert rec.layers.tobytes() == ref.layers.tobytes(), f"frame {k}"
 
 
+INT_MAX, INT_MIN = 2**31 - 1, -2**31
+
+
+@pytest.mark.parametrize("name, call", [
+    ("Reconstructor iterations", lambda g, v: tomoao.Reconstructor(g, iterations=v)),
+    ("Reconstructor threads", lambda g, v: tomoao.Reconstructor(g, threads=v)),
+    ("science", lambda g, v: tomoao.Reconstructor(g).science(v)),
+    ("flag_subaperture wfs", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(v, 0)),
+    ("flag_subaperture index", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(0, v)),
+    ("flag_wfs", lambda g, v: tomoao.Reconstructor(g).flag_wfs(v)),
+    ("NoiseWeight", lambda g, v: tomoao.NoiseWeight(g, v)),
+    ("ForwardModel threads", lambda g, v: tomoao.ForwardModel(g, threads=v)),
+    ("ray_trace", lambda g, v: tomoao.ForwardModel(g).ray_trace(v)),
+    ("gradient", lambda g, v: tomoao.ForwardModel(g).gradient(v)),
+    ("NormalOperator threads", lambda g, v: tomoao.NormalOperator(g, threads=v)),
+    ("solve max_iterations",
+     lambda g, v: tomoao.NormalOperator(g).solve(g, np.ones(g.n_unknowns), max_iterations=v)),
+    ("simulate frames", lambda g, v: tomoao.simulate(g, frames=v)),
+    ("simulate sim_oversampling", lambda g, v: tomoao.simulate(g, frames=1, sim_oversampling=v)),
+    ("analytic threads", lambda g, v: tomoao.analytic(g, threads=v)),
+    ("moao frames", lambda g, v: tomoao.moao(g, frames=v)),
+    ("moao burn_in", lambda g, v: tomoao.moao(g, frames=2, burn_in=v)),
+    ("moao lag_frames", lambda g, v: tomoao.moao(g, frames=2, burn_in=2, lag_frames=v)),
+    ("moao iterations", lambda g, v: tomoao.moao(g, frames=2, burn_in=2, iterations=v)),
+    ("moao threads", lambda g, v: tomoao.moao(g, frames=2, burn_in=2, threads=v)),
+    ("moao fine_sampling", lambda g, v: tomoao.moao(g, frames=2, burn_in=2, fine_sampling=v)),
+    ("moao sim_oversampling",
+     lambda g, v: tomoao.moao(g, frames=2, burn_in=2, sim_oversampling=v)),
+    ("wind frames", lambda g, v: tomoao.wind(g, frames=v)),
+    ("wind burn_in", lambda g, v: tomoao.wind(g, frames=40, burn_in=v)),
+    ("wind iterations", lambda g, v: tomoao.wind(g, frames=40, burn_in=2, iterations=v)),
+    ("wind threads", lambda g, v: tomoao.wind(g, frames=40, burn_in=2, threads=v)),
+    ("wind sim_oversampling",
+     lambda g, v: tomoao.wind(g, frames=40, burn_in=2, sim_oversampling=v)),
+])
+@pytest.mark.parametrize("value", [INT_MAX, INT_MIN, 2**64 - 1, 2**64])
+def test_every_integer_argument_is_refused_at_the_limits_of_its_type(name, call, value):
+    """No crash and no work: an int argument at INT_MAX or INT_MIN is refused by a check that
+    names it (or, for simulate's frames, by numpy's allocation), and one beyond the C types is
+    refused by pybind11's conversion."""
+    g = tomoao.Geometry("small")
+    if value > INT_MAX:
+        with pytest.raises(TypeError, match="incompatible"):
+            call(g, value)
+        return
+    with pytest.raises((ValueError, IndexError, MemoryError)) as e:
+        call(g, value)
+    assert str(value) in str(e.value) or isinstance(e.value, MemoryError), str(e.value)
+
+
 def dot_mismatch(op, seed):
     rng = np.random.default_rng(seed)
     u = rng.standard_normal(op.shape[1])

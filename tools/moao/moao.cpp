@@ -249,17 +249,18 @@ Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere, con
   check(g.n_offsets() >= 2, "time offsets " + std::to_string(g.n_offsets() - 1) +
                                 " past: the multi time-step reconstructor needs at least one");
   check(!g.science().empty(), "no science direction: expected at least one to evaluate");
-  auto at_least = [](const char* name, long v, long min) {
-    check(v >= min,
-          std::string(name) + " = " + std::to_string(v) + ": expected >= " + std::to_string(min));
+  constexpr long kMaxFrames = 10'000'000;
+  auto in = [](const char* name, long v, long min, long max) {
+    check(v >= min && v <= max, std::string(name) + " = " + std::to_string(v) + ": expected " +
+                                    std::to_string(min) + " to " + std::to_string(max));
   };
-  at_least("frames", o.frames, 1);
-  at_least("burn_in", o.burn_in, 0);
-  at_least("lag_frames", o.lag_frames, 0);
-  at_least("iterations", o.iterations, 1);
-  at_least("fine_sampling", o.fine_sampling, 1);
-  at_least("sim_oversampling", o.sim_oversampling, 1);
-  check(long(o.frames) + o.burn_in + o.lag_frames <= 10'000'000,
+  in("frames", o.frames, 1, kMaxFrames);
+  in("burn_in", o.burn_in, 0, kMaxFrames);
+  in("lag_frames", o.lag_frames, 0, kMaxFrames);
+  in("iterations", o.iterations, 1, kMaxIterations);
+  in("fine_sampling", o.fine_sampling, 1, kMaxFineSampling);
+  in("sim_oversampling", o.sim_oversampling, 1, sim::kMaxSimOversampling);
+  check(long(o.frames) + o.burn_in + o.lag_frames <= kMaxFrames,
         "frames + burn_in + lag_frames = " +
             std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +
             ": expected at most 10,000,000");

@@ -68,13 +68,16 @@ double strehl(const Eigen::VectorXd& residual_m, double wavelength_m);
 // Piston-removed rms of r, nm.
 double rms_nm(const Eigen::VectorXd& residual_m);
 
+// The bound of Options::fine_sampling (a 60x60 DM sampled 16 times finer has 1M residual points).
+inline constexpr int kMaxFineSampling = 16;
+
 struct Options {
   int frames = 400;    // evaluated frames (after the burn-in)
   int burn_in = 400;   // frames reconstructed before the evaluation starts (the
                        // warm-started solver needs a few hundred to reach its steady state)
   int lag_frames = 2;  // the DM shape from frame k meets the turbulence of frame k + lag
   double wavelength_m = 1.65e-6;
-  int fine_sampling = 2;  // residual points per actuator pitch
+  int fine_sampling = 2;  // residual points per actuator pitch, 1 to kMaxFineSampling
   int iterations = 4;     // PCG iterations per frame, both reconstructors
   bool single_precision = true;
   int threads = 0;                           // 0: OpenMP's default

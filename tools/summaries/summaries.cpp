@@ -224,6 +224,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
 nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   const SystemGeometry& g = c.geometry;
   check_threads(o.est.threads, "threads (--threads)");
+  wind::check_counts(o.est);  // before the delays, which are checked against the frames
   // The delays, as whole frames (what the estimator uses), ascending and distinct.
   o.est.delays_s.clear();
   std::vector<long> frames_used;

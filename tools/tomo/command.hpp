@@ -12,6 +12,7 @@
 #include "engine/reconstructor.hpp"
 #include "io/fits.hpp"
 #include "preconditioners/preconditioner.hpp"
+#include "sim/telemetry.hpp"
 
 namespace tomo::cli {
 
@@ -88,9 +89,9 @@ inline CLI::Validator preconditioner_name() {
 
 // Bounds of the counts on the command line, checked before anything is built or simulated
 // (the options' help shows them).
+// (The iteration and oversampling bounds are the engine's: kMaxIterations, core/config.hpp, and
+// sim::kMaxSimOversampling, sim/telemetry.hpp.)
 inline constexpr long long kMaxFrames = 100'000'000;  // frames, burn-in, evaluation counts
-inline constexpr long long kMaxIterations = 100'000;  // PCG iterations
-inline constexpr long long kMaxSimOversampling = 64;  // WFS phase samples per subaperture side
 
 // A whole number in [lo, hi]: the message names the value and the bounds as they are.
 inline CLI::Validator count_in(long long lo, long long hi) {

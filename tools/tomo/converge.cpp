@@ -267,7 +267,7 @@ void add_converge(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling,
                   "phase samples per subaperture side in the WFS simulation")
-      ->check(count_in(1, kMaxSimOversampling));
+      ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(thread_count());
   sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")
       ->delimiter(',')

@@ -152,7 +152,7 @@ void add_moao(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(-360.0, 360.0));
   sub->add_option("--fine-sampling", s.fine_sampling,
                   "residual points per actuator pitch (the DM's fitting error)")
-      ->check(CLI::Range(1, 16));
+      ->check(count_in(1, moao::kMaxFineSampling));
   sub->add_option("--iterations", s.iterations, "PCG iterations per frame")
       ->check(count_in(1, kMaxIterations));
   sub->add_option("--precision", r.precision, "float or double")
@@ -176,7 +176,7 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
-      ->check(count_in(1, kMaxSimOversampling));
+      ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_moao(*o); });
 }

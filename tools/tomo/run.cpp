@@ -253,7 +253,7 @@ void add_run(CLI::App& app, int& exit_code) {
       ->check(count_in(1, 1'000'000));
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side")
-      ->check(count_in(1, kMaxSimOversampling));
+      ->check(count_in(1, sim::kMaxSimOversampling));
   sub->callback([o, &exit_code] { exit_code = run_run(*o); });
 }
 const bool registered = register_subcommand(&add_run);

@@ -165,7 +165,7 @@ void add_simulate(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", o->seed, "atmosphere seed (the noise uses seed + 1)");
   sub->add_option("--sim-oversampling", o->sim_oversampling,
                   "WFS phase samples per subaperture side")
-      ->check(CLI::Range(1, 64));
+      ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", o->noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_simulate(*o); });
 }

@@ -127,7 +127,7 @@ void add_wind(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
-      ->check(count_in(1, kMaxSimOversampling));
+      ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   sub->callback([o, &exit_code] { exit_code = run_wind(*o); });
 }

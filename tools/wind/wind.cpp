@@ -233,14 +233,27 @@ std::vector<PatternVelocity::Estimate> LayerWindEstimator::estimate() const {
   return e;
 }
 
+void check_counts(const Options& o) {
+  auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
+  auto count = [&](const char* name, int v, int min) {
+    if (v < min || v > kMaxFrames)
+      fail(std::string(name) + " = " + std::to_string(v) + ": expected " + std::to_string(min) +
+           " to " + std::to_string(kMaxFrames));
+  };
+  count("frames", o.frames, 2);
+  count("burn_in", o.burn_in, 0);
+  if (o.iterations < 1 || o.iterations > kMaxIterations)
+    fail("iterations = " + std::to_string(o.iterations) + ": expected 1 to " +
+         std::to_string(kMaxIterations));
+  if (o.sim_oversampling < 1 || o.sim_oversampling > sim::kMaxSimOversampling)
+    fail("sim_oversampling = " + std::to_string(o.sim_oversampling) + ": expected 1 to " +
+         std::to_string(sim::kMaxSimOversampling));
+}
+
 Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosphere,
                       const Options& o) {
   auto fail = [](const std::string& what) { throw std::invalid_argument("wind: " + what); };
-  if (o.frames < 2) fail("frames = " + std::to_string(o.frames) + ": expected >= 2");
-  if (o.burn_in < 0) fail("burn_in = " + std::to_string(o.burn_in) + ": expected >= 0");
-  if (o.iterations < 1) fail("iterations = " + std::to_string(o.iterations) + ": expected >= 1");
-  if (o.sim_oversampling < 1)
-    fail("sim_oversampling = " + std::to_string(o.sim_oversampling) + ": expected >= 1");
+  check_counts(o);
   Result result;
   for (std::size_t i = 0; i < o.delays_s.size(); ++i) {
     const double s = o.delays_s[i], f = s * g_in.frame_rate_hz();

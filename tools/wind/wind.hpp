@@ -163,6 +163,10 @@ struct Result {
 // `frames` or more, two delays of one frame) or a layer whose window would be under 4 nodes.
 Result estimate_winds(const SystemGeometry& g, const AtmosphereConfig& atmosphere,
                       const Options& options);
+// The counts of `options` (frames, burn_in: 0 to kMaxFrames each, iterations,
+// sim_oversampling), checked as estimate_winds checks them first; throws std::invalid_argument.
+inline constexpr int kMaxFrames = 10'000'000;
+void check_counts(const Options& options);
 
 // The error of an estimated wind, along and across the true wind (the paper's e_par and
 // e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
