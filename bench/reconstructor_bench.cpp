@@ -1,8 +1,9 @@
 // Real-time path benchmarks: one frame of the reconstructor and its stages, on the ELT cases.
 //
 //   BM_Frame/<case>/<precision>/threads:T   reconstruct() with 2 FDPCG iterations (warm start)
+//   BM_Frame1<float>                        the same with 1 iteration
 //   BM_Rhs, BM_A, BM_FD, BM_Projection     the stages: b = M^T C^-1 s, one A x, one M^-1 r,
-//                                          the science projection
+//                                          the science projection (trace_all)
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
 //   BM_PaddedFft                            the preconditioner's pruned transforms alone
@@ -68,13 +69,13 @@ Vec<T> smooth_slopes(const SystemGeometry& g) {
 
 template <class T>
 void bm_frame(benchmark::State& state, const Case& c, int threads, bool measure = false,
-              bool fd_in_float = false) {
+              bool fd_in_float = false, int iterations = 2) {
   const SystemGeometry& g = geometry(c);
   ReconstructorOptions o;
   o.threads = threads;
   o.fourier.planning.measure = measure;
   o.fourier_in_float = fd_in_float;
-  o.iterations = 2;
+  o.iterations = iterations;
   Reconstructor<T> rec(g, o);
   const Vec<T> s = smooth_slopes<T>(g);
   for (int k = 0; k < 5; ++k) rec.reconstruct(s);
@@ -96,15 +97,13 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage, bo
     rays.emplace_back(g, g.wfs()[0].nodes(g.oversampling()), GuideStar{d}, 0.0);
   Vec<T> x = Vec<T>::Random(a.cols()), y(a.cols());
   Vec<T> s = Vec<T>::Random(a.model().rows());
-  Vec<T> p(rays[0].rows());
+  std::vector<Vec<T>> p(rays.size(), Vec<T>(rays[0].rows()));
   for (auto _ : state) {
     switch (stage) {
       case 0: a.rhs(s, y); break;
       case 1: a.apply(x, y); break;
       case 2: fd.apply(x, y); break;
-      case 3:
-        for (const auto& r : rays) r.apply(x, p);
-        break;
+      case 3: trace_all(rays, x, p, threads); break;
     }
     benchmark::ClobberMemory();
   }
@@ -257,6 +256,8 @@ void register_all() {
       };
       reg("BM_Frame<float>", [=](benchmark::State& s) { bm_frame<float>(s, c, threads); });
       reg("BM_Frame<double>", [=](benchmark::State& s) { bm_frame<double>(s, c, threads); });
+      reg("BM_Frame1<float>",
+          [=](benchmark::State& s) { bm_frame<float>(s, c, threads, false, false, 1); });
       reg("BM_Rhs<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 0); });
       reg("BM_A<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 1); });
       reg("BM_FD<float>", [=](benchmark::State& s) { bm_stage<float>(s, c, threads, 2); });

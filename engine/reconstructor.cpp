@@ -78,6 +78,10 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
     throw std::invalid_argument("ReconstructorOptions::max_slope_rad: got " +
                                 format_number(options.max_slope_rad) +
                                 ", expected a finite angle >= 0 rad (0: no range)");
+  if (options.residual_period < 1 || options.residual_period > kMaxResidualPeriod)
+    throw std::invalid_argument("ReconstructorOptions::residual_period: got " +
+                                std::to_string(options.residual_period) + ", expected 1 to " +
+                                std::to_string(kMaxResidualPeriod));
   if (options.threads < 0 || options.threads > max_threads())
     throw std::invalid_argument(
         "ReconstructorOptions::threads: got " + std::to_string(options.threads) +
@@ -98,6 +102,7 @@ Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions op
   b_ = Vec<T>::Zero(g.n_unknowns());
   x_ = Vec<T>::Zero(g.n_unknowns());
   x_start_ = Vec<T>::Zero(g.n_unknowns());
+  ax_ = Vec<T>::Zero(g.n_unknowns());
   science_nodes_ = g.wfs()[0].nodes(g.oversampling());
   for (int k = 0; k < int(g.science().size()); ++k)
     science_.push_back(Vec<T>::Zero(science_nodes_.size()));
@@ -125,6 +130,7 @@ template <class T>
 void Reconstructor<T>::reset() noexcept {
   model_->warm.reset();
   x_.setZero();
+  ax_valid_ = false;
   for (Vec<T>& s : science_) s.setZero();
   history_.reset();
 }
@@ -161,7 +167,9 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   status.outlier_subapertures = counts.outlier_subapertures;
 
   // 2. This frame's weights: the beams of the offsets in the history, each with the keep
-  //    flags of the frame it sees; and the stacked slopes and b.
+  //    flags of the frame it sees; and the stacked slopes and b. A change of A (weights,
+  //    beams, model) ends the carried A x.
+  bool a_changed = status.model_updated;
   for (int k = 0; k < g.n_offsets(); ++k) {
     const int back = g.offsets_frames()[k];
     const bool have = history_.has(back);
@@ -169,15 +177,17 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
     for (int w = 0; w < g.n_wfs(); ++w) {
       const int beam = k * g.n_wfs() + w;
       if (!have) {
-        m.frame.set_active(beam, false);
+        a_changed |= m.frame.set_active(beam, false);
         continue;
       }
-      m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w));
+      a_changed |=
+          m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w));
       const Index n = g.wfs()[w].n_slopes();
       const T* from = history_.frame(back) + history_.wfs_slope_offset(w);
       std::copy(from, from + n, stacked_.data() + m.a.model().beam_slope_offset(beam));
     }
   }
+  if (a_changed) ax_valid_ = false;
   if (counts.kept == 0) {  // nothing new to solve with: hold the previous solution
     status.held = true;
     status.iterations = 0;
@@ -191,17 +201,27 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   po.max_iterations = options_.iterations;
   po.threads = m.a.model().threads();
   po.max_rms = m.max_rms;
-  po.residual_given = m.warm.prepare(m.a, b_, x_, x_start_, ws_);
+  const bool carry = options_.warm_start == WarmStart::kPrevious && options_.residual_period > 1;
+  if (carry && ax_valid_ && frames_carried_ + 1 < options_.residual_period) {
+    detail::residual(b_, ax_, ws_.r, po.threads);  // r = b - A x, A x carried
+    po.residual_given = true;
+    ++frames_carried_;
+  } else {
+    po.residual_given = m.warm.prepare(m.a, b_, x_, x_start_, ws_);
+    frames_carried_ = 0;
+  }
   const bool in_place = m.warm.in_place();
   const PcgSummary sum = solve_pcg(m.a, m.preconditioner, b_, in_place ? x_ : x_start_, ws_, po);
   status.solver = sum.status;
   status.iterations = sum.iterations;
+  ax_valid_ = carry && sum.ok();
+  if (ax_valid_) detail::residual(b_, ws_.r, ax_, po.threads);  // A x = b - r, for the next
 
   // 4. Keep the solution only when it is sound (else the frame leaves the history); project
   //    it to the science directions.
   if (sum.ok() && !in_place) x_ = x_start_;
   if (!sum.ok()) history_.drop_newest();
-  for (int k = 0; k < n_science(); ++k) m.science[k].apply(x_, science_[k]);
+  trace_all(m.science, x_, science_, po.threads);
   ++frames_;
   return status;
 }

@@ -12,7 +12,12 @@
 //     leaves its beams out of A and b, so the first frames use the offsets they have), which
 //     the normal operator reads, and builds b from the current and the past frames;
 //  3. runs `iterations` PCG iterations from the warm start (WarmStarter: the previous
-//     solution, advected by the wind, or zero);
+//     solution, advected by the wind, or zero). With the previous solution as the start and
+//     A as it was (no weight changed, no update, no reset), the first residual is carried:
+//     b - A x = b - (A x)_previous, where (A x)_previous = b_previous - r_previous is what the
+//     last frame's iterations left, so a frame costs one application of A fewer; the true
+//     residual is recomputed every residual_period frames, which bounds the rounding drift
+//     of the recurrence;
 //  4. keeps the new solution only if the solver ended without breakdown, with finite values
 //     and a plausible rms (at most kPlausibleFactor times the model turbulence's OPD rms);
 //     otherwise the previous one stays, the status says why, and the frame leaves the
@@ -64,6 +69,11 @@ struct ReconstructorOptions {
   double outlier_sigma = 8.0;
   double max_slope_rad = 0.0;
 
+  // Step 3: the frames between recomputations of the first residual b - A x0 with the
+  // previous solution as the start (1 to kMaxResidualPeriod; 1: every frame, as before the
+  // carried residual). Other warm starts always recompute it.
+  int residual_period = 64;
+
   // The preconditioner factory's options (preconditioner.hpp) these make.
   [[nodiscard]] PreconditionerOptions preconditioner_options() const {
     return {.kind = preconditioner,
@@ -96,6 +106,8 @@ inline constexpr double kPlausibleFactor = 100.0;
 // The smallest slope noise a float reconstructor takes: below it the weights exceed what the
 // float normal equations resolve (a silent loss of accuracy); double takes any.
 inline constexpr double kMinFloatSigmaRad = kMinSigmaRad;
+// The bound of ReconstructorOptions::residual_period.
+inline constexpr int kMaxResidualPeriod = 1'000'000;
 
 template <class T>
 class Reconstructor {
@@ -154,6 +166,11 @@ class Reconstructor {
   SlopeHistory<T> history_;
   Vec<T> stacked_, b_, x_, x_start_;
   PcgWorkspace<T> ws_;
+  // A x_ under this frame's weights, as the last solve's recurrence left it (step 3), valid
+  // while the weights and the model stay; and the frames it has been carried.
+  Vec<T> ax_;
+  bool ax_valid_ = false;
+  int frames_carried_ = 0;
   Grid science_nodes_;
   std::vector<Vec<T>> science_;
   std::uint64_t frames_ = 0;

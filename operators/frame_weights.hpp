@@ -26,12 +26,19 @@ class FrameWeights {
   [[nodiscard]] NoiseWeight<T>& weight(int beam) { return weights_[beam]; }
   // An inactive beam drops out of A and b entirely.
   [[nodiscard]] bool active(int beam) const { return active_[beam] != 0; }
-  void set_active(int beam, bool active) noexcept { active_[beam] = active ? 1 : 0; }
+  // Both setters return whether the beam's part of A changed (a driver that keeps A x
+  // between frames must drop it then).
+  bool set_active(int beam, bool active) noexcept {
+    const unsigned char a = active ? 1 : 0;
+    const bool changed = active_[beam] != a;
+    active_[beam] = a;
+    return changed;
+  }
   // Beam `beam` takes base's weights with the blocks of the subapertures whose keep flag is 0
   // zeroed, and is active.
-  void assign_masked(int beam, const FrameWeights& base, const unsigned char* keep) noexcept {
-    weights_[beam].assign_masked(base.weights_[beam], keep);
-    active_[beam] = 1;
+  bool assign_masked(int beam, const FrameWeights& base, const unsigned char* keep) noexcept {
+    const bool changed = weights_[beam].assign_masked(base.weights_[beam], keep);
+    return set_active(beam, true) || changed;
   }
 
  private:

@@ -31,13 +31,18 @@ class NoiseWeight {
   void set_elongated(Index s, double sigma_radial, double sigma_azimuthal, double angle_rad);
 
   // This weight = `base` with the blocks of subapertures whose `keep` flag is 0 zeroed.
-  void assign_masked(const NoiseWeight& base, const unsigned char* keep) noexcept {
+  // Returns whether any block changed.
+  bool assign_masked(const NoiseWeight& base, const unsigned char* keep) noexcept {
+    bool changed = false;
     for (Index s = 0; s < n_valid(); ++s) {
       const T k = keep[s] ? T(1) : T(0);
-      xx_[s] = k * base.xx_[s];
-      xy_[s] = k * base.xy_[s];
-      yy_[s] = k * base.yy_[s];
+      const T xx = k * base.xx_[s], xy = k * base.xy_[s], yy = k * base.yy_[s];
+      changed |= xx != xx_[s] || xy != xy_[s] || yy != yy_[s];
+      xx_[s] = xx;
+      xy_[s] = xy;
+      yy_[s] = yy;
     }
+    return changed;
   }
 
   void apply(ConstVecView<T> in, VecView<T> out) const noexcept { apply(in.data(), out.data()); }

@@ -76,7 +76,7 @@ RayTrace<T>::RayTrace(const SystemGeometry& g, const Grid& nodes, const GuideSta
 }
 
 template <class T>
-void RayTrace<T>::add_layer(int l, const T* layer, T* nodes) const noexcept {
+void RayTrace<T>::add_layer_rows(int l, const T* layer, T* nodes, int j0, int j1) const noexcept {
   const LayerTable& t = layers_[l];
   const int nnx = nodes_.nx;
   const int* ix = t.x.i0.data();
@@ -84,7 +84,7 @@ void RayTrace<T>::add_layer(int l, const T* layer, T* nodes) const noexcept {
   const T* wx1 = t.x.w1.data();
   const bool buffered = t.span <= kMaxSpan;
   T row[kMaxSpan];
-  for (int j = 0; j < nodes_.ny; ++j) {
+  for (int j = j0; j < j1; ++j) {
     const T wy0 = t.y.w0[j];
     const T wy1 = t.y.w1[j];
     const T* r0 = layer + Index(t.y.i0[j]) * t.nx;

@@ -17,6 +17,7 @@
 // grid column touched.
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 #include "core/geometry.hpp"
@@ -42,7 +43,12 @@ class RayTrace {
 
   // Pieces for parallel drivers: the contribution of layer l only (accumulating).
   // `layer` points at the layer's values inside the stacked x.
-  void add_layer(int l, const T* layer, T* nodes) const noexcept;          // nodes += H_l x_l
+  void add_layer(int l, const T* layer, T* nodes) const noexcept {  // nodes += H_l x_l
+    add_layer_rows(l, layer, nodes, 0, nodes_.ny);
+  }
+  // The same for the node rows j0 <= j < j1 only (the rows are independent: a caller may
+  // split them over threads).
+  void add_layer_rows(int l, const T* layer, T* nodes, int j0, int j1) const noexcept;
   void add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept;  // x_l += H_l^T nodes
   [[nodiscard]] Index layer_offset(int l) const { return layers_[l].offset; }
 
@@ -65,5 +71,27 @@ class RayTrace {
   Index n_unknowns_ = 0;
   std::vector<LayerTable> layers_;
 };
+
+// out[k] = rays[k] x for every k (rays of one node grid, as the science directions): blocks
+// of node rows of every ray split over `threads` threads (a fixed split: the values do not
+// depend on the thread count). Allocates nothing.
+template <class T>
+void trace_all(const std::vector<RayTrace<T>>& rays, const Vec<T>& x, std::vector<Vec<T>>& out,
+               int threads) noexcept {
+  if (rays.empty()) return;
+  constexpr int kRows = 8;
+  const Grid& nodes = rays[0].nodes();
+  const int blocks = (nodes.ny + kRows - 1) / kRows;
+  const int n = int(rays.size()) * blocks;
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int c = 0; c < n; ++c) {
+    const RayTrace<T>& ray = rays[std::size_t(c / blocks)];
+    const int j0 = (c % blocks) * kRows, j1 = std::min(nodes.ny, j0 + kRows);
+    T* o = out[std::size_t(c / blocks)].data();
+    std::fill(o + Index(j0) * nodes.nx, o + Index(j1) * nodes.nx, T(0));
+    for (int l = 0; l < ray.n_layers(); ++l)
+      ray.add_layer_rows(l, x.data() + ray.layer_offset(l), o, j0, j1);
+  }
+}
 
 }  // namespace tomo

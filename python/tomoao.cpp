@@ -369,22 +369,26 @@ and wind() draw their telemetry from.)")
   py::class_<PyReconstructor>(m, "Reconstructor", R"(The real-time reconstructor (float).
 
 Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0,
-fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0): a fixed number of warm-started PCG iterations per frame,
+fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0, residual_period=64): a fixed
+number of warm-started PCG iterations per frame,
 nothing allocated per frame, outputs bit-identical to the C interface's on the same slopes and
 options. warm_start: cold, previous or advected; preconditioner: fd, jacobi or none; threads:
 OpenMP threads (0: OpenMP's default); fft_plan: estimate or measure (FFTW's planner for the FD
 preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are added to);
 outlier_sigma: a subaperture whose slope exceeds this many expected rms (noise and turbulence)
 is left out of that frame (0: no such test); max_slope_rad: the same beyond this angle (0:
-none).)")
+none); residual_period: frames between recomputations of the first residual, otherwise carried
+from the last frame with the previous solution as the start (1: every frame).)")
       .def(py::init([](const Configuration& c, int iterations, const std::string& warm,
                        const std::string& preconditioner, int threads, const std::string& fft_plan,
-                       const std::string& fft_wisdom, double outlier_sigma, double max_slope_rad) {
+                       const std::string& fft_wisdom, double outlier_sigma, double max_slope_rad,
+                       int residual_period) {
              ReconstructorOptions o;
              o.iterations = iterations;
              o.threads = threads;
              o.outlier_sigma = outlier_sigma;
              o.max_slope_rad = max_slope_rad;
+             o.residual_period = residual_period;
              if (fft_plan != "estimate" && fft_plan != "measure")
                throw py::value_error("fft_plan: got '" + fft_plan +
                                      "', expected estimate or "
@@ -405,7 +409,8 @@ none).)")
            py::arg("preconditioner") = "fd", py::arg("threads") = 0,
            py::arg("fft_plan") = "estimate", py::arg("fft_wisdom") = "",
            py::arg("outlier_sigma") = ReconstructorOptions{}.outlier_sigma,
-           py::arg("max_slope_rad") = 0.0)
+           py::arg("max_slope_rad") = 0.0,
+           py::arg("residual_period") = ReconstructorOptions{}.residual_period)
       .def(
           "reconstruct",
           [](PyReconstructor& r, const py::array& slopes) {

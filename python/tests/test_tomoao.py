@@ -129,6 +129,7 @@ INT_MAX, INT_MIN = 2**31 - 1, -2**31
 @pytest.mark.parametrize("name, call", [
     ("Reconstructor iterations", lambda g, v: tomoao.Reconstructor(g, iterations=v)),
     ("Reconstructor threads", lambda g, v: tomoao.Reconstructor(g, threads=v)),
+    ("Reconstructor residual_period", lambda g, v: tomoao.Reconstructor(g, residual_period=v)),
     ("science", lambda g, v: tomoao.Reconstructor(g).science(v)),
     ("flag_subaperture wfs", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(v, 0)),
     ("flag_subaperture index", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(0, v)),

@@ -443,6 +443,44 @@ TEST(Reconstructor, WarmStartReachesTheToleranceInFewerIterations) {
   RecordProperty("advected", std::to_string(advected));
 }
 
+// With the previous solution as the start, the first residual b - A x0 is carried from the
+// last frame's recurrence. In double it stays the true residual to rounding, and it is dropped
+// whenever A changes: the first frames (beams joining as the history deepens), a flagged
+// subaperture, a NaN, the frame after them (the flags end), an update and a reset. A carried
+// A x of the old weights would be off by the changed blocks' share of A x, far above 1e-9.
+TEST(Reconstructor, TheCarriedResidualIsTheTrueOneAndEndsWhenAChanges) {
+  const SystemGeometry g = test::small_geometry();  // offsets {0, 3}
+  ReconstructorOptions recompute, carried;
+  recompute.residual_period = 1;
+  carried.residual_period = kMaxResidualPeriod;
+  Reconstructor<double> a(g, recompute), b(g, carried);
+  const auto frames = telemetry<double>(g, 60);
+  for (int k = 0; k < int(frames.size()); ++k) {
+    Vec<double> f = frames[std::size_t(k)];
+    if (k == 20 || k == 21) {
+      ASSERT_TRUE(a.flag_subaperture(1, 7));
+      ASSERT_TRUE(b.flag_subaperture(1, 7));
+    }
+    if (k == 30) f[g.wfs_slope_offset(2) + 5] = std::numeric_limits<double>::quiet_NaN();
+    if (k == 40) {
+      a.update_wind({3.0, -2.0}, {1.0, 4.0});
+      b.update_wind({3.0, -2.0}, {1.0, 4.0});
+    }
+    if (k == 50) {
+      a.reset();
+      b.reset();
+    }
+    ASSERT_TRUE(a.reconstruct(f).ok());
+    ASSERT_TRUE(b.reconstruct(f).ok());
+    ASSERT_LE((a.layers() - b.layers()).norm(), 1e-9 * a.layers().norm()) << "frame " << k;
+  }
+  ReconstructorOptions bad;
+  for (int period : {0, -1, kMaxResidualPeriod + 1}) {
+    bad.residual_period = period;
+    EXPECT_THROW(Reconstructor<double>(g, bad), std::invalid_argument) << period;
+  }
+}
+
 TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   const SystemGeometry g = test::small_geometry();
   ReconstructorOptions o;

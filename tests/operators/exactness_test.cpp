@@ -178,5 +178,24 @@ TEST(Exactness, FrozenFlowShiftIsATranslation) {
   }
 }
 
+// trace_all splits the node rows of several rays over the threads: each output is the ray's
+// own apply, bit for bit, whatever the thread count.
+TEST(Exactness, TracingAllRaysByRowBlocksIsEachRaysApply) {
+  const SystemGeometry g = test::small_geometry({"reconstruction.oversampling=2"});
+  const Grid nodes = g.wfs()[0].nodes(g.oversampling());
+  std::vector<RayTrace<double>> rays;
+  for (const Wfs& w : g.wfs()) rays.emplace_back(g, nodes, w.star, 0.01);
+  const Vec<double> x = Vec<double>::Random(g.n_unknowns());
+  for (int threads : {1, 2, 3}) {
+    std::vector<Vec<double>> out(rays.size(), Vec<double>::Constant(nodes.size(), 7.0));
+    trace_all(rays, x, out, threads);
+    for (std::size_t k = 0; k < rays.size(); ++k) {
+      Vec<double> one(nodes.size());
+      rays[k].apply(x, one);
+      EXPECT_EQ(out[k], one) << "ray " << k << ", " << threads << " threads";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace tomo

@@ -58,13 +58,14 @@ struct ReconstructorFlags {
   bool fd_in_float = false;  // double: the FD preconditioner in float
   double outlier_sigma = ReconstructorOptions{}.outlier_sigma;
   double max_slope_rad = 0.0;
+  int residual_period = ReconstructorOptions{}.residual_period;
 
   void add_to(CLI::App& app);
   // The options (ConfigError for --fd-in-float without the FD preconditioner).
   [[nodiscard]] ReconstructorOptions options() const;
   // Adds what they were to a summary: threads (the count used), iterations_per_frame,
   // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom,
-  // outlier_sigma, max_slope_rad.
+  // outlier_sigma, max_slope_rad, residual_period.
   void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 

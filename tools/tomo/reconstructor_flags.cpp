@@ -35,6 +35,11 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
                  "reject a subaperture whose slope exceeds this angle (the WFS's range) for "
                  "that frame; 0: none")
       ->check(finite_in(0, 1));
+  sub.add_option("--residual-period", residual_period,
+                 "frames between recomputations of the first residual b - A x0 (with the "
+                 "previous solution as the start it is otherwise carried from the last frame, "
+                 "one A per frame fewer); 1: every frame")
+      ->check(count_in(1, kMaxResidualPeriod));
   sub.add_flag("--fd-in-float", fd_in_float,
                "run the FD preconditioner in float (with --precision double; float runs always "
                "do): the right-hand side, A and the iterations stay double");
@@ -53,6 +58,7 @@ ReconstructorOptions ReconstructorFlags::options() const {
   ro.fourier_in_float = fd_in_float;
   ro.outlier_sigma = outlier_sigma;
   ro.max_slope_rad = max_slope_rad;
+  ro.residual_period = residual_period;
   return ro;
 }
 
@@ -69,6 +75,7 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["fft_wisdom"] = fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(fft_wisdom);
   j["outlier_sigma"] = outlier_sigma;
   j["max_slope_rad"] = max_slope_rad;
+  j["residual_period"] = residual_period;
 }
 
 }  // namespace tomo::cli

@@ -198,6 +198,9 @@ int run_run(const RunOptions& o) {
   o.rec.describe(j, g);
   j["telemetry_frames"] = n_tel;
   j["frame_budget_ms"] = 1e3 / g.frame_rate_hz();
+  // The median frame against the budget (over 1: it does not fit).
+  j["budget_ratio"] = j["latency_ms"]["median"].get<double>() / j["frame_budget_ms"].get<double>();
+  j["fits_budget"] = j["budget_ratio"].get<double>() <= 1.0;
   const std::int64_t failed = j["frames_failed"].get<std::int64_t>();
   const int status = failed > 0 ? kExitFramesFailed : 0;
   if (failed > 0)
@@ -222,6 +225,10 @@ int run_run(const RunOptions& o) {
               "  (budget %.3f)\n",
               o.frames, l["median"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
               l["max"].get<double>(), 1e3 / g.frame_rate_hz());
+  std::printf("frame budget %.3f ms (%g Hz): the median frame is %.2fx it, %s\n",
+              j["frame_budget_ms"].get<double>(), g.frame_rate_hz(),
+              j["budget_ratio"].get<double>(),
+              j["fits_budget"].get<bool>() ? "it fits" : "it does not fit");
   std::printf("one iteration: %.3f ms; allocations per frame: %g\n",
               j["iteration_ms"].get<double>(), j["allocations_per_frame"].get<double>());
   std::printf("science error vs converged: %.1f %%; vs truth %.1f nm (converged %.1f nm)\n",
