@@ -245,6 +245,14 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                          function, tomo::format_number(in->max_slope_rad).c_str());
     out.max_slope_rad = in->max_slope_rad;
   }
+  if (TOMO_HAS_FIELD(in, tomo_rtc_options, residual_period)) {
+    if (in->residual_period < 1 || in->residual_period > tomo::kMaxResidualPeriod)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->residual_period: got %d, expected 1 to %d (1: the first "
+                         "residual recomputed every frame)",
+                         function, in->residual_period, tomo::kMaxResidualPeriod);
+    out.residual_period = in->residual_period;
+  }
   if (in->fft_wisdom != nullptr) {
     out.fourier.planning.wisdom_file = in->fft_wisdom;
     try {  // a file that is there must be float wisdom of this FFTW (read, not planned from)
@@ -357,6 +365,8 @@ int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size
     options->outlier_sigma = d.outlier_sigma;
   if (TOMO_HAS_FIELD(options, tomo_rtc_options, max_slope_rad))
     options->max_slope_rad = d.max_slope_rad;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, residual_period))
+    options->residual_period = d.residual_period;
   return TOMO_OK;
 }
 

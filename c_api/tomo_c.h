@@ -53,7 +53,7 @@ extern "C" {
 #endif
 
 /* Version of this header (see "Versions" above). */
-#define TOMO_API_VERSION 2
+#define TOMO_API_VERSION 3
 
 /* Version of the library linked: a program built against header version V runs with any
  * library whose tomo_api_version() >= V. */
@@ -112,6 +112,11 @@ typedef struct tomo_rtc_options {
    * 8 and 0. */
   double outlier_sigma;
   double max_slope_rad;
+  /* Version 3: with warm_start 1, the frames between recomputations of the first residual
+   * b - A x0, which is otherwise carried from the last frame while the weights stay the same
+   * (one application of A fewer per frame; docs/solver.md). 1 to 1000000, 1: every frame
+   * (default 64). */
+  int residual_period;
 } tomo_rtc_options;
 
 /* Sets options->struct_size to `struct_size` and fills the fields that fit in it with the

@@ -96,6 +96,9 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   EXPECT_EQ(o.fft_measure, d.fourier.planning.measure ? 1 : 0);
   EXPECT_EQ(o.fft_wisdom, nullptr);
   EXPECT_TRUE(d.fourier.planning.wisdom_file.empty());
+  EXPECT_EQ(o.outlier_sigma, d.outlier_sigma);
+  EXPECT_EQ(o.max_slope_rad, d.max_slope_rad);
+  EXPECT_EQ(o.residual_period, d.residual_period);
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
@@ -109,22 +112,34 @@ std::string served(std::size_t first, std::size_t own) {
 }
 
 TEST(CApi, VersionAndStructSizes) {
-  // This file tests the interface of version 2 field by field (version 1's fields from
-  // kOptionsFirst and kStatusFirst down, version 2's appended ones, and the checks below): a
-  // library or header of another version fails here until its tests are written. The
-  // library reports the version of the header it was built with.
-  EXPECT_EQ(TOMO_API_VERSION, 2);
-  EXPECT_EQ(tomo_api_version(), 2);
+  // This file tests the interface of version 3 field by field (version 1's fields from
+  // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 and 3, and the checks
+  // below): a library or header of another version fails here until its tests are written.
+  // The library reports the version of the header it was built with.
+  EXPECT_EQ(TOMO_API_VERSION, 3);
+  EXPECT_EQ(tomo_api_version(), 3);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
   EXPECT_EQ(o.struct_size, sizeof o);
   EXPECT_EQ(o.outlier_sigma, ReconstructorOptions{}.outlier_sigma);
   EXPECT_EQ(o.max_slope_rad, 0.0);
+  EXPECT_EQ(o.residual_period, ReconstructorOptions{}.residual_period);
+  // A version-2 caller's options (up to max_slope_rad): residual_period is neither written
+  // nor read.
+  constexpr std::size_t kOptionsV2 = offsetof(tomo_rtc_options, max_slope_rad) + sizeof(double);
+  tomo_rtc_options v2;
+  std::memset(&v2, 0xff, sizeof v2);  // residual_period -1, refused if read
+  ASSERT_EQ(tomo_rtc_default_options_sized(&v2, kOptionsV2), TOMO_OK);
+  EXPECT_EQ(v2.residual_period, -1);
+  {
+    Handle old("small", &v2);
+    ASSERT_NE(old.rtc, nullptr);
+  }
   // A version-1 caller's options (struct_size kOptionsFirst): the version-2 fields are
   // neither written nor read (the defaults apply: outliers are rejected).
   tomo_rtc_options v1;
-  std::memset(&v1, 0xff, sizeof v1);  // NaN in the version-2 fields, refused if read
+  std::memset(&v1, 0xff, sizeof v1);  // NaN and -1 in the later fields, refused if read
   ASSERT_EQ(tomo_rtc_default_options_sized(&v1, kOptionsFirst), TOMO_OK);
   unsigned char tail[sizeof v1];
   std::memcpy(tail, &v1, sizeof v1);
@@ -479,13 +494,14 @@ TEST(CApi, WisdomFileGivesTheSameReconstruction) {
 TEST(CApi, BitIdenticalToReconstructorFloat) {
   const SystemGeometry g = load_config("small");
   struct Combo {
-    int warm, pre;
+    int warm, pre, period;  // period: residual_period (carried first residuals, warm 1)
   };
-  for (const Combo c : {Combo{2, 0}, Combo{1, 1}, Combo{0, 2}}) {
+  for (const Combo c : {Combo{2, 0, 64}, Combo{1, 1, 3}, Combo{1, 0, 1}, Combo{0, 2, 64}}) {
     tomo_rtc_options co;
     tomo_rtc_default_options(&co);
     co.warm_start = c.warm;
     co.preconditioner = c.pre;
+    co.residual_period = c.period;
     co.iterations = 3;
     co.threads = 2;
     ReconstructorOptions ro;
@@ -495,6 +511,7 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
                                    PreconditionerKind::kIdentity}[c.pre];
     ro.iterations = 3;
     ro.threads = 2;
+    ro.residual_period = c.period;
     Handle h("small", &co);
     ASSERT_NE(h.rtc, nullptr);
     Reconstructor<float> ref(g, ro);
@@ -801,6 +818,13 @@ TEST(CApi, OutliersAreCountedAndGarbageIsHeld) {
   o.max_slope_rad = std::numeric_limits<double>::infinity();
   EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
   EXPECT_TRUE(Contains(tomo_last_create_error(), "options->max_slope_rad: got inf"));
+  o.max_slope_rad = 0;
+  for (int period : {0, -1, INT_MIN, INT_MAX, 1'000'001}) {
+    o.residual_period = period;
+    EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_last_create_error(),
+                         "options->residual_period: got " + std::to_string(period)));
+  }
   EXPECT_EQ(out, nullptr);
   EXPECT_STREQ(tomo_solver_status_name(TOMO_SOLVER_IMPLAUSIBLE), "implausible");
 }
