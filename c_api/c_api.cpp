@@ -194,10 +194,11 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                        "interface %s; set by tomo_rtc_default_options)",
                        function, in->struct_size,
                        served(kOptionsFirstSize, sizeof(tomo_rtc_options)).text, versions().text);
-  if (in->iterations < 1)
+  if (in->iterations < 1 || in->iterations > tomo::kMaxIterations)
     return fail_create(TOMO_ERR_ARGUMENT,
-                       "%s: options->iterations: got %d, expected a PCG iteration count >= 1",
-                       function, in->iterations);
+                       "%s: options->iterations: got %d, expected a PCG iteration count of 1 "
+                       "to %d",
+                       function, in->iterations, tomo::kMaxIterations);
   if (in->warm_start < 0 || in->warm_start > 2)
     return fail_create(TOMO_ERR_ARGUMENT,
                        "%s: options->warm_start: got %d, expected 0 (none), 1 (previous) or 2 "

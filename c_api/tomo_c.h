@@ -93,7 +93,7 @@ const char* tomo_solver_status_name(int solver);
 /* Reconstructor options (tomo::ReconstructorOptions). */
 typedef struct tomo_rtc_options {
   size_t struct_size; /* the caller's sizeof(tomo_rtc_options) (tomo_rtc_default_options) */
-  int iterations;     /* PCG iterations per frame, fixed count, >= 1 (default 2) */
+  int iterations;     /* PCG iterations per frame, fixed count, 1 to 100000 (default 2) */
   int warm_start;     /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
   int preconditioner; /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
   int threads;        /* OpenMP threads, 0 (OpenMP's default; default) to 4 x the

@@ -201,7 +201,9 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   po.max_iterations = options_.iterations;
   po.threads = m.a.model().threads();
   po.max_rms = m.max_rms;
-  const bool carry = options_.warm_start == WarmStart::kPrevious && options_.residual_period > 1;
+  // (Fixed-count mode only: there ws_.r is always the residual of the iterate it returns.)
+  const bool carry = options_.warm_start == WarmStart::kPrevious && options_.residual_period > 1 &&
+                     po.rel_tolerance == 0.0;
   if (carry && ax_valid_ && frames_carried_ + 1 < options_.residual_period) {
     detail::residual(b_, ax_, ws_.r, po.threads);  // r = b - A x, A x carried
     po.residual_given = true;

@@ -17,7 +17,7 @@
 //     b - A x = b - (A x)_previous, where (A x)_previous = b_previous - r_previous is what the
 //     last frame's iterations left, so a frame costs one application of A fewer; the true
 //     residual is recomputed every residual_period frames, which bounds the rounding drift
-//     of the recurrence;
+//     of the recurrence (held frames do not count);
 //  4. keeps the new solution only if the solver ended without breakdown, with finite values
 //     and a plausible rms (at most kPlausibleFactor times the model turbulence's OPD rms);
 //     otherwise the previous one stays, the status says why, and the frame leaves the

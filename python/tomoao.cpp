@@ -611,9 +611,10 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
             if (max_iterations < 1 || max_iterations > kMaxIterations)
               throw py::value_error("max_iterations: got " + std::to_string(max_iterations) +
                                     ", expected 1 to " + std::to_string(kMaxIterations));
-            if (!(rel_tolerance > 0 && rel_tolerance < 1))
+            if (!(rel_tolerance >= 0 && rel_tolerance < 1))
               throw py::value_error("rel_tolerance: got " + format_number(rel_tolerance) +
-                                    ", expected a number in (0, 1)");
+                                    ", expected a number in [0, 1) (0: max_iterations "
+                                    "iterations)");
             if (g.n_unknowns() != op.cols())
               throw py::value_error("geometry: " + std::to_string(g.n_unknowns()) +
                                     " unknowns, expected the operator's geometry (" +
@@ -633,7 +634,8 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
           },
           py::arg("geometry"), py::arg("b"), py::arg("rel_tolerance") = 1e-10,
           py::arg("max_iterations") = 2000,
-          "the engine's FD-preconditioned CG on A x = b from zero, to a relative residual");
+          "the engine's FD-preconditioned CG on A x = b from zero, to a relative residual (0: "
+          "max_iterations iterations)");
 
   m.def(
       "simulate",

@@ -496,7 +496,8 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
   struct Combo {
     int warm, pre, period;  // period: residual_period (carried first residuals, warm 1)
   };
-  for (const Combo c : {Combo{2, 0, 64}, Combo{1, 1, 3}, Combo{1, 0, 1}, Combo{0, 2, 64}}) {
+  for (const Combo c :
+       {Combo{2, 0, 64}, Combo{1, 1, 3}, Combo{1, 0, 1}, Combo{1, 0, 64}, Combo{0, 2, 64}}) {
     tomo_rtc_options co;
     tomo_rtc_default_options(&co);
     co.warm_start = c.warm;
@@ -819,6 +820,14 @@ TEST(CApi, OutliersAreCountedAndGarbageIsHeld) {
   EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
   EXPECT_TRUE(Contains(tomo_last_create_error(), "options->max_slope_rad: got inf"));
   o.max_slope_rad = 0;
+  o.residual_period = 64;
+  for (int iterations : {0, INT_MIN, INT_MAX, 100'001}) {
+    o.iterations = iterations;
+    EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);
+    EXPECT_TRUE(Contains(tomo_last_create_error(),
+                         "options->iterations: got " + std::to_string(iterations)));
+  }
+  o.iterations = 2;
   for (int period : {0, -1, INT_MIN, INT_MAX, 1'000'001}) {
     o.residual_period = period;
     EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT);

@@ -446,7 +446,8 @@ TEST(Reconstructor, WarmStartReachesTheToleranceInFewerIterations) {
 // With the previous solution as the start, the first residual b - A x0 is carried from the
 // last frame's recurrence. In double it stays the true residual to rounding, and it is dropped
 // whenever A changes: the first frames (beams joining as the history deepens), a flagged
-// subaperture, a NaN, the frame after them (the flags end), an update and a reset. A carried
+// subaperture, a NaN, the frame after them (the flags end), a held frame of garbage, an update
+// and a reset. A carried
 // A x of the old weights would be off by the changed blocks' share of A x, far above 1e-9.
 TEST(Reconstructor, TheCarriedResidualIsTheTrueOneAndEndsWhenAChanges) {
   const SystemGeometry g = test::small_geometry();  // offsets {0, 3}
@@ -462,6 +463,7 @@ TEST(Reconstructor, TheCarriedResidualIsTheTrueOneAndEndsWhenAChanges) {
       ASSERT_TRUE(b.flag_subaperture(1, 7));
     }
     if (k == 30) f[g.wfs_slope_offset(2) + 5] = std::numeric_limits<double>::quiet_NaN();
+    if (k == 35) f.setConstant(0.01);  // every subaperture an outlier: held
     if (k == 40) {
       a.update_wind({3.0, -2.0}, {1.0, 4.0});
       b.update_wind({3.0, -2.0}, {1.0, 4.0});
@@ -470,8 +472,10 @@ TEST(Reconstructor, TheCarriedResidualIsTheTrueOneAndEndsWhenAChanges) {
       a.reset();
       b.reset();
     }
-    ASSERT_TRUE(a.reconstruct(f).ok());
-    ASSERT_TRUE(b.reconstruct(f).ok());
+    const FrameStatus sa = a.reconstruct(f), sb = b.reconstruct(f);
+    ASSERT_TRUE(sa.ok() && sb.ok()) << "frame " << k;
+    ASSERT_EQ(sa.held, k == 35) << "frame " << k;
+    ASSERT_EQ(sb.held, k == 35) << "frame " << k;
     ASSERT_LE((a.layers() - b.layers()).norm(), 1e-9 * a.layers().norm()) << "frame " << k;
   }
   ReconstructorOptions bad;
