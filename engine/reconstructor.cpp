@@ -82,6 +82,11 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
     throw std::invalid_argument("ReconstructorOptions::residual_period: got " +
                                 std::to_string(options.residual_period) + ", expected 1 to " +
                                 std::to_string(kMaxResidualPeriod));
+  if (options.coarse_spacing < kMinCoarseSpacing || options.coarse_spacing > kMaxCoarseSpacing)
+    throw std::invalid_argument("ReconstructorOptions::coarse_spacing: got " +
+                                std::to_string(options.coarse_spacing) + ", expected " +
+                                std::to_string(kMinCoarseSpacing) + " to " +
+                                std::to_string(kMaxCoarseSpacing) + " fine nodes");
   if (options.threads < 0 || options.threads > max_threads())
     throw std::invalid_argument(
         "ReconstructorOptions::threads: got " + std::to_string(options.threads) +

@@ -62,6 +62,9 @@ struct ReconstructorOptions {
   // (FourierPreconditionerInFloat; the right-hand side, A and the iterations stay double).
   // Float reconstructors always do, so there it changes nothing.
   bool fourier_in_float = false;
+  // The fd-coarse preconditioner's coarse spacing, fine nodes (kMinCoarseSpacing to
+  // kMaxCoarseSpacing); the other kinds ignore it.
+  int coarse_spacing = 4;
 
   // Outlier rejection (step 1 above): the number of expected rms (expected_slope_rms in
   // core/geometry.hpp: noise and turbulence) beyond which a slope is an outlier, 0: no such
@@ -79,6 +82,7 @@ struct ReconstructorOptions {
     return {.kind = preconditioner,
             .fourier = fourier,
             .fourier_in_float = fourier_in_float,
+            .coarse_spacing = coarse_spacing,
             .threads = threads};
   }
 };

@@ -7,13 +7,13 @@ const char* to_string(PreconditionerKind p) {
     case PreconditionerKind::kFourier: return "fd";
     case PreconditionerKind::kJacobi: return "jacobi";
     case PreconditionerKind::kIdentity: return "none";
+    case PreconditionerKind::kTwoLevel: return "fd-coarse";
   }
   return "unknown";
 }
 
 std::optional<PreconditionerKind> parse_preconditioner(std::string_view name) {
-  for (PreconditionerKind p :
-       {PreconditionerKind::kFourier, PreconditionerKind::kJacobi, PreconditionerKind::kIdentity})
+  for (PreconditionerKind p : kPreconditionerKinds)
     if (name == to_string(p)) return p;
   return std::nullopt;
 }
@@ -32,6 +32,12 @@ typename Preconditioner<T>::Impl Preconditioner<T>::make(const SystemGeometry& g
       return Impl(std::in_place_index<2>, std::make_unique<FourierPreconditioner<T>>(g, fo));
     }
     case PreconditionerKind::kJacobi: return Impl(std::in_place_index<1>, g, a);
+    case PreconditionerKind::kTwoLevel: {
+      FourierOptions fo = o.fourier;
+      fo.threads = o.threads;
+      return Impl(std::in_place_index<4>,
+                  std::make_unique<TwoLevelPreconditioner<T>>(g, a, o.coarse_spacing, fo));
+    }
     case PreconditionerKind::kIdentity: break;
   }
   return Impl(std::in_place_index<0>, g.n_unknowns());
@@ -44,7 +50,7 @@ Preconditioner<T>::Preconditioner(const SystemGeometry& g, const NormalOperator<
 
 template <class T>
 bool Preconditioner<T>::fourier_in_float() const {
-  return std::is_same_v<T, float> ? kind_ == PreconditionerKind::kFourier : impl_.index() == 3;
+  return std::is_same_v<T, float> ? is_fourier(kind_) : impl_.index() == 3;
 }
 
 template class Preconditioner<float>;

@@ -4,7 +4,10 @@
 //
 //   fd      FourierPreconditioner (fourier.hpp): FDPCG, the default;
 //   jacobi  JacobiPreconditioner (jacobi.hpp): the inverse diagonal of A;
-//   none    IdentityPreconditioner (identity.hpp): plain CG.
+//   none    IdentityPreconditioner (identity.hpp): plain CG;
+//   fd-coarse  TwoLevelPreconditioner (two_level.hpp): FD plus a Galerkin coarse-space
+//           correction that sees the footprints (fewer iterations from cold, a dearer apply
+//           and a set-up of one A per coarse node).
 //
 // With `fourier_in_float`, a double preconditioner of kind fd runs in float
 // (FourierPreconditionerInFloat); float preconditioners always do, so there it changes nothing.
@@ -19,23 +22,35 @@
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
+#include "preconditioners/two_level.hpp"
 
 namespace tomo {
 
-// The order is the C interface's (TOMO preconditioner codes 0, 1, 2).
-enum class PreconditionerKind { kFourier, kJacobi, kIdentity };
+// The order of the first three is the C interface's (TOMO preconditioner codes 0, 1, 2); the
+// C interface does not offer the two-level one.
+enum class PreconditionerKind { kFourier, kJacobi, kIdentity, kTwoLevel };
 
-// "fd", "jacobi", "none".
+// "fd", "jacobi", "none", "fd-coarse".
 const char* to_string(PreconditionerKind p);
 // The kind of a name, or nothing for a name that is none of them.
 std::optional<PreconditionerKind> parse_preconditioner(std::string_view name);
 // The names, for messages and option help: "fd, jacobi or none".
-inline constexpr const char* kPreconditionerNames = "fd, jacobi or none";
+inline constexpr const char* kPreconditionerNames = "fd, jacobi, none or fd-coarse";
+// Every kind, in the enumeration's order.
+inline constexpr PreconditionerKind kPreconditionerKinds[] = {PreconditionerKind::kFourier,
+                                                              PreconditionerKind::kJacobi,
+                                                              PreconditionerKind::kIdentity,
+                                                              PreconditionerKind::kTwoLevel};
+// Whether the kind is built on the FD preconditioner (fd, fd-coarse).
+constexpr bool is_fourier(PreconditionerKind p) {
+  return p == PreconditionerKind::kFourier || p == PreconditionerKind::kTwoLevel;
+}
 
 struct PreconditionerOptions {
   PreconditionerKind kind = PreconditionerKind::kFourier;
   FourierOptions fourier;         // fd only; its threads are `threads`
   bool fourier_in_float = false;  // fd in double only: the FD work in float
+  int coarse_spacing = 4;         // fd-coarse only: fine nodes between coarse nodes
   int threads = 0;                // 0: OpenMP's default
 };
 
@@ -66,7 +81,8 @@ class Preconditioner {
   using InFloat = std::conditional_t<std::is_same_v<T, double>, FourierPreconditionerInFloat,
                                      FourierPreconditioner<float>>;
   using Impl = std::variant<IdentityPreconditioner<T>, JacobiPreconditioner<T>,
-                            std::unique_ptr<FourierPreconditioner<T>>, std::unique_ptr<InFloat>>;
+                            std::unique_ptr<FourierPreconditioner<T>>, std::unique_ptr<InFloat>,
+                            std::unique_ptr<TwoLevelPreconditioner<T>>>;
   template <class P>
   static const P& deref(const P& p) {
     return p;

@@ -372,7 +372,7 @@ Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd"
 fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0, residual_period=64): a fixed
 number of warm-started PCG iterations per frame,
 nothing allocated per frame, outputs bit-identical to the C interface's on the same slopes and
-options. warm_start: cold, previous or advected; preconditioner: fd, jacobi or none; threads:
+options. warm_start: cold, previous or advected; preconditioner: fd, jacobi, none or fd-coarse; threads:
 OpenMP threads (0: OpenMP's default); fft_plan: estimate or measure (FFTW's planner for the FD
 preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are added to);
 outlier_sigma: a subaperture whose slope exceeds this many expected rms (noise and turbulence)

@@ -89,7 +89,7 @@ if(TOMO_BUILD_TOOLS)
            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_commit.cmake)
   tomo_refusal_test(tomo_info_bad_key 2 "telescope.diamter_m.*unknown key"
                     info small --set telescope.diamter_m=3)
-  tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi or none"
+  tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi, none or fd-coarse"
                     run small --preconditioner cg)
 endif()
 

@@ -14,6 +14,7 @@
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
+#include "preconditioners/two_level.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 
@@ -53,7 +54,7 @@ TEST_P(PcgDense, ToleranceModeMatchesDenseCholesky) {
   Vec<double> b(a.cols());
   a.rhs(s, b);
   const Vec<double> dense = to_dense(a).llt().solve(b);
-  for (int which = 0; which < 4; ++which) {
+  for (int which = 0; which < 5; ++which) {
     PcgWorkspace<double> ws(a.cols());
     Vec<double> x = Vec<double>::Zero(a.cols());
     PcgOptions o;
@@ -65,6 +66,7 @@ TEST_P(PcgDense, ToleranceModeMatchesDenseCholesky) {
     if (which == 2) sum = solve_pcg(a, FourierPreconditioner<double>(g), b, x, ws, o);
     // in float: M^-1 is linear only to float rounding, the solution is still the double one
     if (which == 3) sum = solve_pcg(a, FourierPreconditionerInFloat(g), b, x, ws, o);
+    if (which == 4) sum = solve_pcg(a, TwoLevelPreconditioner<double>(g, a, 3), b, x, ws, o);
     EXPECT_EQ(sum.status, PcgStatus::kConverged) << which;
     EXPECT_LE((x - dense).norm(), 1e-8 * dense.norm())
         << GetParam().name << " preconditioner " << which << " iterations " << sum.iterations;

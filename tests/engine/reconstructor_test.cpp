@@ -60,8 +60,7 @@ TEST(AllocationCounter, CountsEveryFormOfNew) {
 
 TEST(Reconstructor, AllocatesNothingPerFrame) {
   const SystemGeometry g = test::small_geometry();
-  for (PreconditionerKind p :
-       {PreconditionerKind::kFourier, PreconditionerKind::kJacobi, PreconditionerKind::kIdentity}) {
+  for (PreconditionerKind p : kPreconditionerKinds) {
     for (WarmStart w : {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected}) {
       ReconstructorOptions o;
       o.preconditioner = p;

@@ -14,13 +14,13 @@ namespace tomo {
 namespace {
 
 TEST(PreconditionerNames, ParseWhatToStringWritesAndNothingElse) {
-  for (PreconditionerKind k :
-       {PreconditionerKind::kFourier, PreconditionerKind::kJacobi, PreconditionerKind::kIdentity})
+  for (PreconditionerKind k : kPreconditionerKinds)
     EXPECT_EQ(parse_preconditioner(to_string(k)), k);
   EXPECT_EQ(std::string(to_string(PreconditionerKind::kFourier)), "fd");
   EXPECT_EQ(std::string(to_string(PreconditionerKind::kJacobi)), "jacobi");
   EXPECT_EQ(std::string(to_string(PreconditionerKind::kIdentity)), "none");
-  for (const char* bad : {"", "FD", "fd ", "fourier", "identity", "Jacobi", "cg"})
+  EXPECT_EQ(std::string(to_string(PreconditionerKind::kTwoLevel)), "fd-coarse");
+  for (const char* bad : {"", "FD", "fd ", "fourier", "identity", "Jacobi", "cg", "fd_coarse"})
     EXPECT_FALSE(parse_preconditioner(bad).has_value()) << "'" << bad << "'";
 }
 
@@ -40,6 +40,10 @@ TEST(Preconditioner, EachKindIsThePreconditionerItNames) {
       g, a, {.kind = PreconditionerKind::kFourier, .fourier_in_float = true, .threads = 2});
   const Preconditioner<double> jacobi(g, a, {.kind = PreconditionerKind::kJacobi});
   const Preconditioner<double> none(g, a, {.kind = PreconditionerKind::kIdentity});
+  const Preconditioner<double> two(
+      g, a, {.kind = PreconditionerKind::kTwoLevel, .coarse_spacing = 3, .threads = 2});
+  EXPECT_EQ(two.kind(), PreconditionerKind::kTwoLevel);
+  EXPECT_FALSE(two.fourier_in_float());
   EXPECT_EQ(fd.kind(), PreconditionerKind::kFourier);
   EXPECT_FALSE(fd.fourier_in_float());
   EXPECT_TRUE(fd_float.fourier_in_float());
@@ -50,6 +54,8 @@ TEST(Preconditioner, EachKindIsThePreconditionerItNames) {
   const FourierPreconditioner<double> fd_direct(g, {.threads = 2});
   const FourierPreconditionerInFloat fd_float_direct(g, {.threads = 2});
   const JacobiPreconditioner<double> jacobi_direct(g, a);
+  const TwoLevelPreconditioner<double> two_direct(g, a, 3, {.threads = 2});
+  EXPECT_EQ((applied(two, r) - applied(two_direct, r)).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((applied(fd, r) - applied(fd_direct, r)).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((applied(fd_float, r) - applied(fd_float_direct, r)).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((applied(jacobi, r) - applied(jacobi_direct, r)).cwiseAbs().maxCoeff(), 0.0);
@@ -67,8 +73,7 @@ TEST(Preconditioner, EachKindIsThePreconditionerItNames) {
 TEST(Preconditioner, EveryKindIsSymmetricPositiveDefinite) {
   const SystemGeometry g = test::small_geometry({"time_offsets.dt_s=[]"});
   const NormalOperator<double> a(g, 1);
-  for (PreconditionerKind k :
-       {PreconditionerKind::kFourier, PreconditionerKind::kJacobi, PreconditionerKind::kIdentity}) {
+  for (PreconditionerKind k : kPreconditionerKinds) {
     const Preconditioner<double> p(g, a, {.kind = k, .threads = 1});
     const Mat<double> m = to_dense(p);
     EXPECT_LE((m - m.transpose()).norm(), 1e-12 * m.norm()) << to_string(k);

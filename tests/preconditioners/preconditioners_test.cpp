@@ -24,6 +24,7 @@
 #include "preconditioners/half.hpp"
 #include "preconditioners/identity.hpp"
 #include "preconditioners/jacobi.hpp"
+#include "preconditioners/two_level.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
 
@@ -53,12 +54,84 @@ TYPED_TEST(PreconditionerTest, AllAreSymmetricPositiveDefinite) {
     const IdentityPreconditioner<T> id(a.rows());
     const JacobiPreconditioner<T> jac(g, a);
     const FourierPreconditioner<T> fd(g, {.threads = 2});
+    const TwoLevelPreconditioner<T> two(g, a, 3, {.threads = 2});
     EXPECT_LE(test::dot_test_mismatch(jac), test::dot_tolerance<T>());
     EXPECT_LE(test::dot_test_mismatch(fd), test::dot_tolerance<T>());
+    EXPECT_LE(test::dot_test_mismatch(two), test::dot_tolerance<T>());
     const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
     expect_spd(id, tol);
     expect_spd(jac, tol);
     expect_spd(fd, tol);
+    expect_spd(two, tol);
+  }
+}
+
+// The two-level preconditioner against its definition evaluated densely: F^-1 (the FD
+// preconditioner, applied to every unit vector) plus Z E^-1 Z^T, with the hat functions written
+// here from their formula, E = Z^T A Z from the dense A in double and a dense Cholesky solve.
+TYPED_TEST(PreconditionerTest, TwoLevelIsFdPlusTheDenseGalerkinCoarseCorrection) {
+  using T = TypeParam;
+  for (const auto& overrides : {std::vector<std::string>{}, test::kConeCoordinates}) {
+    const SystemGeometry g = test::small_geometry(overrides);
+    const NormalOperator<T> a(g, 2);
+    const Mat<double> ad = to_dense(NormalOperator<double>(g, 1));
+    for (int s : {2, 3, 5}) {
+      const TwoLevelPreconditioner<T> two(g, a, s, {.threads = 2});
+      const FourierPreconditioner<T> fd(g, {.threads = 2});
+      // Z: one column per coarse node (layer by layer, row by row).
+      std::vector<Vec<double>> hats;
+      for (int l = 0; l < g.n_layers(); ++l) {
+        const Grid& grid = g.grids()[l];
+        const int cnx = (grid.nx - 2) / s + 2, cny = (grid.ny - 2) / s + 2;
+        for (int cj = 0; cj < cny; ++cj)
+          for (int ci = 0; ci < cnx; ++ci) {
+            Vec<double> z = Vec<double>::Zero(a.cols());
+            for (int j = 0; j < grid.ny; ++j)
+              for (int i = 0; i < grid.nx; ++i) {
+                const double w = std::max(0.0, 1.0 - std::abs(i - ci * s) / double(s)) *
+                                 std::max(0.0, 1.0 - std::abs(j - cj * s) / double(s));
+                z[g.layer_offset(l) + Index(j) * grid.nx + i] = w;
+              }
+            hats.push_back(z);
+          }
+      }
+      Mat<double> z(a.cols(), Index(hats.size()));
+      for (std::size_t c = 0; c < hats.size(); ++c) z.col(Index(c)) = hats[c];
+      ASSERT_EQ(z.cols(), two.coarse_size()) << "spacing " << s;
+      const Mat<double> e = z.transpose() * ad * z;
+      const Mat<double> expected =
+          to_dense(fd).template cast<double>() + z * e.llt().solve(z.transpose());
+      const Mat<double> got = to_dense(two).template cast<double>();
+      // E's condition number (about 1e6 here) sets the double tolerance.
+      const double tol = sizeof(T) == 8 ? 1e-8 : 1e-5;
+      EXPECT_LE((got - expected).norm(), tol * expected.norm()) << "spacing " << s;
+    }
+  }
+}
+
+TYPED_TEST(PreconditionerTest, TwoLevelIsBitIdenticalAcrossThreadCounts) {
+  using T = TypeParam;
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const NormalOperator<T> a(g, 2);
+  const Vec<T> r = test::random_vector<T>(a.cols(), 5);
+  Vec<T> z1(a.cols()), z3(a.cols());
+  TwoLevelPreconditioner<T>(g, a, 2, {.threads = 1}).apply(r, z1);
+  TwoLevelPreconditioner<T>(g, a, 2, {.threads = 3}).apply(r, z3);
+  EXPECT_EQ((z1 - z3).cwiseAbs().maxCoeff(), T(0));
+}
+
+TEST(TwoLevel, RefusesACoarseSpacingOutOfRange) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 1);
+  for (int s : {-1, 0, 1, kMaxCoarseSpacing + 1}) {
+    try {
+      TwoLevelPreconditioner<double> two(g, a, s);
+      ADD_FAILURE() << "spacing " << s << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("coarse_spacing: got " + std::to_string(s)),
+                std::string::npos)
+          << e.what();
+    }
   }
 }
 

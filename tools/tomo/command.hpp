@@ -59,13 +59,14 @@ struct ReconstructorFlags {
   double outlier_sigma = ReconstructorOptions{}.outlier_sigma;
   double max_slope_rad = 0.0;
   int residual_period = ReconstructorOptions{}.residual_period;
+  int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
 
   void add_to(CLI::App& app);
   // The options (ConfigError for --fd-in-float without the FD preconditioner).
   [[nodiscard]] ReconstructorOptions options() const;
   // Adds what they were to a summary: threads (the count used), iterations_per_frame,
   // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom,
-  // outlier_sigma, max_slope_rad, residual_period.
+  // outlier_sigma, max_slope_rad, residual_period, coarse_spacing (fd-coarse; null otherwise).
   void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 

@@ -7,13 +7,21 @@
 // the converged solution.
 //   cold:     iterations from x0 = 0 until within 1% (on a few frames in steady state);
 //   previous, advected: the smallest fixed count per frame that stays within 1% in steady
-//             state, the reconstructor running frame after frame in float.
+//             state, the reconstructor running frame after frame in float;
+//   transient (--transient-frames N): the real-time reconstructor (float, previous-solution
+//             start) over 2N frames, once from a cold start, and once on a model whose winds
+//             are --update-wind-ms slower than the telemetry's until a wind update at frame N
+//             (update_wind, at a frame boundary) sets them right; frames_to_1pct, for the start
+//             and for the update, is the number of frames from frame 0 (N) to the first
+//             evaluated frame from which the error over every window of --transient-window
+//             evaluated frames stays within 1% of the converged one's.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
@@ -39,6 +47,12 @@ struct ConvergeOptions {
   int sim_oversampling = 4;
   int threads = 0;
   std::vector<std::string> preconditioners = {"fd", "jacobi", "none"};
+  int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
+  int transient_frames = 0;      // 0: no transient study
+  int transient_every = 10;      // evaluated frames of the transient study
+  int transient_window = 5;      // evaluated frames combined in the 1% test
+  int transient_iterations = 0;  // 0: the warm study's count for the previous start, else 2
+  double update_wind_ms = 5.0;
   std::string out_dir;
 };
 
@@ -63,7 +77,7 @@ int run_converge(const ConvergeOptions& o) {
   const int depth = g.offsets_frames().back();
   const int first = depth + o.burn_in;
   const int total = first + o.frames;
-  const Telemetry tel(config, total, o.seed, o.sim_oversampling);
+  const Telemetry tel(config, std::max(total, 2 * o.transient_frames), o.seed, o.sim_oversampling);
   const PupilMetric metric(g, tel.nodes);
   const int n_sci = int(g.science().size());
 
@@ -134,12 +148,65 @@ int run_converge(const ConvergeOptions& o) {
           "preconditioner,warm_start,iterations_per_frame,error_nm,error_vs_converged_nm\n");
   }
 
+  // The transient study's converged references: FDPCG (double) to the tolerance on every
+  // evaluated frame of 0 to 2 n_tr, warm-started from the last evaluated frame's solution.
+  // Frames whose history is not yet full (k < depth) solve another system: not evaluated.
+  // The update run's model starts with every layer's wind --update-wind-ms slower along its
+  // direction (along x where it is calm), and the update at frame n_tr restores the winds of
+  // the telemetry, so that from then on both runs solve the same system.
+  const int n_tr = o.transient_frames;
+  std::optional<SystemGeometry> before_update;
+  std::vector<double> wind_x, wind_y;
+  std::vector<int> tr_frames;                         // evaluated frames
+  std::vector<std::vector<Eigen::VectorXd>> tr_conv;  // per evaluated frame, per direction
+  std::vector<double> tr_conv2;  // per evaluated frame: converged error^2, summed over directions
+  if (n_tr > 0) {
+    GeometryConfig c = g.config();
+    for (Layer& l : c.layers) {
+      wind_x.push_back(l.wind_x_ms);
+      wind_y.push_back(l.wind_y_ms);
+      const double v = std::hypot(l.wind_x_ms, l.wind_y_ms);
+      l.wind_x_ms -= o.update_wind_ms * (v > 0 ? l.wind_x_ms / v : 1.0);
+      l.wind_y_ms -= o.update_wind_ms * (v > 0 ? l.wind_y_ms / v : 0.0);
+    }
+    before_update.emplace(std::move(c), g);
+    Eigen::VectorXd xp = Eigen::VectorXd::Zero(a.cols()), bp(a.cols());
+    for (int k = depth; k < 2 * n_tr; ++k) {
+      if (k % o.transient_every != 0) continue;
+      a.rhs(stacked_slopes(g, tel, k), bp);
+      PcgOptions po;
+      po.rel_tolerance = o.tolerance;
+      po.max_iterations = 2000;
+      solve_pcg(a, fd, bp, xp, ws, po);
+      std::vector<Eigen::VectorXd> phases;
+      double e2 = 0;
+      for (int si = 0; si < n_sci; ++si) {
+        Eigen::VectorXd p(tel.nodes.size());
+        rays[si].apply(xp, p);
+        const double e = metric.rms_nm_diff(p, tel.science[k][si]);
+        e2 += e * e;
+        phases.push_back(std::move(p));
+      }
+      tr_frames.push_back(k);
+      tr_conv.push_back(std::move(phases));
+      tr_conv2.push_back(e2);
+    }
+  }
+  std::FILE* tr_csv = nullptr;
+  if (!o.out_dir.empty() && n_tr > 0) {
+    tr_csv = std::fopen((o.out_dir + "/" + g.name() + "_transient.csv").c_str(), "w");
+    if (tr_csv)
+      std::fprintf(tr_csv, "preconditioner,iterations_per_frame,run,frame,error_nm,"
+                           "converged_error_nm,error_vs_converged_nm\n");
+  }
+
   // Progress: the cold-start frames and the warm-started runs of every preconditioner.
   std::int64_t cases = 0;
   for (const std::string& name : o.preconditioners)
-    cases += o.cold_frames + 2 * (parse_preconditioner(name).value() == PreconditionerKind::kFourier
-                                      ? o.warm_max_fd
-                                      : o.warm_max_other);
+    cases +=
+        o.cold_frames +
+        2 * (is_fourier(parse_preconditioner(name).value()) ? o.warm_max_fd : o.warm_max_other) +
+        (n_tr > 0 ? 2 : 0);
   Progress progress("tomo converge: solves", cases, o.common.quiet);
   std::int64_t done = 0;
   for (const std::string& name : o.preconditioners) {
@@ -147,7 +214,8 @@ int run_converge(const ConvergeOptions& o) {
     nlohmann::json pj;
     // Cold start: error after each iteration from x0 = 0, on a few steady-state frames.
     {
-      const Preconditioner<double> m_inv(g, a, {.kind = kind, .threads = o.threads});
+      const Preconditioner<double> m_inv(
+          g, a, {.kind = kind, .coarse_spacing = o.coarse_spacing, .threads = o.threads});
       std::vector<ErrorSum> per_it(o.cold_iterations + 1);
       std::vector<double> res(o.cold_iterations + 1, 0.0);
       Eigen::VectorXd p(tel.nodes.size()), ax(a.cols());
@@ -188,12 +256,13 @@ int run_converge(const ConvergeOptions& o) {
     for (WarmStart w : {WarmStart::kPrevious, WarmStart::kAdvected}) {
       nlohmann::json wj;
       int to_1pct = -1;
-      const int n_max = kind == PreconditionerKind::kFourier ? o.warm_max_fd : o.warm_max_other;
+      const int n_max = is_fourier(kind) ? o.warm_max_fd : o.warm_max_other;
       for (int n = 1; n <= n_max; ++n) {
         ReconstructorOptions ro;
         ro.iterations = n;
         ro.warm_start = w;
         ro.preconditioner = kind;
+        ro.coarse_spacing = o.coarse_spacing;
         ro.threads = o.threads;
         Reconstructor<float> rec(g, ro);
         ErrorSum e;
@@ -217,12 +286,83 @@ int run_converge(const ConvergeOptions& o) {
       wj["iterations_to_1pct"] = to_1pct >= 0 ? nlohmann::json(to_1pct) : nlohmann::json(nullptr);
       pj[to_string(w)] = wj;
     }
+    // The transient: a cold start on the right model, and a start on the wrong winds that the
+    // update at frame n_tr corrects; each from its start (frame 0, frame n_tr) to frame 2 n_tr.
+    if (n_tr > 0) {
+      int iterations = o.transient_iterations;
+      if (iterations == 0) {
+        const auto& found = pj[to_string(WarmStart::kPrevious)]["iterations_to_1pct"];
+        iterations = found.is_null() ? ReconstructorOptions{}.iterations : found.get<int>();
+      }
+      ReconstructorOptions ro;
+      ro.iterations = iterations;
+      ro.preconditioner = kind;
+      ro.coarse_spacing = o.coarse_spacing;
+      ro.threads = o.threads;
+      nlohmann::json tj;
+      tj["iterations_per_frame"] = iterations;
+      tj["update_wind_ms"] = o.update_wind_ms;
+      for (int run = 0; run < 2; ++run) {
+        const char* label = run == 0 ? "start" : "update";
+        const int from = run == 0 ? 0 : n_tr;
+        Reconstructor<float> rec(run == 0 ? g : *before_update, ro);
+        std::vector<double> warm2;  // per evaluated frame from `from`: error^2 over directions
+        std::vector<std::size_t> idx;
+        std::size_t next = 0;
+        for (int k = 0; k < 2 * n_tr; ++k) {
+          if (run == 1 && k == n_tr) rec.update_wind(wind_x, wind_y);  // in force at frame k
+          const Vec<float> sk = tel.slopes[k].cast<float>();
+          rec.reconstruct(sk);
+          if (next >= tr_frames.size() || tr_frames[next] != k) continue;
+          if (k >= from) {
+            double e2 = 0, d2 = 0;
+            for (int si = 0; si < n_sci; ++si) {
+              const double e = metric.rms_nm_diff(rec.science(si), tel.science[k][si]);
+              const double d = metric.rms_nm_diff(rec.science(si), tr_conv[next][si]);
+              e2 += e * e;
+              d2 += d * d;
+            }
+            warm2.push_back(e2);
+            idx.push_back(next);
+            if (tr_csv)
+              std::fprintf(tr_csv, "%s,%d,%s,%d,%.6g,%.6g,%.6g\n", name.c_str(), iterations, label,
+                           k - from, std::sqrt(e2 / n_sci), std::sqrt(tr_conv2[next] / n_sci),
+                           std::sqrt(d2 / n_sci));
+          }
+          ++next;
+        }
+        progress.update(++done);
+        // The first evaluated frame from which every window of transient_window evaluated
+        // frames is within 1% (errors in quadrature over its frames and directions).
+        const std::size_t w = std::size_t(o.transient_window);
+        std::optional<int> settled;
+        for (std::size_t f = idx.size() >= w ? idx.size() - w + 1 : 0; f-- > 0;) {
+          double we = 0, wc = 0;
+          for (std::size_t b = f; b < f + w; ++b) {
+            we += warm2[b];
+            wc += tr_conv2[idx[b]];
+          }
+          if (!(std::sqrt(we) <= 1.01 * std::sqrt(wc))) break;
+          settled = tr_frames[idx[f]] - from;
+        }
+        nlohmann::json rj;
+        rj["frames_to_1pct"] = settled ? nlohmann::json(*settled) : nlohmann::json(nullptr);
+        for (std::size_t b = 0; b < idx.size(); ++b) {
+          rj["frames"].push_back(tr_frames[idx[b]] - from);
+          rj["error_nm"].push_back(std::sqrt(warm2[b] / n_sci));
+          rj["converged_error_nm"].push_back(std::sqrt(tr_conv2[idx[b]] / n_sci));
+        }
+        tj[label] = rj;
+      }
+      pj["transient"] = tj;
+    }
     j[name] = pj;
   }
   progress.update(cases);  // the warm-start curves stop once flat
   progress.finish();
   if (cold_csv) std::fclose(cold_csv);
   if (warm_csv) std::fclose(warm_csv);
+  if (tr_csv) std::fclose(tr_csv);
 
   if (o.common.json) {
     print_json(j, o.common);
@@ -241,6 +381,13 @@ int run_converge(const ConvergeOptions& o) {
     show("cold");
     show("previous");
     show("advected");
+    if (n_tr > 0)
+      for (const char* phase : {"start", "update"}) {
+        const auto& v = j[name]["transient"][phase]["frames_to_1pct"];
+        std::printf("  %-7s frames to 1%% after the %s (%d per frame): %s\n", name.c_str(), phase,
+                    j[name]["transient"]["iterations_per_frame"].get<int>(),
+                    v.is_null() ? "not reached" : std::to_string(v.get<int>()).c_str());
+      }
   }
   return 0;
 }
@@ -264,15 +411,38 @@ void add_converge(CLI::App& app, int& exit_code) {
       ->check(count_in(1, 1000));
   sub->add_option("--tolerance", o->tolerance, "relative residual of the converged solution")
       ->check(positive_number());
+  sub->add_option("--transient-frames", o->transient_frames,
+                  "frames of the transient study from a cold start, and again after a wind "
+                  "update (0: none)")
+      ->check(count_in(0, 100'000));
+  sub->add_option("--transient-every", o->transient_every,
+                  "evaluate every n-th frame of the transient study")
+      ->check(count_in(1, 100'000));
+  sub->add_option("--transient-window", o->transient_window,
+                  "evaluated frames combined in the transient's 1% test")
+      ->check(count_in(1, 1000));
+  sub->add_option("--transient-iterations", o->transient_iterations,
+                  "iterations per frame of the transient study (0: the warm study's count for "
+                  "the previous-solution start, or 2 where it found none)")
+      ->check(count_in(0, kMaxIterations));
+  sub->add_option("--update-wind-ms", o->update_wind_ms,
+                  "the transient's wind update: the model's winds start this much slower along "
+                  "each layer's direction and the update sets them right (m/s)")
+      ->check(finite_in(-50, 50));
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling,
                   "phase samples per subaperture side in the WFS simulation")
       ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(thread_count());
-  sub->add_option("--preconditioners", o->preconditioners, "any of fd, jacobi, none")
+  sub->add_option("--coarse-spacing", o->coarse_spacing,
+                  "fd-coarse: fine nodes between the coarse nodes of each layer")
+      ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
+  sub->add_option("--preconditioners", o->preconditioners,
+                  std::string("any of ") + kPreconditionerNames)
       ->delimiter(',')
       ->check(preconditioner_name());
-  sub->add_option("--out", o->out_dir, "write <name>_cold.csv and <name>_warm.csv here");
+  sub->add_option("--out", o->out_dir,
+                  "write <name>_cold.csv, <name>_warm.csv (and <name>_transient.csv) here");
   sub->callback([o, &exit_code] { exit_code = run_converge(*o); });
 }
 const bool registered = register_subcommand(&add_converge);

@@ -40,6 +40,10 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
                  "previous solution as the start it is otherwise carried from the last frame, "
                  "one A per frame fewer); 1: every frame")
       ->check(count_in(1, kMaxResidualPeriod));
+  sub.add_option("--coarse-spacing", coarse_spacing,
+                 "fd-coarse: fine nodes between the coarse nodes of each layer (smaller: fewer "
+                 "iterations, a larger coarse system)")
+      ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
   sub.add_flag("--fd-in-float", fd_in_float,
                "run the FD preconditioner in float (with --precision double; float runs always "
                "do): the right-hand side, A and the iterations stay double");
@@ -58,6 +62,7 @@ ReconstructorOptions ReconstructorFlags::options() const {
   ro.fourier_in_float = fd_in_float;
   ro.outlier_sigma = outlier_sigma;
   ro.max_slope_rad = max_slope_rad;
+  ro.coarse_spacing = coarse_spacing;
   ro.residual_period = residual_period;
   return ro;
 }
@@ -68,14 +73,17 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["warm_start"] = warm;
   j["preconditioner"] = preconditioner;
   j["precision"] = precision;
-  j["fd_precision"] = preconditioner != "fd" ? nlohmann::json()
-                      : fd_in_float          ? nlohmann::json("float")
-                                             : nlohmann::json(precision);
+  j["fd_precision"] = preconditioner == "fd-coarse" ? nlohmann::json(precision)
+                      : preconditioner != "fd"      ? nlohmann::json()
+                      : fd_in_float                 ? nlohmann::json("float")
+                                                    : nlohmann::json(precision);
   j["fft_plan"] = fft_wisdom.empty() ? fft_plan : "wisdom";
   j["fft_wisdom"] = fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(fft_wisdom);
   j["outlier_sigma"] = outlier_sigma;
   j["max_slope_rad"] = max_slope_rad;
   j["residual_period"] = residual_period;
+  j["coarse_spacing"] =
+      preconditioner == "fd-coarse" ? nlohmann::json(coarse_spacing) : nlohmann::json();
 }
 
 }  // namespace tomo::cli
