@@ -4,6 +4,8 @@
 //   BM_Frame1<float>                        the same with 1 iteration
 //   BM_Rhs, BM_A, BM_FD, BM_Projection     the stages: b = M^T C^-1 s, one A x, one M^-1 r,
 //                                          the science projection (trace_all)
+//   BM_TwoLevel                             M^-1 r of fd-coarse (coarse spacing 4; its set-up
+//                                          time and coarse sizes as counters)
 //   BM_Update                               rebuilding operators and preconditioner (wind update)
 //   BM_Triad, BM_Fft                        the machine's memory and FFT throughput (roofline)
 //   BM_PaddedFft                            the preconditioner's pruned transforms alone
@@ -22,6 +24,7 @@
 #include <fftw3.h>
 #include "bench/main.hpp"
 
+#include <chrono>
 #include <map>
 #include <memory>
 
@@ -113,6 +116,27 @@ void bm_stage(benchmark::State& state, const Case& c, int threads, int stage, bo
     state.counters["fft_ny"] = fd.fft_ny();
     state.counters["memory_MiB"] = double(fd.memory_bytes()) / (1 << 20);
   }
+}
+
+// M^-1 r of the two-level preconditioner (two_level.hpp), coarse spacing 4; its set-up time and
+// the sizes of its coarse system as counters.
+template <class T>
+void bm_two_level(benchmark::State& state, const Case& c, int threads) {
+  const SystemGeometry& g = geometry(c);
+  const NormalOperator<T> a(g, threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  const TwoLevelPreconditioner<T> m(g, a, 4, {.threads = threads});
+  const double setup_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  Vec<T> x = Vec<T>::Random(a.cols()), y(a.cols());
+  for (auto _ : state) {
+    m.apply(x, y);
+    benchmark::ClobberMemory();
+  }
+  state.counters["setup_s"] = setup_s;
+  state.counters["coarse_nodes"] = double(m.coarse_size());
+  state.counters["coarse_nonzeros"] = double(m.coarse_nonzeros());
+  state.counters["factor_nonzeros"] = double(m.factor_nonzeros());
 }
 
 // M^-1 r for a double solver, in float (FourierPreconditionerInFloat).
@@ -265,6 +289,9 @@ void register_all() {
       reg("BM_A<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 1); });
       reg("BM_FD<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2); });
       reg("BM_FD_in_float<double>", [=](benchmark::State& s) { bm_fd_in_float(s, c, threads); });
+      reg("BM_TwoLevel<float>", [=](benchmark::State& s) { bm_two_level<float>(s, c, threads); });
+      reg("BM_TwoLevel<double>",
+          [=](benchmark::State& s) { bm_two_level<double>(s, c, threads); });
       reg("BM_Frame_fd_in_float<double>",
           [=](benchmark::State& s) { bm_frame<double>(s, c, threads, false, true); });
       reg("BM_Fft<double>", [=](benchmark::State& s) { bm_fft<double>(s, c, threads); });

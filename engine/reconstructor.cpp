@@ -23,6 +23,10 @@ struct Reconstructor<T>::Model {
         frame(geom),
         a(geom, frame, o.threads),
         preconditioner(geom, a, o.preconditioner_options()),
+        start_preconditioner(o.start_preconditioner && *o.start_preconditioner != o.preconditioner
+                                 ? std::make_unique<Preconditioner<T>>(
+                                       geom, a, o.start_preconditioner_options())
+                                 : nullptr),
         warm(geom, o.warm_start),
         max_rms(kPlausibleFactor *
                 std::sqrt(von_karman_opd_variance(geom.r0_m(), geom.outer_scale_m(), 1.0))) {
@@ -41,6 +45,7 @@ struct Reconstructor<T>::Model {
   FrameWeights<T> frame;  // this frame's: base masked by the history's keep flags
   NormalOperator<T> a;    // reads `frame`
   Preconditioner<T> preconditioner;
+  std::unique_ptr<Preconditioner<T>> start_preconditioner;  // for the start frames, if other
   WarmStarter<T> warm;  // keeps the accumulated sub-cell displacement between frames
   std::vector<RayTrace<T>> science;
   std::vector<T> slope_limit;  // per WFS: the largest |slope| kept
@@ -87,6 +92,10 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
                                 std::to_string(options.coarse_spacing) + ", expected " +
                                 std::to_string(kMinCoarseSpacing) + " to " +
                                 std::to_string(kMaxCoarseSpacing) + " fine nodes");
+  if (options.start_iterations < 0 || options.start_iterations > kMaxIterations)
+    throw std::invalid_argument("ReconstructorOptions::start_iterations: got " +
+                                std::to_string(options.start_iterations) + ", expected 0 (" +
+                                "the frame's iterations) to " + std::to_string(kMaxIterations));
   if (options.threads < 0 || options.threads > max_threads())
     throw std::invalid_argument(
         "ReconstructorOptions::threads: got " + std::to_string(options.threads) +
@@ -136,6 +145,8 @@ void Reconstructor<T>::reset() noexcept {
   model_->warm.reset();
   x_.setZero();
   ax_valid_ = false;
+  cold_ = true;
+  filling_ = true;
   for (Vec<T>& s : science_) s.setZero();
   history_.reset();
 }
@@ -202,8 +213,13 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   m.a.rhs(stacked_, b_);
 
   // 3. Warm start and a fixed number of iterations.
+  // A start frame: cold, or the first with every offset since.
+  const bool full = status.offsets_used == g.n_offsets();
+  const bool start = cold_ || (filling_ && full);
+  status.start_frame = start;
   PcgOptions po;
-  po.max_iterations = options_.iterations;
+  po.max_iterations =
+      start && options_.start_iterations > 0 ? options_.start_iterations : options_.iterations;
   po.threads = m.a.model().threads();
   po.max_rms = m.max_rms;
   // (Fixed-count mode only: there ws_.r is always the residual of the iterate it returns.)
@@ -218,7 +234,13 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
     frames_carried_ = 0;
   }
   const bool in_place = m.warm.in_place();
-  const PcgSummary sum = solve_pcg(m.a, m.preconditioner, b_, in_place ? x_ : x_start_, ws_, po);
+  const Preconditioner<T>& pre =
+      start && m.start_preconditioner ? *m.start_preconditioner : m.preconditioner;
+  const PcgSummary sum = solve_pcg(m.a, pre, b_, in_place ? x_ : x_start_, ws_, po);
+  if (sum.ok()) {
+    cold_ = false;
+    if (full) filling_ = false;
+  }
   status.solver = sum.status;
   status.iterations = sum.iterations;
   ax_valid_ = carry && sum.ok();

@@ -41,6 +41,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "core/config.hpp"
@@ -77,6 +78,15 @@ struct ReconstructorOptions {
   // carried residual). Other warm starts always recompute it.
   int residual_period = 64;
 
+  // Start frames: the frame that starts cold (the first, and the first after reset()) and the
+  // first frame after it whose history holds every time offset (the past beams join: A
+  // changes most). They run `start_iterations` iterations (0: `iterations`), preconditioned
+  // by `start_preconditioner` where one is set (a second preconditioner in the model, built
+  // with it); every other frame is as above. A start frame costs that many iterations: the
+  // loop is not yet closed on it (docs/solver.md, "Starting the real-time reconstructor").
+  int start_iterations = 0;
+  std::optional<PreconditionerKind> start_preconditioner;
+
   // The preconditioner factory's options (preconditioner.hpp) these make.
   [[nodiscard]] PreconditionerOptions preconditioner_options() const {
     return {.kind = preconditioner,
@@ -84,6 +94,11 @@ struct ReconstructorOptions {
             .fourier_in_float = fourier_in_float,
             .coarse_spacing = coarse_spacing,
             .threads = threads};
+  }
+  [[nodiscard]] PreconditionerOptions start_preconditioner_options() const {
+    PreconditionerOptions o = preconditioner_options();
+    o.kind = start_preconditioner.value_or(preconditioner);
+    return o;
   }
 };
 
@@ -98,6 +113,7 @@ struct FrameStatus {
   int outlier_subapertures = 0;  // rejected as outliers (ReconstructorOptions::outlier_sigma)
   bool held = false;  // no subaperture of this frame kept: not solved, the previous solution held
   bool model_updated = false;  // a pending update took effect at this frame
+  bool start_frame = false;    // a start frame (ReconstructorOptions::start_iterations)
   bool wrong_size = false;     // the slope vector had the wrong length: frame refused
   [[nodiscard]] bool ok() const {
     return !wrong_size && (solver == PcgStatus::kConverged || solver == PcgStatus::kIterationLimit);
@@ -175,6 +191,10 @@ class Reconstructor {
   Vec<T> ax_;
   bool ax_valid_ = false;
   int frames_carried_ = 0;
+  // Start frames (ReconstructorOptions::start_iterations): the next sound solve starts cold;
+  // the history has not yet held every offset since.
+  bool cold_ = true;
+  bool filling_ = true;
   Grid science_nodes_;
   std::vector<Vec<T>> science_;
   std::uint64_t frames_ = 0;

@@ -8,6 +8,7 @@ Agg backend). The subcommands fall in three groups:
     strehl-map, psf, residual   tomo moao --out FILE.fits
     layers                      tomo simulate --truth and tomo reconstruct --layers-every
     convergence                 tomo converge --json
+    transient                   tomo converge --transient-frames N --json
     wind                        tomo wind --out FILE.fits
   the studies behind the docs (the JSON records the study scripts store in docs/figures):
     moao-profiles, moao-tables  scripts/moao_study.sh
@@ -473,8 +474,9 @@ def cmd_layers(a):
 # --- tomo converge --json: convergence curves ----------------------------------------------------
 
 
-PRECONDITIONERS = ("fd", "jacobi", "none")
-COLOURS = {"fd": "tab:green", "jacobi": "tab:orange", "none": "tab:blue"}
+PRECONDITIONERS = ("fd", "fd-coarse", "jacobi", "none")
+COLOURS = {"fd": "tab:green", "fd-coarse": "tab:purple", "jacobi": "tab:orange",
+           "none": "tab:blue"}
 
 
 def convergence_series(j, start):
@@ -555,6 +557,48 @@ def cmd_convergence(a):
         for label, _, _, _, e, to1 in convergence_series(j, s):
             print(f"{s} {label}: {len(e)} points, last {e[-1]:.3f} nm, iterations to 1%: "
                   f"{'not reached' if to1 is None else to1}")
+    save(fig, a.out, a.dpi)
+
+
+TRANSIENT_BINS = ((0, 50), (50, 100), (100, 200), (200, 300), (300, 500), (500, 1000))
+
+
+def cmd_transient(a):
+    """transient: the real-time reconstructor's error over the converged one's, against frames."""
+    plt = pyplot()
+    j = load_json(a.converge)
+    name = a.title or j.get("config", "")
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.0), layout="constrained", sharey=True)
+    titles = {"start": "from a cold start", "update": "after the wind update"}
+    for ax, run in zip(axes, ("start", "update")):
+        for p in PRECONDITIONERS:
+            if p not in j or "transient" not in j[p]:
+                continue
+            t = j[p]["transient"]
+            r = t[run]
+            ratio = [e / c for e, c in zip(r["error_nm"], r["converged_error_nm"])]
+            to1 = r["frames_to_1pct"]
+            reached = "not reached" if to1 is None else f"1% from frame {to1}"
+            ax.plot(r["frames"], ratio, "-", marker="o", ms=3, color=COLOURS[p],
+                    label=f"{p}, {t['iterations_per_frame']} per frame ({reached})")
+            bins = []
+            for lo, hi in TRANSIENT_BINS:
+                e2 = sum(e * e for f, e in zip(r["frames"], r["error_nm"]) if lo <= f < hi)
+                c2 = sum(c * c for f, c in zip(r["frames"], r["converged_error_nm"])
+                         if lo <= f < hi)
+                bins.append(f"{lo}-{hi} {math.sqrt(e2 / c2):.3f}" if c2 > 0 else f"{lo}-{hi} -")
+            print(f"{run} {p}: {len(ratio)} frames, frames_to_1pct "
+                  f"{'not reached' if to1 is None else to1}; error / converged over frames "
+                  + ", ".join(bins))
+        ax.axhline(1.0, color="k", ls="--", lw=1.2, label="converged")
+        ax.axhline(1.01, color="0.5", ls="-", lw=0.8, label="converged + 1%")
+        ax.set_title(titles[run])
+        ax.set_xlabel("frames" + (" since the update" if run == "update" else ""))
+        ax.grid(True, alpha=0.4)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[0].set_ylabel("error / converged error (per evaluated frame)")
+    fig.suptitle(f"{name}: the real-time reconstructor (float) against the converged solution "
+                 f"of each frame")
     save(fig, a.out, a.dpi)
 
 
@@ -1083,6 +1127,16 @@ def parser():
                    help="which panels (default both, side by side)")
     s.add_argument("--log", choices=["auto", "yes", "no"], default="auto",
                    help="log error axis (auto: when the errors span more than a factor 3)")
+    s.add_argument("--title", help="the case's name in the title (default: the JSON's config)")
+
+    s = command("transient", cmd_transient, "transients (tomo converge --transient-frames)",
+                "The error of the real-time reconstructor over that of the converged solution,\n"
+                "per evaluated frame, from a `tomo converge --transient-frames N --json`\n"
+                "summary: from a cold start, and after the wind update, one curve per\n"
+                "preconditioner (frames_to_1pct in the legend). Prints frames_to_1pct and the\n"
+                "error over the converged one's, in quadrature over the frames of 0-50, 50-100,\n"
+                "100-200, 200-300, 300-500 and 500-1000.")
+    s.add_argument("converge", metavar="CONVERGE.json")
     s.add_argument("--title", help="the case's name in the title (default: the JSON's config)")
 
     s = command("wind", cmd_wind, "wind correlation maps (tomo wind --out)",

@@ -442,6 +442,58 @@ TEST(Reconstructor, WarmStartReachesTheToleranceInFewerIterations) {
   RecordProperty("advected", std::to_string(advected));
 }
 
+// Start frames (ReconstructorOptions::start_iterations, start_preconditioner): the cold first
+// frame and the first whose history holds every offset run their own count with their own
+// preconditioner, and so does the first frame after a reset; the others the frame's count.
+TEST(Reconstructor, StartFramesRunTheirOwnIterationsAndPreconditioner) {
+  const SystemGeometry g = test::small_geometry();
+  ASSERT_EQ(g.n_offsets(), 2);
+  ReconstructorOptions o;
+  o.threads = 2;
+  o.iterations = 2;
+  o.start_iterations = 7;
+  o.start_preconditioner = PreconditionerKind::kTwoLevel;
+  Reconstructor<double> rec(g, o);
+  ReconstructorOptions first_only = o;
+  first_only.iterations = 7;
+  first_only.start_iterations = 0;
+  first_only.preconditioner = PreconditionerKind::kTwoLevel;
+  first_only.start_preconditioner.reset();
+  Reconstructor<double> same(g, first_only);
+  const int depth = g.offsets_frames().back();
+  const auto frames = telemetry<double>(g, 2 * depth + 6);
+  for (int round = 0; round < 2; ++round) {
+    bool filled = false;
+    for (int k = 0; k < int(frames.size()); ++k) {
+      const FrameStatus s = rec.reconstruct(frames[k]);
+      ASSERT_TRUE(s.ok());
+      const bool expected = k == 0 || (!filled && s.offsets_used == g.n_offsets());
+      filled = filled || s.offsets_used == g.n_offsets();
+      EXPECT_EQ(s.start_frame, expected) << "round " << round << " frame " << k;
+      EXPECT_EQ(s.iterations, expected ? 7 : 2) << "round " << round << " frame " << k;
+      if (round == 0 && k == 0) {
+        // The start frame is the fd-coarse solve of 7 iterations, bit for bit.
+        ASSERT_TRUE(same.reconstruct(frames[0]).ok());
+        EXPECT_EQ((rec.layers() - same.layers()).cwiseAbs().maxCoeff(), 0.0);
+      }
+    }
+    EXPECT_TRUE(filled);
+    rec.reset();
+  }
+  for (int bad : {-1, kMaxIterations + 1}) {
+    ReconstructorOptions b = o;
+    b.start_iterations = bad;
+    try {
+      Reconstructor<double> r(g, b);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("start_iterations: got " + std::to_string(bad)),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 // With the previous solution as the start, the first residual b - A x0 is carried from the
 // last frame's recurrence. In double it stays the true residual to rounding, and it is dropped
 // whenever A changes: the first frames (beams joining as the history deepens), a flagged

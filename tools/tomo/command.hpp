@@ -60,13 +60,16 @@ struct ReconstructorFlags {
   double max_slope_rad = 0.0;
   int residual_period = ReconstructorOptions{}.residual_period;
   int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
+  int start_iterations = 0;
+  std::string start_preconditioner;  // empty: --preconditioner
 
   void add_to(CLI::App& app);
   // The options (ConfigError for --fd-in-float without the FD preconditioner).
   [[nodiscard]] ReconstructorOptions options() const;
   // Adds what they were to a summary: threads (the count used), iterations_per_frame,
   // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom,
-  // outlier_sigma, max_slope_rad, residual_period, coarse_spacing (fd-coarse; null otherwise).
+  // outlier_sigma, max_slope_rad, residual_period, start_iterations, start_preconditioner (null: the same),
+  // coarse_spacing (with fd-coarse; null otherwise).
   void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 

@@ -52,6 +52,8 @@ struct ConvergeOptions {
   int transient_every = 10;      // evaluated frames of the transient study
   int transient_window = 5;      // evaluated frames combined in the 1% test
   int transient_iterations = 0;  // 0: the warm study's count for the previous start, else 2
+  int start_iterations = 0;      // the transient's start frames (ReconstructorOptions)
+  std::string start_preconditioner;
   double update_wind_ms = 5.0;
   std::string out_dir;
 };
@@ -299,7 +301,14 @@ int run_converge(const ConvergeOptions& o) {
       ro.preconditioner = kind;
       ro.coarse_spacing = o.coarse_spacing;
       ro.threads = o.threads;
+      ro.start_iterations = o.start_iterations;
+      if (!o.start_preconditioner.empty())
+        ro.start_preconditioner = parse_preconditioner(o.start_preconditioner).value();
       nlohmann::json tj;
+      tj["start_iterations"] = o.start_iterations;
+      tj["start_preconditioner"] = o.start_preconditioner.empty()
+                                       ? nlohmann::json(name)
+                                       : nlohmann::json(o.start_preconditioner);
       tj["iterations_per_frame"] = iterations;
       tj["update_wind_ms"] = o.update_wind_ms;
       for (int run = 0; run < 2; ++run) {
@@ -425,6 +434,15 @@ void add_converge(CLI::App& app, int& exit_code) {
                   "iterations per frame of the transient study (0: the warm study's count for "
                   "the previous-solution start, or 2 where it found none)")
       ->check(count_in(0, kMaxIterations));
+  sub->add_option("--start-iterations", o->start_iterations,
+                  "iterations of the transient runs' start frames (the cold one, and the first "
+                  "whose history holds every offset; 0: the frames' count)")
+      ->check(count_in(0, kMaxIterations));
+  sub->add_option("--start-preconditioner", o->start_preconditioner,
+                  std::string("the transient runs' start-frame preconditioner (default: the "
+                              "run's own): ") +
+                      kPreconditionerNames)
+      ->check(preconditioner_name());
   sub->add_option("--update-wind-ms", o->update_wind_ms,
                   "the transient's wind update: the model's winds start this much slower along "
                   "each layer's direction and the update sets them right (m/s)")

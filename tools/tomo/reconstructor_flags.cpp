@@ -44,6 +44,14 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
                  "fd-coarse: fine nodes between the coarse nodes of each layer (smaller: fewer "
                  "iterations, a larger coarse system)")
       ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
+  sub.add_option("--start-iterations", start_iterations,
+                 "iterations of the start frames (the first, cold, and the first whose history "
+                 "holds every offset; 0: --iterations)")
+      ->check(count_in(0, kMaxIterations));
+  sub.add_option("--start-preconditioner", start_preconditioner,
+                 std::string("the start frames' preconditioner (default: --preconditioner): ") +
+                     kPreconditionerNames)
+      ->check(preconditioner_name());
   sub.add_flag("--fd-in-float", fd_in_float,
                "run the FD preconditioner in float (with --precision double; float runs always "
                "do): the right-hand side, A and the iterations stay double");
@@ -63,6 +71,9 @@ ReconstructorOptions ReconstructorFlags::options() const {
   ro.outlier_sigma = outlier_sigma;
   ro.max_slope_rad = max_slope_rad;
   ro.coarse_spacing = coarse_spacing;
+  ro.start_iterations = start_iterations;
+  if (!start_preconditioner.empty())
+    ro.start_preconditioner = parse_preconditioner(start_preconditioner).value();  // checked
   ro.residual_period = residual_period;
   return ro;
 }
@@ -82,8 +93,13 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["outlier_sigma"] = outlier_sigma;
   j["max_slope_rad"] = max_slope_rad;
   j["residual_period"] = residual_period;
+  j["start_iterations"] = start_iterations;
+  j["start_preconditioner"] =
+      start_preconditioner.empty() ? nlohmann::json() : nlohmann::json(start_preconditioner);
   j["coarse_spacing"] =
-      preconditioner == "fd-coarse" ? nlohmann::json(coarse_spacing) : nlohmann::json();
+      preconditioner == "fd-coarse" || start_preconditioner == "fd-coarse"
+          ? nlohmann::json(coarse_spacing)
+          : nlohmann::json();
 }
 
 }  // namespace tomo::cli
