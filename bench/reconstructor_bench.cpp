@@ -290,8 +290,7 @@ void register_all() {
       reg("BM_FD<double>", [=](benchmark::State& s) { bm_stage<double>(s, c, threads, 2); });
       reg("BM_FD_in_float<double>", [=](benchmark::State& s) { bm_fd_in_float(s, c, threads); });
       reg("BM_TwoLevel<float>", [=](benchmark::State& s) { bm_two_level<float>(s, c, threads); });
-      reg("BM_TwoLevel<double>",
-          [=](benchmark::State& s) { bm_two_level<double>(s, c, threads); });
+      reg("BM_TwoLevel<double>", [=](benchmark::State& s) { bm_two_level<double>(s, c, threads); });
       reg("BM_Frame_fd_in_float<double>",
           [=](benchmark::State& s) { bm_frame<double>(s, c, threads, false, true); });
       reg("BM_Fft<double>", [=](benchmark::State& s) { bm_fft<double>(s, c, threads); });

@@ -23,10 +23,10 @@ struct Reconstructor<T>::Model {
         frame(geom),
         a(geom, frame, o.threads),
         preconditioner(geom, a, o.preconditioner_options()),
-        start_preconditioner(o.start_preconditioner && *o.start_preconditioner != o.preconditioner
-                                 ? std::make_unique<Preconditioner<T>>(
-                                       geom, a, o.start_preconditioner_options())
-                                 : nullptr),
+        start_preconditioner(
+            o.start_preconditioner && *o.start_preconditioner != o.preconditioner
+                ? std::make_unique<Preconditioner<T>>(geom, a, o.start_preconditioner_options())
+                : nullptr),
         warm(geom, o.warm_start),
         max_rms(kPlausibleFactor *
                 std::sqrt(von_karman_opd_variance(geom.r0_m(), geom.outer_scale_m(), 1.0))) {

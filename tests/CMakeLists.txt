@@ -179,6 +179,12 @@ if(TOMO_BUILD_TOOLS)
            --cold-frames 1 --cold-iterations 3 --warm-max-fd 2 --warm-max 2 --json)
   set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fd\".*\"advected\".*\"error_nm\".*\"iterations_to_1pct\".*\"cold\".*\"error_nm\".*\"iterations_to_1pct\".*\"previous\".*\"error_nm\".*\"iterations_to_1pct\".*\"jacobi\".*\"none\"")
+  add_test(NAME tomo_converge_transient_json COMMAND tomo converge small --frames 2 --burn-in 1
+           --cold-frames 1 --cold-iterations 3 --warm-max-fd 1 --preconditioners fd,fd-coarse
+           --transient-frames 40 --transient-every 5 --transient-window 2
+           --start-iterations 5 --json)
+  set_tests_properties(tomo_converge_transient_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"fd\".*\"transient\".*\"start\".*\"frames_to_1pct\".*\"start_iterations\": 5.*\"update\".*\"frames_to_1pct\".*\"update_wind_ms\": 5.0.*\"fd-coarse\".*\"transient\".*\"start\".*\"frames_to_1pct\"")
 endif()
 
 # The end-to-end MOAO simulation (tools/moao) and tomo moao.

@@ -96,10 +96,9 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["start_iterations"] = start_iterations;
   j["start_preconditioner"] =
       start_preconditioner.empty() ? nlohmann::json() : nlohmann::json(start_preconditioner);
-  j["coarse_spacing"] =
-      preconditioner == "fd-coarse" || start_preconditioner == "fd-coarse"
-          ? nlohmann::json(coarse_spacing)
-          : nlohmann::json();
+  j["coarse_spacing"] = preconditioner == "fd-coarse" || start_preconditioner == "fd-coarse"
+                            ? nlohmann::json(coarse_spacing)
+                            : nlohmann::json();
 }
 
 }  // namespace tomo::cli
