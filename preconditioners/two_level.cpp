@@ -43,10 +43,11 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
     coarse_n_ += Index(c.cnx) * c.cny;
     layers_.push_back(c);
   }
-  // E = Z^T A Z, column by column, in double whatever T: the smooth hats' A-norms are small
-  // differences of large data and regulariser terms, which float would leave to rounding
-  // (the smallest eigenvalues of E, which E^-1 amplifies). Its lower triangle is kept (E is
-  // symmetric to rounding).
+  // E = Z^T A Z, column by column, in double whatever T (for float, from a double operator
+  // with the geometry's weights, every beam active: what `a` holds at set-up), so that the
+  // factor does not depend on float rounding of the large data terms (an E formed from the
+  // float A gave the same warm-started errors on elt_8lgs_wide multi, to 2-3 digits). Its lower
+  // triangle is kept (E is symmetric to rounding).
   std::unique_ptr<NormalOperator<double>> own;
   const NormalOperator<double>* ad = nullptr;
   if constexpr (std::is_same_v<T, double>) {
