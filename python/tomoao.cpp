@@ -369,7 +369,8 @@ and wind() draw their telemetry from.)")
   py::class_<PyReconstructor>(m, "Reconstructor", R"(The real-time reconstructor (float).
 
 Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0,
-fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0, residual_period=64): a fixed
+fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0, residual_period=64,
+coarse_spacing=4, start_iterations=0, start_preconditioner=""): a fixed
 number of warm-started PCG iterations per frame,
 nothing allocated per frame, outputs bit-identical to the C interface's on the same slopes and
 options. warm_start: cold, previous or advected; preconditioner: fd, jacobi, none or fd-coarse; threads:
@@ -378,17 +379,31 @@ preconditioner); fft_wisdom: an FFTW wisdom file the plans come from (and are ad
 outlier_sigma: a subaperture whose slope exceeds this many expected rms (noise and turbulence)
 is left out of that frame (0: no such test); max_slope_rad: the same beyond this angle (0:
 none); residual_period: frames between recomputations of the first residual, otherwise carried
-from the last frame with the previous solution as the start (1: every frame).)")
+from the last frame with the previous solution as the start (1: every frame); coarse_spacing:
+fd-coarse's fine nodes between coarse nodes; start_iterations, start_preconditioner: the start
+frames' (the cold one and the first whose history holds every offset) count (0: iterations) and
+preconditioner ("": preconditioner).)")
       .def(py::init([](const Configuration& c, int iterations, const std::string& warm,
                        const std::string& preconditioner, int threads, const std::string& fft_plan,
                        const std::string& fft_wisdom, double outlier_sigma, double max_slope_rad,
-                       int residual_period) {
+                       int residual_period, int coarse_spacing, int start_iterations,
+                       const std::string& start_preconditioner) {
              ReconstructorOptions o;
              o.iterations = iterations;
              o.threads = threads;
              o.outlier_sigma = outlier_sigma;
              o.max_slope_rad = max_slope_rad;
              o.residual_period = residual_period;
+             o.coarse_spacing = coarse_spacing;
+             o.start_iterations = start_iterations;
+             if (!start_preconditioner.empty()) {
+               const auto k = parse_preconditioner(start_preconditioner);
+               if (!k)
+                 throw py::value_error("start_preconditioner: got '" + start_preconditioner +
+                                       "', expected '' (the preconditioner) or " +
+                                       kPreconditionerNames);
+               o.start_preconditioner = *k;
+             }
              if (fft_plan != "estimate" && fft_plan != "measure")
                throw py::value_error("fft_plan: got '" + fft_plan +
                                      "', expected estimate or "
@@ -410,7 +425,9 @@ from the last frame with the previous solution as the start (1: every frame).)")
            py::arg("fft_plan") = "estimate", py::arg("fft_wisdom") = "",
            py::arg("outlier_sigma") = ReconstructorOptions{}.outlier_sigma,
            py::arg("max_slope_rad") = 0.0,
-           py::arg("residual_period") = ReconstructorOptions{}.residual_period)
+           py::arg("residual_period") = ReconstructorOptions{}.residual_period,
+           py::arg("coarse_spacing") = ReconstructorOptions{}.coarse_spacing,
+           py::arg("start_iterations") = 0, py::arg("start_preconditioner") = "")
       .def(
           "reconstruct",
           [](PyReconstructor& r, const py::array& slopes) {
@@ -433,6 +450,7 @@ from the last frame with the previous solution as the start (1: every frame).)")
             d["outlier_subapertures"] = st.outlier_subapertures;
             d["held"] = st.held;
             d["model_updated"] = st.model_updated;
+            d["start_frame"] = st.start_frame;
             return d;
           },
           py::arg("slopes"),

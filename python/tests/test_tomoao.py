@@ -130,6 +130,9 @@ INT_MAX, INT_MIN = 2**31 - 1, -2**31
     ("Reconstructor iterations", lambda g, v: tomoao.Reconstructor(g, iterations=v)),
     ("Reconstructor threads", lambda g, v: tomoao.Reconstructor(g, threads=v)),
     ("Reconstructor residual_period", lambda g, v: tomoao.Reconstructor(g, residual_period=v)),
+    ("Reconstructor coarse_spacing",
+     lambda g, v: tomoao.Reconstructor(g, preconditioner="fd-coarse", coarse_spacing=v)),
+    ("Reconstructor start_iterations", lambda g, v: tomoao.Reconstructor(g, start_iterations=v)),
     ("science", lambda g, v: tomoao.Reconstructor(g).science(v)),
     ("flag_subaperture wfs", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(v, 0)),
     ("flag_subaperture index", lambda g, v: tomoao.Reconstructor(g).flag_subaperture(0, v)),
@@ -172,6 +175,25 @@ def test_every_integer_argument_is_refused_at_the_limits_of_its_type(name, call,
     with pytest.raises((ValueError, IndexError, MemoryError)) as e:
         call(g, value)
     assert str(value) in str(e.value) or isinstance(e.value, MemoryError), str(e.value)
+
+
+def test_start_frames_run_their_own_count_and_preconditioner():
+    """The cold frame and the first whose history holds every offset are start frames: their
+    iterations are start_iterations; the others the frame's count. A bad start preconditioner
+    is refused by name."""
+    g = tomoao.Geometry("small")
+    rec = tomoao.Reconstructor(g, start_iterations=6, start_preconditioner="fd-coarse")
+    depth = g.time_offsets_frames[-1]
+    starts = []
+    for k in range(depth + 3):
+        status = rec.reconstruct(frame(g.n_slopes, k))
+        assert status["ok"]
+        assert status["iterations"] == (6 if status["start_frame"] else 2)
+        if status["start_frame"]:
+            starts.append((k, status["offsets_used"]))
+    assert starts == [(0, 1), (depth, len(g.time_offsets_frames))]
+    with pytest.raises(ValueError, match="start_preconditioner: got 'fd_coarse'"):
+        tomoao.Reconstructor(g, start_preconditioner="fd_coarse")
 
 
 def dot_mismatch(op, seed):
