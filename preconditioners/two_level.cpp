@@ -82,17 +82,6 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
 }
 
 template <class T>
-void TwoLevelPreconditioner<T>::restrict_to_coarse(ConstVecView<T> x,
-                                                   VecView<double> y) const noexcept {
-  restrict_values(x.data(), y.data());
-}
-
-template <class T>
-void TwoLevelPreconditioner<T>::prolong_add(ConstVecView<double> y, VecView<T> x) const noexcept {
-  prolong(y.data(), x.data());
-}
-
-template <class T>
 template <class U>
 void TwoLevelPreconditioner<T>::restrict_values(const U* x, double* y) const noexcept {
   const int s = spacing_;

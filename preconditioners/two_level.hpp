@@ -41,7 +41,8 @@ template <class T>
 class TwoLevelPreconditioner {
  public:
   using Scalar = T;
-  // `a`: the operator whose Galerkin coarse operator is formed (read at set-up only).
+  // `a`: the operator whose Galerkin coarse operator is formed, read at set-up only (for
+  // float, E is formed from a double operator with the geometry's weights instead).
   TwoLevelPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a, int coarse_spacing,
                          FourierOptions fourier = {});
   TwoLevelPreconditioner(const TwoLevelPreconditioner&) = delete;
@@ -58,10 +59,6 @@ class TwoLevelPreconditioner {
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
-
-  // The coarse space: y = Z^T x, and x += Z y.
-  void restrict_to_coarse(ConstVecView<T> x, VecView<double> y) const noexcept;
-  void prolong_add(ConstVecView<double> y, VecView<T> x) const noexcept;
 
  private:
   struct CoarseLayer {

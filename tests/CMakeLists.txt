@@ -91,6 +91,9 @@ if(TOMO_BUILD_TOOLS)
                     info small --set telescope.diamter_m=3)
   tomo_refusal_test(tomo_run_bad_preconditioner 105 "--preconditioner.*got 'cg', expected fd, jacobi, none or fd-coarse"
                     run small --preconditioner cg)
+  tomo_refusal_test(tomo_converge_short_transient 2
+                    "--transient-frames.*got 1, expected 0 \\(none\\) or more than the history's depth"
+                    converge small --transient-frames 1)
 endif()
 
 # The C interface, and the C example program run through it.

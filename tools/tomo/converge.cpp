@@ -79,6 +79,10 @@ int run_converge(const ConvergeOptions& o) {
   const int depth = g.offsets_frames().back();
   const int first = depth + o.burn_in;
   const int total = first + o.frames;
+  if (o.transient_frames > 0 && o.transient_frames <= depth)
+    throw ConfigError("--transient-frames", std::to_string(o.transient_frames),
+                      "0 (none) or more than the history's depth, " + std::to_string(depth) +
+                          " frames (earlier frames solve another system and are not evaluated)");
   const Telemetry tel(config, std::max(total, 2 * o.transient_frames), o.seed, o.sim_oversampling);
   const PupilMetric metric(g, tel.nodes);
   const int n_sci = int(g.science().size());
