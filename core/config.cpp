@@ -14,6 +14,8 @@
 #include <sstream>
 #include <thread>
 
+#include "core/spot.hpp"
+
 namespace tomo {
 
 std::string format_number(double v) {
@@ -394,13 +396,57 @@ std::vector<Layer> read_layers(const Reader& list) {
   return layers;
 }
 
-SlopeNoise read_noise(const Reader& r) {
+// The sodium elongation of an LGS WFS's spots (core/spot.hpp), and the check that the
+// detector's window holds at least kMinWindowLight of the longest spot (that of a subaperture
+// at the pupil's edge, D/2 beyond the launch's offset from the centre).
+SodiumElongation read_elongation(const Reader& r, const SlopeNoise& n, double range_m,
+                                 double diameter_m) {
+  r.map({"sodium_altitude_km", "sodium_half_width_km", "launch_x_m", "launch_y_m"});
+  if (!std::isfinite(range_m))
+    r.fail("no elongation on an NGS (elongated spots are those of a sodium LGS, a WFS with "
+           "range_m)");
+  SodiumElongation e;
+  e.on = true;
+  e.altitude_m = r.number_or("sodium_altitude_km", 88.0, within(10, 1000),
+                             "a sodium-layer altitude of " + range(10, 1000, "km")) *
+                 1e3;
+  e.half_width_m =
+      r.number_or(
+          "sodium_half_width_km", 5.0, [&](double v) { return v > 0 && v * 2e3 < e.altitude_m; },
+          "a half width above 0 and below half the layer's altitude (km)") *
+      1e3;
+  const auto launch = [&](const char* key) {
+    return r.number_or(key, 0.0, within(-100, 100),
+                       "a launch position in the pupil of " + range(-100, 100, "m"));
+  };
+  e.launch_x_m = launch("launch_x_m");
+  e.launch_y_m = launch("launch_y_m");
+  SlopeNoise with = n;
+  with.elongation = e;
+  const double reach = std::hypot(e.launch_x_m, e.launch_y_m) + 0.5 * diameter_m;
+  const SpotImage img = spot_image(with, e.launch_x_m + reach, e.launch_y_m);
+  double held = 0.0;
+  for (double c : img.counts) held += c;
+  if (held < kMinWindowLight * img.photons) {
+    std::ostringstream v;
+    v << n.window_pixels << " (it holds " << 100.0 * held / img.photons
+      << "% of the spot of a subaperture " << reach << " m from the launch, "
+      << spot_elongation_rad(with, e.launch_x_m + reach, e.launch_y_m) / kArcsec
+      << " arcsec rms of elongation)";
+    throw ConfigError(r.path().substr(0, r.path().rfind('.')) + ".window_pixels", v.str(),
+                      "a window holding at least " + format_number(100.0 * kMinWindowLight) +
+                          "% of every subaperture's spot (more pixels, or larger ones)");
+  }
+  return e;
+}
+
+SlopeNoise read_noise(const Reader& r, double range_m, double diameter_m) {
   r.map({"sigma_rad", "photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
-         "window_pixels"});
+         "window_pixels", "elongation"});
   SlopeNoise n;
   if (r.has("sigma_rad")) {
-    for (const char* key :
-         {"photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec", "window_pixels"})
+    for (const char* key : {"photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
+                            "window_pixels", "elongation"})
       if (r.has(key))
         r.fail(std::string("either sigma_rad alone or photons with its detector keys, not both (") +
                key + " given with sigma_rad)");
@@ -424,6 +470,14 @@ SlopeNoise read_noise(const Reader& r) {
       "a window of 2 to 1000 pixels");
   n.sigma_rad =
       centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad, n.window_pixels);
+  if (r.has("elongation")) {
+    n.elongation = read_elongation(r.at("elongation"), n, range_m, diameter_m);
+    // The rms of the spot next to the launch, a lower bound of the WFS's (the geometry sets
+    // the rms over its subapertures); for the range check.
+    const SlopeCovariance c =
+        centroid_covariance(spot_image(n, n.elongation.launch_x_m, n.elongation.launch_y_m));
+    n.sigma_rad = std::sqrt(0.5 * (c.xx + c.yy));
+  }
   if (!(n.sigma_rad >= kMinSigmaRad && n.sigma_rad <= kMaxSigmaRad))
     throw ConfigError(r.path(),
                       "a detector giving a slope noise of " + format_number(n.sigma_rad) + " rad",
@@ -494,7 +548,7 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
         r.fail(e.str());
       }
     }
-    w.noise = read_noise(need("noise").at("noise"));
+    w.noise = read_noise(need("noise").at("noise"), w.star.range_m, g.telescope.diameter_m);
     if (const Reader* s = src.source("valid_subapertures"))
       w.valid_map = read_valid_map(s->at("valid_subapertures"), w.n_subap, options);
     if (const Reader* s = src.source("pupil_amplitude"))
@@ -775,9 +829,23 @@ std::string resolved_yaml(const Configuration& c) {
     }
     if (w.slope_order)
       out << YAML::Key << "slope_order" << YAML::Value << to_string(*w.slope_order);
-    // The noise as the slope rms it resolves to (the detector model's inputs are not kept).
-    out << YAML::Key << "noise" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
-        << "sigma_rad" << YAML::Value << w.noise.sigma_rad << YAML::EndMap;
+    // The noise as the slope rms it resolves to; with elongated spots, whose covariance per
+    // subaperture one rms does not give, the detector model and the elongation.
+    out << YAML::Key << "noise" << YAML::Value << YAML::Flow << YAML::BeginMap;
+    if (const SodiumElongation& e = w.noise.elongation; e.on) {
+      out << YAML::Key << "photons" << YAML::Value << w.noise.photons << YAML::Key << "read_noise_e"
+          << YAML::Value << w.noise.read_noise_e << YAML::Key << "spot_fwhm_arcsec" << YAML::Value
+          << w.noise.spot_fwhm_rad / kArcsec << YAML::Key << "pixel_scale_arcsec" << YAML::Value
+          << w.noise.pixel_rad / kArcsec << YAML::Key << "window_pixels" << YAML::Value
+          << w.noise.window_pixels << YAML::Key << "elongation" << YAML::Value << YAML::Flow
+          << YAML::BeginMap << YAML::Key << "sodium_altitude_km" << YAML::Value
+          << e.altitude_m / 1e3 << YAML::Key << "sodium_half_width_km" << YAML::Value
+          << e.half_width_m / 1e3 << YAML::Key << "launch_x_m" << YAML::Value << e.launch_x_m
+          << YAML::Key << "launch_y_m" << YAML::Value << e.launch_y_m << YAML::EndMap;
+    } else {
+      out << YAML::Key << "sigma_rad" << YAML::Value << w.noise.sigma_rad;
+    }
+    out << YAML::EndMap;
     out << YAML::EndMap;
   }
   out << YAML::EndSeq;

@@ -95,7 +95,8 @@ void check_threads(int threads, const std::string& key);
 // config, and the CONFIG extension of the files the tools write). Parsed again it gives the
 // same geometry and atmosphere, bit for bit: numbers are written with 17 significant digits,
 // directions in radians (x_rad, y_rad), winds as components (wind_x_ms, wind_y_ms), the time
-// offsets in seconds, and each WFS's noise as the slope rms it resolves to.
+// offsets in seconds, and each WFS's noise as the slope rms it resolves to (with elongated
+// LGS spots, its detector model and elongation: their covariances are not one rms).
 std::string resolved_yaml(const Configuration& c);
 
 // Embedded presets, compiled in from configs/*.yaml.

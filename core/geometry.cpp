@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/spot.hpp"
 #include "core/turbulence.hpp"
 
 namespace tomo {
@@ -23,6 +24,14 @@ double centroid_noise_rad(double photons, double read_noise_e, double spot_fwhm_
   const double var_rn = read_noise_e * read_noise_e * pixel_rad * pixel_rad * n * n *
                         (n * n - 1.0) / 12.0 / (photons * photons);
   return std::sqrt(var_ph + var_rn);
+}
+
+double Wfs::mean_weight() const {
+  if (!elongated()) return 1.0 / (noise.sigma_rad * noise.sigma_rad);
+  double sum = 0.0;
+  for (const SlopeCovariance& c : noise_covariance)
+    sum += 0.5 * (c.xx + c.yy) / (c.xx * c.yy - c.xy * c.xy);
+  return sum / double(noise_covariance.size());
 }
 
 Grid Wfs::nodes(int os) const {
@@ -210,6 +219,21 @@ void SystemGeometry::check_and_mark() {
     mark_valid_subapertures(c_.telescope, w);
     if (w.n_valid() == 0) throw std::invalid_argument("geometry: a WFS has no valid subaperture");
     (void)gradient_cell_weights(w, 1);  // throws if a valid subaperture has no light
+    if (w.noise.elongation.on) {
+      const std::string key = "wfs[" + std::to_string(wfs_.size()) + "].";
+      if (!w.star.is_lgs())
+        throw std::invalid_argument(key + "noise.elongation: an NGS, expected an LGS WFS");
+      try {
+        w.noise_covariance = elongated_covariances(w);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(key + e.what());
+      }
+      // sigma_rad: the rms over the subapertures and both axes.
+      double sum = 0.0;
+      for (const SlopeCovariance& c : w.noise_covariance) sum += 0.5 * (c.xx + c.yy);
+      w.noise.sigma_rad = std::sqrt(sum / w.n_valid());
+      c_.wfs[wfs_.size()].noise.sigma_rad = w.noise.sigma_rad;
+    }
     wfs_.push_back(std::move(w));
   }
   if (c_.science.empty()) c_.science.push_back(Direction{});

@@ -49,14 +49,31 @@ struct GuideStar {
   }
 };
 
+// The elongation of a sodium LGS spot (core/spot.hpp): the sodium layer's profile (the
+// paper's truncated Gaussian) and the launch telescope's position in the pupil.
+struct SodiumElongation {
+  bool on = false;
+  double altitude_m = 88e3;   // centre of the sodium layer above the telescope
+  double half_width_m = 5e3;  // the profile's sigma, and its truncation
+  double launch_x_m = 0.0;    // the launch telescope's position in the pupil
+  double launch_y_m = 0.0;
+};
+
+// The noise covariance of one subaperture's (sx, sy), rad^2.
+struct SlopeCovariance {
+  double xx = 0.0, xy = 0.0, yy = 0.0;
+};
+
 // Slope noise of one WFS, and where it came from (kept for reports).
 struct SlopeNoise {
-  double sigma_rad = 0.0;      // rms per slope axis, radians of angle of arrival
-  double photons = 0.0;        // photo-electrons per subaperture per frame (0: sigma given)
-  double read_noise_e = 0.0;   // rms read noise per pixel, electrons
-  double spot_fwhm_rad = 0.0;  // spot size used by the centroid-noise model
-  double pixel_rad = 0.0;      // pixel scale
-  int window_pixels = 0;       // centroiding window, pixels per side
+  double sigma_rad = 0.0;       // rms per slope axis, radians of angle of arrival (elongated:
+                                // the rms over the valid subapertures and both axes)
+  double photons = 0.0;         // photo-electrons per subaperture per frame (0: sigma given)
+  double read_noise_e = 0.0;    // rms read noise per pixel, electrons
+  double spot_fwhm_rad = 0.0;   // spot size used by the centroid-noise model
+  double pixel_rad = 0.0;       // pixel scale
+  int window_pixels = 0;        // centroiding window, pixels per side
+  SodiumElongation elongation;  // on: a 2x2 covariance per subaperture (Wfs::noise_covariance)
 };
 
 // Centre-of-gravity slope noise, radians rms per axis, of a Gaussian spot of the given FWHM
@@ -96,6 +113,28 @@ struct WfsConfig {
 struct Wfs : WfsConfig {
   std::vector<std::uint8_t> valid;  // n_subap^2 flags, x fastest
   std::vector<int> valid_index;     // linear indices (j*n + i) of the valid subapertures
+  // With elongated spots, the noise covariance of each valid subaperture (core/spot.hpp);
+  // empty: isotropic, noise.sigma_rad^2 on both axes.
+  std::vector<SlopeCovariance> noise_covariance;
+
+  [[nodiscard]] bool elongated() const { return !noise_covariance.empty(); }
+  // The noise covariance of valid subaperture s.
+  [[nodiscard]] SlopeCovariance covariance(int s) const {
+    if (elongated()) return noise_covariance[std::size_t(s)];
+    const double v = noise.sigma_rad * noise.sigma_rad;
+    return {v, 0.0, v};
+  }
+  // The mean over the valid subapertures of the inverse covariance's mean diagonal,
+  // (W_xx + W_yy) / 2 with W = C^-1: 1/sigma^2 for isotropic noise (what a preconditioner that
+  // takes one weight per WFS uses).
+  [[nodiscard]] double mean_weight() const;
+  // The centre of valid subaperture s in the pupil, m.
+  [[nodiscard]] double subap_x(int s) const {
+    return (valid_index[std::size_t(s)] % n_subap + 0.5 - 0.5 * n_subap) * pitch_m;
+  }
+  [[nodiscard]] double subap_y(int s) const {
+    return (valid_index[std::size_t(s)] / n_subap + 0.5 - 0.5 * n_subap) * pitch_m;
+  }
 
   [[nodiscard]] int n_valid() const { return static_cast<int>(valid_index.size()); }
   [[nodiscard]] Index n_slopes() const { return 2 * Index(n_valid()); }

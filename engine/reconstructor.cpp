@@ -295,7 +295,8 @@ namespace {
 
 // "NAME[i]: got V, expected WHAT": the one wording of a refused update value, which the C
 // interface passes on behind its function's name.
-[[noreturn]] void refuse(const char* name, std::size_t i, double value, const char* expected) {
+[[noreturn]] void refuse(const char* name, std::size_t i, double value,
+                         const std::string& expected) {
   throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "]: got " +
                               format_number(value) + ", expected " + expected);
 }
@@ -355,6 +356,13 @@ void Reconstructor<T>::update_noise(const std::vector<double>& sigma_rad) {
     for (std::size_t w = 0; w < sigma_rad.size(); ++w) {
       if (!(sigma_rad[w] >= kMinSigmaRad && sigma_rad[w] <= kMaxSigmaRad))
         refuse("sigma_rad", w, sigma_rad[w], "a slope noise from 1e-10 to 1e-3 rad");
+      // Elongated spots have a 2x2 covariance per subaperture from the detector model
+      // (core/spot.hpp), which one rms cannot set: such a WFS takes only its own rms back.
+      if (g.wfs[w].noise.elongation.on && sigma_rad[w] != g.wfs[w].noise.sigma_rad)
+        refuse("sigma_rad", w, sigma_rad[w],
+               "this WFS's own rms, " + format_number(g.wfs[w].noise.sigma_rad) +
+                   " rad (its spots are elongated: its noise is the covariance of its detector "
+                   "model per subaperture)");
       g.wfs[w].noise.sigma_rad = sigma_rad[w];
     }
   });

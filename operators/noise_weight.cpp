@@ -10,6 +10,13 @@ NoiseWeight<T>::NoiseWeight(const Wfs& wfs) {
   xx_.assign(wfs.n_valid(), w);
   xy_.assign(wfs.n_valid(), T(0));
   yy_.assign(wfs.n_valid(), w);
+  if (!wfs.elongated()) return;
+  for (Index s = 0; s < wfs.n_valid(); ++s) {
+    const SlopeCovariance c = wfs.covariance(int(s));
+    const double inv_det = 1.0 / (c.xx * c.yy - c.xy * c.xy);
+    set_block(s, static_cast<T>(c.yy * inv_det), static_cast<T>(-c.xy * inv_det),
+              static_cast<T>(c.xx * inv_det));
+  }
 }
 
 template <class T>

@@ -14,7 +14,8 @@ template <class T>
 class NoiseWeight {
  public:
   using Scalar = T;
-  // Isotropic weights 1/sigma^2 from the WFS's noise model.
+  // The inverse of the WFS's noise covariance: 1/sigma^2 on both axes, or with elongated
+  // spots the inverse of each subaperture's 2x2 block (core/spot.hpp).
   explicit NoiseWeight(const Wfs& wfs);
 
   [[nodiscard]] Index rows() const { return 2 * n_valid(); }

@@ -170,7 +170,7 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
   for (int k = 0; k < g.n_offsets(); ++k)
     for (const Wfs& w : g.wfs()) {
       Beam b;
-      b.weight = 1.0 / (w.noise.sigma_rad * w.noise.sigma_rad) / (os * os);
+      b.weight = w.mean_weight() / (os * os);
       b.pitch = w.pitch_m;
       for (int l = 0; l < L; ++l) {
         const Layer& layer = g.layers()[l];

@@ -2,18 +2,31 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
+#include <random>
 #include <stdexcept>
 #include <string>
 
 namespace tomo::sim {
 
+const char* to_string(NoiseDraw d) { return d == NoiseDraw::kPixels ? "pixels" : "gaussian"; }
+
+NoiseDraw parse_noise_draw(const std::string& name) {
+  if (name == "gaussian") return NoiseDraw::kGaussian;
+  if (name == "pixels") return NoiseDraw::kPixels;
+  throw std::invalid_argument("noise draw: got '" + name +
+                              "', expected gaussian (from the covariances) or pixels (the "
+                              "centroider on spot images)");
+}
+
 ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& atmosphere,
-                         int sim_oversampling, std::uint64_t noise_seed, bool noise)
+                         int sim_oversampling, std::uint64_t noise_seed, bool noise, NoiseDraw draw)
     : g_(g),
       atm_(atmosphere),
       os_(sim_oversampling),
       noise_seed_(noise_seed),
       noise_(noise),
+      draw_(draw),
       n_slopes_(g.n_slopes()) {
   if (os_ < 1 || os_ > kMaxSimOversampling)
     throw std::invalid_argument("sim_oversampling: got " + std::to_string(os_) +
@@ -28,6 +41,30 @@ ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& at
       row_wfs_.push_back(w);
       row_index_.push_back(j);
     }
+  }
+  if (!noise_ || draw_ != NoiseDraw::kPixels) return;
+  for (int w = 0; w < g_.n_wfs(); ++w) {
+    const Wfs& wfs = g_.wfs()[w];
+    if (!(wfs.noise.photons > 0.0))
+      throw std::invalid_argument("noise draw pixels: wfs[" + std::to_string(w) +
+                                  "].noise has no detector model (sigma_rad only), expected "
+                                  "photons and its detector keys");
+    std::vector<Spot> spots;
+    for (int s = 0; s < wfs.n_valid(); ++s) {
+      Spot spot{spot_image(wfs.noise, wfs.subap_x(s), wfs.subap_y(s)), 0.0, 0.0};
+      double total = 0.0;
+      for (int j = 0; j < spot.image.n; ++j)
+        for (int i = 0; i < spot.image.n; ++i) {
+          const double c = spot.image.counts[std::size_t(j) * spot.image.n + i];
+          total += c;
+          spot.cx += c * spot.image.x(i);
+          spot.cy += c * spot.image.y(j);
+        }
+      spot.cx /= total;
+      spot.cy /= total;
+      spots.push_back(std::move(spot));
+    }
+    spots_.push_back(std::move(spots));
   }
 }
 
@@ -89,11 +126,50 @@ void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
     }
   }
   if (!noise_) return;
-  NormalGenerator normal(mix_seed(noise_seed_, std::bit_cast<std::uint64_t>(t)));
+  const std::uint64_t seed = mix_seed(noise_seed_, std::bit_cast<std::uint64_t>(t));
+  NormalGenerator normal(seed);
+  if (draw_ == NoiseDraw::kPixels) {
+    std::mt19937_64 photons(mix_seed(seed, 1));
+    std::vector<double> counts;
+    for (int w = 0; w < g_.n_wfs(); ++w) {
+      const int nv = g_.wfs()[w].n_valid();
+      double* out = slopes.data() + g_.wfs_slope_offset(w);
+      for (int s = 0; s < nv; ++s) {
+        const Spot& spot = spots_[std::size_t(w)][std::size_t(s)];
+        const SpotImage& img = spot.image;
+        double total = 0.0, sx = 0.0, sy = 0.0;
+        for (int j = 0; j < img.n; ++j)
+          for (int i = 0; i < img.n; ++i) {
+            const double mean = img.counts[std::size_t(j) * img.n + i];
+            std::poisson_distribution<long> poisson(mean);
+            const double c =
+                (mean > 0.0 ? double(poisson(photons)) : 0.0) + img.read_noise_e * normal();
+            total += c;
+            sx += c * img.x(i);
+            sy += c * img.y(j);
+          }
+        out[s] += sx / total - spot.cx;
+        out[nv + s] += sy / total - spot.cy;
+      }
+    }
+    return;
+  }
   for (int w = 0; w < g_.n_wfs(); ++w) {
-    const double sigma = g_.wfs()[w].noise.sigma_rad;
+    const Wfs& wfs = g_.wfs()[w];
     double* out = slopes.data() + g_.wfs_slope_offset(w);
-    for (Index k = 0; k < g_.wfs()[w].n_slopes(); ++k) out[k] += sigma * normal();
+    if (wfs.elongated()) {
+      const int nv = wfs.n_valid();
+      for (int s = 0; s < nv; ++s) {
+        const SlopeCovariance c = wfs.covariance(s);
+        const double a = std::sqrt(c.xx), b = c.xy / a, d = std::sqrt(c.yy - b * b);
+        const double z1 = normal(), z2 = normal();
+        out[s] += a * z1;
+        out[nv + s] += b * z1 + d * z2;
+      }
+      continue;
+    }
+    const double sigma = wfs.noise.sigma_rad;
+    for (Index k = 0; k < wfs.n_slopes(); ++k) out[k] += sigma * normal();
   }
 }
 

@@ -48,6 +48,7 @@ endfunction()
 
 tomo_add_test(core/config tomo_core)
 tomo_add_test(core/geometry tomo_core)
+tomo_add_test(core/spot tomo_core)
 tomo_add_test(operators/adjoint tomo_operators)
 tomo_add_test(operators/exactness tomo_operators)
 tomo_add_test(operators/dense_assembly tomo_operators)

@@ -765,6 +765,13 @@ void expect_same_configuration(const Configuration& a, const Configuration& b) {
     EXPECT_EQ(x.wfs[w].star.range_m, y.wfs[w].star.range_m);
     EXPECT_EQ(x.wfs[w].valid_threshold, y.wfs[w].valid_threshold);
     EXPECT_EQ(x.wfs[w].noise.sigma_rad, y.wfs[w].noise.sigma_rad);
+    EXPECT_EQ(x.wfs[w].noise.elongation.on, y.wfs[w].noise.elongation.on);
+    for (std::size_t s = 0; s < a.geometry.wfs()[w].noise_covariance.size(); ++s) {
+      EXPECT_EQ(a.geometry.wfs()[w].noise_covariance[s].xx,
+                b.geometry.wfs()[w].noise_covariance[s].xx);
+      EXPECT_EQ(a.geometry.wfs()[w].noise_covariance[s].xy,
+                b.geometry.wfs()[w].noise_covariance[s].xy);
+    }
     EXPECT_EQ(a.geometry.wfs()[w].valid_index, b.geometry.wfs()[w].valid_index);
     EXPECT_EQ(x.wfs[w].valid_map, y.wfs[w].valid_map);
     EXPECT_EQ(x.wfs[w].slope_order, y.wfs[w].slope_order);
@@ -807,6 +814,13 @@ TEST(ResolvedYaml, ParsesBackToTheSameConfigurationBitForBit) {
        "time_offsets={count: 2, dt_max_s: 0.05}", "reconstruction.oversampling=2",
        "reconstruction.epsilon=3.3e-5"}));
   cases.push_back(parse_configuration(test::kSmallYaml, test::kConeCoordinates));
+  // Elongated LGS spots: the detector model and the elongation are written, not one rms.
+  cases.push_back(parse_configuration(
+      test::kSmallYaml,
+      {"wfs.2.noise={photons: 500, read_noise_e: 2.5, spot_fwhm_arcsec: 0.83, "
+       "pixel_scale_arcsec: 0.37, window_pixels: 10, elongation: {sodium_altitude_km: 20.3, "
+       "sodium_half_width_km: 1.7, launch_x_m: 1.3, launch_y_m: -0.7}}"}));
+  ASSERT_TRUE(cases.back().geometry.wfs()[2].elongated());
   cases.push_back(parse_configuration(test::kSmallYaml,
                                       {"wfs.1.valid_subapertures=['0110', '1111', '1011', '0110']",
                                        "wfs.2.slope_order=xyxy"}));

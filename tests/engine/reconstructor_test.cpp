@@ -563,5 +563,30 @@ TEST(Reconstructor, UpdatesTakeEffectAtTheNextFrame) {
   EXPECT_THROW(rec.update_noise({-1.0, 1.0, 1.0}), std::invalid_argument);
 }
 
+TEST(Reconstructor, ElongatedSpotsTakeNoRmsUpdate) {
+  // An LGS with elongated spots has a 2x2 covariance per subaperture from its detector
+  // model: one rms cannot replace it, so an update may only give its own rms back.
+  const SystemGeometry g = test::small_geometry(
+      {"wfs.2.noise={photons: 700, read_noise_e: 3, window_pixels: 8, elongation: "
+       "{sodium_altitude_km: 20, sodium_half_width_km: 1, launch_x_m: 1.5}}"});
+  ASSERT_TRUE(g.wfs()[2].elongated());
+  Reconstructor<float> rec(g, {});
+  const double own = g.wfs()[2].noise.sigma_rad;
+  try {
+    rec.update_noise({2e-7, 2e-7, 2.0 * own});
+    ADD_FAILURE() << "accepted a new rms for elongated spots";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sigma_rad[2]: got "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("its spots are elongated"), std::string::npos) << e.what();
+  }
+  const auto frames = telemetry<float>(g, 2);
+  EXPECT_FALSE(rec.reconstruct(frames[0]).model_updated);  // the refusal changed nothing
+  rec.update_noise({2e-7, 2e-7, own});
+  EXPECT_TRUE(rec.reconstruct(frames[1]).model_updated);
+  EXPECT_EQ(rec.geometry().wfs()[0].noise.sigma_rad, 2e-7);
+  ASSERT_TRUE(rec.geometry().wfs()[2].elongated());
+  EXPECT_EQ(rec.geometry().wfs()[2].noise_covariance[0].xx, g.wfs()[2].noise_covariance[0].xx);
+}
+
 }  // namespace
 }  // namespace tomo

@@ -3,6 +3,7 @@
 // operators applied to unit vectors.
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
 #include <cmath>
 
 #include "operators/forward_model.hpp"
@@ -112,8 +113,21 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
       EXPECT_LE(rel_diff(to_dense(model.gradient(w)), gr), 1e-12) << "G wfs " << w;
       const Index row = k * g.n_slopes() + g.wfs_slope_offset(w);
       m_dense.block(row, 0, gr.rows(), h.cols()) = gr * h;
-      const double inv_var = 1.0 / (g.wfs()[w].noise.sigma_rad * g.wfs()[w].noise.sigma_rad);
-      w_dense.block(row, row, gr.rows(), gr.rows()).diagonal().setConstant(inv_var);
+      // C^-1: the inverse of the 2x2 covariance of each subaperture's (sx, sy), which sit
+      // n_valid apart (sigma^-2 I for isotropic noise; full blocks for elongated spots).
+      const Wfs& wfs = g.wfs()[w];
+      const int nv = wfs.n_valid();
+      for (int sub = 0; sub < nv; ++sub) {
+        const SlopeCovariance c = wfs.covariance(sub);
+        Eigen::Matrix2d block;
+        block << c.xx, c.xy, c.xy, c.yy;
+        const Eigen::Matrix2d inv = block.inverse();
+        const Index x = row + sub, y = row + nv + sub;
+        w_dense(x, x) = inv(0, 0);
+        w_dense(x, y) = inv(0, 1);
+        w_dense(y, x) = inv(1, 0);
+        w_dense(y, y) = inv(1, 1);
+      }
     }
   }
   EXPECT_LE(rel_diff(to_dense(model), m_dense), 1e-12);
@@ -132,11 +146,16 @@ TEST_P(DenseAssembly, OperatorsMatchPlainLoops) {
   EXPECT_LE(rel_diff(to_dense(a), a_dense), 1e-12);
 }
 
-INSTANTIATE_TEST_SUITE_P(Cases, DenseAssembly,
-                         ::testing::Values(std::vector<std::string>{},
-                                           std::vector<std::string>{
-                                               "reconstruction.oversampling=2"},
-                                           test::kConeCoordinates));
+INSTANTIATE_TEST_SUITE_P(
+    Cases, DenseAssembly,
+    ::testing::Values(std::vector<std::string>{},
+                      std::vector<std::string>{"reconstruction.oversampling=2"},
+                      test::kConeCoordinates,
+                      // elongated spots on the LGS (full 2x2 blocks)
+                      std::vector<std::string>{"wfs.2.noise={photons: 700, read_noise_e: 3, "
+                                               "window_pixels: 8, elongation: "
+                                               "{sodium_altitude_km: 20, sodium_half_width_km: "
+                                               "1, launch_x_m: 1.5, launch_y_m: 0.5}}"}));
 
 }  // namespace
 }  // namespace tomo

@@ -503,10 +503,13 @@ TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
          "wfs_defaults.range_m=20000",
          "wfs=[{radius_arcsec: 21.3, angle_deg: 10, noise: {sigma_rad: 1.0e-7}}, "
          "{radius_arcsec: 17.9, angle_deg: 130, noise: {sigma_rad: 2.0e-7}}, "
-         "{radius_arcsec: 19.1, angle_deg: 250, noise: {sigma_rad: 1.5e-7}}]",
+         "{radius_arcsec: 19.1, angle_deg: 250, noise: {photons: 700, read_noise_e: 3, "
+         "window_pixels: 8, elongation: {sodium_altitude_km: 20, sodium_half_width_km: 1, "
+         "launch_x_m: 1.5}}}]",
          "reconstruction={cone_coordinates: true, oversampling: " + std::to_string(os) + "}"});
     const int L = g.n_layers();
     ASSERT_EQ(L, 4);
+    ASSERT_TRUE(g.wfs()[2].elongated());
     const FourierPreconditioner<T> fd(g, {.threads = 2, .layout = layout});
     const int nx = fd.fft_nx(), ny = fd.fft_ny(), nxc = nx / 2 + 1;
     EXPECT_EQ(fourier_grid(g), (std::array<int, 2>{nx, ny}));
@@ -520,7 +523,8 @@ TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
     Vec<T> z(fd.rows());
     fd.apply(r.cast<T>(), z);
 
-    // The beams: one per WFS and time offset, weight 1/(sigma os)^2, a shift per layer. The
+    // The beams: one per WFS and time offset, weight 1/(sigma os)^2 (elongated spots: the
+    // subapertures' mean of the inverse covariance's diagonal, over os^2), a shift per layer. The
     // shifts are read off the ray tracing itself, not from fourier.hpp's formula: bilinear
     // interpolation is exact on a linear function, so tracing the ramps f(i, j) = i and
     // g(i, j) = j of a layer to the beam's first aperture node gives that node's position in
@@ -534,7 +538,15 @@ TYPED_TEST(PreconditionerTest, FourierEqualsADenseEvaluationOfItsBlocks) {
     std::vector<Beam> beams;
     for (int k = 0; k < g.n_offsets(); ++k)
       for (const Wfs& w : g.wfs()) {
-        Beam b{1.0 / std::pow(w.noise.sigma_rad * os, 2), w.pitch_m, {}, {}};
+        double weight = 1.0 / std::pow(w.noise.sigma_rad, 2);
+        if (w.elongated()) {
+          weight = 0.0;
+          for (int s = 0; s < w.n_valid(); ++s) {
+            const SlopeCovariance c = w.covariance(s);
+            weight += 0.5 * (c.xx + c.yy) / (c.xx * c.yy - c.xy * c.xy) / w.n_valid();
+          }
+        }
+        Beam b{weight / (os * os), w.pitch_m, {}, {}};
         const RayTrace<double> ray(g, w.nodes(g.oversampling()), w.star, g.offset_s(k));
         for (int l = 0; l < L; ++l) {
           const Grid& grid = g.grids()[l];

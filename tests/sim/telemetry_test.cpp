@@ -289,6 +289,89 @@ TEST(Telemetry, NoiseRmsMatchesSigmaPerWfs) {
   EXPECT_LT(std::abs(lag / lag_norm), 0.03);
 }
 
+// Elongated LGS spots: the noise of each subaperture, whitened by the Cholesky factor of its
+// predicted covariance (core/spot.hpp), is white with unit variance, for both draws: the
+// Gaussian one from the covariances, and the centroider on Poisson spot images, which checks
+// the first-order covariance against what it models (with a window that clips the longest
+// spots to about 90% of their light, so the truncation is part of the check).
+void expect_whitened_noise(NoiseDraw draw, int n_frames, double tolerance) {
+  const Configuration config = load_configuration(
+      "small", {"wfs_defaults.noise={photons: 700, read_noise_e: 1, window_pixels: 10}",
+                "wfs.2.noise={photons: 700, read_noise_e: 1, window_pixels: 6, elongation: "
+                "{sodium_altitude_km: 20, sodium_half_width_km: 1, launch_x_m: 1.5, "
+                "launch_y_m: 1.5}}"});
+  const SystemGeometry& g = config.geometry;
+  const Wfs& lgs = g.wfs()[2];
+  ASSERT_TRUE(lgs.elongated());
+  const FrozenFlowAtmosphere atm(config, 2);
+  const ShTelemetry noisy(g, atm, 2, 91, true, draw), clean(g, atm, 2, 91, false);
+  const int nv = lgs.n_valid();
+  double least = 1.0;  // the least fraction of a spot's light its window holds
+  for (int sub = 0; sub < nv; ++sub) {
+    const SpotImage img = spot_image(lgs.noise, lgs.subap_x(sub), lgs.subap_y(sub));
+    double held = 0.0;
+    for (double count : img.counts) held += count;
+    least = std::min(least, held / img.photons);
+  }
+  std::printf("the windows hold %.3f or more of their spots' light\n", least);
+  EXPECT_LT(least, 0.95);
+  double s11 = 0.0, s12 = 0.0, s22 = 0.0, m1 = 0.0, m2 = 0.0, raw_xy = 0.0, n = 0.0;
+  Eigen::VectorXd a(g.n_slopes()), c(g.n_slopes());
+  for (int k = 0; k < n_frames; ++k) {
+    const double t = noisy.frame_time(k);
+    noisy.frame(t, a);
+    clean.frame(t, c);
+    const Eigen::VectorXd e = a - c;
+    const Index off = g.wfs_slope_offset(2);
+    for (int sub = 0; sub < nv; ++sub) {
+      const SlopeCovariance cov = lgs.covariance(sub);
+      const double l11 = std::sqrt(cov.xx), l21 = cov.xy / l11;
+      const double l22 = std::sqrt(cov.yy - l21 * l21);
+      const double ex = e[off + sub], ey = e[off + nv + sub];
+      const double z1 = ex / l11, z2 = (ey - l21 * z1) / l22;
+      s11 += z1 * z1;
+      s12 += z1 * z2;
+      s22 += z2 * z2;
+      m1 += z1;
+      m2 += z2;
+      raw_xy += ex * ey / std::sqrt(cov.xx * cov.yy);
+      n += 1.0;
+    }
+  }
+  std::printf("%s draw: whitened variances %.4f %.4f, correlation %+.4f, means %+.4f %+.4f "
+              "over %.0f subaperture frames; raw x-y correlation %+.4f\n",
+              to_string(draw), s11 / n, s22 / n, s12 / n, m1 / n, m2 / n, n, raw_xy / n);
+  EXPECT_NEAR(s11 / n, 1.0, tolerance);
+  EXPECT_NEAR(s22 / n, 1.0, tolerance);
+  EXPECT_NEAR(s12 / n, 0.0, tolerance);
+  EXPECT_LT(std::abs(m1 / n), 5.0 / std::sqrt(n));
+  EXPECT_LT(std::abs(m2 / n), 5.0 / std::sqrt(n));
+  // The noise is correlated across x and y before whitening (the spots lie along neither).
+  EXPECT_GT(std::abs(raw_xy / n), 0.1);
+}
+
+TEST(Telemetry, ElongatedGaussianNoiseHasTheSubaperturesCovariances) {
+  expect_whitened_noise(NoiseDraw::kGaussian, 2000, 0.03);
+}
+
+TEST(Telemetry, CentroiderOnSpotImagesHasTheFirstOrderCovariances) {
+  expect_whitened_noise(NoiseDraw::kPixels, 2000, 0.04);
+}
+
+TEST(Telemetry, PixelDrawNeedsADetectorModel) {
+  const Configuration config = load_configuration("small");
+  const FrozenFlowAtmosphere atm(config, 2);
+  try {
+    const ShTelemetry t(config.geometry, atm, 2, 1, true, NoiseDraw::kPixels);
+    ADD_FAILURE() << "accepted a WFS with sigma_rad only";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("wfs[0].noise has no detector model"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(parse_noise_draw("pixels"), NoiseDraw::kPixels);
+  EXPECT_THROW((void)parse_noise_draw("poisson"), std::invalid_argument);
+}
+
 TEST(Atmosphere, ScreenLayoutFollowsTheDocumentedRule) {
   // The paper's wide ELT case: spacing pitch / 4, at least twice the footprint, small memory.
   const Configuration config = load_configuration("elt_8lgs_wide");
