@@ -21,7 +21,18 @@ wfs_defaults:
   subapertures: 60     # 0.5 m subapertures
   valid_threshold: 0.5
   range_m: 90000       # sodium LGS
-  noise: {photons: 700, read_noise_e: 3, spot_fwhm_arcsec: 1.0, pixel_scale_arcsec: 0.5, window_pixels: 6}
+  # The paper's detector (700 e- per subaperture, 3 e- read noise) and its sodium layer (a
+  # Gaussian at 88 km of 5 km half width, truncated there), launched from the pupil's centre:
+  # each subaperture's spot is elongated towards the centre, up to 1.1 arcsec rms at the edge
+  # (docs/physics.md, "Elongated LGS spots"). The pixels and window are not in the paper:
+  # 6 x 6 pixels of 0.75 arcsec hold 97% of the longest spot.
+  noise:
+    photons: 700
+    read_noise_e: 3
+    spot_fwhm_arcsec: 1.0
+    pixel_scale_arcsec: 0.75
+    window_pixels: 6
+    elongation: {sodium_altitude_km: 88, sodium_half_width_km: 5, launch_x_m: 0, launch_y_m: 0}
 wfs:
   - ring: {count: 8, radius_arcsec: 300, angle0_deg: 0}
 science:

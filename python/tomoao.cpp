@@ -307,6 +307,16 @@ and wind() draw their telemetry from.)")
               d["direction_rad"] = py::make_tuple(s.star.direction.x_rad, s.star.direction.y_rad);
               d["range_m"] = s.star.range_m;
               d["sigma_rad"] = s.noise.sigma_rad;
+              // The noise covariance of each valid subaperture, rows (xx, xy, yy) rad^2.
+              py::array_t<double> cov({py::ssize_t(s.n_valid()), py::ssize_t(3)});
+              for (int v = 0; v < s.n_valid(); ++v) {
+                const SlopeCovariance k = s.covariance(v);
+                cov.mutable_at(v, 0) = k.xx;
+                cov.mutable_at(v, 1) = k.xy;
+                cov.mutable_at(v, 2) = k.yy;
+              }
+              d["noise_covariance"] = cov;
+              d["elongated"] = s.elongated();
               py::array_t<std::uint8_t> valid({s.n_subap, s.n_subap});
               std::copy(s.valid.begin(), s.valid.end(), valid.mutable_data());
               d["valid"] = valid;
@@ -658,8 +668,14 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
   m.def(
       "simulate",
       [](const Configuration& c, int frames, std::uint64_t seed, bool noise, int sim_oversampling,
-         bool truth) {
+         bool truth, const std::string& noise_draw) {
         const SystemGeometry& g = c.geometry;
+        sim::NoiseDraw draw = sim::NoiseDraw::kGaussian;
+        try {
+          draw = sim::parse_noise_draw(noise_draw);
+        } catch (const std::invalid_argument& e) {
+          throw py::value_error(e.what());
+        }
         if (frames < 1)
           throw py::value_error("frames: got " + std::to_string(frames) +
                                 ", expected a positive count");
@@ -681,7 +697,7 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
           sim::ScreenOptions so;
           so.duration_s = frames / g.frame_rate_hz();
           const sim::FrozenFlowAtmosphere atm(c, seed, so);
-          const sim::ShTelemetry wfs(g, atm, sim_oversampling, seed + 1, noise);
+          const sim::ShTelemetry wfs(g, atm, sim_oversampling, seed + 1, noise, draw);
           for (int k = 0; k < frames; ++k) {
             t[k] = wfs.frame_time(k);
             wfs.frame(t[k], Eigen::Map<Eigen::VectorXd>(s + Index(k) * g.n_slopes(), g.n_slopes()));
@@ -702,7 +718,12 @@ beam_slope_offset(b) onward: gradient(beam_wfs(b)) @ ray_trace(b).)");
       },
       py::arg("geometry"), py::arg("frames"), py::arg("seed") = 1, py::arg("noise") = true,
       py::arg("sim_oversampling") = 2, py::arg("truth") = false,  // tomo run's
+      py::arg("noise_draw") = "gaussian",
       R"(Frozen-flow Shack-Hartmann telemetry of the geometry's atmosphere, as tomo run simulates it.
+
+noise_draw: "gaussian" draws each WFS's noise from its covariances (sigma_rad, or the 2x2 blocks
+of elongated spots); "pixels" runs the centroider on Poisson spot images (every WFS needs a
+detector model, noise.photons).
 
 Returns {"slopes": (frames, n_slopes) float64 (radians, the engine's order: WFS after WFS, x
 then y; .astype(numpy.float32) for Reconstructor.reconstruct), "times_s": (frames,)} and, with

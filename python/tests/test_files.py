@@ -69,6 +69,29 @@ def test_simulate_writes_what_its_summary_says(simulated):
         assert yaml == s["resolved_config"] == g.resolved_yaml
 
 
+def test_simulate_draws_the_centroiders_noise_on_request(tmp_path):
+    # --noise-draw pixels: the noise of the centroider on spot images, which the FITS header
+    # and the summary say, and which the Python module draws the same; a WFS without a
+    # detector model is refused by name and nothing is written.
+    sets = ["--set", "wfs_defaults.noise={photons: 700, read_noise_e: 1}", "--set",
+            "wfs.2.noise={photons: 700, read_noise_e: 1, window_pixels: 8, elongation: "
+            "{sodium_altitude_km: 20, sodium_half_width_km: 1, launch_x_m: 1.5}}"]
+    path = tmp_path / "pixels.fits"
+    s, _ = tomo("simulate", "small", *sets, "--frames", "20", "--noise-draw", "pixels",
+                "--out", str(path))
+    assert s["noise_draw"] == "pixels"
+    g = tomoao.Geometry("small", [x for x in sets if x != "--set"])
+    sim = tomoao.simulate(g, 20, seed=1, noise_draw="pixels")["slopes"]
+    with astropy_fits.open(path) as f:
+        assert f["SLOPES"].header["NOISEDRW"] == "pixels"
+        assert np.array_equal(f["SLOPES"].data, sim.astype(np.float32))
+    bad = tmp_path / "bad.fits"
+    _, p = tomo("simulate", "small", "--frames", "2", "--noise-draw", "pixels", "--out",
+                str(bad), check=False)
+    assert p.returncode != 0 and "wfs[0].noise has no detector model" in p.stderr
+    assert not bad.exists()
+
+
 @pytest.mark.skipif(LIBTOMO_C is None, reason="TOMO_LIBTOMO_C not set")
 def test_reconstruct_equals_the_c_interface_bit_for_bit(simulated, tmp_path):
     path, _ = simulated

@@ -263,6 +263,51 @@ def test_noise_weight_is_the_inverse_slope_variance():
         tomoao.NoiseWeight(g, g.n_wfs)
 
 
+ELONGATED = ("wfs.2.noise={photons: 700, read_noise_e: 1, window_pixels: 8, elongation: "
+             "{sodium_altitude_km: 20, sodium_half_width_km: 1, launch_x_m: 1.5, launch_y_m: 1.5}}")
+
+
+def test_elongated_spots_give_each_subaperture_its_own_2x2_block():
+    g = tomoao.Geometry("small", ["wfs_defaults.noise={photons: 700, read_noise_e: 1}", ELONGATED])
+    w = g.wfs[2]
+    assert w["elongated"] and not g.wfs[0]["elongated"]
+    cov = w["noise_covariance"]
+    nv = len(w["valid_index"])
+    assert cov.shape == (nv, 3)
+    # The weight is the inverse of the covariance, block by block, (sx, sy) n_valid apart.
+    c = np.zeros((2 * nv, 2 * nv))
+    for s, (xx, xy, yy) in enumerate(cov):
+        c[np.ix_([s, nv + s], [s, nv + s])] = [[xx, xy], [xy, yy]]
+    assert np.allclose(tomoao.NoiseWeight(g, 2).to_dense() @ c, np.eye(2 * nv), atol=1e-9)
+    assert abs(cov[:, 1]).max() > 0.1 * cov[:, 0].min()  # spots lie along neither axis
+    # The isotropic WFS: sigma^2 on both axes, no correlation.
+    assert np.allclose(g.wfs[0]["noise_covariance"], [g.wfs[0]["sigma_rad"] ** 2, 0,
+                                                      g.wfs[0]["sigma_rad"] ** 2])
+
+
+def test_centroider_noise_has_the_configured_covariances():
+    g = tomoao.Geometry("small", ["wfs_defaults.noise={photons: 700, read_noise_e: 1}", ELONGATED])
+    w = g.wfs[2]
+    nv, first = len(w["valid_index"]), w["first_slope"]
+    noisy = tomoao.simulate(g, 600, seed=5, noise_draw="pixels")["slopes"]
+    clean = tomoao.simulate(g, 600, seed=5, noise=False)["slopes"]
+    e = noisy - clean
+    ex, ey = e[:, first:first + nv], e[:, first + nv:first + 2 * nv]
+    xx, xy, yy = w["noise_covariance"].T
+    # Whitened by each subaperture's Cholesky factor, the noise is white with unit variance.
+    l11 = np.sqrt(xx)
+    l21 = xy / l11
+    l22 = np.sqrt(yy - l21**2)
+    z1 = ex / l11
+    z2 = (ey - l21 * z1) / l22
+    assert abs(z1.var() - 1) < 0.05 and abs(z2.var() - 1) < 0.05
+    assert abs((z1 * z2).mean()) < 0.05
+    with pytest.raises(ValueError, match="noise draw: got 'poisson'"):
+        tomoao.simulate(g, 2, noise_draw="poisson")
+    with pytest.raises(ValueError, match="no detector model"):
+        tomoao.simulate(tomoao.Geometry("small"), 2, noise_draw="pixels")
+
+
 def test_simulated_telemetry_is_deterministic_and_its_noise_has_the_configured_rms():
     g = tomoao.Geometry("small")
     a = tomoao.simulate(g, 40, seed=3, truth=True)

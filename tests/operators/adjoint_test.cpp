@@ -19,9 +19,13 @@ class AdjointTest : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(AdjointTest, Scalars);
 
+// The small case three ways, and with elongated spots on its LGS (full 2x2 noise blocks).
 std::vector<SystemGeometry> geometries() {
   return {test::small_geometry(), test::small_geometry({"reconstruction.oversampling=2"}),
-          test::small_geometry(test::kConeCoordinates)};
+          test::small_geometry(test::kConeCoordinates),
+          test::small_geometry({"wfs.2.noise={photons: 700, read_noise_e: 3, window_pixels: 8, "
+                                "elongation: {sodium_altitude_km: 20, sodium_half_width_km: 1, "
+                                "launch_x_m: 1.5}}"})};
 }
 
 TYPED_TEST(AdjointTest, RayTraceEveryBeam) {
@@ -63,6 +67,10 @@ TYPED_TEST(AdjointTest, NoiseWeightWithElongatedBlocks) {
     wgt.set_elongated(s, 2e-7 * double(1 + s), 1e-7, 0.3 * double(s));
   const double m = test::dot_test_mismatch(wgt, 4);
   EXPECT_LE(m, test::dot_tolerance<T>());
+  // The blocks the geometry gives an elongated LGS.
+  const SystemGeometry e = geometries().back();
+  ASSERT_TRUE(e.wfs()[2].elongated());
+  EXPECT_LE(test::dot_test_mismatch(NoiseWeight<T>(e.wfs()[2]), 5), test::dot_tolerance<T>());
 }
 
 TYPED_TEST(AdjointTest, Laplacian) {

@@ -176,7 +176,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   sim::ScreenOptions so;
   so.duration_s = (n_frames + o.lag_frames) / g.frame_rate_hz();
   const sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
-  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
+  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise, o.noise_draw);
   const FinePupil pupil(g.telescope(), rec_single.science_nodes(), o.fine_sampling);
 
   const int n_dir = int(g.science().size());

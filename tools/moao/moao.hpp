@@ -33,6 +33,7 @@
 
 #include "core/config.hpp"
 #include "core/geometry.hpp"
+#include "sim/telemetry.hpp"
 
 #include <Eigen/Core>
 
@@ -86,6 +87,7 @@ struct Options {
   std::uint64_t seed = 1;
   int sim_oversampling = 2;  // WFS phase samples per subaperture side
   bool noise = true;
+  sim::NoiseDraw noise_draw = sim::NoiseDraw::kGaussian;  // sim/telemetry.hpp
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
   // Pictures (Result::images): the long-exposure PSF of every direction and the residual OPD

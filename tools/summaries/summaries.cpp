@@ -156,6 +156,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   j["iterations_per_frame"] = o.sim.iterations;
   j["precision"] = o.precision;
   j["noise"] = o.sim.noise;
+  j["noise_draw"] = sim::to_string(o.sim.noise_draw);
   j["seed"] = o.sim.seed;
   j["time_offsets_frames"] = r.multi_offsets_frames;
   std::vector<double> dt;

@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include <cstdio>
+#include <map>
 #include <string>
 
 #include "io/telemetry_files.hpp"
@@ -178,6 +179,11 @@ void add_moao(CLI::App& app, int& exit_code) {
                   "WFS phase samples per subaperture side")
       ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
+  sub->add_option("--noise-draw", s.noise_draw,
+                  "gaussian: from each WFS's noise covariances; pixels: the centroider on "
+                  "Poisson spot images (needs a detector model on every WFS)")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, sim::NoiseDraw>{
+          {"gaussian", sim::NoiseDraw::kGaussian}, {"pixels", sim::NoiseDraw::kPixels}}));
   sub->callback([o, &exit_code] { exit_code = run_moao(*o); });
 }
 const bool registered = register_subcommand(&add_moao);

@@ -29,6 +29,7 @@ struct SimulateOptions {
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
   bool noise = true;
+  std::string noise_draw = "gaussian";
 };
 
 // The true layers go out when the simulated layers are the reconstruction layers (same
@@ -57,13 +58,15 @@ int run_simulate(const SimulateOptions& o) {
   sim::ScreenOptions so;
   so.duration_s = o.frames / g.frame_rate_hz();
   const sim::FrozenFlowAtmosphere atm(c, o.seed, so);
-  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
+  const sim::NoiseDraw draw = sim::parse_noise_draw(o.noise_draw);
+  const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise, draw);
 
   const io::Provenance p{"tomo simulate", g.name(), o.common.resolved};
   io::FitsWriter w(o.out);
   io::begin_slopes(w, g, o.frames, p);
   w.key("SEED", std::int64_t(o.seed), "atmosphere seed (noise: SEED + 1)");
   w.key("NOISE", o.noise, "slope noise added");
+  w.key("NOISEDRW", sim::to_string(draw), "noise from covariances or spot images");
   w.key("SIMOS", o.sim_oversampling, "phase samples per subaperture side");
   {
     Progress progress("tomo simulate: slopes", o.frames, o.common.quiet);
@@ -135,6 +138,7 @@ int run_simulate(const SimulateOptions& o) {
   j["n_wfs"] = g.n_wfs();
   j["seed"] = o.seed;
   j["noise"] = o.noise;
+  j["noise_draw"] = sim::to_string(draw);
   j["sim_oversampling"] = o.sim_oversampling;
   j["truth"] = o.truth;
   j["true_layers"] = with_layers;
@@ -167,6 +171,10 @@ void add_simulate(CLI::App& app, int& exit_code) {
                   "WFS phase samples per subaperture side")
       ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", o->noise, "noise-free slopes");
+  sub->add_option("--noise-draw", o->noise_draw,
+                  "gaussian: from each WFS's noise covariances; pixels: the centroider on "
+                  "Poisson spot images (needs a detector model on every WFS)")
+      ->check(CLI::IsMember({"gaussian", "pixels"}));
   sub->callback([o, &exit_code] { exit_code = run_simulate(*o); });
 }
 const bool registered = register_subcommand(&add_simulate);
