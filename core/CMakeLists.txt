@@ -4,6 +4,8 @@
 # Embedded presets: configs/*.yaml compiled into the library, so that `tomo info NAME` works
 # from any directory.
 file(GLOB TOMO_PRESETS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.yaml)
+# An edited preset configures again (the glob alone sees only added or removed files).
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TOMO_PRESETS})
 set(TOMO_PRESET_ENTRIES "")
 foreach(preset ${TOMO_PRESETS})
   get_filename_component(name ${preset} NAME_WE)

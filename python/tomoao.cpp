@@ -752,8 +752,16 @@ beyond half the memory).)");
          int fine_sampling, int iterations, const std::string& precision, int threads,
          double wind_error_parallel_ms, double wind_error_perpendicular_ms, std::uint64_t seed,
          int sim_oversampling, bool noise, const std::vector<double>& radii_arcsec, int azimuths,
-         double angle0_deg, bool wind_from_estimate) {
+         double angle0_deg, bool wind_from_estimate, double strehl_box_arcsec, double ee_box_arcsec,
+         const std::string& noise_draw) {
         summary::MoaoRequest r;
+        r.ee_box_arcsec = ee_box_arcsec;
+        try {
+          r.sim.noise_draw = sim::parse_noise_draw(noise_draw);
+        } catch (const std::invalid_argument& e) {
+          throw py::value_error(e.what());
+        }
+        r.strehl_box_arcsec = strehl_box_arcsec;
         r.sim.frames = frames;
         r.sim.burn_in = burn_in;
         r.sim.lag_frames = lag_frames;
@@ -790,6 +798,8 @@ beyond half the memory).)");
       py::arg("azimuths") = moao_defaults.azimuths,
       py::arg("angle0_deg") = moao_defaults.angle0_deg,
       py::arg("wind_from_estimate") = moao_defaults.wind_from_estimate,
+      py::arg("strehl_box_arcsec") = moao_defaults.strehl_box_arcsec,
+      py::arg("ee_box_arcsec") = moao_defaults.ee_box_arcsec, py::arg("noise_draw") = "gaussian",
       R"(End-to-end MOAO: the Strehl ratio over the field of the single and the multi time-step
 reconstructors on the same telemetry, as tomo moao --json (the same options, named as its
 flags). threads bounds the reconstructors; the telemetry uses OpenMP's default.)");

@@ -11,22 +11,24 @@
 # Environment (defaults in brackets):
 #   TOMO     the tomo program [build/release/bin/tomo, built if missing]
 #   CASES    presets ["elt_8lgs_narrow elt_8lgs_wide"]
-#   FRAMES   evaluated frames [400];  BURN_IN  frames before them [400]
+#   FRAMES   evaluated frames [400];  BURN_IN  frames before them [1600: after 400, k_SR is
+#            still 2-3% low on the wide case, docs/moao.md]
 #   DTS      study (b), s ["0.02 0.05 0.1 0.2"];  STEPS  study (c) ["1 2 3"]
 #   ERRORS   study (d), m/s ["-8 -4 4 8"];  THREADS  [0: all]
+#   OUT      the folder written [docs/figures]
 #   PLOT_ONLY=1  tables and plot from the JSON already written
-# About 25-50 s per run on 2 cores; the defaults make 15 runs per case (15-25 min in all).
+# About 1.5-3 min per run on 2 cores; the defaults make 15 runs per case (45-90 min in all).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 CASES=${CASES:-"elt_8lgs_narrow elt_8lgs_wide"}
 FRAMES=${FRAMES:-400}
-BURN_IN=${BURN_IN:-400}
+BURN_IN=${BURN_IN:-1600}
 DTS=${DTS:-"0.02 0.05 0.1 0.2"}
 STEPS=${STEPS:-"1 2 3"}
 ERRORS=${ERRORS:-"-8 -4 4 8"}
 THREADS=${THREADS:-0}
-out=docs/figures
+out=${OUT:-docs/figures}
 mkdir -p "$out"
 
 # Tables and plot: scripts/plot.py (matplotlib; astropy for its FITS subcommands).

@@ -353,6 +353,10 @@ def same_summary(py, cli, path="summary"):
     ("analytic", lambda g: tomoao.analytic(g), []),
     ("moao", lambda g: tomoao.moao(g, frames=10, burn_in=5, radii_arcsec=[0, 10], threads=1),
      ["--frames", "10", "--burn-in", "5", "--radii", "0,10", "--threads", "1"]),
+    ("moao", lambda g: tomoao.moao(g, frames=10, burn_in=5, radii_arcsec=[0, 10], threads=1,
+                                   strehl_box_arcsec=0.4, ee_box_arcsec=0.2),
+     ["--frames", "10", "--burn-in", "5", "--radii", "0,10", "--threads", "1",
+      "--strehl-box-arcsec", "0.4", "--ee-box-arcsec", "0.2"]),
     ("wind", lambda g: tomoao.wind(g, frames=40, burn_in=5, delays_ms=[10, 20], threads=1),
      ["--frames", "40", "--burn-in", "5", "--delays-ms", "10,20", "--threads", "1"]),
 ])
@@ -373,6 +377,10 @@ def test_evaluations_refuse_bad_options_naming_them():
     assert e.value.key.startswith("radii_arcsec")
     with pytest.raises(tomoao.ConfigError, match="precision.*'half'"):
         tomoao.moao(g, precision="half")
+    with pytest.raises(tomoao.ConfigError, match="strehl_box_arcsec.*-1"):
+        tomoao.moao(g, strehl_box_arcsec=-1)
+    with pytest.raises(ValueError, match="noise draw: got 'poisson'"):
+        tomoao.moao(g, noise_draw="poisson")
     with pytest.raises(tomoao.ConfigError, match="delays_ms"):
         tomoao.wind(g, frames=40, delays_ms=[1])
     with pytest.raises(tomoao.ConfigError, match="regulariser.*'mmse'"):

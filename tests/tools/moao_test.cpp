@@ -136,6 +136,41 @@ double mean_strehl(const Result& r, bool multi) {
   return s / double(r.directions.size());
 }
 
+TEST(Simulate, BoxStrehlIsTheExactOneOverTheWholePsfAndHigherInASmallerBox) {
+  // The paper's Strehl: the PSF's peak over its light in a box, against the perfect PSF's.
+  // Over the whole PSF both hold the same light (Parseval: |exp(i phi)| = 1 on the pupil), so
+  // it is the exact Strehl; a smaller box drops more of the corrected PSF's halo than of the
+  // perfect one, so it raises it.
+  const SystemGeometry g = test::small_geometry();
+  Options o = quick();
+  o.strehl_box_rad = 3600 * kArcsec;  // beyond the PSF's field: the whole PSF
+  o.ee_box_rad = 3600 * kArcsec;
+  const Result whole = simulate(g, test::atmosphere_of(g), o);
+  EXPECT_EQ(whole.ee_box_rad, whole.strehl_box_rad);
+  EXPECT_GT(whole.strehl_box_rad, 0.0);
+  EXPECT_LT(whole.strehl_box_rad, 3600 * kArcsec);  // clipped to the PSF's field
+  o.strehl_box_rad = o.ee_box_rad = 0.25 * whole.strehl_box_rad;
+  const Result quarter = simulate(g, test::atmosphere_of(g), o);
+  EXPECT_NEAR(quarter.strehl_box_rad, 0.25 * whole.strehl_box_rad, whole.strehl_box_rad / 20);
+  ASSERT_EQ(whole.directions.size(), quarter.directions.size());
+  for (std::size_t d = 0; d < whole.directions.size(); ++d) {
+    const DirectionResult& w = whole.directions[d];
+    EXPECT_NEAR(w.strehl_box_single, w.strehl_single, 1e-9 * w.strehl_single) << d;
+    EXPECT_NEAR(w.strehl_box_multi, w.strehl_multi, 1e-9 * w.strehl_multi) << d;
+    EXPECT_GT(quarter.directions[d].strehl_box_single, w.strehl_single) << d;
+    EXPECT_GT(quarter.directions[d].strehl_box_multi, w.strehl_multi) << d;
+    EXPECT_EQ(quarter.directions[d].strehl_single, w.strehl_single) << d;  // unchanged
+    // The ensquared energy: all of the light in the whole PSF, part of it in the quarter box,
+    // and at least the Strehl's share of the perfect PSF's light in that box.
+    EXPECT_NEAR(w.ee_single, 1.0, 1e-12) << d;
+    EXPECT_NEAR(w.ee_multi, 1.0, 1e-12) << d;
+    EXPECT_GT(quarter.directions[d].ee_single, 0.0) << d;
+    EXPECT_LT(quarter.directions[d].ee_single, 1.0) << d;
+  }
+  // Without a box, none.
+  EXPECT_EQ(simulate(g, test::atmosphere_of(g), quick()).directions[0].strehl_box_single, 0.0);
+}
+
 TEST(Simulate, ALongerLoopDelayLowersTheStrehl) {
   const SystemGeometry g = field_geometry();
   Options o = quick();

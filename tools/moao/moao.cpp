@@ -124,6 +124,9 @@ class PsfAccumulator {
   // Adds |FFT(P exp(2 pi i r / lambda))|^2 of residual r (at the pupil points) to direction
   // d's PSF of reconstructor `which`, with thread `t`'s buffer.
   void add(int d, int which, const Eigen::VectorXd& r, double wavelength_m, int t) {
+    accumulate(r, wavelength_m, t, sums_[std::size_t(d)][std::size_t(which)]);
+  }
+  void accumulate(const Eigen::VectorXd& r, double wavelength_m, int t, Eigen::ArrayXXd& sum) {
     std::complex<double>* buf = buffers_[std::size_t(t)].data();
     std::fill(buf, buf + buffers_[std::size_t(t)].size(), std::complex<double>(0, 0));
     const int fnx = pupil_.grid().nx;
@@ -134,10 +137,15 @@ class PsfAccumulator {
     }
     fftw_execute_dft(plan_, reinterpret_cast<fftw_complex*>(buf),
                      reinterpret_cast<fftw_complex*>(buf));
-    Eigen::ArrayXXd& sum = sums_[std::size_t(d)][std::size_t(which)];
     for (int j = 0; j < ny_; ++j)
       for (int i = 0; i < nx_; ++i)  // centred: frequency 0 at (nx/2, ny/2)
         sum((i + nx_ / 2) % nx_, (j + ny_ / 2) % ny_) += std::norm(buf[std::size_t(j) * nx_ + i]);
+  }
+  // The perfect PSF (no residual), relative to its peak, on thread 0's buffer.
+  Eigen::ArrayXXd perfect() {
+    Eigen::ArrayXXd out = Eigen::ArrayXXd::Zero(nx_, ny_);
+    accumulate(Eigen::VectorXd::Zero(pupil_.n_points()), 1.0, 0, out);
+    return out / (double(pupil_.n_points()) * double(pupil_.n_points()));
   }
   // The PSFs relative to the perfect PSF's peak (n_points^2), over `frames` frames.
   std::vector<std::array<Eigen::ArrayXXd, 2>> result(int frames) const {
@@ -190,7 +198,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   const int threads = o.threads > 0 ? o.threads : omp_get_max_threads();
   std::unique_ptr<PsfAccumulator> psf;
   const int residual_frame = o.residual_frame < 0 ? o.frames - 1 : o.residual_frame;
-  if (o.images) {
+  if (o.images || o.strehl_box_rad > 0 || o.ee_box_rad > 0) {
     psf = std::make_unique<PsfAccumulator>(pupil, n_dir, threads);
     result.images.fine = pupil.grid();
     result.images.psf_pixel_rad = o.wavelength_m / (2.0 * pupil.grid().nx * pupil.grid().dx);
@@ -238,7 +246,48 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
                                  s.s_multi / o.frames, std::sqrt(s.v_single / o.frames),
                                  std::sqrt(s.v_multi / o.frames)});
   }
-  if (psf) result.images.psf = psf->result(o.frames);
+  if (psf) {
+    std::vector<std::array<Eigen::ArrayXXd, 2>> psfs = psf->result(o.frames);
+    const int nx = int(psfs[0][0].rows()), ny = int(psfs[0][0].cols()), cx = nx / 2, cy = ny / 2;
+    const double pixel = result.images.psf_pixel_rad;
+    // A box of side `side` centred on the PSF's centre, clipped to its field: its sum over
+    // an image, and the side it has.
+    struct Box {
+      int x0, x1, y0, y1;
+      [[nodiscard]] double sum(const Eigen::ArrayXXd& a) const {
+        return a.block(x0, y0, x1 - x0 + 1, y1 - y0 + 1).sum();
+      }
+    };
+    auto box_of = [&](double side, double& used) {
+      const int h = int(std::floor(0.5 * side / pixel));  // whole pixels each side
+      const Box b{std::max(0, cx - h), std::min(nx - 1, cx + h), std::max(0, cy - h),
+                  std::min(ny - 1, cy + h)};
+      used = std::min(b.x1 - b.x0 + 1, b.y1 - b.y0 + 1) * pixel;
+      return b;
+    };
+    if (o.strehl_box_rad > 0) {
+      // The paper's Strehl: the PSF's peak over its light in the box, against the perfect
+      // PSF's the same way.
+      const Box box = box_of(o.strehl_box_rad, result.strehl_box_rad);
+      const double e_perfect = box.sum(psf->perfect());
+      for (int d = 0; d < n_dir; ++d) {
+        DirectionResult& r = result.directions[std::size_t(d)];
+        const auto& p = psfs[std::size_t(d)];
+        r.strehl_box_single = p[0](cx, cy) / box.sum(p[0]) * e_perfect;
+        r.strehl_box_multi = p[1](cx, cy) / box.sum(p[1]) * e_perfect;
+      }
+    }
+    if (o.ee_box_rad > 0) {
+      const Box box = box_of(o.ee_box_rad, result.ee_box_rad);
+      for (int d = 0; d < n_dir; ++d) {
+        DirectionResult& r = result.directions[std::size_t(d)];
+        const auto& p = psfs[std::size_t(d)];
+        r.ee_single = box.sum(p[0]) / p[0].sum();
+        r.ee_multi = box.sum(p[1]) / p[1].sum();
+      }
+    }
+    if (o.images) result.images.psf = std::move(psfs);
+  }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }
@@ -260,6 +309,10 @@ Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere, con
   in("iterations", o.iterations, 1, kMaxIterations);
   in("fine_sampling", o.fine_sampling, 1, kMaxFineSampling);
   in("sim_oversampling", o.sim_oversampling, 1, sim::kMaxSimOversampling);
+  check(o.strehl_box_rad >= 0 && std::isfinite(o.strehl_box_rad),
+        "strehl_box_rad = " + std::to_string(o.strehl_box_rad) + ": expected 0 or a box > 0");
+  check(o.ee_box_rad >= 0 && std::isfinite(o.ee_box_rad),
+        "ee_box_rad = " + std::to_string(o.ee_box_rad) + ": expected 0 or a box > 0");
   check(long(o.frames) + o.burn_in + o.lag_frames <= kMaxFrames,
         "frames + burn_in + lag_frames = " +
             std::to_string(long(o.frames) + o.burn_in + o.lag_frames) +

@@ -94,6 +94,12 @@ struct Options {
   // of evaluated frame `residual_frame` (0-based after the burn-in; -1: the last).
   bool images = false;
   int residual_frame = -1;
+  // > 0: also the Strehl as the paper measures it (DirectionResult::strehl_box_*), in a box
+  // of this side (radians; the paper's is 1 arcsec).
+  double strehl_box_rad = 0.0;
+  // > 0: also the ensquared energy (DirectionResult::ee_*), the share of the long-exposure
+  // PSF's light in a box of this side (radians; the paper's on RAVEN: 140 mas).
+  double ee_box_rad = 0.0;
 };
 
 // The pictures of a run with Options::images: per direction, for the single (index 0) and the
@@ -115,6 +121,11 @@ struct DirectionResult {
   Direction direction;
   double strehl_single = 0.0, strehl_multi = 0.0;
   double residual_nm_single = 0.0, residual_nm_multi = 0.0;  // rms over the frames
+  // With Options::strehl_box_rad: the long-exposure PSF's peak over its light in the box,
+  // against the perfect PSF's peak over its light in the same box (the paper's measure).
+  double strehl_box_single = 0.0, strehl_box_multi = 0.0;
+  // With Options::ee_box_rad: the share of the PSF's light in that box.
+  double ee_single = 0.0, ee_multi = 0.0;
 };
 
 struct Result {
@@ -122,7 +133,9 @@ struct Result {
   std::vector<int> multi_offsets_frames;
   int frames_not_ok_single = 0, frames_not_ok_multi = 0;  // FrameStatus not ok() (none expected)
   double seconds = 0.0;
-  Images images;  // with Options::images
+  double strehl_box_rad = 0.0;  // the box used (clipped to the PSF's field), 0 without
+  double ee_box_rad = 0.0;      // likewise
+  Images images;                // with Options::images
 };
 
 // Runs the simulation on `g` (completed; its science directions are the evaluated ones and its

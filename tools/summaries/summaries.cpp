@@ -106,6 +106,12 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   if (o.precision != "float" && o.precision != "double")
     throw ConfigError("precision (--precision)", "'" + o.precision + "'", "float or double");
   check_threads(o.sim.threads, "threads (--threads)");
+  if (!(o.strehl_box_arcsec == 0 || (o.strehl_box_arcsec >= 1e-3 && o.strehl_box_arcsec <= 100)))
+    throw ConfigError("strehl_box_arcsec (--strehl-box-arcsec)", number(o.strehl_box_arcsec),
+                      "0 (none) or a box of 1e-3 to 100 arcsec");
+  if (!(o.ee_box_arcsec == 0 || (o.ee_box_arcsec >= 1e-3 && o.ee_box_arcsec <= 100)))
+    throw ConfigError("ee_box_arcsec (--ee-box-arcsec)", number(o.ee_box_arcsec),
+                      "0 (none) or a box of 1e-3 to 100 arcsec");
   if (c.geometry.n_offsets() < 2)
     throw ConfigError("time_offsets.dt_s", "no past time offset",
                       "at least one past time offset for the multi time-step reconstructor");
@@ -144,7 +150,10 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   const SystemGeometry g(model);
   o.sim.wavelength_m = o.wavelength_um * 1e-6;
   o.sim.single_precision = o.precision == "float";
+  o.sim.strehl_box_rad = o.strehl_box_arcsec * kArcsec;
+  o.sim.ee_box_rad = o.ee_box_arcsec * kArcsec;
   const moao::Result r = moao::simulate(g, c.atmosphere, o.sim);
+  const bool box = r.strehl_box_rad > 0, ee = r.ee_box_rad > 0;
 
   nlohmann::json j;
   j["config"] = g.name();
@@ -164,11 +173,13 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   j["time_offsets_s"] = dt;
   j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
                         {"perpendicular", o.sim.wind_error_perpendicular_ms}};
-  j["model_winds"] = model_winds;  // null: the configured winds
+  j["model_winds"] = model_winds;                                // null: the configured winds
+  if (box) j["strehl_box_arcsec"] = r.strehl_box_rad / kArcsec;  // as clipped to the PSF
+  if (ee) j["ee_box_arcsec"] = r.ee_box_rad / kArcsec;
   // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
   std::map<long long, std::vector<const moao::DirectionResult*>> by_radius;
   nlohmann::json dirs = nlohmann::json::array();
-  double s1 = 0, sm = 0;
+  double s1 = 0, sm = 0, b1 = 0, bm = 0;
   for (const moao::DirectionResult& d : r.directions) {
     const double x = d.direction.x_rad / kArcsec, y = d.direction.y_rad / kArcsec;
     by_radius[std::llround(std::hypot(x, y) * 1e9)].push_back(&d);
@@ -178,17 +189,29 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                     {"strehl_multi", d.strehl_multi},
                     {"residual_nm_single", d.residual_nm_single},
                     {"residual_nm_multi", d.residual_nm_multi}});
+    if (box) {
+      dirs.back()["strehl_box_single"] = d.strehl_box_single;
+      dirs.back()["strehl_box_multi"] = d.strehl_box_multi;
+    }
+    if (ee) {
+      dirs.back()["ee_single"] = d.ee_single;
+      dirs.back()["ee_multi"] = d.ee_multi;
+    }
     s1 += d.strehl_single;
     sm += d.strehl_multi;
+    b1 += d.strehl_box_single;
+    bm += d.strehl_box_multi;
   }
   nlohmann::json profile = nlohmann::json::array();
   for (const auto& [key, list] : by_radius) {
-    double a = 0, b = 0, va = 0, vb = 0;
+    double a = 0, b = 0, va = 0, vb = 0, ba = 0, bb = 0;
     for (const moao::DirectionResult* d : list) {
       a += d->strehl_single;
       b += d->strehl_multi;
       va += d->residual_nm_single * d->residual_nm_single;
       vb += d->residual_nm_multi * d->residual_nm_multi;
+      ba += d->strehl_box_single;
+      bb += d->strehl_box_multi;
     }
     const double n = double(list.size());
     profile.push_back({{"radius_arcsec", double(key) / 1e9},
@@ -198,6 +221,11 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                        {"k_sr", a > 0 ? nlohmann::json(b / a) : nlohmann::json()},
                        {"residual_nm_single", std::sqrt(va / n)},
                        {"residual_nm_multi", std::sqrt(vb / n)}});
+    if (box) {
+      profile.back()["strehl_box_single"] = ba / n;
+      profile.back()["strehl_box_multi"] = bb / n;
+      profile.back()["k_sr_box"] = ba > 0 ? nlohmann::json(bb / ba) : nlohmann::json();
+    }
   }
   const double n = double(r.directions.size());
   // k_SR over the field two ways: the ratio of the mean Strehls over all directions, and the
@@ -215,6 +243,10 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
                {"k_sr_over_radii",
                 k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json()}};
+  if (box) {
+    j["mean"]["strehl_box_single"] = b1 / n;
+    j["mean"]["strehl_box_multi"] = bm / n;
+  }
   j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;

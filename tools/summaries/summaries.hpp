@@ -41,6 +41,11 @@ struct MoaoRequest {
   // The multi time-step model's winds from tomo wind's estimator on another realisation of
   // the same atmosphere (seed + 1000) instead of the configured ones.
   bool wind_from_estimate = false;
+  // > 0: also the paper's Strehl, the PSF's peak over its light in a box of this side
+  // (arcsec; the paper's: 1), against the perfect PSF's the same way ("strehl_box_*").
+  double strehl_box_arcsec = 0.0;
+  // > 0: also the ensquared energy in a box of this side (arcsec; the paper's on RAVEN: 0.14).
+  double ee_box_arcsec = 0.0;
 };
 // With `raw`, the simulation's result itself too (its pictures with request.sim.images).
 nlohmann::json moao(const Configuration& c, MoaoRequest request, moao::Result* raw = nullptr);

@@ -174,6 +174,12 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--residual-frame", s.residual_frame,
                   "the evaluated frame (0-based) whose residual OPD --out writes (-1: the last)")
       ->check(CLI::Range(-1, 10000000));
+  sub->add_option("--strehl-box-arcsec", r.strehl_box_arcsec,
+                  "also the paper's Strehl: the long-exposure PSF's peak over its light in a "
+                  "box of this side, against the perfect PSF's (1: the paper's; 0: none)");
+  sub->add_option("--ee-box-arcsec", r.ee_box_arcsec,
+                  "also the ensquared energy: the share of the long-exposure PSF's light in a "
+                  "box of this side (0.14: the paper's on RAVEN; 0: none)");
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
