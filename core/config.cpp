@@ -400,11 +400,21 @@ std::vector<Layer> read_layers(const Reader& list) {
 // detector's window holds at least kMinWindowLight of the longest spot (that of a subaperture
 // at the pupil's edge, D/2 beyond the launch's offset from the centre).
 SodiumElongation read_elongation(const Reader& r, const SlopeNoise& n, double range_m,
-                                 double diameter_m) {
+                                 double diameter_m, int n_subap) {
   r.map({"sodium_altitude_km", "sodium_half_width_km", "launch_x_m", "launch_y_m"});
   if (!std::isfinite(range_m))
     r.fail("no elongation on an NGS (elongated spots are those of a sodium LGS, a WFS with "
            "range_m)");
+  // Every subaperture's spot is imaged once (core/spot.hpp): bound that work.
+  const double pixels = double(n_subap) * n_subap * n.window_pixels * n.window_pixels;
+  if (pixels > kMaxSpotPixels) {
+    std::ostringstream v, e;
+    v << n.window_pixels << " (" << n_subap << "^2 subapertures of " << n.window_pixels
+      << "^2 pixels)";
+    e << "at most " << kMaxSpotPixels
+      << " spot pixels per WFS with elongated spots (subapertures^2 x window_pixels^2)";
+    throw ConfigError(r.path().substr(0, r.path().rfind('.')) + ".window_pixels", v.str(), e.str());
+  }
   SodiumElongation e;
   e.on = true;
   e.altitude_m = r.number_or("sodium_altitude_km", 88.0, within(10, 1000),
@@ -440,7 +450,7 @@ SodiumElongation read_elongation(const Reader& r, const SlopeNoise& n, double ra
   return e;
 }
 
-SlopeNoise read_noise(const Reader& r, double range_m, double diameter_m) {
+SlopeNoise read_noise(const Reader& r, double range_m, double diameter_m, int n_subap) {
   r.map({"sigma_rad", "photons", "read_noise_e", "spot_fwhm_arcsec", "pixel_scale_arcsec",
          "window_pixels", "elongation"});
   SlopeNoise n;
@@ -471,7 +481,7 @@ SlopeNoise read_noise(const Reader& r, double range_m, double diameter_m) {
   n.sigma_rad =
       centroid_noise_rad(n.photons, n.read_noise_e, n.spot_fwhm_rad, n.pixel_rad, n.window_pixels);
   if (r.has("elongation")) {
-    n.elongation = read_elongation(r.at("elongation"), n, range_m, diameter_m);
+    n.elongation = read_elongation(r.at("elongation"), n, range_m, diameter_m, n_subap);
     // The rms of the spot next to the launch, a lower bound of the WFS's (the geometry sets
     // the rms over its subapertures); for the range check.
     const SlopeCovariance c =
@@ -548,7 +558,8 @@ void read_wfs(const Reader& root, const std::vector<Layer>& atmosphere, Geometry
         r.fail(e.str());
       }
     }
-    w.noise = read_noise(need("noise").at("noise"), w.star.range_m, g.telescope.diameter_m);
+    w.noise =
+        read_noise(need("noise").at("noise"), w.star.range_m, g.telescope.diameter_m, w.n_subap);
     if (const Reader* s = src.source("valid_subapertures"))
       w.valid_map = read_valid_map(s->at("valid_subapertures"), w.n_subap, options);
     if (const Reader* s = src.source("pupil_amplitude"))

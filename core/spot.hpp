@@ -37,6 +37,10 @@ namespace tomo {
 
 // The least fraction of a subaperture's spot light the centroiding window must hold.
 inline constexpr double kMinWindowLight = 0.5;
+// The most spot pixels (subapertures^2 x window^2) a WFS with elongated spots may have: each
+// subaperture's spot is imaged, at up to 257 sub-spots per pixel (about a second at the bound;
+// the ELT presets have 1.3e5).
+inline constexpr double kMaxSpotPixels = 4e6;
 
 // The expected image of one subaperture's spot on its window: window_pixels^2 counts (x
 // fastest, row 0 at the lowest y), pixel (i, j) centred at ((i - (n-1)/2) p, (j - (n-1)/2) p)

@@ -187,6 +187,9 @@ TEST(Spot, ConfigurationRefusesWhatItCannotModel) {
                  "wfs_defaults.noise.elongation.sodium_half_width_km", "20");
   expect_refused({"wfs_defaults.noise.elongation.launch_x_m=300"},
                  "wfs_defaults.noise.elongation.launch_x_m", "300");
+  // Every spot is imaged: a window so large that the images would take minutes is refused.
+  expect_refused({"wfs_defaults.subapertures=200", "wfs_defaults.noise.window_pixels=40"},
+                 "wfs_defaults.noise.window_pixels", "spot pixels per WFS");
   expect_refused({"wfs_defaults.noise.elongation.colour=1"}, "wfs_defaults.noise.elongation.colour",
                  "unknown key");
 }
