@@ -147,6 +147,8 @@ TEST(Simulate, BoxStrehlIsTheExactOneOverTheWholePsfAndHigherInASmallerBox) {
   o.ee_box_rad = 3600 * kArcsec;
   const Result whole = simulate(g, test::atmosphere_of(g), o);
   EXPECT_EQ(whole.ee_box_rad, whole.strehl_box_rad);
+  EXPECT_TRUE(whole.images.psf.empty());  // the PSFs are kept only with Options::images
+  EXPECT_TRUE(whole.images.residual.empty());
   EXPECT_GT(whole.strehl_box_rad, 0.0);
   EXPECT_LT(whole.strehl_box_rad, 3600 * kArcsec);  // clipped to the PSF's field
   o.strehl_box_rad = o.ee_box_rad = 0.25 * whole.strehl_box_rad;

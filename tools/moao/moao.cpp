@@ -202,8 +202,10 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     psf = std::make_unique<PsfAccumulator>(pupil, n_dir, threads);
     result.images.fine = pupil.grid();
     result.images.psf_pixel_rad = o.wavelength_m / (2.0 * pupil.grid().nx * pupil.grid().dx);
-    result.images.residual_frame = residual_frame;
-    result.images.residual.resize(std::size_t(n_dir));
+    if (o.images) {
+      result.images.residual_frame = residual_frame;
+      result.images.residual.resize(std::size_t(n_dir));
+    }
   }
   for (int k = 0; k < n_frames; ++k) {
     wfs.frame(wfs.frame_time(k), slopes);
@@ -229,7 +231,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
           (which == 0 ? s.v_single : s.v_multi) += std::pow(rms_nm(r), 2);
           if (!psf) continue;
           psf->add(d, which, r, o.wavelength_m, omp_get_thread_num());
-          if (k - o.burn_in == residual_frame) {
+          if (o.images && k - o.burn_in == residual_frame) {
             Eigen::VectorXd map = Eigen::VectorXd::Constant(
                 pupil.grid().size(), std::numeric_limits<double>::quiet_NaN());
             for (Index p = 0; p < pupil.n_points(); ++p) map[pupil.point_index(p)] = r[p];
