@@ -435,8 +435,7 @@ SodiumElongation read_elongation(const Reader& r, const SlopeNoise& n, double ra
   with.elongation = e;
   const double reach = std::hypot(e.launch_x_m, e.launch_y_m) + 0.5 * diameter_m;
   const SpotImage img = spot_image(with, e.launch_x_m + reach, e.launch_y_m);
-  double held = 0.0;
-  for (double c : img.counts) held += c;
+  const double held = img.held();
   if (held < kMinWindowLight * img.photons) {
     std::ostringstream v;
     v << n.window_pixels << " (it holds " << 100.0 * held / img.photons

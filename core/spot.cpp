@@ -100,16 +100,27 @@ SpotImage spot_image(const SlopeNoise& n, double px, double py) {
   return img;
 }
 
-SlopeCovariance centroid_covariance(const SpotImage& img) {
-  double total = 0.0, sx = 0.0, sy = 0.0;
-  for (int j = 0; j < img.n; ++j)
-    for (int i = 0; i < img.n; ++i) {
-      const double c = img.counts[std::size_t(j) * img.n + i];
-      total += c;
-      sx += c * img.x(i);
-      sy += c * img.y(j);
+double SpotImage::held() const {
+  double total = 0.0;
+  for (double c : counts) total += c;
+  return total;
+}
+
+std::array<double, 2> SpotImage::centre() const {
+  double sx = 0.0, sy = 0.0;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double c = counts[std::size_t(j) * n + i];
+      sx += c * x(i);
+      sy += c * y(j);
     }
-  const double cx = sx / total, cy = sy / total;
+  const double total = held();
+  return {sx / total, sy / total};
+}
+
+SlopeCovariance centroid_covariance(const SpotImage& img) {
+  const double total = img.held();
+  const auto [cx, cy] = img.centre();
   const double ron2 = img.read_noise_e * img.read_noise_e;
   SlopeCovariance cov;
   for (int j = 0; j < img.n; ++j)
@@ -134,10 +145,8 @@ std::vector<SlopeCovariance> elongated_covariances(const Wfs& w) {
   int worst = 0;
   for (int s = 0; s < w.n_valid(); ++s) {
     const SpotImage img = spot_image(w.noise, w.subap_x(s), w.subap_y(s));
-    double held = 0.0;
-    for (double c : img.counts) held += c;
-    if (held / img.photons < least) {
-      least = held / img.photons;
+    if (img.held() / img.photons < least) {
+      least = img.held() / img.photons;
       worst = s;
     }
     out.push_back(centroid_covariance(img));

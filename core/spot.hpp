@@ -29,6 +29,7 @@
 // refuses one that holds less than kMinWindowLight of any subaperture's spot.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "core/geometry.hpp"
@@ -53,6 +54,10 @@ struct SpotImage {
   double photons = 0.0;        // photo-electrons of the whole spot (counts hold <= this)
   [[nodiscard]] double x(int i) const { return (i - 0.5 * (n - 1)) * pixel_rad; }
   [[nodiscard]] double y(int j) const { return (j - 0.5 * (n - 1)) * pixel_rad; }
+  // The expected counts in the window (photons, less what the window clips).
+  [[nodiscard]] double held() const;
+  // The centre of gravity of the expected counts, radians from the window centre.
+  [[nodiscard]] std::array<double, 2> centre() const;
 };
 
 // The spot of the subaperture centred at pupil position (px, py) m under the detector model

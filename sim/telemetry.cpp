@@ -52,16 +52,9 @@ ShTelemetry::ShTelemetry(const SystemGeometry& g, const FrozenFlowAtmosphere& at
     std::vector<Spot> spots;
     for (int s = 0; s < wfs.n_valid(); ++s) {
       Spot spot{spot_image(wfs.noise, wfs.subap_x(s), wfs.subap_y(s)), 0.0, 0.0};
-      double total = 0.0;
-      for (int j = 0; j < spot.image.n; ++j)
-        for (int i = 0; i < spot.image.n; ++i) {
-          const double c = spot.image.counts[std::size_t(j) * spot.image.n + i];
-          total += c;
-          spot.cx += c * spot.image.x(i);
-          spot.cy += c * spot.image.y(j);
-        }
-      spot.cx /= total;
-      spot.cy /= total;
+      const auto [cx, cy] = spot.image.centre();
+      spot.cx = cx;
+      spot.cy = cy;
       spots.push_back(std::move(spot));
     }
     spots_.push_back(std::move(spots));
