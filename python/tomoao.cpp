@@ -11,7 +11,7 @@
 //                      them, to_dense() for small cases, and NormalOperator.solve(b): the
 //                      engine's FD-preconditioned CG
 //   simulate           frozen-flow Shack-Hartmann telemetry and the true science OPD
-//   analytic, moao, wind
+//   analytic, moao, wind, slodar
 //                      the paper's evaluations, returning what tomo's --json summaries hold
 //                      (tools/summaries), lists of numbers as numpy arrays
 //   ConfigError        a configuration error (a ValueError) naming the key, the value and
@@ -830,4 +830,35 @@ flags). threads bounds the reconstructors; the telemetry uses OpenMP's default.)
       R"(Each reconstruction layer's wind from the temporal correlation of the reconstructed
 layers, against the simulated wind, as tomo wind --json (the same options, named as its
 flags).)");
+
+  const summary::SlodarRequest slodar_defaults;
+  m.def(
+      "slodar",
+      [](const Configuration& c, int frames, int realisations,
+         const std::vector<double>& altitudes_km, double max_altitude_km, double band,
+         bool auto_covariances, std::uint64_t seed, int sim_oversampling, bool noise) {
+        summary::SlodarRequest r;
+        r.sim.frames = frames;
+        r.sim.realisations = realisations;
+        r.sim.seed = seed;
+        r.sim.sim_oversampling = sim_oversampling;
+        r.sim.noise = noise;
+        for (double km : altitudes_km) r.fit.altitudes_m.push_back(km * 1e3);
+        r.fit.max_altitude_m = max_altitude_km * 1e3;
+        r.fit.band_subapertures = band;
+        r.fit.auto_covariances = auto_covariances;
+        return evaluate(c, [&] { return summary::slodar(c, r); });
+      },
+      py::arg("geometry"), py::arg("frames") = slodar_defaults.sim.frames,
+      py::arg("realisations") = slodar_defaults.sim.realisations,
+      py::arg("altitudes_km") = std::vector<double>{},
+      py::arg("max_altitude_km") = slodar_defaults.fit.max_altitude_m / 1e3,
+      py::arg("band") = slodar_defaults.fit.band_subapertures,
+      py::arg("auto_covariances") = slodar_defaults.fit.auto_covariances,
+      py::arg("seed") = slodar_defaults.sim.seed,
+      py::arg("sim_oversampling") = slodar_defaults.sim.sim_oversampling,
+      py::arg("noise") = slodar_defaults.sim.noise,
+      R"(The turbulence profile from the cross-covariances of the WFS slopes (SLODAR) on
+simulated telemetry, on the fit's altitudes and fitted at the reconstruction layers, against
+the simulated profile, as tomo slodar --json (the same options, named as its flags).)");
 }

@@ -212,6 +212,7 @@ endif()
 # Wind estimation (tools/wind) and tomo wind.
 if(TOMO_BUILD_TOOLS)
   tomo_add_test(tools/wind tomo_wind tomo_sim tomo_alloc_counter)
+  tomo_add_test(tools/slodar tomo_slodar tomo_sim tomo_alloc_counter)
   add_test(NAME tomo_wind_json COMMAND tomo wind small --frames 40 --burn-in 5 --delays-ms 10,20
            --threads 2 --json)
   set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION
@@ -222,6 +223,14 @@ if(TOMO_BUILD_TOOLS)
   tomo_refusal_test(tomo_wind_same_delay_twice 2
                     "--delays-ms.*25.5.*3 frames again.*expected delays that differ by at least one whole frame"
                     wind small --frames 40 --delays-ms 25,25.5)
+  add_test(NAME tomo_slodar_json COMMAND tomo slodar raven --frames 200 --threads 2 --json)
+  set_tests_properties(tomo_slodar_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"altitudes\".*\"cn2_fraction\".*\"layers\".*\"true_cn2_fraction\".*\"pairs\".*\"why_not\".*\"r0_m\".*\"true_r0_m\"")
+  tomo_refusal_test(tomo_slodar_no_pair 2 "wfs.*1 WFS.*a pair of WFS in different directions"
+                    slodar raven --frames 10 --set "wfs=[{x_arcsec: 0, y_arcsec: 0}]")
+  tomo_refusal_test(tomo_slodar_altitudes_out_of_order 2
+                    "--altitudes-km.*3 km.*expected finite altitudes >= 0, ascending"
+                    slodar raven --frames 10 --altitudes-km 5,3)
 endif()
 
 # One version: project()'s, in CITATION.cff too.

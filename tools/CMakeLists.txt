@@ -24,10 +24,14 @@ target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warning
 add_library(tomo_wind wind/wind.cpp)
 target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
 
-# tomo_summaries: the JSON summaries of the evaluations (analytic, moao, wind), for the tomo
+# tomo_slodar: the turbulence profile from the cross-covariances of the WFS slopes (SLODAR).
+add_library(tomo_slodar slodar/slodar.cpp)
+target_link_libraries(tomo_slodar PUBLIC tomo_engine PRIVATE tomo_analytic tomo_sim tomo_warnings)
+
+# tomo_summaries: the JSON summaries of the evaluations (analytic, moao, wind, slodar), for the tomo
 # subcommands' --json and the Python module.
 add_library(tomo_summaries summaries/summaries.cpp)
-target_link_libraries(tomo_summaries PUBLIC tomo_analytic tomo_moao tomo_wind
+target_link_libraries(tomo_summaries PUBLIC tomo_analytic tomo_moao tomo_wind tomo_slodar
                       nlohmann_json::nlohmann_json PRIVATE tomo_warnings)
 
 # tomo: one program, one subcommand per file in tomo/ (each registers itself).

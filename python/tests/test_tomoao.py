@@ -161,6 +161,10 @@ INT_MAX, INT_MIN = 2**31 - 1, -2**31
     ("wind threads", lambda g, v: tomoao.wind(g, frames=40, burn_in=2, threads=v)),
     ("wind sim_oversampling",
      lambda g, v: tomoao.wind(g, frames=40, burn_in=2, sim_oversampling=v)),
+    ("slodar frames", lambda g, v: tomoao.slodar(g, frames=v)),
+    ("slodar realisations", lambda g, v: tomoao.slodar(g, frames=20, realisations=v)),
+    ("slodar sim_oversampling",
+     lambda g, v: tomoao.slodar(g, frames=20, sim_oversampling=v)),
 ])
 @pytest.mark.parametrize("value", [INT_MAX, INT_MIN, 2**64 - 1, 2**64])
 def test_every_integer_argument_is_refused_at_the_limits_of_its_type(name, call, value):
@@ -359,6 +363,8 @@ def same_summary(py, cli, path="summary"):
       "--strehl-box-arcsec", "0.4", "--ee-box-arcsec", "0.2"]),
     ("wind", lambda g: tomoao.wind(g, frames=40, burn_in=5, delays_ms=[10, 20], threads=1),
      ["--frames", "40", "--burn-in", "5", "--delays-ms", "10,20", "--threads", "1"]),
+    ("slodar", lambda g: tomoao.slodar(g, frames=60, realisations=2, altitudes_km=[0, 2, 4]),
+     ["--frames", "60", "--realisations", "2", "--altitudes-km", "0,2,4"]),
 ])
 def test_evaluations_return_what_tomo_json_prints(name, call, args):
     import json
@@ -383,6 +389,8 @@ def test_evaluations_refuse_bad_options_naming_them():
         tomoao.moao(g, noise_draw="poisson")
     with pytest.raises(tomoao.ConfigError, match="delays_ms"):
         tomoao.wind(g, frames=40, delays_ms=[1])
+    with pytest.raises(tomoao.ConfigError, match="altitudes_km.*expected finite altitudes"):
+        tomoao.slodar(g, frames=20, altitudes_km=[3, 1])
     with pytest.raises(tomoao.ConfigError, match="regulariser.*'mmse'"):
         tomoao.analytic(g, regulariser="mmse")
 

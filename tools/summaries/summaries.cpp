@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <numeric>
 
 #include "tools/analytic/analytic.hpp"
 
@@ -328,6 +329,76 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
       with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
   j["seconds"] = seconds;
   if (raw != nullptr) *raw = result;
+  return j;
+}
+
+nlohmann::json slodar(const Configuration& c, const SlodarRequest& o) {
+  const SystemGeometry& g = c.geometry;
+  if (const int i = slodar::first_bad_altitude(o.fit.altitudes_m); i >= 0)
+    throw ConfigError("altitudes_km (--altitudes-km)",
+                      format_number(o.fit.altitudes_m[std::size_t(i)] / 1e3) + " km",
+                      "finite altitudes >= 0, ascending");
+  // The pairs the geometry offers (its WFS): a configuration's fault when there is none.
+  int candidates = 0;
+  for (int a = 0; a < g.n_wfs(); ++a)
+    for (int b = a + 1; b < g.n_wfs(); ++b) {
+      const GuideStar &sa = g.wfs()[std::size_t(a)].star, &sb = g.wfs()[std::size_t(b)].star;
+      candidates += sa.is_lgs() == sb.is_lgs() ? 1 : 0;
+    }
+  if (candidates == 0)
+    throw ConfigError("wfs", std::to_string(g.n_wfs()) + " WFS with no two of one kind",
+                      "a pair of WFS in different directions with one guide-star range "
+                      "(SLODAR correlates their slopes)");
+  const auto t0 = std::chrono::steady_clock::now();
+  const slodar::SimResult r = slodar::estimate_profile(g, c.atmosphere, o.fit, o.sim);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const slodar::Profile& p = r.profile;
+  nlohmann::json bins = nlohmann::json::array(), layers = nlohmann::json::array(),
+                 pairs = nlohmann::json::array();
+  for (std::size_t i = 0; i < p.altitude_m.size(); ++i)
+    bins.push_back({{"altitude_m", p.altitude_m[i]},
+                    {"cn2_fraction", p.fraction[i]},
+                    {"cn2_dh_m13", p.cn2_dh_m13[i]}});
+  double worst = 0.0;
+  for (std::size_t l = 0; l < r.layer_altitude_m.size(); ++l) {
+    const double f = r.on_layers.fraction[l];
+    layers.push_back({{"altitude_m", r.layer_altitude_m[l]},
+                      {"cn2_fraction", f},
+                      {"cn2_dh_m13", r.on_layers.cn2_dh_m13[l]},
+                      {"true_cn2_fraction", r.true_layer_fraction[l]}});
+    worst = std::max(worst, std::abs(f - r.true_layer_fraction[l]));
+  }
+  for (const slodar::Pair& q : p.pairs) {
+    nlohmann::json x = {{"wfs", {q.a, q.b}}, {"used", q.used}};
+    if (!q.used) x["why_not"] = q.why_not;
+    if (q.a != q.b) x["baseline_arcsec"] = q.baseline_rad / kArcsec;
+    if (q.used && q.a != q.b) {
+      x["resolution_m"] = q.resolution_m;
+      x["max_altitude_m"] = q.max_altitude_m;
+    }
+    if (q.used) x["offsets"] = q.offsets;
+    pairs.push_back(x);
+  }
+  nlohmann::json j;
+  j["config"] = g.name();
+  j["frames"] = p.frames;
+  j["realisations"] = o.sim.realisations;
+  j["seconds_simulated"] = o.sim.frames / g.frame_rate_hz();  // per realisation
+  j["noise"] = o.sim.noise;
+  j["seed"] = o.sim.seed;
+  j["r0_m"] = p.r0_m;
+  j["true_r0_m"] = r.true_r0_m;
+  j["r0_error"] = p.r0_m / r.true_r0_m - 1.0;
+  j["layers_r0_m"] = r.on_layers.r0_m;  // the fit at the layers' own
+  j["layers_relative_residual"] = r.on_layers.relative_residual;
+  j["cn2_dh_total_m13"] = std::accumulate(p.cn2_dh_m13.begin(), p.cn2_dh_m13.end(), 0.0);
+  j["altitudes"] = bins;
+  j["layers"] = layers;
+  j["max_fraction_error"] = worst;
+  j["pairs"] = pairs;
+  j["relative_residual"] = p.relative_residual;
+  j["seconds"] = seconds;
   return j;
 }
 

@@ -1,5 +1,5 @@
 // The summaries of the paper's evaluations as JSON documents: what `tomo analytic`, `tomo moao`
-// and `tomo wind` print with --json, and what the Python module returns (as dicts of numpy
+// `tomo wind` and `tomo slodar` print with --json, and what the Python module returns (as dicts of numpy
 // arrays). One place computes them, so that the two give the same numbers.
 //
 // Each takes a configuration and the evaluation's options, checks the options that the
@@ -15,6 +15,7 @@
 
 #include "core/config.hpp"
 #include "tools/moao/moao.hpp"
+#include "tools/slodar/slodar.hpp"
 #include "tools/wind/wind.hpp"
 
 namespace tomo::summary {
@@ -58,5 +59,14 @@ struct WindRequest {
 };
 // With `raw`, the estimator's result itself too (its correlation maps).
 nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* raw = nullptr);
+
+// tomo slodar: the turbulence profile from the slopes' cross-covariances of pairs of WFS
+// (tools/slodar/slodar.hpp) on simulated telemetry, on its altitudes and mapped onto the
+// reconstruction layers, against the simulated profile.
+struct SlodarRequest {
+  slodar::Options fit;
+  slodar::SimOptions sim;
+};
+nlohmann::json slodar(const Configuration& c, const SlodarRequest& request);
 
 }  // namespace tomo::summary
