@@ -26,6 +26,7 @@ void feed(Slodar& s, const SystemGeometry& g, const AtmosphereConfig& atm, int f
   for (int r = 0; r < realisations; ++r) {
     const sim::FrozenFlowAtmosphere a(atm, g, 1000 * std::uint64_t(r) + 1, so);
     const sim::ShTelemetry wfs(g, a, 2, 1000 * std::uint64_t(r) + 2, noise);
+    s.restart();
     for (int k = 0; k < frames; ++k) {
       wfs.frame(wfs.frame_time(k), slopes);
       s.add(slopes);
@@ -110,10 +111,14 @@ TEST(Slodar, FindsASingleLayerAtItsAltitude) {
 
 // The RAVEN profile (the paper's Table: 0.596, 0.224, 0.180 at 0, 5.5 and 10.5 km, r0
 // 0.156 m), with the slope noise, fitted at the reconstruction layers: fractions within 0.05
-// and r0 within 10% from 4 realisations of 4000 frames (16 s each at 250 Hz).
-TEST(Slodar, RecoversTheRavenProfileWithNoise) {
+// and r0 within 10% from 4 realisations of 4000 frames (16 s each at 250 Hz); and the winds
+// of the temporal cross-covariances at 40, 100 and 200 ms within 2 m/s (the paper's figure
+// for its estimates on RAVEN).
+TEST(Slodar, RecoversTheRavenProfileAndWindsWithNoise) {
   const Configuration c = load_configuration("raven");
-  Slodar s(c.geometry);
+  Options o;
+  o.delays_frames = {10, 25, 50};
+  Slodar s(c.geometry, o);
   feed(s, c.geometry, c.atmosphere, 4000, 4, true);
   std::vector<double> layers;
   for (const Layer& l : c.geometry.layers()) layers.push_back(l.altitude_m);
@@ -134,6 +139,15 @@ TEST(Slodar, RecoversTheRavenProfileWithNoise) {
   for (double f : q.fraction) sum += f;
   EXPECT_NEAR(sum, 1.0, 1e-12);
   EXPECT_NEAR(q.r0_m, p.r0_m, 0.05 * p.r0_m);
+  const std::vector<CrossCorrelationWind> w = cross_correlation_winds(s, layers, 250.0);
+  ASSERT_EQ(w.size(), layers.size());
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const Layer& truth = c.atmosphere.layers[l];
+    EXPECT_EQ(w[l].altitude_m, layers[l]);
+    EXPECT_TRUE(w[l].reliable) << layers[l];
+    EXPECT_LT(std::hypot(w[l].vx_ms - truth.wind_x_ms, w[l].vy_ms - truth.wind_y_ms), 2.0)
+        << layers[l] << ": " << w[l].vx_ms << ", " << w[l].vy_ms;
+  }
   // What update_profile takes.
   ReconstructorOptions ro;
   ro.iterations = 1;
@@ -220,6 +234,9 @@ TEST(Slodar, RefusesBadInputAndChangesNothing) {
   o = {};
   o.min_pairs = 1000;
   refused(o, "min_pairs");
+  o = {};
+  o.delays_frames = {5, 5};
+  refused(o, "delays_frames[1]");
   // A geometry with no usable pair: one WFS.
   const SystemGeometry one = load_config("raven", {"wfs=[{x_arcsec: 0, y_arcsec: 0}]"});
   try {
@@ -233,6 +250,30 @@ TEST(Slodar, RefusesBadInputAndChangesNothing) {
   s.add(frame);
   s.add(-frame);
   EXPECT_THROW((void)s.estimate({0, 50000}), std::invalid_argument);
+  // Winds need delays.
+  EXPECT_THROW((void)cross_correlation_winds(s, {0}, 250.0), std::logic_error);
+}
+
+// A delayed pair never reaches back across restart(): two sequences of 3 frames with a delay
+// of 2 frames give 1 + 1 pairs, and a sequence shorter than the delay none.
+TEST(Slodar, DelayedPairsStayInsideASequence) {
+  const Configuration c = load_configuration("raven");
+  Options o;
+  o.delays_frames = {2};
+  o.remove_mean = false;
+  Slodar s(c.geometry, o);
+  const Eigen::VectorXd a = Eigen::VectorXd::Random(c.geometry.n_slopes());
+  s.add(a);
+  EXPECT_THROW((void)s.measured(1, 0, 0, 0, 1), std::logic_error);  // no pair 2 apart yet
+  s.add(a);
+  s.add(a);
+  const double one = s.measured(1, 0, 0, 0, 1);  // frames 0 and 2: the same slopes
+  EXPECT_NEAR(one, s.measured(1, 0, 0, 0, 0), 1e-12 * std::abs(one));
+  s.restart();
+  s.add(-a);
+  s.add(-a);
+  s.add(-a);  // its pair 2 apart is (-a, -a), not (a, -a): the product's sign is kept
+  EXPECT_NEAR(s.measured(1, 0, 0, 0, 1), one, 1e-12 * std::abs(one));
 }
 
 TEST(Slodar, AddAllocatesNothing) {

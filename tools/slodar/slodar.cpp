@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 
@@ -17,6 +18,8 @@ namespace tomo::slodar {
 namespace {
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("slodar: " + what); }
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 bool same_range(const GuideStar& a, const GuideStar& b) {
   if (!a.is_lgs() || !b.is_lgs()) return a.is_lgs() == b.is_lgs();
@@ -81,6 +84,12 @@ Slodar::Slodar(const SystemGeometry& g, Options options) : o_(std::move(options)
   if (o_.min_pairs < 0) fail("min_pairs = " + std::to_string(o_.min_pairs) + ": expected >= 0");
   if (o_.edge_points < 1 || o_.edge_points > 64)
     fail("edge_points = " + std::to_string(o_.edge_points) + ": expected 1 to 64");
+  for (std::size_t i = 0; i < o_.delays_frames.size(); ++i) {
+    const int d = o_.delays_frames[i];
+    if (d < 1 || d > 100'000 || (i > 0 && d <= o_.delays_frames[i - 1]))
+      fail("delays_frames[" + std::to_string(i) + "] = " + std::to_string(d) +
+           ": expected distinct delays of 1 to 100000 frames, ascending");
+  }
   if (int(o_.altitudes_m.size()) > kMaxAltitudes)
     fail(std::to_string(o_.altitudes_m.size()) + " altitudes_m: expected at most " +
          std::to_string(kMaxAltitudes));
@@ -174,13 +183,18 @@ Slodar::Slodar(const SystemGeometry& g, Options options) : o_(std::move(options)
   pad_ = fft_friendly_size(2 * n_ - 1, 8);
   fft_ = std::make_unique<Fft>(pad_);
   const std::size_t p2 = std::size_t(pad_) * pad_, m = std::size_t(pad_) * (pad_ / 2 + 1);
-  spectrum_.assign(std::size_t(g.n_wfs()) * 2, {});
-  sum_.assign(std::size_t(g.n_wfs()) * 2, {});
+  n_wfs_ = g.n_wfs();
+  slots_ = o_.delays_frames.empty() ? 1 : o_.delays_frames.back() + 1;
+  const int lags = 1 + int(o_.delays_frames.size());
+  spectrum_.assign(std::size_t(slots_) * std::size_t(n_wfs_) * 2, {});
+  sum_.assign(std::size_t(n_wfs_) * 2, {});
   for (int w : wfs_of_)
     for (int axis = 0; axis < 2; ++axis) {
-      spectrum_[std::size_t(2 * w + axis)].assign(m, {});
+      for (int slot = 0; slot < slots_; ++slot)
+        spectrum_[std::size_t((slot * n_wfs_ + w) * 2 + axis)].assign(m, {});
       sum_[std::size_t(2 * w + axis)].assign(p2, 0.0);
     }
+  lag_pairs_.assign(std::size_t(lags), 0);
 
   // N(delta) per used pair, from the masks' cross-correlation.
   auto correlate = [&](const std::vector<double>& ma, const std::vector<double>& mb) {
@@ -204,8 +218,7 @@ Slodar::Slodar(const SystemGeometry& g, Options options) : o_(std::move(options)
     if (!p.used) continue;
     counts_.push_back(correlate(mask(p.a), mask(p.b)));
     for (double& v : counts_.back()) v = std::round(v);
-    cross_.emplace_back(m);
-    cross_.emplace_back(m);
+    for (int k = 0; k < 2 * lags; ++k) cross_.emplace_back(m);
   }
 
   // The theory's table, far enough for every separation of the fit.
@@ -268,14 +281,17 @@ int Slodar::used_index(int p) const {
 }
 
 double Slodar::response(int p, int axis, int dx, int dy, double h) const {
+  return response(p, axis, double(dx), double(dy), h);
+}
+
+double Slodar::response(int p, int axis, double dx, double dy, double h) const {
   const Pair& pair = pairs_.at(std::size_t(p));
   (void)used_index(p);
   const double d = pitch_;
   // Both WFS of a used pair have one range, so one cone factor c; the subapertures' centres
   // lie R = c delta d + h (theta_B - theta_A) apart on the layer.
   const Direction &ta = directions_[std::size_t(pair.a)], &tb = directions_[std::size_t(pair.b)];
-  const double range = ranges_[std::size_t(pair.a)];
-  const double c = std::isfinite(range) ? 1.0 - h / range : 1.0;
+  const double c = cone(p, h);
   const double rx = c * dx * d + h * (tb.x_rad - ta.x_rad);
   const double ry = c * dy * d + h * (tb.y_rad - ta.y_rad);
   const int q = o_.edge_points;
@@ -313,6 +329,7 @@ void Slodar::add(const Eigen::Ref<const Eigen::VectorXd>& s) {
          ": expected finite slopes (the frame is not counted)");
   }
   const std::size_t p2 = std::size_t(pad_) * pad_, m = std::size_t(pad_) * (pad_ / 2 + 1);
+  const int slot = int(frames_ % slots_);
   for (int w : wfs_of_) {
     const std::vector<int>& valid = valid_[std::size_t(w)];
     const Index nv = Index(valid.size());
@@ -329,25 +346,33 @@ void Slodar::add(const Eigen::Ref<const Eigen::VectorXd>& s) {
       }
       fft_->plan.forward();
       std::copy(fft_->spectrum.data(), fft_->spectrum.data() + m,
-                spectrum_[std::size_t(2 * w + axis)].begin());
+                spectrum_[std::size_t((slot * n_wfs_ + w) * 2 + axis)].begin());
     }
   }
-  int u = 0;
-  for (const Pair& p : pairs_) {
-    if (!p.used) continue;
-    for (int axis = 0; axis < 2; ++axis) {
-      // cross += conj(F_A) F_B, in real arithmetic.
-      const double* fa =
-          reinterpret_cast<const double*>(spectrum_[std::size_t(2 * p.a + axis)].data());
-      const double* fb =
-          reinterpret_cast<const double*>(spectrum_[std::size_t(2 * p.b + axis)].data());
-      double* c = reinterpret_cast<double*>(cross_[std::size_t(2 * u + axis)].data());
-      for (std::size_t k = 0; k < 2 * m; k += 2) {
-        c[k] += fa[k] * fb[k] + fa[k + 1] * fb[k + 1];
-        c[k + 1] += fa[k] * fb[k + 1] - fa[k + 1] * fb[k];
+  // cross += conj(F_A(t - tau)) F_B(t), in real arithmetic, for each lag that has a past frame.
+  const int lags = int(lag_pairs_.size());
+  for (int lag = 0; lag < lags; ++lag) {
+    const long tau = lag == 0 ? 0 : o_.delays_frames[std::size_t(lag - 1)];
+    if (frames_ - sequence_start_ < tau) continue;
+    const int past = int((frames_ - tau) % slots_);
+    int u = 0;
+    for (const Pair& p : pairs_) {
+      if (!p.used) continue;
+      for (int axis = 0; axis < 2; ++axis) {
+        const double* fa = reinterpret_cast<const double*>(
+            spectrum_[std::size_t((past * n_wfs_ + p.a) * 2 + axis)].data());
+        const double* fb = reinterpret_cast<const double*>(
+            spectrum_[std::size_t((slot * n_wfs_ + p.b) * 2 + axis)].data());
+        double* c =
+            reinterpret_cast<double*>(cross_[std::size_t((u * lags + lag) * 2 + axis)].data());
+        for (std::size_t k = 0; k < 2 * m; k += 2) {
+          c[k] += fa[k] * fb[k] + fa[k + 1] * fb[k + 1];
+          c[k + 1] += fa[k] * fb[k + 1] - fa[k + 1] * fb[k];
+        }
       }
+      ++u;
     }
-    ++u;
+    ++lag_pairs_[std::size_t(lag)];
   }
   ++frames_;
 }
@@ -366,37 +391,59 @@ void Slodar::compute_covariances() const {
       mean[std::size_t(2 * w + axis)].assign(fft_->spectrum.data(), fft_->spectrum.data() + m);
     }
   covariance_.assign(cross_.size(), {});
+  const int lags = int(lag_pairs_.size());
   int u = 0;
   for (const Pair& p : pairs_) {
     if (!p.used) continue;
-    for (int axis = 0; axis < 2; ++axis) {
-      const auto& cross = cross_[std::size_t(2 * u + axis)];
-      const auto& ma = mean[std::size_t(2 * p.a + axis)];
-      const auto& mb = mean[std::size_t(2 * p.b + axis)];
-      for (std::size_t k = 0; k < m; ++k)
-        fft_->spectrum.data()[k] =
-            cross[k] / t - (o_.remove_mean ? std::conj(ma[k]) * mb[k] : std::complex<double>());
-      fft_->plan.inverse();
-      std::vector<double>& c = covariance_[std::size_t(2 * u + axis)];
-      c.assign(p2, 0.0);
-      const std::vector<double>& cnt = counts_[std::size_t(u)];
-      for (std::size_t k = 0; k < p2; ++k)
-        c[k] = cnt[k] > 0 ? fft_->real.data()[k] / (double(p2) * cnt[k]) : 0.0;
-    }
+    for (int lag = 0; lag < lags; ++lag)
+      for (int axis = 0; axis < 2; ++axis) {
+        const std::size_t at = std::size_t((u * lags + lag) * 2 + axis);
+        const long pairs = lag_pairs_[std::size_t(lag)];
+        if (pairs == 0) continue;
+        const auto& cross = cross_[at];
+        const auto& ma = mean[std::size_t(2 * p.a + axis)];
+        const auto& mb = mean[std::size_t(2 * p.b + axis)];
+        for (std::size_t k = 0; k < m; ++k)
+          fft_->spectrum.data()[k] =
+              cross[k] / double(pairs) -
+              (o_.remove_mean ? std::conj(ma[k]) * mb[k] : std::complex<double>());
+        fft_->plan.inverse();
+        std::vector<double>& c = covariance_[at];
+        c.assign(p2, 0.0);
+        const std::vector<double>& cnt = counts_[std::size_t(u)];
+        for (std::size_t k = 0; k < p2; ++k)
+          c[k] = cnt[k] > 0 ? fft_->real.data()[k] / (double(p2) * cnt[k]) : 0.0;
+      }
     ++u;
   }
   covariance_frames_ = frames_;
 }
 
-double Slodar::measured(int p, int axis, int dx, int dy) const {
+double Slodar::measured(int p, int axis, int dx, int dy, int lag) const {
   const int u = used_index(p);
-  if (axis < 0 || axis > 1 || std::abs(dx) >= n_ || std::abs(dy) >= n_)
+  const int lags = int(lag_pairs_.size());
+  if (axis < 0 || axis > 1 || std::abs(dx) >= n_ || std::abs(dy) >= n_ || lag < 0 || lag >= lags)
     throw std::out_of_range("slodar: axis " + std::to_string(axis) + ", offset (" +
-                            std::to_string(dx) + ", " + std::to_string(dy) + ")");
+                            std::to_string(dx) + ", " + std::to_string(dy) + "), lag " +
+                            std::to_string(lag));
   if (frames_ < 2) throw std::logic_error("slodar: fewer than 2 frames");
+  if (lag_pairs_[std::size_t(lag)] == 0)
+    throw std::logic_error("slodar: no frame pair " + std::to_string(lag) + " delays apart yet");
   compute_covariances();
-  return covariance_[std::size_t(2 * u + axis)]
+  return covariance_[std::size_t((u * lags + lag) * 2 + axis)]
                     [std::size_t((dy + pad_) % pad_) * pad_ + std::size_t((dx + pad_) % pad_)];
+}
+
+double Slodar::cone(int p, double h) const {
+  const double range = ranges_[std::size_t(pairs_.at(std::size_t(p)).a)];
+  return std::isfinite(range) ? 1.0 - h / range : 1.0;
+}
+
+std::pair<double, double> Slodar::offset_of(int p, double h) const {
+  const Pair& pair = pairs_.at(std::size_t(p));
+  const Direction &ta = directions_[std::size_t(pair.a)], &tb = directions_[std::size_t(pair.b)];
+  const double cd = cone(p, h) * pitch_;
+  return {-h * (tb.x_rad - ta.x_rad) / cd, -h * (tb.y_rad - ta.y_rad) / cd};
 }
 
 long Slodar::count(int p, int dx, int dy) const {
@@ -429,9 +476,9 @@ Profile Slodar::fit(const std::vector<double>& altitudes, const Eigen::MatrixXd&
   Eigen::VectorXd y(a.rows());
   for (Index r = 0; r < a.rows(); ++r) {
     const Theory::Row& row = theory_->rows[std::size_t(r)];
-    y[r] = row.weight * covariance_[std::size_t(2 * row.used + row.axis)]
-                                   [std::size_t((row.dy + pad_) % pad_) * pad_ +
-                                    std::size_t((row.dx + pad_) % pad_)];
+    const std::size_t at = std::size_t((row.used * int(lag_pairs_.size())) * 2 + row.axis);
+    y[r] = row.weight * covariance_[at][std::size_t((row.dy + pad_) % pad_) * pad_ +
+                                        std::size_t((row.dx + pad_) % pad_)];
   }
   const Eigen::VectorXd v = a.transpose() * y;
   const Eigen::VectorXd x = nnls(normal, v);
@@ -517,6 +564,171 @@ Eigen::VectorXd nnls(const Eigen::MatrixXd& m_in, const Eigen::VectorXd& v_in) {
   return s.asDiagonal() * x;
 }
 
+std::vector<CrossCorrelationWind> cross_correlation_winds(const Slodar& s,
+                                                          const std::vector<double>& altitudes,
+                                                          double feed_rate_hz,
+                                                          double max_speed_ms) {
+  const std::vector<int>& delays = s.delays_frames();
+  if (delays.empty()) throw std::logic_error("slodar: winds need delays (Options::delays_frames)");
+  if (!(feed_rate_hz > 0) || !std::isfinite(feed_rate_hz))
+    fail("feed_rate_hz = " + format_number(feed_rate_hz) + ": expected a finite rate > 0");
+  if (!(max_speed_ms > 0) || !std::isfinite(max_speed_ms))
+    fail("max_speed_ms = " + format_number(max_speed_ms) + ": expected a finite speed > 0");
+  if (s.frames() <= delays.back())
+    throw std::logic_error("slodar: " + std::to_string(s.frames()) +
+                           " frames: the longest delay needs more");
+  const int n = s.n_subapertures(), side = 2 * n - 1, half = n / 2;
+  // Per cross pair and lag: the x + y covariance map, 0 where too few subaperture pairs.
+  std::vector<int> cross;
+  for (int p = 0; p < int(s.pairs().size()); ++p)
+    if (s.pairs()[std::size_t(p)].used &&
+        s.pairs()[std::size_t(p)].a != s.pairs()[std::size_t(p)].b)
+      cross.push_back(p);
+  const int lags = int(delays.size());
+  std::vector<std::vector<double>> maps(cross.size() * std::size_t(lags));
+  for (std::size_t c = 0; c < cross.size(); ++c)
+    for (int lag = 1; lag <= lags; ++lag) {
+      std::vector<double>& m = maps[c * std::size_t(lags) + std::size_t(lag - 1)];
+      m.assign(std::size_t(side) * side, 0.0);
+      for (int dy = -(n - 1); dy <= n - 1; ++dy)
+        for (int dx = -(n - 1); dx <= n - 1; ++dx)
+          m[std::size_t(dy + n - 1) * side + std::size_t(dx + n - 1)] =
+              s.count(cross[c], dx, dy) >= n
+                  ? s.measured(cross[c], 0, dx, dy, lag) + s.measured(cross[c], 1, dx, dy, lag)
+                  : kNaN;
+    }
+  // The map at a continuous offset, bilinearly; NaN where its four nodes are not all measured.
+  auto sample = [&](const std::vector<double>& m, double x, double y) {
+    const double fx = x + (n - 1), fy = y + (n - 1);
+    if (!(fx >= 0 && fy >= 0 && fx <= side - 1 && fy <= side - 1)) return kNaN;
+    const int i = std::min(int(fx), side - 2), j = std::min(int(fy), side - 2);
+    const double u = fx - i, v = fy - j;
+    auto at = [&](int a, int b) { return m[std::size_t(b) * side + std::size_t(a)]; };
+    return (1 - u) * (1 - v) * at(i, j) + u * (1 - v) * at(i + 1, j) + (1 - u) * v * at(i, j + 1) +
+           u * v * at(i + 1, j + 1);
+  };
+  // The other layers' peaks, modelled: each layer's impulse response with its fitted
+  // strength (the profile at `altitudes`), displaced by its current wind estimate, is taken
+  // out of the maps before a layer's own peak is tracked; three rounds over the layers, the
+  // first with the others' peaks where they start (zero delay).
+  const Profile strength = s.estimate(altitudes);
+  const double k2 = 0.423 * std::pow(2.0 * kPi / kR0Wavelength, 2);
+  const std::size_t nl = altitudes.size();
+  std::vector<CrossCorrelationWind> out(nl);
+  // Per layer, lag and cross pair: the layer's modelled map at its current displacement
+  // (empty before its first estimate: then at zero delay's place).
+  std::vector<std::vector<double>> modelled(nl * std::size_t(lags) * cross.size());
+  auto model_of = [&](std::size_t l, int lag, std::size_t c) -> const std::vector<double>& {
+    std::vector<double>& m =
+        modelled[(l * std::size_t(lags) + std::size_t(lag - 1)) * cross.size() + c];
+    if (!m.empty()) return m;
+    m.assign(std::size_t(side) * side, 0.0);
+    const double tau = delays[std::size_t(lag - 1)] / feed_rate_hz;
+    const double x = strength.cn2_dh_m13[l] * k2;
+    if (!(x > 0)) return m;
+    const double cd = s.cone(cross[c], altitudes[l]) * s.pitch_m();
+    const double sx = out[l].vx_ms * tau / cd, sy = out[l].vy_ms * tau / cd;
+    const std::vector<double>& data = maps[c * std::size_t(lags) + std::size_t(lag - 1)];
+    for (int dy = -(n - 1); dy <= n - 1; ++dy)
+      for (int dx = -(n - 1); dx <= n - 1; ++dx) {
+        const std::size_t at = std::size_t(dy + n - 1) * side + std::size_t(dx + n - 1);
+        if (std::isnan(data[at])) continue;
+        m[at] = x * (s.response(cross[c], 0, dx - sx, dy - sy, altitudes[l]) +
+                     s.response(cross[c], 1, dx - sx, dy - sy, altitudes[l]));
+      }
+    return m;
+  };
+  std::vector<std::size_t> order(nl);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::sort(order.begin(), order.end(),
+            [&](auto a, auto b) { return strength.fraction[a] > strength.fraction[b]; });
+  for (int round = 0; round < 3; ++round)
+    for (std::size_t l : order) {
+      const double h = altitudes[l];
+      CrossCorrelationWind w;
+      w.altitude_m = h;
+      std::vector<std::pair<double, double>> start;
+      for (int p : cross) start.push_back(s.offset_of(p, h));
+      const double cd = s.cone(cross.front(), h) * s.pitch_m();
+      double track_x = 0, track_y = 0;
+      std::vector<bool> inside;
+      for (int lag = 1; lag <= lags; ++lag) {
+        // This delay's maps less the other layers' modelled peaks.
+        std::vector<std::vector<double>> residual(cross.size());
+        for (std::size_t c = 0; c < cross.size(); ++c)
+          residual[c] = maps[c * std::size_t(lags) + std::size_t(lag - 1)];
+        for (std::size_t k = 0; k < nl; ++k) {
+          if (k == l) continue;
+          for (std::size_t c = 0; c < cross.size(); ++c) {
+            const std::vector<double>& m = model_of(k, lag, c);
+            for (std::size_t i = 0; i < m.size(); ++i) residual[c][i] -= m[i];
+          }
+        }
+        // The sum over the pairs (0 from a pair that does not measure the map there: a high
+        // layer's peak leaves the maps of some pairs as it moves).
+        auto score = [&](double x, double y) {
+          double sum = 0.0;
+          for (std::size_t c = 0; c < cross.size(); ++c) {
+            const double v = sample(residual[c], start[c].first + x, start[c].second + y);
+            if (!std::isnan(v)) sum += v;
+          }
+          return sum;
+        };
+        // Tracked: the first delay's peak within the displacement of the fastest wind, each
+        // next one near the last one's displacement scaled to its delay.
+        const double tau = delays[std::size_t(lag - 1)];
+        double cx = 0, cy = 0, radius = max_speed_ms * tau / feed_rate_hz / cd + 1.0;
+        if (lag > 1) {
+          const double scale = tau / delays[std::size_t(lag - 2)];
+          cx = track_x * scale;
+          cy = track_y * scale;
+          radius = 1.0 + 0.25 * std::hypot(cx, cy);
+        }
+        int bx = int(std::lround(cx)), by = int(std::lround(cy));
+        double best = -kInfinity;
+        for (int y = -half; y <= half; ++y)
+          for (int x = -half; x <= half; ++x) {
+            if (std::hypot(x - cx, y - cy) > radius) continue;
+            if (const double v = score(x, y); v > best) best = v, bx = x, by = y;
+          }
+        best = score(bx, by);
+        auto refine = [&](double a, double b, double f) {
+          const double curvature = a - 2 * b + f;
+          return curvature < 0 ? std::clamp(0.5 * (a - f) / curvature, -0.5, 0.5) : 0.0;
+        };
+        const double px = bx + refine(score(bx - 1, by), best, score(bx + 1, by));
+        const double py = by + refine(score(bx, by - 1), best, score(bx, by + 1));
+        track_x = px;
+        track_y = py;
+        const bool in = std::abs(bx) < half && std::abs(by) < half;
+        inside.push_back(in);
+        w.shift_x_m.push_back(px * cd);
+        w.shift_y_m.push_back(py * cd);
+        w.used.push_back(in && std::hypot(px, py) >= kMinShiftSubapertures);
+      }
+      w.reliable = std::find(w.used.begin(), w.used.end(), true) != w.used.end();
+      if (!w.reliable) {
+        const auto last = std::find(inside.rbegin(), inside.rend(), true);
+        w.used[last != inside.rend() ? std::size_t(inside.rend() - last) - 1 : 0] = true;
+      }
+      double stt = 0, stx = 0, sty = 0;
+      for (int k = 0; k < lags; ++k) {
+        if (!w.used[std::size_t(k)]) continue;
+        const double tau = delays[std::size_t(k)] / feed_rate_hz;
+        stt += tau * tau;
+        stx += tau * w.shift_x_m[std::size_t(k)];
+        sty += tau * w.shift_y_m[std::size_t(k)];
+      }
+      w.vx_ms = stx / stt;
+      w.vy_ms = sty / stt;
+      out[l] = w;
+      for (int lag = 1; lag <= lags; ++lag)  // its model moves with the new estimate
+        for (std::size_t c = 0; c < cross.size(); ++c)
+          modelled[(l * std::size_t(lags) + std::size_t(lag - 1)) * cross.size() + c].clear();
+    }
+  return out;
+}
+
 int first_bad_altitude(const std::vector<double>& h) {
   for (std::size_t i = 0; i < h.size(); ++i)
     if (!(h[i] >= 0) || !std::isfinite(h[i]) || (i > 0 && !(h[i] > h[i - 1]))) return int(i);
@@ -578,6 +790,7 @@ SimResult estimate_profile(const SystemGeometry& g, const AtmosphereConfig& atmo
     const std::uint64_t seed = so.seed + 1000 * std::uint64_t(r);
     const sim::FrozenFlowAtmosphere atm(atmosphere, g, seed, screens);
     const sim::ShTelemetry wfs(g, atm, so.sim_oversampling, seed + 1, so.noise);
+    slodar.restart();  // no delayed pair across two atmospheres
     for (int k = 0; k < so.frames; ++k) {
       wfs.frame(wfs.frame_time(k), slopes);
       slodar.add(slopes);
@@ -586,6 +799,11 @@ SimResult estimate_profile(const SystemGeometry& g, const AtmosphereConfig& atmo
   }
   SimResult r;
   r.profile = slodar.estimate();
+  if (!fit.delays_frames.empty()) {
+    std::vector<double> h;
+    for (const Layer& l : g.layers()) h.push_back(l.altitude_m);
+    r.winds = cross_correlation_winds(slodar, h, g.frame_rate_hz());
+  }
   for (const Layer& l : g.layers()) r.layer_altitude_m.push_back(l.altitude_m);
   r.on_layers = slodar.estimate(r.layer_altitude_m);
   std::vector<double> ta, tf;

@@ -88,6 +88,10 @@ struct Options {
   // aperture does not sweep, and biases the slopes across it low: off for simulated
   // telemetry, whose slopes have no static part (docs/slodar.md gives the sizes).
   bool remove_mean = true;
+  // Delays (frames as fed to add(), ascending, distinct, >= 1) of temporal cross-covariances
+  // <s_A(t) s_B(t + tau)> kept beside the spatial ones, for the wind estimate of Guesalaga
+  // et al. (cross_correlation_winds). Memory: the spectra of the last max delay + 1 frames.
+  std::vector<int> delays_frames;
 };
 
 // One pair of WFS (a == b: a WFS with itself, the auto-covariance).
@@ -127,6 +131,9 @@ class Slodar {
   // counted). Allocates nothing.
   void add(const Eigen::Ref<const Eigen::VectorXd>& slopes);
   [[nodiscard]] long frames() const { return frames_; }
+  // The frames that follow form a new sequence: no delayed pair reaches back before it (the
+  // next realisation of a simulation, a gap in the telemetry). Allocates nothing.
+  void restart() { sequence_start_ = frames_; }
   [[nodiscard]] const std::vector<Pair>& pairs() const { return pairs_; }
   [[nodiscard]] const std::vector<double>& altitudes_m() const { return altitudes_; }
   // The fit at altitudes_m(); std::logic_error before 2 frames, std::domain_error when it
@@ -141,9 +148,19 @@ class Slodar {
   // The measured covariance of pair p on axis (0: x, 1: y) at offset (dx, dy) subapertures,
   // |dx|, |dy| <= n - 1, and its theoretical impulse response for one altitude (r0 = 1 m), and
   // the count N(delta). For tests and pictures.
-  [[nodiscard]] double measured(int p, int axis, int dx, int dy) const;
+  // lag: 0 for the spatial covariance, k >= 1 for the delay delays_frames[k - 1].
+  [[nodiscard]] double measured(int p, int axis, int dx, int dy, int lag = 0) const;
   [[nodiscard]] double response(int p, int axis, int dx, int dy, double altitude_m) const;
+  // ... at a continuous offset.
+  [[nodiscard]] double response(int p, int axis, double dx, double dy, double altitude_m) const;
   [[nodiscard]] long count(int p, int dx, int dy) const;
+  [[nodiscard]] int n_subapertures() const { return n_; }
+  [[nodiscard]] double pitch_m() const { return pitch_; }
+  [[nodiscard]] const std::vector<int>& delays_frames() const { return o_.delays_frames; }
+  // The subaperture offset (B's minus A's, continuous) where pair p sees altitude h at zero
+  // delay: -h (theta_B - theta_A) / (c d).
+  [[nodiscard]] std::pair<double, double> offset_of(int p, double altitude_m) const;
+  [[nodiscard]] double cone(int p, double altitude_m) const;
 
  private:
   struct Fft;
@@ -162,13 +179,17 @@ class Slodar {
   std::vector<std::vector<int>> valid_;
   std::unique_ptr<Fft> fft_;
   std::unique_ptr<Theory> theory_;
-  // Per WFS and axis: this frame's spectrum, and the summed slope maps.
+  // Per frame of the ring (the last max delay + 1), WFS and axis: the spectrum, at
+  // (slot * n_wfs + w) * 2 + axis; per WFS and axis: the summed slope maps.
   std::vector<std::vector<std::complex<double>>> spectrum_;
   std::vector<std::vector<double>> sum_;
-  // Per used pair and axis: the summed cross-spectra; per used pair: N(delta), P x P.
+  int slots_ = 1, n_wfs_ = 0;
+  // Per used pair, lag and axis (at (u * lags + lag) * 2 + axis): the summed cross-spectra;
+  // per lag the frame pairs in them; per used pair: N(delta), P x P.
   std::vector<std::vector<std::complex<double>>> cross_;
+  std::vector<long> lag_pairs_;
   std::vector<std::vector<double>> counts_;
-  long frames_ = 0;
+  long frames_ = 0, sequence_start_ = 0;
   // The covariance maps, P x P per used pair and axis, from the last estimate() (filled on
   // demand by measured()).
   mutable std::vector<std::vector<double>> covariance_;
@@ -179,6 +200,39 @@ class Slodar {
                             const Eigen::MatrixXd& normal) const;
   [[nodiscard]] int used_index(int p) const;
 };
+
+// The wind of a layer from the temporal cross-covariances of the slopes (Guesalaga et al.
+// 2014, MNRAS 440, 1925: the peaks of the spatio-temporal cross-correlations move with the
+// layers' winds). Per altitude h and delay tau, the maps of every used pair (both axes) are
+// shifted so that h's zero-delay peak is at the origin (offset_of) and summed: h's peak adds
+// up there and moves with its wind, the other layers' peaks sit at other places in each pair
+// and spread. The peak is tracked over the delays, ascending: at the first, the sum's maximum
+// within the displacement of a wind of max_speed_ms; at each next, within 1 + |s'| / 4
+// subapertures of s' = the last displacement scaled to this delay. Refined by a parabola on
+// each axis, it is the displacement c d s (s in subapertures) of the layer; the wind is the
+// least-squares fit of
+// displacement = v tau over the delays whose peak moved at least kMinShiftSubapertures and
+// stays inside |s| < n / 2. Unreliable (the fit fell back to the longest delay inside) when
+// none did. The other layers' peaks are modelled and taken out first: their impulse
+// responses, with the strengths of the profile fitted at `altitudes_m`, displaced by their
+// current wind estimates (three rounds over the layers, strongest first; the first round
+// starts with them where they are at zero delay). The cost grows as the layers squared times
+// the pairs times the map's (2n - 1)^2 offsets.
+inline constexpr double kMinShiftSubapertures = 1.0;
+struct CrossCorrelationWind {
+  double altitude_m = 0.0;
+  double vx_ms = 0.0, vy_ms = 0.0;
+  bool reliable = false;
+  std::vector<double> shift_x_m, shift_y_m;  // per delay, on the layer
+  std::vector<bool> used;
+};
+// feed_rate_hz: the rate of the frames given to add(). std::logic_error without delays or
+// before the longest delay has a frame pair.
+inline constexpr double kDefaultMaxSpeedMs = 50.0;
+std::vector<CrossCorrelationWind> cross_correlation_winds(const Slodar& s,
+                                                          const std::vector<double>& altitudes_m,
+                                                          double feed_rate_hz,
+                                                          double max_speed_ms = kDefaultMaxSpeedMs);
 
 // The first of `altitudes_m` that is not finite, >= 0 and above the one before (-1: none), as
 // Options::altitudes_m must be.
@@ -212,8 +266,9 @@ struct SimOptions {
   std::function<void(int done, int total)> progress;
 };
 struct SimResult {
-  Profile profile;    // on the fit's altitudes
-  Profile on_layers;  // fitted at g's reconstruction layers
+  Profile profile;                          // on the fit's altitudes
+  Profile on_layers;                        // fitted at g's reconstruction layers
+  std::vector<CrossCorrelationWind> winds;  // at g's layers, with Options::delays_frames
   std::vector<double> layer_altitude_m, true_layer_fraction;
   double true_r0_m = 0.0;
 };

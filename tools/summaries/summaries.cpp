@@ -349,8 +349,22 @@ nlohmann::json slodar(const Configuration& c, const SlodarRequest& o) {
     throw ConfigError("wfs", std::to_string(g.n_wfs()) + " WFS with no two of one kind",
                       "a pair of WFS in different directions with one guide-star range "
                       "(SLODAR correlates their slopes)");
+  slodar::Options fit = o.fit;
+  for (double ms : o.delays_ms) {
+    const double f = ms * 1e-3 * g.frame_rate_hz();
+    const std::string value = format_number(ms) + " ms (" + format_number(f) + " frames at " +
+                              format_number(g.frame_rate_hz()) + " Hz)";
+    if (!std::isfinite(f) || f < 0.5 || f >= o.sim.frames - 0.5)
+      throw ConfigError("delays_ms (--delays-ms)", value,
+                        "delays that round to 1 to --frames - 1 whole frames");
+    const int rounded = int(std::lround(f));
+    if (!fit.delays_frames.empty() && rounded <= fit.delays_frames.back())
+      throw ConfigError("delays_ms (--delays-ms)", value,
+                        "ascending delays that differ by at least one whole frame");
+    fit.delays_frames.push_back(rounded);
+  }
   const auto t0 = std::chrono::steady_clock::now();
-  const slodar::SimResult r = slodar::estimate_profile(g, c.atmosphere, o.fit, o.sim);
+  const slodar::SimResult r = slodar::estimate_profile(g, c.atmosphere, fit, o.sim);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const slodar::Profile& p = r.profile;
@@ -398,6 +412,34 @@ nlohmann::json slodar(const Configuration& c, const SlodarRequest& o) {
   j["max_fraction_error"] = worst;
   j["pairs"] = pairs;
   j["relative_residual"] = p.relative_residual;
+  if (!r.winds.empty()) {
+    nlohmann::json winds = nlohmann::json::array();
+    double e2 = 0;
+    int with_truth = 0;
+    for (const slodar::CrossCorrelationWind& w : r.winds) {
+      nlohmann::json x = {{"altitude_m", w.altitude_m}, {"wind_x_ms", w.vx_ms},
+                          {"wind_y_ms", w.vy_ms},       {"reliable", w.reliable},
+                          {"shift_x_m", w.shift_x_m},   {"shift_y_m", w.shift_y_m},
+                          {"delay_used", w.used}};
+      for (const Layer& a : c.atmosphere.layers)
+        if (std::abs(a.altitude_m - w.altitude_m) < 1e-6) {
+          const wind::WindError err = wind::wind_error(w.vx_ms, w.vy_ms, a.wind_x_ms, a.wind_y_ms);
+          x["true_wind_x_ms"] = a.wind_x_ms;
+          x["true_wind_y_ms"] = a.wind_y_ms;
+          x["error_parallel_ms"] = err.parallel_ms;
+          x["error_perpendicular_ms"] = err.perpendicular_ms;
+          e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
+          ++with_truth;
+        }
+      winds.push_back(x);
+    }
+    std::vector<double> delays_s;
+    for (int f : fit.delays_frames) delays_s.push_back(f / g.frame_rate_hz());
+    j["delays_s"] = delays_s;
+    j["winds"] = winds;
+    j["winds_rms_error_ms"] =
+        with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+  }
   j["seconds"] = seconds;
   return j;
 }

@@ -64,8 +64,11 @@ nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* r
 // (tools/slodar/slodar.hpp) on simulated telemetry, on its altitudes and mapped onto the
 // reconstruction layers, against the simulated profile.
 struct SlodarRequest {
-  slodar::Options fit;
+  slodar::Options fit;  // its delays_frames are set from delays_ms
   slodar::SimOptions sim;
+  // > 0 each: the delays of the winds from the slopes' temporal cross-covariances (Guesalaga
+  // et al.), rounded to whole frames; empty: no winds.
+  std::vector<double> delays_ms;
 };
 nlohmann::json slodar(const Configuration& c, const SlodarRequest& request);
 

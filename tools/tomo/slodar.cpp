@@ -55,6 +55,21 @@ int run_slodar(const SlodarCliOptions& o) {
   for (const auto& l : j["layers"])
     std::printf("%12.0f %12.3f %12.3f\n", l["altitude_m"].get<double>(),
                 l["cn2_fraction"].get<double>(), l["true_cn2_fraction"].get<double>());
+  if (j.contains("winds")) {
+    std::printf("winds from the slopes' temporal cross-covariances:\n%12s %18s %18s %8s %8s\n",
+                "altitude [m]", "estimated [m/s]", "true [m/s]", "e_par", "e_perp");
+    for (const auto& w : j["winds"]) {
+      std::printf("%12.0f %8.2f %8.2f  ", w["altitude_m"].get<double>(),
+                  w["wind_x_ms"].get<double>(), w["wind_y_ms"].get<double>());
+      if (w.contains("true_wind_x_ms"))
+        std::printf("%8.2f %8.2f  %8.2f %8.2f%s\n", w["true_wind_x_ms"].get<double>(),
+                    w["true_wind_y_ms"].get<double>(), w["error_parallel_ms"].get<double>(),
+                    w["error_perpendicular_ms"].get<double>(),
+                    w["reliable"].get<bool>() ? "" : "  (unreliable)");
+      else
+        std::printf("%18s\n", "(not simulated)");
+    }
+  }
   std::printf("r0 %.4f m (true %.4f m, %+.1f%%); largest fraction error %.3f; fit residual "
               "%.3f  (%.0f s)\n",
               j["r0_m"].get<double>(), j["true_r0_m"].get<double>(),
@@ -84,6 +99,11 @@ void add_slodar(CLI::App& app, int& exit_code) {
   sub->add_option("--band", f.band_subapertures,
                   "offsets this many subapertures from a baseline's line enter the fit")
       ->check(CLI::Range(0.0, 1000.0));
+  sub->add_option("--delays-ms", o->request.delays_ms,
+                  "also each layer's wind from the slopes' temporal cross-covariances at these "
+                  "delays, ms (comma-separated, ascending)")
+      ->delimiter(',')
+      ->check(positive_number());
   sub->add_flag("!--no-auto", f.auto_covariances,
                 "fit the cross-covariances of distinct WFS only (not each WFS with itself)");
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(thread_count());
