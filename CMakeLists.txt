@@ -55,6 +55,7 @@ add_subdirectory(fft)              # tomo_fft: FFTW plans, wisdom, padded transf
 add_subdirectory(operators)        # tomo_operators: the matrix-free operators
 add_subdirectory(preconditioners)  # tomo_preconditioners: identity, Jacobi, FD; the factory
 add_subdirectory(engine)           # tomo_engine: PCG, warm starts, the real-time reconstructor
+add_subdirectory(estimation)       # tomo_estimation: wind and profile estimators
 add_subdirectory(c_api)            # tomo_c: the C interface
 add_subdirectory(sim)              # tomo_sim: atmosphere and WFS telemetry (tools, tests)
 add_subdirectory(io)               # tomo_io: FITS files (tools, Python)

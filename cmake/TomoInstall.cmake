@@ -21,8 +21,8 @@ set_target_properties(tomo_c_shared PROPERTIES EXPORT_NAME c)
 install(TARGETS tomo_c_shared EXPORT tomoCTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(TARGETS tomo_core tomo_fft tomo_operators tomo_preconditioners tomo_engine tomo_sim
-                tomo_c
+install(TARGETS tomo_core tomo_fft tomo_operators tomo_preconditioners tomo_engine
+                tomo_estimation tomo_sim tomo_c
         EXPORT tomoTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

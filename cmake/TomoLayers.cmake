@@ -1,9 +1,9 @@
 # The engine's layers. Each folder of the core is one library target and one layer, built on
 # the layers below it only (an arrow points at a layer built on the one it leaves):
 #
-#   tomo_core -> tomo_operators -> tomo_preconditioners -> tomo_engine -> tomo_c
-#       |                                ^
-#       +------> tomo_fft ---------------+
+#   tomo_core -> tomo_operators -> tomo_preconditioners -> tomo_engine -> tomo_estimation
+#       |                                ^                                       |
+#       +------> tomo_fft ---------------+                              tomo_c <-+
 #                   |
 #                   +---> tomo_sim (and tomo_core; beside the real-time stack, not under it)
 #

@@ -29,4 +29,13 @@ double von_karman_opd_variance(double r0_500nm, double outer_scale, double fract
 // An outer scale only lowers it: the upper estimate of a subaperture's turbulent slope.
 double gtilt_variance(double d, double r0_500nm, double fraction);
 
+// The covariance function of the OPD of a von Karman layer, m^2 (the Fourier transform of
+// Phi; Conan 2008):
+//   B(r) = c (L0 / r0)^(5/3) (lambda0 / 2 pi)^2 fraction (2 pi r / L0)^(5/6) K_{5/6}(2 pi r / L0),
+//   c = (24/5 Gamma(6/5))^(5/6) Gamma(11/6) / (2^(5/6) pi^(8/3)) = 0.08583,
+// so that the structure function 2 (B(0) - B(r)) tends to 6.88 (r / r0)^(5/3) (radians^2 at
+// 500 nm) for r << L0, and B(0) is von_karman_opd_variance.
+double von_karman_covariance_constant();
+double von_karman_covariance(double r, double r0_500nm, double outer_scale, double fraction);
+
 }  // namespace tomo

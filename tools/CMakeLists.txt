@@ -20,13 +20,15 @@ target_link_libraries(tomo_analytic PUBLIC tomo_engine PRIVATE Boost::headers to
 add_library(tomo_moao moao/moao.cpp)
 target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
 
-# tomo_wind: wind estimation from the temporal correlation of the reconstructed layers.
+# tomo_wind: tomo wind's run (simulated telemetry, reconstructed, into the wind estimator of
+# tomo_estimation).
 add_library(tomo_wind wind/wind.cpp)
-target_link_libraries(tomo_wind PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
+target_link_libraries(tomo_wind PUBLIC tomo_estimation PRIVATE tomo_sim tomo_warnings)
 
-# tomo_slodar: the turbulence profile from the cross-covariances of the WFS slopes (SLODAR).
+# tomo_slodar: tomo slodar's run (simulated telemetry into the SLODAR profile of
+# tomo_estimation).
 add_library(tomo_slodar slodar/slodar.cpp)
-target_link_libraries(tomo_slodar PUBLIC tomo_engine PRIVATE tomo_analytic tomo_sim tomo_warnings)
+target_link_libraries(tomo_slodar PUBLIC tomo_estimation PRIVATE tomo_sim tomo_warnings)
 
 # tomo_summaries: the JSON summaries of the evaluations (analytic, moao, wind, slodar), for the tomo
 # subcommands' --json and the Python module.

@@ -35,6 +35,25 @@ time_offsets: {dt_s: [0.03]}
 inline const std::vector<std::string> kConeCoordinates = {
     "wfs.0.range_m=20000", "wfs.1.range_m=20000", "reconstruction.cone_coordinates=true"};
 
+// 8 m, 16 x 16 SH, 4 NGS on a 30 arcsec ring, two layers with wind, 400 Hz, single time step
+// (the wind estimators' case: layer windows of 17 nodes).
+inline const char* kTwoLayers = R"(
+name: two_layers
+telescope: {diameter_m: 8.0, central_obstruction_m: 0.0}
+frame_rate_hz: 400
+atmosphere:
+  r0_m: 0.15
+  outer_scale_m: 30.0
+  layers:
+    - {altitude_m: 0,    cn2_fraction: 0.6, wind_speed_ms: 6.0,  wind_direction_deg: 30}
+    - {altitude_m: 6000, cn2_fraction: 0.4, wind_speed_ms: 15.0, wind_direction_deg: 200}
+wfs_defaults:
+  subapertures: 16
+  noise: {sigma_rad: 1.0e-7}
+wfs:
+  - ring: {count: 4, radius_arcsec: 30, angle0_deg: 0}
+)";
+
 // A pupil amplitude map for a WFS of `n` subapertures, m pixels per subaperture side, as an
 // override (rows of numbers, row 0 at the lowest y): a non-uniform
 // illumination with the lower-left quarter of the first subaperture dark; `key` is the

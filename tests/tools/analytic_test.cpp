@@ -15,6 +15,7 @@
 #include <cstdio>
 
 #include "core/config.hpp"
+#include "core/turbulence.hpp"
 #include "engine/pcg_solver.hpp"
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"

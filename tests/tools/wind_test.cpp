@@ -98,22 +98,7 @@ TEST(WindError, IsAlongAndAcrossTheTrueWind) {
 }
 
 // 8 m, 16 x 16 subapertures, 4 NGS on a 30 arcsec ring, two layers with different winds.
-const char* kTwoLayers = R"(
-name: wind_two_layers
-telescope: {diameter_m: 8.0, central_obstruction_m: 0.0}
-frame_rate_hz: 400
-atmosphere:
-  r0_m: 0.15
-  outer_scale_m: 30.0
-  layers:
-    - {altitude_m: 0,    cn2_fraction: 0.6, wind_speed_ms: 6.0,  wind_direction_deg: 30}
-    - {altitude_m: 6000, cn2_fraction: 0.4, wind_speed_ms: 15.0, wind_direction_deg: 200}
-wfs_defaults:
-  subapertures: 16
-  noise: {sigma_rad: 1.0e-7}
-wfs:
-  - ring: {count: 4, radius_arcsec: 30, angle0_deg: 0}
-)";
+using tomo::test::kTwoLayers;
 
 TEST(EstimateWinds, FindsEachLayersWindFromTheReconstructedLayers) {
   const SystemGeometry g = parse_config(kTwoLayers);

@@ -2,40 +2,19 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
-#include <boost/math/special_functions/bessel.hpp>
-#include <boost/math/special_functions/gamma.hpp>
 #include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
 #include "core/config.hpp"
+#include "core/turbulence.hpp"
 #include "operators/forward_model.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
 #include "operators/ray_trace.hpp"
 
 namespace tomo {
-
-// ---------------------------------------------------------------------------------------------
-// Von Karman covariance
-
-double von_karman_covariance_constant() {
-  using boost::math::tgamma;
-  return std::pow(24.0 / 5.0 * tgamma(6.0 / 5.0), 5.0 / 6.0) * tgamma(11.0 / 6.0) /
-         (std::pow(2.0, 5.0 / 6.0) * std::pow(kPi, 8.0 / 3.0));
-}
-
-double von_karman_covariance(double r, double r0_500nm, double outer_scale, double fraction) {
-  const double k = kR0Wavelength / (2.0 * kPi);  // radians of phase at 500 nm -> metres of OPD
-  const double scale = k * k * fraction * von_karman_covariance_constant() *
-                       std::pow(outer_scale / r0_500nm, 5.0 / 3.0);
-  const double u = 2.0 * kPi * r / outer_scale;
-  // u^nu K_nu(u) -> 2^(nu - 1) Gamma(nu) as u -> 0 (nu = 5/6); the series is accurate to
-  // rounding below u = 1e-10.
-  if (u < 1e-10) return scale * boost::math::tgamma(5.0 / 6.0) / std::pow(2.0, 1.0 / 6.0);
-  return scale * std::pow(u, 5.0 / 6.0) * boost::math::cyl_bessel_k(5.0 / 6.0, u);
-}
 
 Index LayerBlocks::size() const {
   return blocks.empty() ? 0 : offsets.back() + blocks.back().rows();

@@ -55,8 +55,7 @@ namespace tomo {
 // 6.88 (r / r0)^(5/3) (lambda0/2pi)^2 f for r << L0 (6.88 = 2 [24/5 Gamma(6/5)]^(5/6)), and
 // C is the Fourier transform of the spectrum 0.023 r0^(-5/3) (f^2 + L0^-2)^(-11/6)
 // (von_karman_psd; 0.023 is the rounded 0.02289).
-double von_karman_covariance_constant();
-double von_karman_covariance(double r, double r0_500nm, double outer_scale, double fraction);
+// (von_karman_covariance and its constant, core/turbulence.hpp.)
 
 // A symmetric block-diagonal matrix over the stacked layers (one dense block per layer).
 struct LayerBlocks {
