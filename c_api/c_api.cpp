@@ -11,6 +11,7 @@
 #include <cstdarg>
 #include <cstddef>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -21,6 +22,7 @@
 
 #include "core/config.hpp"
 #include "engine/reconstructor.hpp"
+#include "estimation/online.hpp"
 
 static_assert(int(tomo::PcgStatus::kConverged) == TOMO_SOLVER_CONVERGED);
 static_assert(int(tomo::PcgStatus::kIterationLimit) == TOMO_SOLVER_ITERATION_LIMIT);
@@ -53,6 +55,11 @@ struct tomo_rtc {
 
   tomo::Reconstructor<float> rec;
   tomo::Vec<float> slopes;  // the caller's frame, copied (allocated once)
+  // The estimator thread (after rec: it is stopped before rec goes). Set and reset on the
+  // real-time thread under estimator_mutex, which tomo_rtc_estimates takes to read it from
+  // any thread; tomo_rtc_reconstruct, on the real-time thread, reads it without.
+  std::unique_ptr<tomo::OnlineEstimator<float>> estimator;
+  mutable std::mutex estimator_mutex;
   // Sizes fixed at creation (read from any thread).
   const std::size_t n_slopes, n_unknowns, science_size;
   const int n_science, n_layers, n_wfs;
@@ -484,6 +491,8 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
                 versions().text);
   std::copy_n(slopes, n_slopes, rtc->slopes.data());
   const tomo::FrameStatus st = rtc->rec.reconstruct(rtc->slopes);  // noexcept, no allocation
+  if (rtc->estimator != nullptr && st.ok() && !st.held)
+    (void)rtc->estimator->push(rtc->slopes, st.frame);  // noexcept, no allocation
   if (status != nullptr) {  // the version-1 fields, all below any struct_size accepted
     status->frame = st.frame;
     status->solver = int(st.solver);
@@ -636,3 +645,134 @@ const char* tomo_rtc_last_error(const tomo_rtc* rtc) {
 const char* tomo_last_create_error(void) { return t_create_error; }
 
 }  // extern "C"
+
+int tomo_estimator_default_options_sized(tomo_estimator_options* options, size_t struct_size) {
+  if (options == nullptr) return TOMO_OK;
+  if (!struct_size_ok(struct_size, sizeof(tomo_estimator_options), sizeof(tomo_estimator_options)))
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "tomo_estimator_default_options_sized: struct_size: got %zu, expected %zu "
+                       "(a tomo_estimator_options of interface version 4)",
+                       struct_size, sizeof(tomo_estimator_options));
+  const tomo::OnlineEstimatorOptions d;
+  options->struct_size = struct_size;
+  options->window_s = d.window_s;
+  options->delays_s = nullptr;
+  options->n_delays = 0;
+  options->feed_every = d.feed_every;
+  options->ring_frames = d.ring_frames;
+  options->profile = d.profile ? 1 : 0;
+  options->profile_window_s = d.profile_window_s;
+  options->apply = d.apply ? 1 : 0;
+  return TOMO_OK;
+}
+
+int tomo_estimates_init_sized(tomo_estimates* estimates, size_t struct_size) {
+  if (estimates == nullptr) return TOMO_OK;
+  if (!struct_size_ok(struct_size, sizeof(tomo_estimates), sizeof(tomo_estimates)))
+    return fail_create(TOMO_ERR_ARGUMENT,
+                       "tomo_estimates_init_sized: struct_size: got %zu, expected %zu (a "
+                       "tomo_estimates of interface version 4)",
+                       struct_size, sizeof(tomo_estimates));
+  std::memset(estimates, 0, sizeof(tomo_estimates));
+  estimates->struct_size = struct_size;
+  return TOMO_OK;
+}
+
+int tomo_rtc_start_estimator(tomo_rtc* rtc, const tomo_estimator_options* options) {
+  constexpr const char* fn = "tomo_rtc_start_estimator";
+  if (rtc == nullptr) return null_handle(fn);
+  tomo::OnlineEstimatorOptions o;
+  if (options != nullptr) {
+    if (options->struct_size != sizeof(tomo_estimator_options))
+      return fail(rtc, TOMO_ERR_ARGUMENT,
+                  "%s: options->struct_size: got %zu, expected %zu (set by "
+                  "tomo_estimator_default_options)",
+                  fn, options->struct_size, sizeof(tomo_estimator_options));
+    if (options->delays_s != nullptr && (options->n_delays < 1 || options->n_delays > 1000))
+      return fail(rtc, TOMO_ERR_ARGUMENT,
+                  "%s: options->n_delays: got %d, expected 1 to 1000 values in delays_s", fn,
+                  options->n_delays);
+    o.window_s = options->window_s;
+    if (options->delays_s != nullptr)
+      o.delays_s.assign(options->delays_s, options->delays_s + options->n_delays);
+    o.feed_every = options->feed_every;
+    o.ring_frames = options->ring_frames;
+    o.profile = options->profile != 0;
+    o.profile_window_s = options->profile_window_s;
+    o.apply = options->apply != 0;
+  }
+  if (rtc->estimator != nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT,
+                "%s: an estimator is running already (tomo_rtc_stop_estimator first)", fn);
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    auto e = std::make_unique<tomo::OnlineEstimator<float>>(rtc->rec, o);
+    std::lock_guard<std::mutex> lock(rtc->estimator_mutex);
+    rtc->estimator = std::move(e);
+    return int(TOMO_OK);
+  });
+}
+
+int tomo_rtc_stop_estimator(tomo_rtc* rtc) {
+  constexpr const char* fn = "tomo_rtc_stop_estimator";
+  if (rtc == nullptr) return null_handle(fn);
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    std::unique_ptr<tomo::OnlineEstimator<float>> e;
+    {
+      std::lock_guard<std::mutex> lock(rtc->estimator_mutex);
+      e = std::move(rtc->estimator);
+    }
+    e.reset();  // joins the thread, outside the lock
+    return int(TOMO_OK);
+  });
+}
+
+int tomo_rtc_estimates(const tomo_rtc* rtc, tomo_estimates* out, double* wind_x_ms,
+                       double* wind_y_ms, int* reliable, double* cn2_fractions, int n_layers) {
+  constexpr const char* fn = "tomo_rtc_estimates";
+  if (rtc == nullptr) return null_handle(fn);
+  if (out == nullptr)
+    return fail(rtc, TOMO_ERR_ARGUMENT, "%s: estimates: got NULL, expected a tomo_estimates", fn);
+  if (out->struct_size != sizeof(tomo_estimates))
+    return fail(rtc, TOMO_ERR_ARGUMENT,
+                "%s: estimates->struct_size: got %zu, expected %zu (set by tomo_estimates_init)",
+                fn, out->struct_size, sizeof(tomo_estimates));
+  const bool arrays = wind_x_ms != nullptr || wind_y_ms != nullptr || reliable != nullptr ||
+                      cn2_fractions != nullptr;
+  if (arrays && n_layers != rtc->n_layers)
+    return fail(rtc, TOMO_ERR_SIZE, "%s: n_layers: got %d, expected %d (tomo_rtc_n_layers)", fn,
+                n_layers, rtc->n_layers);
+  return guarded(rtc, fn, TOMO_ERR_ARGUMENT, [&] {
+    tomo::OnlineEstimate e;
+    std::uint64_t dropped = 0, consumed = 0;
+    {
+      std::lock_guard<std::mutex> lock(rtc->estimator_mutex);
+      if (rtc->estimator == nullptr) {
+        const std::size_t size = out->struct_size;
+        std::memset(out, 0, sizeof(tomo_estimates));
+        out->struct_size = size;
+        return int(TOMO_OK);
+      }
+      e = rtc->estimator->latest();
+      dropped = rtc->estimator->dropped();
+      consumed = rtc->estimator->consumed();
+    }
+    out->running = 1;
+    out->windows = e.windows;
+    out->last_frame = e.last_frame;
+    out->profiles = e.profiles;
+    out->applied = e.applied;
+    out->dropped_frames = dropped;
+    out->consumed_frames = consumed;
+    out->r0_m = e.r0_m;
+    std::snprintf(out->last_refusal, sizeof out->last_refusal, "%s", e.error.c_str());
+    for (int l = 0; l < rtc->n_layers; ++l) {
+      const auto i = std::size_t(l);
+      if (wind_x_ms != nullptr) wind_x_ms[l] = e.wind_x_ms[i];
+      if (wind_y_ms != nullptr) wind_y_ms[l] = e.wind_y_ms[i];
+      if (reliable != nullptr) reliable[l] = e.reliable[i] ? 1 : 0;
+      if (cn2_fractions != nullptr)
+        cn2_fractions[l] = e.cn2_fraction.empty() ? 0.0 : e.cn2_fraction[i];
+    }
+    return int(TOMO_OK);
+  });
+}

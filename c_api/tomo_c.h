@@ -8,7 +8,8 @@
  *     fprintf(stderr, "%s\n", tomo_last_create_error());
  *   tomo_frame_status st;  tomo_frame_status_init(&st);   (once)
  *   per frame: tomo_rtc_flag_*() (optional), tomo_rtc_reconstruct(..., &st), tomo_rtc_science();
- *   from an estimator thread: tomo_rtc_update_wind / _profile / _noise;
+ *   from an estimator thread: tomo_rtc_update_wind / _profile / _noise; or the engine's own
+ *   (version 4): tomo_rtc_start_estimator, tomo_rtc_estimates, tomo_rtc_stop_estimator;
  *   tomo_rtc_destroy(rtc);
  *
  * Errors: every function that returns int returns TOMO_OK (0) or a tomo_error code, and
@@ -19,8 +20,8 @@
  * tomo_last_create_error() (per thread). No C++ exception crosses this interface.
  *
  * Threads: one real-time thread calls tomo_rtc_reconstruct, tomo_rtc_flag_*,
- * tomo_rtc_science, tomo_rtc_layers and tomo_rtc_wind (between frames, never concurrently
- * with each other). tomo_rtc_update_* may be called from any thread, also while a frame is
+ * tomo_rtc_science, tomo_rtc_layers, tomo_rtc_wind and tomo_rtc_start/stop_estimator (between
+ * frames, never concurrently with each other); tomo_rtc_estimates, from any thread. tomo_rtc_update_* may be called from any thread, also while a frame is
  * being reconstructed; they build the new model on the calling thread (allocating, taking
  * milliseconds to seconds) and it takes effect at the start of the next frame
  * (tomo_frame_status.model_updated). Size queries and tomo_rtc_last_error are safe from any
@@ -53,7 +54,7 @@ extern "C" {
 #endif
 
 /* Version of this header (see "Versions" above). */
-#define TOMO_API_VERSION 3
+#define TOMO_API_VERSION 4
 
 /* Version of the library linked: a program built against header version V runs with any
  * library whose tomo_api_version() >= V. */
@@ -222,6 +223,67 @@ int tomo_rtc_update_noise(tomo_rtc* rtc, const double* sigma_rad, int n_wfs);
 /* The layer winds (m/s) of the model in use, i.e. those of the last frame: n_layers values
  * each (== tomo_rtc_n_layers). Real-time thread only. */
 int tomo_rtc_wind(const tomo_rtc* rtc, double* wind_x_ms, double* wind_y_ms, int n_layers);
+
+/* Version 4: the estimator thread (docs/rtc.md, "Estimation beside the loop"). Once started,
+ * tomo_rtc_reconstruct hands each frame's layers (and, with `profile`, its slopes) to a thread
+ * of the engine's through a preallocated ring: no allocation, lock or wait on the real-time
+ * thread; when the ring is full the frame is dropped and counted. The thread estimates the
+ * layers' winds from their temporal correlation once per window, and with `profile` the
+ * turbulence profile from the slopes' cross-covariances (SLODAR) once per profile window, and
+ * (with `apply`) gives them to the reconstructor as tomo_rtc_update_wind and _profile would
+ * (layers whose wind estimate is not reliable keep the model's). */
+typedef struct tomo_estimator_options {
+  size_t struct_size;      /* the caller's sizeof (tomo_estimator_default_options) */
+  double window_s;         /* the winds: one estimate per window of this many seconds of
+                              frames, each from its own frames only (default 1) */
+  const double* delays_s;  /* the layer correlation's delays, s, ascending, at least one fed
+                              frame apart; NULL: the defaults 0.025, 0.05, 0.1, 0.2 (copied) */
+  int n_delays;            /* values in delays_s (ignored when it is NULL) */
+  int feed_every;          /* one frame in this many enters the ring (default 1) */
+  int ring_frames;         /* the ring's capacity, frames, 2 to 100000 (default 64) */
+  int profile;             /* 1: the SLODAR profile too (default 0) */
+  double profile_window_s; /* seconds of frames per profile estimate (default 20) */
+  int apply;               /* 1: give the estimates to the reconstructor (default 1) */
+} tomo_estimator_options;
+
+int tomo_estimator_default_options_sized(tomo_estimator_options* options, size_t struct_size);
+static inline int tomo_estimator_default_options(tomo_estimator_options* options) {
+  return tomo_estimator_default_options_sized(options, sizeof *options);
+}
+
+/* What the estimator has published (tomo_rtc_estimates). */
+typedef struct tomo_estimates {
+  size_t struct_size;       /* the caller's sizeof (tomo_estimates_init) */
+  int running;              /* 1: an estimator is running */
+  uint64_t windows;         /* wind estimates made (0: none yet: the winds are the model's) */
+  uint64_t last_frame;      /* tomo_frame_status.frame of the last frame of the last window */
+  uint64_t profiles;        /* profile estimates made */
+  uint64_t applied;         /* updates the reconstructor accepted */
+  uint64_t dropped_frames;  /* frames not taken because the ring was full */
+  uint64_t consumed_frames; /* frames the estimator has taken */
+  double r0_m;              /* of the last profile (0: none yet) */
+  char last_refusal[256];   /* why the last update the reconstructor refused was refused ("") */
+} tomo_estimates;
+
+int tomo_estimates_init_sized(tomo_estimates* estimates, size_t struct_size);
+static inline int tomo_estimates_init(tomo_estimates* estimates) {
+  return tomo_estimates_init_sized(estimates, sizeof *estimates);
+}
+
+/* Starts the estimator (options NULL: the defaults). Real-time thread, between frames.
+ * TOMO_ERR_ARGUMENT, nothing started, for options out of range (named in the message) or
+ * when one is running already. */
+int tomo_rtc_start_estimator(tomo_rtc* rtc, const tomo_estimator_options* options);
+/* Stops it (the thread finishes the frame it has) and joins it; TOMO_OK when none runs.
+ * Real-time thread, between frames. The published estimates go with it. */
+int tomo_rtc_stop_estimator(tomo_rtc* rtc);
+/* Any thread: the estimator's counters into `estimates` (struct_size set), and when the
+ * arrays are not NULL, per reconstruction layer (n_layers == tomo_rtc_n_layers) the last
+ * winds (m/s), whether each was reliable (1/0), and the last profile's Cn2 fractions (0
+ * before the first). With no estimator running: running = 0, the rest zero, arrays
+ * untouched. */
+int tomo_rtc_estimates(const tomo_rtc* rtc, tomo_estimates* estimates, double* wind_x_ms,
+                       double* wind_y_ms, int* reliable, double* cn2_fractions, int n_layers);
 
 /* Message of the last failing call on rtc ("" when none has failed; it is not cleared by
  * later successful calls). The string is valid until the next tomo_rtc_last_error call on

@@ -99,7 +99,7 @@ if(TOMO_BUILD_TOOLS)
 endif()
 
 # The C interface, and the C example program run through it.
-tomo_add_test(c_api/c_api tomo_c)
+tomo_add_test(c_api/c_api tomo_c tomo_sim)
 if(TOMO_BUILD_TOOLS)
   add_test(NAME c_example COMMAND rtc_example small 50)
 endif()

@@ -8,6 +8,8 @@
 #include <climits>
 
 #include <array>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -21,6 +23,8 @@
 
 #include "core/config.hpp"
 #include "engine/reconstructor.hpp"
+#include "sim/atmosphere.hpp"
+#include "sim/telemetry.hpp"
 #include "tests/support/test_geometry.hpp"
 #include "tools/alloc_counter/alloc_counter.hpp"
 
@@ -55,6 +59,21 @@ std::vector<float> synthetic_frame(std::size_t n, int k) {
     s[i] = static_cast<float>(2e-6 * std::sin(0.21 * double(i) + 0.13 * k) + 2e-7 * noise);
   }
   return s;
+}
+
+// Frames of the simulated atmosphere of `c` (frozen flow, with noise), as floats.
+std::vector<std::vector<float>> simulated_frames(const Configuration& c, int n) {
+  sim::ScreenOptions so;
+  so.duration_s = n / c.geometry.frame_rate_hz();
+  const sim::FrozenFlowAtmosphere atm(c.atmosphere, c.geometry, 1, so);
+  const sim::ShTelemetry wfs(c.geometry, atm, 2, 2, true);
+  Eigen::VectorXd slopes(c.geometry.n_slopes());
+  std::vector<std::vector<float>> frames;
+  for (int k = 0; k < n; ++k) {
+    wfs.frame(wfs.frame_time(k), slopes);
+    frames.emplace_back(slopes.data(), slopes.data() + slopes.size());
+  }
+  return frames;
 }
 
 std::vector<float> science(const tomo_rtc* rtc, int k) {
@@ -116,8 +135,8 @@ TEST(CApi, VersionAndStructSizes) {
   // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 and 3, and the checks
   // below): a library or header of another version fails here until its tests are written.
   // The library reports the version of the header it was built with.
-  EXPECT_EQ(TOMO_API_VERSION, 3);
-  EXPECT_EQ(tomo_api_version(), 3);
+  EXPECT_EQ(TOMO_API_VERSION, 4);
+  EXPECT_EQ(tomo_api_version(), 4);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
@@ -903,6 +922,137 @@ TEST(CApi, IndicesAndCountsAtTheLimitsOfTheirTypes) {
   ASSERT_EQ(tomo_rtc_reconstruct(r, frame.data(), ns, &st), TOMO_OK);
   EXPECT_EQ(st.frame, 1u);                // the refused calls consumed no frame
   EXPECT_EQ(st.flagged_subapertures, 0);  // and flagged nothing
+}
+
+// The estimator thread through the C interface: started and stopped between frames, fed by
+// tomo_rtc_reconstruct, its winds and counters read from another thread, its options checked.
+TEST(CApi, EstimatorThreadFollowsTheFramesAndIsReadFromAnyThread) {
+  const Configuration truth = parse_configuration(test::kTwoLayers);
+  const std::string yaml = std::string(test::kTwoLayers);
+  const char* zero_winds[] = {"atmosphere.layers.0.wind_speed_ms=0",
+                              "atmosphere.layers.1.wind_speed_ms=0"};
+  tomo_rtc_options ro;
+  tomo_rtc_default_options(&ro);
+  ro.iterations = 4;
+  ro.threads = 1;
+  tomo_rtc* r = nullptr;
+  ASSERT_EQ(tomo_rtc_create_from_string(yaml.c_str(), zero_winds, 2, &ro, &r), TOMO_OK)
+      << tomo_last_create_error();
+  tomo_estimates e;
+  tomo_estimates_init(&e);
+  EXPECT_EQ(tomo_rtc_estimates(r, &e, nullptr, nullptr, nullptr, nullptr, 0), TOMO_OK);
+  EXPECT_EQ(e.running, 0);
+  // Options out of range, named; nothing started.
+  tomo_estimator_options o;
+  tomo_estimator_default_options(&o);
+  EXPECT_EQ(o.window_s, 1.0);
+  EXPECT_EQ(o.ring_frames, 64);
+  EXPECT_EQ(o.apply, 1);
+  o.window_s = 0.1;
+  EXPECT_EQ(tomo_rtc_start_estimator(r, &o), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "window_s"));
+  tomo_estimator_default_options(&o);
+  o.struct_size = 8;
+  EXPECT_EQ(tomo_rtc_start_estimator(r, &o), TOMO_ERR_ARGUMENT);
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "options->struct_size"));
+  EXPECT_EQ(tomo_rtc_estimates(r, &e, nullptr, nullptr, nullptr, nullptr, 0), TOMO_OK);
+  EXPECT_EQ(e.running, 0);
+
+  tomo_estimator_default_options(&o);
+  const double delays[] = {0.01, 0.02, 0.04, 0.08, 0.16};
+  o.delays_s = delays;
+  o.n_delays = 5;
+  o.ring_frames = 1024;
+  ASSERT_EQ(tomo_rtc_start_estimator(r, &o), TOMO_OK) << tomo_rtc_last_error(r);
+  EXPECT_EQ(tomo_rtc_start_estimator(r, &o), TOMO_ERR_ARGUMENT);  // one at a time
+  EXPECT_TRUE(Contains(tomo_rtc_last_error(r), "running already"));
+
+  // Frames of the simulated atmosphere; another thread reads the estimates meanwhile.
+  std::atomic<bool> done{false};
+  std::atomic<int> reads{0};
+  std::thread reader([&] {
+    tomo_estimates x;
+    tomo_estimates_init(&x);
+    std::vector<double> wx(2), wy(2), cn2(2);
+    std::vector<int> ok(2);
+    while (!done.load()) {
+      if (tomo_rtc_estimates(r, &x, wx.data(), wy.data(), ok.data(), cn2.data(), 2) == TOMO_OK)
+        reads.fetch_add(1);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  const std::vector<std::vector<float>> frames = simulated_frames(truth, 401);
+  tomo_frame_status st;
+  tomo_frame_status_init(&st);
+  const std::size_t ns = tomo_rtc_n_slopes(r);
+  for (std::size_t k = 0; k < 400; ++k)
+    ASSERT_EQ(tomo_rtc_reconstruct(r, frames[k].data(), ns, &st), TOMO_OK)
+        << tomo_rtc_last_error(r);
+  for (int i = 0; i < 20000; ++i) {
+    EXPECT_EQ(tomo_rtc_estimates(r, &e, nullptr, nullptr, nullptr, nullptr, 0), TOMO_OK);
+    if (e.windows > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  // The update was built on the estimator thread before it published: the next frame takes it.
+  ASSERT_EQ(tomo_rtc_reconstruct(r, frames[400].data(), ns, &st), TOMO_OK);
+  EXPECT_EQ(st.model_updated, 1);
+  EXPECT_EQ(tomo_rtc_estimates(r, &e, nullptr, nullptr, nullptr, nullptr, 0), TOMO_OK);
+  done.store(true);
+  reader.join();
+  EXPECT_GT(reads.load(), 0);
+  EXPECT_EQ(e.running, 1);
+  EXPECT_EQ(e.windows, 1u);
+  EXPECT_EQ(e.last_frame, 399u);
+  EXPECT_EQ(e.dropped_frames, 0u);
+  EXPECT_LE(e.consumed_frames, frames.size());
+  EXPECT_GE(e.consumed_frames, 400u);
+  EXPECT_EQ(e.applied, 1u) << e.last_refusal;
+  EXPECT_STREQ(e.last_refusal, "");
+  std::vector<double> wx(2), wy(2), cn2(2, -1);
+  std::vector<int> ok(2);
+  ASSERT_EQ(tomo_rtc_estimates(r, &e, wx.data(), wy.data(), ok.data(), cn2.data(), 2), TOMO_OK);
+  for (std::size_t l = 0; l < 2; ++l) {
+    const Layer& t = truth.atmosphere.layers[l];
+    EXPECT_EQ(ok[l], 1);
+    EXPECT_LT(std::hypot(wx[l] - t.wind_x_ms, wy[l] - t.wind_y_ms), 0.8) << l;
+    EXPECT_EQ(cn2[l], 0.0);  // no profile asked
+  }
+  EXPECT_EQ(tomo_rtc_estimates(r, &e, wx.data(), wy.data(), ok.data(), cn2.data(), 3),
+            TOMO_ERR_SIZE);
+  // The model in use has them.
+  std::vector<double> mx(2), my(2);
+  ASSERT_EQ(tomo_rtc_wind(r, mx.data(), my.data(), 2), TOMO_OK);
+  EXPECT_EQ(mx, wx);
+  EXPECT_EQ(my, wy);
+  EXPECT_EQ(tomo_rtc_stop_estimator(r), TOMO_OK);
+  EXPECT_EQ(tomo_rtc_estimates(r, &e, nullptr, nullptr, nullptr, nullptr, 0), TOMO_OK);
+  EXPECT_EQ(e.running, 0);
+  EXPECT_EQ(tomo_rtc_stop_estimator(r), TOMO_OK);  // none: no-op
+  tomo_rtc_destroy(r);
+}
+
+// With the estimator running, the real-time calls still allocate nothing (a window longer
+// than the test: the estimator thread only adds frames, which allocates nothing either).
+TEST(CApi, RealTimeCallsAllocateNothingWithTheEstimatorRunning) {
+  Handle h("small");
+  ASSERT_NE(h.rtc, nullptr);
+  tomo_estimator_options o;
+  tomo_estimator_default_options(&o);
+  o.window_s = 100.0;
+  ASSERT_EQ(tomo_rtc_start_estimator(h.rtc, &o), TOMO_OK) << tomo_rtc_last_error(h.rtc);
+  const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+  std::vector<std::vector<float>> frames;
+  for (int k = 0; k < 8; ++k) frames.push_back(synthetic_frame(ns, k));
+  tomo_frame_status st;
+  tomo_frame_status_init(&st);
+  for (int k = 0; k < 5; ++k) tomo_rtc_reconstruct(h.rtc, frames[std::size_t(k)].data(), ns, &st);
+  const std::size_t before = allocation_count();
+  int failures = 0;
+  for (int k = 0; k < 200; ++k)
+    failures += tomo_rtc_reconstruct(h.rtc, frames[std::size_t(k) % 8].data(), ns, &st) != TOMO_OK;
+  EXPECT_EQ(allocation_count() - before, 0u);
+  EXPECT_EQ(failures, 0);
+  // Destroying a handle with its estimator running stops it.
 }
 
 }  // namespace
