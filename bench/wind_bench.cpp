@@ -6,7 +6,7 @@
 
 #include "bench/main.hpp"
 #include "core/config.hpp"
-#include "tools/wind/wind.hpp"
+#include "estimation/wind.hpp"
 
 namespace tomo {
 namespace {

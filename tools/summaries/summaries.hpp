@@ -52,7 +52,7 @@ struct MoaoRequest {
 nlohmann::json moao(const Configuration& c, MoaoRequest request, moao::Result* raw = nullptr);
 
 // tomo wind: each reconstruction layer's wind from the temporal correlation of the
-// reconstructed layers (tools/wind/wind.hpp), against the simulated wind.
+// reconstructed layers (estimation/wind.hpp), against the simulated wind.
 struct WindRequest {
   wind::Options est;  // its delays_s are set from delays_ms, rounded to whole frames
   std::vector<double> delays_ms = {25, 50, 100, 200};
@@ -61,7 +61,7 @@ struct WindRequest {
 nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* raw = nullptr);
 
 // tomo slodar: the turbulence profile from the slopes' cross-covariances of pairs of WFS
-// (tools/slodar/slodar.hpp) on simulated telemetry, on its altitudes and mapped onto the
+// (estimation/slodar.hpp) on simulated telemetry, on its altitudes and mapped onto the
 // reconstruction layers, against the simulated profile.
 struct SlodarRequest {
   slodar::Options fit;  // its delays_frames are set from delays_ms

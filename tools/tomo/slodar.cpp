@@ -1,5 +1,5 @@
 // tomo slodar: the turbulence profile (relative Cn2 per altitude, and r0) from the spatial
-// cross-covariances of the slopes of pairs of WFS (tools/slodar/slodar.hpp; Butterley et al.
+// cross-covariances of the slopes of pairs of WFS (estimation/slodar.hpp; Butterley et al.
 // 2006) on simulated frozen-flow telemetry, on the fit's altitudes and mapped onto the
 // configuration's reconstruction layers, against the simulated profile.
 #include <omp.h>

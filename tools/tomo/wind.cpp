@@ -1,5 +1,5 @@
 // tomo wind: estimates each reconstruction layer's wind from the temporal correlation of the
-// reconstructed layers on simulated frozen-flow telemetry (tools/wind/wind.hpp; the paper's
+// reconstructed layers on simulated frozen-flow telemetry (estimation/wind.hpp; the paper's
 // Section 4), and compares it with the simulated wind, along (e_par) and across (e_perp) it.
 #include <omp.h>
 
