@@ -53,7 +53,8 @@ std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const System
       }
       const Layer& layer = atm.layers[l];
       const double extent = std::max(boxes[l].xmax - boxes[l].xmin, boxes[l].ymax - boxes[l].ymin);
-      const double speed = std::hypot(layer.wind_x_ms, layer.wind_y_ms);
+      const double speed = std::max(std::hypot(layer.wind_x_ms, layer.wind_y_ms),
+                                    std::max(options.min_speed_ms, 0.0));
       const double side = std::max(2.0 * extent, extent + 2.0 * speed * options.duration_s);
       n.push_back(fft_friendly_size(static_cast<int>(std::ceil(side / dx - 1e-9)), 8));
     }
@@ -91,7 +92,7 @@ std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const System
 
 FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const SystemGeometry& g,
                                            std::uint64_t seed, const ScreenOptions& options)
-    : layers_(atm.layers), layouts_(plan_screens(atm, g, options)) {
+    : layers_(atm.layers), layouts_(plan_screens(atm, g, options)), changes_(atm.layers.size()) {
   // The screens (double), and the complex spectrum each is drawn from, against half the
   // machine's memory: refused at the key, before any is drawn.
   double bytes = 0;
@@ -112,6 +113,15 @@ FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const Sy
         make_von_karman_screen(s.n, s.dx, atm.r0_m, atm.outer_scale_m, layers_[l].cn2_fraction,
                                mix_seed(seed, std::uint64_t(l)), options.subharmonics));
   }
+}
+
+void FrozenFlowAtmosphere::change_wind(int l, double t_s, double wind_x_ms, double wind_y_ms) {
+  if (l < 0 || l >= n_layers())
+    throw std::invalid_argument("atmosphere: change_wind: layer " + std::to_string(l) +
+                                ": expected 0 to " + std::to_string(n_layers() - 1));
+  if (!std::isfinite(t_s) || !std::isfinite(wind_x_ms) || !std::isfinite(wind_y_ms))
+    throw std::invalid_argument("atmosphere: change_wind: expected a finite time and wind");
+  changes_[std::size_t(l)] = {t_s, wind_x_ms, wind_y_ms};
 }
 
 double FrozenFlowAtmosphere::path(const GuideStar& star, double ax, double ay, double t) const {

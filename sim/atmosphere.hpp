@@ -35,7 +35,10 @@
 namespace tomo::sim {
 
 struct ScreenOptions {
-  double spacing_m = 0.0;   // 0: automatic (see above)
+  double spacing_m = 0.0;  // 0: automatic (see above)
+  // The screens are sized for at least this speed on every layer (a wind that will change,
+  // change_wind; 0: the layers' own).
+  double min_speed_ms = 0.0;
   int size = 0;             // 0: automatic, per layer; otherwise n for every layer
   double duration_s = 0.0;  // keep footprints off the seam for |t| <= duration_s
   bool subharmonics = true;
@@ -75,11 +78,28 @@ class FrozenFlowAtmosphere {
   [[nodiscard]] PhaseScreen& screen(int l) { return screens_[l]; }
   [[nodiscard]] const PhaseScreen& screen(int l) const { return screens_[l]; }
 
+  // From time t_s on, layer l moves with the wind (wind_x_ms, wind_y_ms): its screen's
+  // displacement is v t up to t_s and v t_s + v' (t - t_s) after (the pattern is continuous
+  // in time). Size the screens for the faster wind (ScreenOptions::min_speed_ms).
+  void change_wind(int l, double t_s, double wind_x_ms, double wind_y_ms);
+  // The wind of layer l at time t (m/s).
+  [[nodiscard]] double wind_x_ms(int l, double t) const {
+    return t > changes_[l].t ? changes_[l].x : layers_[l].wind_x_ms;
+  }
+  [[nodiscard]] double wind_y_ms(int l, double t) const {
+    return t > changes_[l].t ? changes_[l].y : layers_[l].wind_y_ms;
+  }
+
   // OPD (metres) of layer l at layer coordinates (x, y) metres, time t seconds.
   [[nodiscard]] double opd(int l, double x, double y, double t) const {
     const Layer& a = layers_[l];
     const ScreenLayout& s = layouts_[l];
-    return screens_[l].sample(x - a.wind_x_ms * t + s.origin_x, y - a.wind_y_ms * t + s.origin_y);
+    const Change& c = changes_[l];
+    if (!(t > c.t))
+      return screens_[l].sample(x - a.wind_x_ms * t + s.origin_x, y - a.wind_y_ms * t + s.origin_y);
+    const double dx = a.wind_x_ms * c.t + c.x * (t - c.t);
+    const double dy = a.wind_y_ms * c.t + c.y * (t - c.t);
+    return screens_[l].sample(x - dx + s.origin_x, y - dy + s.origin_y);
   }
   // OPD seen from aperture point (ax, ay) towards `star` at time t: the sum over the layers.
   [[nodiscard]] double path(const GuideStar& star, double ax, double ay, double t) const;
@@ -92,6 +112,10 @@ class FrozenFlowAtmosphere {
   std::vector<Layer> layers_;
   std::vector<ScreenLayout> layouts_;
   std::vector<PhaseScreen> screens_;
+  struct Change {
+    double t = kInfinity, x = 0.0, y = 0.0;
+  };
+  std::vector<Change> changes_;  // per layer (t infinite: none)
 };
 
 }  // namespace tomo::sim

@@ -119,6 +119,14 @@ if(TOMO_BUILD_TOOLS)
   add_test(NAME tomo_run_json COMMAND tomo run small --frames 30 --telemetry-frames 30 --json)
   set_tests_properties(tomo_run_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"allocations_per_frame\": 0.0.*\"error_rel_converged\".*\"iteration_ms\".*\"iterations_per_frame\".*\"latency_ms\".*\"max\".*\"median\".*\"p99\".*\"p999\".*\"n_unknowns\"")
+  # The estimator thread beside the reconstructor, the winds changing at frame 750 of RAVEN.
+  add_test(NAME tomo_run_estimate_json COMMAND tomo run raven --estimate --frames 1000
+           --change-frame 750 --threads 1 --estimate-delays-ms 40,100,200 --json --quiet)
+  set_tests_properties(tomo_run_estimate_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"applied\": [1-9].*\"change_frame\": 750.*\"consumed_frames\".*\"dropped_frames\".*\"frames_to_error_within_10pct\".*\"frames_to_winds_within_2ms\".*\"latency_median_ms\".*\"with_estimator\".*\"without_estimator\".*\"windows\": \\[.*\"max_wind_error_ms\"")
+  tomo_refusal_test(tomo_run_estimate_change_after_the_end 2
+                    "--change-frame.*1000.*expected a frame from 1 to --frames - 1"
+                    run raven --estimate --frames 1000 --change-frame 1000)
   # A short soak through the C interface: corrupted input and updates from another thread,
   # no allocation on the real-time thread, no non-finite output, every return code expected
   # (exit status 0; the drift limit is loose over so short a quiet tail).

@@ -65,6 +65,35 @@ TEST(Atmosphere, PlaneLayersGiveTheirGradientTimesTheCone) {
   EXPECT_NEAR(s[lgs], grad[0][0] + 0.7 * grad[1][0], 1e-18);
 }
 
+// A wind that changes at t_s: the same pattern before, moving with the new wind after, and
+// continuous at t_s.
+TEST(Atmosphere, AChangedWindMovesThePatternOnFromWhereItWas) {
+  const Configuration config = load_configuration("small");
+  ScreenOptions so;
+  so.min_speed_ms = 20.0;
+  const FrozenFlowAtmosphere still(config, 3, so);
+  FrozenFlowAtmosphere atm(config, 3, so);
+  const double ts = 0.2, nx = -7.5, ny = 11.0;
+  atm.change_wind(1, ts, nx, ny);
+  const double vx = config.atmosphere.layers[1].wind_x_ms,
+               vy = config.atmosphere.layers[1].wind_y_ms;
+  for (int k = 0; k < 40; ++k) {
+    const double x = 0.1 * k - 2.0, y = 1.5 - 0.07 * k, t = 0.01 * k;
+    EXPECT_EQ(atm.opd(0, x, y, t + 0.3), still.opd(0, x, y, t + 0.3));  // layer 0 unchanged
+    if (t <= ts) {
+      EXPECT_EQ(atm.opd(1, x, y, t), still.opd(1, x, y, t));
+    }
+    // After: phi(x, t) = phi(x - v' (t - t_s), t_s).
+    const double after = ts + t;
+    EXPECT_NEAR(atm.opd(1, x, y, after), atm.opd(1, x - nx * t, y - ny * t, ts), 1e-15);
+    EXPECT_NEAR(atm.opd(1, x, y, ts), still.opd(1, x - vx * ts, y - vy * ts, 0.0), 1e-15);
+  }
+  EXPECT_EQ(atm.wind_x_ms(1, ts), vx);
+  EXPECT_EQ(atm.wind_x_ms(1, ts + 1e-3), nx);
+  EXPECT_EQ(atm.wind_y_ms(1, ts + 1e-3), ny);
+  EXPECT_THROW(atm.change_wind(5, ts, 1, 1), std::invalid_argument);
+}
+
 TEST(Atmosphere, FrozenFlowTranslatesTheLayers) {
   const Configuration config = load_configuration("small");
   const SystemGeometry& g = config.geometry;

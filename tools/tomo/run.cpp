@@ -19,6 +19,7 @@
 #include "tools/alloc_counter/alloc_counter.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/progress.hpp"
+#include "tools/tomo/run_estimate.hpp"
 #include "tools/tomo/study.hpp"
 
 namespace tomo::cli {
@@ -33,7 +34,58 @@ struct RunOptions {
   int burn_in = 400;        // simulated frames before the first accuracy evaluation
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
+  bool estimate = false;  // the estimator thread and a wind change instead (run_estimate.hpp)
+  EstimateRunOptions est;
 };
+
+int run_with_estimator(const RunOptions& o) {
+  const ReconstructorOptions ro = o.rec.options();
+  if (o.rec.precision != "float")
+    throw ConfigError("--precision", o.rec.precision,
+                      "float with --estimate (the estimator thread of the C interface's)");
+  const Configuration config = o.common.load_all();
+  EstimateRunOptions eo = o.est;
+  eo.seed = o.seed;
+  eo.sim_oversampling = o.sim_oversampling;
+  eo.quiet = o.common.quiet;
+  nlohmann::json j = run_estimate(config, ro, eo);
+  const SystemGeometry& g = config.geometry;
+  j["config"] = g.name();
+  j["frames"] = eo.frames;
+  o.rec.describe(j, g);
+  if (o.common.json) {
+    print_json(j, o.common);
+    return j["frames_failed"].get<int>() > 0 ? kExitFramesFailed : 0;
+  }
+  std::printf("%s: %d frames, the winds turn by %g deg and scale by %g before frame %d\n",
+              g.name().c_str(), eo.frames, eo.change_deg, eo.change_factor, eo.change_frame);
+  std::printf("estimator: windows of %d frames, %llu consumed, %llu dropped, %llu updates "
+              "applied\n",
+              j["window_frames"].get<int>(),
+              static_cast<unsigned long long>(j["consumed_frames"].get<std::uint64_t>()),
+              static_cast<unsigned long long>(j["dropped_frames"].get<std::uint64_t>()),
+              static_cast<unsigned long long>(j["applied"].get<std::uint64_t>()));
+  for (const auto& w : j["windows"])
+    std::printf("  window ending at frame %5llu: largest wind error %.2f m/s\n",
+                static_cast<unsigned long long>(w["last_frame"].get<std::uint64_t>()),
+                w["max_wind_error_ms"].get<double>());
+  auto frames = [](const nlohmann::json& v) {
+    return v.is_null() ? std::string("never") : std::to_string(v.get<int>()) + " frames";
+  };
+  std::printf("winds within 2 m/s of the new truth: %s after the change\n",
+              frames(j["frames_to_winds_within_2ms"]).c_str());
+  std::printf("science error: %.1f nm before the change; back within 10%%: %s after it; "
+              "at the end %.1f nm (without the estimator %.1f nm)\n",
+              j["error_nm_before_change"].get<double>(),
+              frames(j["frames_to_error_within_10pct"]).c_str(),
+              j["error_nm_end"]["with_estimator"].get<double>(),
+              j["error_nm_end"]["without_estimator"].get<double>());
+  std::printf("frame median %.3f ms with the estimator, %.3f ms without (ratio %.3f)\n",
+              j["latency_median_ms"]["with_estimator"].get<double>(),
+              j["latency_median_ms"]["without_estimator"].get<double>(),
+              j["latency_ratio"].get<double>());
+  return j["frames_failed"].get<int>() > 0 ? kExitFramesFailed : 0;
+}
 
 // Median latency (ms) of `n` frames of a reconstructor (frames first, first + 1, ..., cycling
 // through `frames`), and every latency in `all`.
@@ -167,6 +219,7 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
 }
 
 int run_run(const RunOptions& o) {
+  if (o.estimate) return run_with_estimator(o);
   (void)o.rec.options();  // refused before the telemetry is simulated
   const Configuration config = o.common.load_all();
   const SystemGeometry& g = config.geometry;
@@ -261,7 +314,32 @@ void add_run(CLI::App& app, int& exit_code) {
   sub->add_option("--seed", o->seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", o->sim_oversampling, "phase samples per subaperture side")
       ->check(count_in(1, sim::kMaxSimOversampling));
-  sub->callback([o, &exit_code] { exit_code = run_run(*o); });
+  sub->add_flag("--estimate", o->estimate,
+                "run the engine's estimator thread beside the reconstructor, on telemetry whose "
+                "winds change at --change-frame (--frames in all)");
+  sub->add_option("--change-frame", o->est.change_frame,
+                  "with --estimate: the frame before which the winds change")
+      ->check(count_in(1, 10'000'000));
+  sub->add_option("--change-deg", o->est.change_deg,
+                  "with --estimate: the angle every layer's wind turns by");
+  sub->add_option("--change-factor", o->est.change_factor,
+                  "with --estimate: the factor every layer's wind speed is multiplied by");
+  sub->add_option("--estimate-window-s", o->est.window_s,
+                  "with --estimate: the estimator's window, s")
+      ->check(positive_number());
+  sub->add_option("--estimate-feed-every", o->est.feed_every,
+                  "with --estimate: one frame in this many goes to the estimator")
+      ->check(count_in(1, 1'000'000));
+  sub->add_option("--estimate-delays-ms", o->est.delays_ms,
+                  "with --estimate: the layer correlation's delays, ms (comma-separated)")
+      ->delimiter(',')
+      ->check(positive_number());
+  CLI::Option* frames = sub->get_option("--frames");
+  sub->callback([o, frames, &exit_code] {
+    // --estimate's own default: 4000 frames (EstimateRunOptions), unless --frames is given.
+    if (o->estimate && frames->count() > 0) o->est.frames = o->frames;
+    exit_code = run_run(*o);
+  });
 }
 const bool registered = register_subcommand(&add_run);
 
