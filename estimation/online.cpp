@@ -104,13 +104,27 @@ void OnlineEstimator<T>::run() {
       std::this_thread::sleep_for(std::chrono::microseconds(200));
       continue;
     }
-    const Slot& s = ring_[tail % ring_.size()];
-    wind_->add(s.layers);
-    if (slodar_ && s.slopes.allFinite()) slodar_->add(s.slopes);
-    const std::uint64_t frame = s.frame;
-    tail_.store(tail + 1, std::memory_order_release);
-    if (++in_window_ == window_frames_) estimate_winds(frame);
-    if (slodar_ && ++in_profile_ == profile_frames_) estimate_profile(frame);
+    // Nothing may escape the thread (std::terminate): a failure (memory, or a frame the
+    // estimators refuse) is published as the error, the window starts again, and the thread
+    // goes on.
+    try {
+      const Slot& s = ring_[tail % ring_.size()];
+      wind_->add(s.layers);
+      if (slodar_ && s.slopes.allFinite()) slodar_->add(s.slopes);
+      const std::uint64_t frame = s.frame;
+      tail_.store(tail + 1, std::memory_order_release);
+      if (++in_window_ == window_frames_) estimate_winds(frame);
+      if (slodar_ && ++in_profile_ == profile_frames_) estimate_profile(frame);
+    } catch (const std::exception& e) {
+      tail_.store(tail + 1, std::memory_order_release);
+      in_window_ = in_profile_ = 0;
+      try {
+        wind_ = std::make_unique<wind::LayerWindEstimator>(g_, delays_frames_, feed_rate_hz_);
+        std::lock_guard<std::mutex> lock(published_mutex_);
+        published_.error = e.what();
+      } catch (...) {  // out of memory again: the next frame tries again
+      }
+    }
   }
 }
 

@@ -83,7 +83,7 @@ struct Options {
   // aberrations and reference offsets) rather than about 0. With frozen flow the mean over T
   // seconds also takes out the turbulence that varies only across the wind on scales the
   // aperture does not sweep, and biases the slopes across it low: off for simulated
-  // telemetry, whose slopes have no static part (docs/slodar.md gives the sizes).
+  // telemetry, whose slopes have no static part (docs/wind.md, "The mean", gives the sizes).
   bool remove_mean = true;
   // Delays (frames as fed to add(), ascending, distinct, >= 1) of temporal cross-covariances
   // <s_A(t) s_B(t + tau)> kept beside the spatial ones, for the wind estimate of Guesalaga

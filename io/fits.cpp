@@ -161,9 +161,28 @@ void check_headers(const std::string& path) {
       if (!in.read(card, sizeof card)) return;
       const std::string_view c(card, sizeof card);
       if (hdu == 1 && at == 0 && c.substr(0, 9) != "SIMPLE  =") return;  // not FITS: cfitsio says
+      // A header is ASCII text, bytes 32 to 126 (FITS 4.0, section 4.1.1). cfitsio overflowed
+      // a buffer (an abort under _FORTIFY_SOURCE) on a BINTABLE header whose TTYPE1 card held
+      // bytes 255 (found by fuzzing: fuzz/findings/fits_header_not_ascii, whose first header
+      // also hid the sizes, below).
+      for (std::size_t i = 0; i < sizeof card; ++i)
+        if (const auto b = static_cast<unsigned char>(card[i]); b < 32 || b > 126)
+          throw FitsError(path + ": not a readable FITS file: HDU " + std::to_string(hdu) +
+                          ", header card " + std::to_string(at / 80 + 1) + ": byte " +
+                          std::to_string(b) + " at column " + std::to_string(i + 1) +
+                          ", expected ASCII text (32 to 126)");
       at += 80;
       const std::string_view key = trimmed(c.substr(0, 8));
       end = key == "END";
+      // The keywords that give the HDU's structure must have a value ('=' in column 9):
+      // without it the check could not follow the HDU sizes to the next header, while cfitsio
+      // reads on (the fuzzing finding below had "BITPIX   = -32").
+      if (c[8] != '=' &&
+          (key == "SIMPLE" || key == "XTENSION" || key == "BITPIX" || key.substr(0, 5) == "NAXIS" ||
+           key == "PCOUNT" || key == "GCOUNT" || key == "TFIELDS"))
+        throw FitsError(path + ": not a readable FITS file: HDU " + std::to_string(hdu) +
+                        ", keyword " + std::string(key) +
+                        " without its value indicator '= ' in columns 9 and 10");
       // Commentary keywords take any text after them.
       if (end || key.empty() || key == "COMMENT" || key == "HISTORY" || c[8] != '=') continue;
       const std::string_view v = card_value(c);

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -189,6 +191,36 @@ TEST(Fits, RefusesHeaderValuesThatAreNoFitsValues) {
   EXPECT_EQ(r.key_double("EXPD", 0), 150.0);
   EXPECT_EQ(r.key_int("FLAG", 0), 1);
   EXPECT_EQ(r.key_int("MISSING", -1), -1);
+  fs::remove(path);
+}
+
+// Before cfitsio reads a header: a structural keyword without its value indicator is refused
+// (the fuzzing finding that made cfitsio overflow a buffer: "BITPIX   = -32" hid the HDU sizes
+// from the check, and cfitsio read on to a BINTABLE header holding bytes 255), and so is a
+// header byte outside ASCII text, naming the card.
+TEST(Fits, RefusesHeaderBytesThatAreNotAsciiText) {
+  const char* src = std::getenv("TOMO_SOURCE_DIR");
+  ASSERT_NE(src, nullptr);
+  const std::string finding = std::string(src) + "/fuzz/findings/fits_header_not_ascii";
+  try {
+    (void)read_image(finding);
+    ADD_FAILURE() << "read: " << finding;
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "HDU 1, keyword BITPIX without its value indicator '= ' in columns 9 and 10"),
+              std::string::npos)
+        << e.what();
+  }
+  const std::string path = write_header(
+      temp_path("tab.fits"), {"SIMPLE  =                    T", "BITPIX  =                    8",
+                              "NAXIS   =                    0", "NOTE    = 'caf\xe9'", "END"});
+  try {
+    FitsReader r(path);
+    ADD_FAILURE() << "opened a header with byte 233";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("HDU 1, header card 4: byte 233"), std::string::npos)
+        << e.what();
+  }
   fs::remove(path);
 }
 

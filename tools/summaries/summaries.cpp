@@ -14,6 +14,25 @@ namespace {
 
 double nm(double m2) { return std::sqrt(m2) * 1e9; }
 
+// Estimated winds against the simulated ones: each entry's true wind and its error along and
+// across it, and the rms of the errors' lengths over the entries with a truth (null: none).
+struct WindTruth {
+  double e2 = 0;
+  int n = 0;
+  void add(nlohmann::json& entry, double x, double y, double true_x, double true_y) {
+    const wind::WindError err = wind::wind_error(x, y, true_x, true_y);
+    entry["true_wind_x_ms"] = true_x;
+    entry["true_wind_y_ms"] = true_y;
+    entry["error_parallel_ms"] = err.parallel_ms;
+    entry["error_perpendicular_ms"] = err.perpendicular_ms;
+    e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
+    ++n;
+  }
+  [[nodiscard]] nlohmann::json rms() const {
+    return n > 0 ? nlohmann::json(std::sqrt(e2 / n)) : nlohmann::json();
+  }
+};
+
 nlohmann::json errors_json(const TomographicError& e, const nlohmann::json& directions) {
   nlohmann::json j;
   j["directions_arcsec"] = directions;
@@ -285,8 +304,7 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   nlohmann::json j, layers = nlohmann::json::array();
-  double e2 = 0;
-  int with_truth = 0;
+  WindTruth truth;
   for (const wind::LayerWind& w : result.layers) {
     const auto& e = w.estimate;
     std::vector<double> delays_s;
@@ -304,15 +322,7 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
                         {"shift_y_m", e.shift_y_m},
                         {"peak_correlation", e.peak_correlation},
                         {"delay_used", e.used}};
-    if (w.has_truth) {
-      const wind::WindError err = wind::wind_error(e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
-      l["true_wind_x_ms"] = w.true_x_ms;
-      l["true_wind_y_ms"] = w.true_y_ms;
-      l["error_parallel_ms"] = err.parallel_ms;
-      l["error_perpendicular_ms"] = err.perpendicular_ms;
-      e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
-      ++with_truth;
-    }
+    if (w.has_truth) truth.add(l, e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
     layers.push_back(l);
   }
   j["config"] = g.name();
@@ -325,8 +335,7 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   j["noise"] = o.est.noise;
   j["seed"] = o.est.seed;
   j["layers"] = layers;
-  j["rms_error_ms"] =
-      with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+  j["rms_error_ms"] = truth.rms();
   j["seconds"] = seconds;
   if (raw != nullptr) *raw = result;
   return j;
@@ -414,31 +423,22 @@ nlohmann::json slodar(const Configuration& c, const SlodarRequest& o) {
   j["relative_residual"] = p.relative_residual;
   if (!r.winds.empty()) {
     nlohmann::json winds = nlohmann::json::array();
-    double e2 = 0;
-    int with_truth = 0;
+    WindTruth truth;
     for (const slodar::CrossCorrelationWind& w : r.winds) {
       nlohmann::json x = {{"altitude_m", w.altitude_m}, {"wind_x_ms", w.vx_ms},
                           {"wind_y_ms", w.vy_ms},       {"reliable", w.reliable},
                           {"shift_x_m", w.shift_x_m},   {"shift_y_m", w.shift_y_m},
                           {"delay_used", w.used}};
       for (const Layer& a : c.atmosphere.layers)
-        if (std::abs(a.altitude_m - w.altitude_m) < 1e-6) {
-          const wind::WindError err = wind::wind_error(w.vx_ms, w.vy_ms, a.wind_x_ms, a.wind_y_ms);
-          x["true_wind_x_ms"] = a.wind_x_ms;
-          x["true_wind_y_ms"] = a.wind_y_ms;
-          x["error_parallel_ms"] = err.parallel_ms;
-          x["error_perpendicular_ms"] = err.perpendicular_ms;
-          e2 += err.parallel_ms * err.parallel_ms + err.perpendicular_ms * err.perpendicular_ms;
-          ++with_truth;
-        }
+        if (std::abs(a.altitude_m - w.altitude_m) < 1e-6)
+          truth.add(x, w.vx_ms, w.vy_ms, a.wind_x_ms, a.wind_y_ms);
       winds.push_back(x);
     }
     std::vector<double> delays_s;
     for (int f : fit.delays_frames) delays_s.push_back(f / g.frame_rate_hz());
     j["delays_s"] = delays_s;
     j["winds"] = winds;
-    j["winds_rms_error_ms"] =
-        with_truth > 0 ? nlohmann::json(std::sqrt(e2 / with_truth)) : nlohmann::json();
+    j["winds_rms_error_ms"] = truth.rms();
   }
   j["seconds"] = seconds;
   return j;
