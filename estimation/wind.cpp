@@ -156,6 +156,28 @@ PatternVelocity::Estimate PatternVelocity::estimate() const {
     else
       e.used.front() = true;
   }
+  // The decay: least squares of log p = log p0 - r tau over the peaks inside the region.
+  {
+    double n = 0, st = 0, sl = 0, stt2 = 0, stl = 0;
+    for (std::size_t k = 0; k < inside.size(); ++k) {
+      if (!inside[k] || !(e.peak_correlation[k] > 0)) continue;
+      const double tau = e.delays_frames[k] / rate_, lp = std::log(e.peak_correlation[k]);
+      n += 1;
+      st += tau;
+      sl += lp;
+      stt2 += tau * tau;
+      stl += tau * lp;
+    }
+    const double det = n * stt2 - st * st;
+    if (n >= 2 && det > 0) {
+      const double slope = (n * stl - st * sl) / det;
+      e.decay_rate_per_s = -slope;
+      e.decay_intercept = std::exp((sl - slope * st) / n);
+      e.decay_fitted = true;
+    } else if (n == 1) {
+      e.decay_intercept = std::exp(sl);
+    }
+  }
   double stt = 0, stx = 0, sty = 0;
   for (std::size_t k = 0; k < e.used.size(); ++k) {
     if (!e.used[k]) continue;
@@ -167,6 +189,40 @@ PatternVelocity::Estimate PatternVelocity::estimate() const {
   e.vx_ms = stx / stt;
   e.vy_ms = sty / stt;
   return e;
+}
+
+TimeStep choose_time_step(const std::vector<double>& rates, const std::vector<double>& fractions,
+                          double frame_rate_hz, double threshold, double min_fraction,
+                          double max_dt_s) {
+  auto fail = [](const std::string& what) { throw std::invalid_argument("time step: " + what); };
+  if (rates.size() != fractions.size())
+    fail(std::to_string(rates.size()) + " rates and " + std::to_string(fractions.size()) +
+         " fractions: expected one of each per layer");
+  if (!(threshold > 0 && threshold < 1))
+    fail("threshold " + format_number(threshold) + ": expected a decay ratio in (0, 1)");
+  if (!(frame_rate_hz > 0) || !std::isfinite(frame_rate_hz))
+    fail("frame rate " + format_number(frame_rate_hz) + " Hz: expected > 0");
+  if (!(max_dt_s > 0) || !std::isfinite(max_dt_s))
+    fail("max_dt_s " + format_number(max_dt_s) + ": expected > 0");
+  TimeStep t;
+  t.dt_s = max_dt_s;
+  for (std::size_t l = 0; l < rates.size(); ++l) {
+    if (!(rates[l] >= 0) || !std::isfinite(rates[l]))
+      fail("layer " + std::to_string(l) + " rate " + format_number(rates[l]) +
+           " 1/s: expected >= 0");
+    if (!(fractions[l] >= 0) || !std::isfinite(fractions[l]))
+      fail("layer " + std::to_string(l) + " fraction " + format_number(fractions[l]) +
+           ": expected >= 0");
+    if (fractions[l] < min_fraction || rates[l] == 0) continue;
+    const double dt = std::log(1 / threshold) / rates[l];
+    if (dt < t.dt_s) {
+      t.dt_s = dt;
+      t.limiting_layer = int(l);
+    }
+  }
+  t.frames = std::max(1, int(std::floor(t.dt_s * frame_rate_hz + 1e-9)));
+  t.dt_s = t.frames / frame_rate_hz;
+  return t;
 }
 
 WindError wind_error(double est_x, double est_y, double true_x, double true_y) {

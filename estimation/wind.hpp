@@ -18,6 +18,19 @@
 // which the true peak may lie). Below kMinShiftNodes the refined peak is biased towards zero
 // shift, where patterns fixed to the grid (the reconstruction's own errors) add a peak of
 // their own. If no delay qualifies: the longest whose peak is off the edge, else the shortest.
+//
+// The decay of the peak. Frozen flow moves the pattern unchanged; real turbulence also
+// decorrelates ("boils"), and the peak's height falls with the delay (Guesalaga et al. 2014;
+// the paper's Eq. 3B-1). The heights p(tau) of the peaks inside the search region are fitted
+// by least squares in log p,
+//
+//   p(tau) = p0 exp(-r tau),
+//
+// p0 < 1 holding what does not move with the layer (noise, errors fixed to the grid, which
+// only add to the zero-delay correlation), r the decay rate (1/s) and exp(-r tau) the decay
+// ratio f. On reconstructed layers r includes the decorrelation of the reconstruction's own
+// errors as the layer moves across the beams, so it is above zero even for frozen flow.
+// choose_time_step turns the rates into the multi time-step reconstructor's dt.
 #pragma once
 
 #include <complex>
@@ -54,6 +67,11 @@ class PatternVelocity {
     // to a single delay: a layer too slow for the longest delay, or too fast for the
     // shortest, and then underestimated).
     bool reliable = false;
+    // The decay fit p(tau) = p0 exp(-r tau) over the delays whose peak is inside the search
+    // region (decay_fitted: at least two such delays with peaks above zero; otherwise rate 0
+    // and intercept the one peak, or 0).
+    double decay_rate_per_s = 0.0, decay_intercept = 0.0;
+    bool decay_fitted = false;
     // Per delay: the correlation map C(D) / C_0(0) for |Dx|, |Dy| <= n/2 nodes (side
     // 2 (n/2) + 1, row-major, x fastest, zero shift at the centre).
     std::vector<std::vector<double>> maps;
@@ -123,6 +141,25 @@ class LayerWindEstimator {
   std::vector<std::unique_ptr<PatternVelocity>> velocity_;
   std::vector<double> buffer_;
 };
+// The reconstructor's time step from the layers' decay rates (the paper's rule, its Section 3:
+// keep the decay ratio f = exp(-r dt) of the layers that matter at or above `threshold`):
+//
+//   dt = min over layers with fraction >= min_fraction and r > 0 of ln(1 / threshold) / r,
+//
+// capped at max_dt_s and rounded down to whole frames (at least one). `limiting_layer` is the
+// layer that sets it (-1 when max_dt_s does, as when no layer that matters decays). Throws
+// std::invalid_argument, naming the value, on sizes that differ, a threshold outside (0, 1),
+// a rate or fraction that is negative or not finite, or a frame rate or max_dt_s not > 0.
+struct TimeStep {
+  double dt_s = 0.0;
+  int frames = 0;
+  int limiting_layer = -1;
+};
+TimeStep choose_time_step(const std::vector<double>& rates_per_s,
+                          const std::vector<double>& fractions, double frame_rate_hz,
+                          double threshold = 0.7, double min_fraction = 0.05,
+                          double max_dt_s = 0.2);
+
 // The error of an estimated wind, along and across the true wind (the paper's e_par and
 // e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
 struct WindError {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <sstream>
 #include <stdexcept>
 
@@ -24,6 +25,53 @@ struct Box {
 constexpr int kAutoLimit = 2048;  // beyond this, the automatic spacing doubles to pitch / 2
 
 }  // namespace
+
+double Boiling::rate_per_s(double speed_ms) const {
+  switch (model) {
+    case Model::kFrozen: return 0.0;
+    case Model::kPaper: return scale * (0.157 * std::abs(speed_ms) + 0.365);
+    case Model::kTime: return 1.0 / time_s;
+  }
+  return 0.0;
+}
+
+const char* to_string(Boiling::Model m) {
+  switch (m) {
+    case Boiling::Model::kFrozen: return "frozen";
+    case Boiling::Model::kPaper: return "paper";
+    case Boiling::Model::kTime: return "time";
+  }
+  return "?";
+}
+
+Boiling parse_boiling(const std::string& model, double scale, double step_s) {
+  Boiling b;
+  if (!(step_s > 0 && step_s <= 1.0))
+    throw std::invalid_argument("boiling step " + format_number(step_s) +
+                                " s: expected > 0 and at most 1 s");
+  b.step_s = step_s;
+  if (!(scale > 0 && std::isfinite(scale)))
+    throw std::invalid_argument("boiling scale " + format_number(scale) + ": expected > 0");
+  b.scale = scale;
+  if (model == "frozen") return b;
+  if (model == "paper") {
+    b.model = Boiling::Model::kPaper;
+    return b;
+  }
+  std::size_t used = 0;
+  double t = 0;
+  try {
+    t = std::stod(model, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != model.size() || !(t > 0) || !std::isfinite(t))
+    throw std::invalid_argument("boiling '" + model +
+                                "': expected frozen, paper or an e-folding time in seconds (> 0)");
+  b.model = Boiling::Model::kTime;
+  b.time_s = t;
+  return b;
+}
 
 std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const SystemGeometry& g,
                                        const ScreenOptions& options) {
@@ -92,11 +140,24 @@ std::vector<ScreenLayout> plan_screens(const AtmosphereConfig& atm, const System
 
 FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const SystemGeometry& g,
                                            std::uint64_t seed, const ScreenOptions& options)
-    : layers_(atm.layers), layouts_(plan_screens(atm, g, options)), changes_(atm.layers.size()) {
+    : layers_(atm.layers),
+      layouts_(plan_screens(atm, g, options)),
+      changes_(atm.layers.size()),
+      boiling_(options.boiling),
+      r0_m_(atm.r0_m),
+      outer_scale_m_(atm.outer_scale_m),
+      subharmonics_(options.subharmonics) {
+  const bool boils = boiling_.model != Boiling::Model::kFrozen;
+  if (boils) parse_boiling("frozen", boiling_.scale, boiling_.step_s);  // checks the numbers
+  if (boiling_.model == Boiling::Model::kTime && !(boiling_.time_s > 0))
+    throw std::invalid_argument("boiling e-folding time " + format_number(boiling_.time_s) +
+                                " s: expected > 0");
   // The screens (double), and the complex spectrum each is drawn from, against half the
   // machine's memory: refused at the key, before any is drawn.
+  // Boiling keeps about three keyframes per layer besides.
   double bytes = 0;
   for (const ScreenLayout& s : layouts_) bytes += double(s.n) * s.n * sizeof(double);
+  if (boils) bytes *= 4;
   double largest = 0;
   for (const ScreenLayout& s : layouts_) largest = std::max(largest, double(s.n) * s.n * 16.0);
   const double have = double(physical_memory_bytes()) / 2;
@@ -113,6 +174,92 @@ FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const Sy
         make_von_karman_screen(s.n, s.dx, atm.r0_m, atm.outer_scale_m, layers_[l].cn2_fraction,
                                mix_seed(seed, std::uint64_t(l)), options.subharmonics));
   }
+  if (!boils) return;
+  for (int l = 0; l < n_layers(); ++l) {
+    Keyframes k;
+    k.rate = boiling_.rate_per_s(std::hypot(layers_[l].wind_x_ms, layers_[l].wind_y_ms));
+    k.a = std::exp(-k.rate * boiling_.step_s);
+    k.seed = mix_seed(seed, std::uint64_t(l));
+    // The innovations' period: twice the footprint, and at least the footprint plus the
+    // distance the layer travels in three e-folding times (after which a tile's pattern
+    // comes back into view decorrelated by exp(-3) or more), at most the screen.
+    const ScreenLayout& s = layouts_[std::size_t(l)];
+    const double extent = std::max(s.extent_x, s.extent_y);
+    const double speed = std::max(std::hypot(layers_[l].wind_x_ms, layers_[l].wind_y_ms),
+                                  std::max(options.min_speed_ms, 0.0));
+    const double side = std::max(2 * extent, extent + 3 * speed / k.rate);
+    k.period = std::min(s.n, fft_friendly_size(int(std::ceil(side / s.dx - 1e-9)), 8));
+    k.screens.push_back(screens_[std::size_t(l)]);
+    boil_.push_back(std::move(k));
+  }
+}
+
+void FrozenFlowAtmosphere::advance(double t_from, double t_to) {
+  if (boil_.empty()) return;
+  if (!(t_from >= 0) || !(t_to >= t_from) || !std::isfinite(t_to))
+    throw std::invalid_argument("atmosphere: advance from " + format_number(t_from) + " to " +
+                                format_number(t_to) + " s: expected 0 <= from <= to, finite");
+  if (t_from < advanced_from_)
+    throw std::logic_error("atmosphere: advance from " + format_number(t_from) +
+                           " s, before the last one's " + format_number(advanced_from_) +
+                           " s: a boiling atmosphere only goes forward");
+  advanced_from_ = t_from;
+  const long lo = long(std::floor(t_from / boiling_.step_s));
+  const long hi = long(std::floor(t_to / boiling_.step_s)) + 1;
+  std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic, 1) if (n_layers() > 1)
+  for (int l = 0; l < n_layers(); ++l) {
+    try {
+      Keyframes& k = boil_[std::size_t(l)];
+      const ScreenLayout& s = layouts_[std::size_t(l)];
+      const double innovation = std::sqrt(std::max(0.0, 1.0 - k.a * k.a));
+      while (k.first + long(k.screens.size()) - 1 < hi) {
+        const long next = k.first + long(k.screens.size());
+        PhaseScreen fresh =
+            make_von_karman_screen(s.n, s.dx, r0_m_, outer_scale_m_,
+                                   layers_[std::size_t(l)].cn2_fraction,
+                                   mix_seed(k.seed, std::uint64_t(next)), subharmonics_, k.period);
+        const PhaseScreen& last = k.screens.back();
+        for (std::size_t i = 0; i < fresh.opd.size(); ++i)
+          fresh.opd[i] = k.a * last.opd[i] + innovation * fresh.opd[i];
+        k.screens.push_back(std::move(fresh));
+        // Keep the keyframe just before lo + 1 only while the chain still needs it.
+        while (k.first < lo && k.screens.size() > 1) {
+          k.screens.pop_front();
+          ++k.first;
+        }
+      }
+      while (k.first < lo) {
+        k.screens.pop_front();
+        ++k.first;
+      }
+    } catch (...) {
+#pragma omp critical(tomo_atmosphere_advance)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+}
+
+bool FrozenFlowAtmosphere::covers(double t) const {
+  if (boil_.empty()) return true;
+  if (!(t >= 0)) return false;
+  const Keyframes& k = boil_.front();
+  const long i = long(std::floor(t / boiling_.step_s));
+  return i >= k.first && i + 1 <= k.first + long(k.screens.size()) - 1;
+}
+
+double FrozenFlowAtmosphere::boiling_sample(int l, double sx, double sy, double t) const {
+  const Keyframes& k = boil_[std::size_t(l)];
+  const double u = t / boiling_.step_s;
+  const double fk = std::floor(u);
+  const double w = u - fk;
+  const auto i = std::size_t(long(fk) - k.first);
+  const double s0 = k.screens[i].sample(sx, sy);
+  if (w == 0.0) return s0;
+  const double s1 = k.screens[i + 1].sample(sx, sy);
+  const double norm = (1 - w) * (1 - w) + w * w + 2 * w * (1 - w) * k.a;
+  return ((1 - w) * s0 + w * s1) / std::sqrt(norm);
 }
 
 void FrozenFlowAtmosphere::change_wind(int l, double t_s, double wind_x_ms, double wind_y_ms) {
@@ -150,6 +297,8 @@ double FrozenFlowAtmosphere::seam_free_time_s() const {
 std::size_t FrozenFlowAtmosphere::memory_bytes() const {
   std::size_t b = 0;
   for (const PhaseScreen& s : screens_) b += s.opd.size() * sizeof(double);
+  for (const Keyframes& k : boil_)
+    for (const PhaseScreen& s : k.screens) b += s.opd.size() * sizeof(double);
   return b;
 }
 

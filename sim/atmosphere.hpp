@@ -23,9 +23,39 @@
 //     as the footprint still fits; std::invalid_argument when it does not.
 // For elt_8lgs_wide (30 m, 0.5 m pitch, 7 layers up to 16 km, LGS up to 300") this gives
 // spacing 0.125 m and screens from 480^2 to 1152^2 nodes, 28 MB in all.
+//
+// Boiling (ScreenOptions::boiling; frozen flow is the default). Each layer's pattern, in the
+// frame that moves with its wind, is an AR(1) sequence of screens at keyframes t_k = k dt_b
+// (dt_b = Boiling::step_s):
+//
+//   S_0 = the frozen screen,   S_{k+1} = a S_k + sqrt(1 - a^2) N_{k+1},   a = exp(-r dt_b),
+//
+// N_k fresh screens of the same statistics (seed mix_seed(mix_seed(seed, l), k)), so every
+// S_k is a von Karman screen and E[S_k S_{k+m}] = a^m E[S_k^2]. To keep the cost of a
+// keyframe down, N_k's FFT part is drawn on a tile of side P and repeated over the screen,
+// with the subharmonics of the tile's missing cell over the whole screen
+// (make_von_karman_screen's period): P = twice the footprint box, and at least the box plus
+// the distance the layer travels in 3 / r, so a repeat comes into view decorrelated by
+// exp(-3) or more; at most the screen. Between keyframes,
+//
+//   S(t) = ((1 - w) S_k + w S_{k+1}) / sqrt((1 - w)^2 + w^2 + 2 w (1 - w) a),  w = t/dt_b - k,
+//
+// which keeps the variance exact and the correlation at lag tau close to exp(-r tau) (exact
+// at multiples of dt_b). The opd is S(t) sampled where frozen flow samples the screen:
+// opd_l(x, y, t) = S_l(t)(x - v_l t + o_l), so the pattern moves with the wind and decorrelates
+// at the rate r (per second) as it goes. The rate follows the paper's decay ratio of the
+// correlation peak (Eq. 3B-1, after Guesalaga et al. 2014), f(tau, v) = 1 - (0.157 v + 0.365)
+// tau (v in m/s, tau in s): r = scale (0.157 |v| + 0.365), the exponential with f's slope at
+// tau = 0 (where f = 0.7, at tau = 0.3 / r, the exponential gives 0.74); or r = 1 / time_s for
+// every layer. The speed is the layer's wind at t = 0 (change_wind leaves the rate alone).
+// Keyframes are made by advance(t_from, t_to), which the caller runs before sampling times in
+// [t_from, t_to] (t_from never decreasing); each keyframe costs one P x P screen per layer
+// (drawn on the layers in parallel) and the memory of one screen.
 #pragma once
 
 #include <cstdint>
+#include <deque>
+#include <string>
 #include <vector>
 
 #include "core/config.hpp"
@@ -33,6 +63,20 @@
 #include "sim/phase_screen.hpp"
 
 namespace tomo::sim {
+
+struct Boiling {
+  enum class Model { kFrozen, kPaper, kTime };
+  Model model = Model::kFrozen;
+  double scale = 1.0;    // kPaper: a factor on the paper's rate
+  double time_s = 0.0;   // kTime: the e-folding time of every layer, seconds
+  double step_s = 0.01;  // dt_b, the keyframe spacing, seconds
+  // The decorrelation rate r (1/s) of a layer moving at speed_ms (0 for frozen flow).
+  [[nodiscard]] double rate_per_s(double speed_ms) const;
+};
+// "frozen", "paper" or an e-folding time in seconds (> 0), as the command line takes it;
+// std::invalid_argument naming the value otherwise. Checks scale and step_s too.
+Boiling parse_boiling(const std::string& model, double scale = 1.0, double step_s = 0.01);
+const char* to_string(Boiling::Model m);
 
 struct ScreenOptions {
   double spacing_m = 0.0;  // 0: automatic (see above)
@@ -43,6 +87,7 @@ struct ScreenOptions {
   double duration_s = 0.0;  // keep footprints off the seam for |t| <= duration_s
   bool subharmonics = true;
   int max_size = 4096;
+  Boiling boiling;
 };
 
 // Where a layer's screen sits: n x n nodes spaced dx; screen coordinate = x - v t + origin.
@@ -90,19 +135,38 @@ class FrozenFlowAtmosphere {
     return t > changes_[l].t ? changes_[l].y : layers_[l].wind_y_ms;
   }
 
-  // OPD (metres) of layer l at layer coordinates (x, y) metres, time t seconds.
+  // OPD (metres) of layer l at layer coordinates (x, y) metres, time t seconds. A boiling
+  // atmosphere needs t within the last advance() (covers(t)).
   [[nodiscard]] double opd(int l, double x, double y, double t) const {
     const Layer& a = layers_[l];
     const ScreenLayout& s = layouts_[l];
     const Change& c = changes_[l];
-    if (!(t > c.t))
-      return screens_[l].sample(x - a.wind_x_ms * t + s.origin_x, y - a.wind_y_ms * t + s.origin_y);
-    const double dx = a.wind_x_ms * c.t + c.x * (t - c.t);
-    const double dy = a.wind_y_ms * c.t + c.y * (t - c.t);
-    return screens_[l].sample(x - dx + s.origin_x, y - dy + s.origin_y);
+    double sx = 0, sy = 0;
+    if (!(t > c.t)) {
+      sx = x - a.wind_x_ms * t + s.origin_x;
+      sy = y - a.wind_y_ms * t + s.origin_y;
+    } else {
+      sx = x - (a.wind_x_ms * c.t + c.x * (t - c.t)) + s.origin_x;
+      sy = y - (a.wind_y_ms * c.t + c.y * (t - c.t)) + s.origin_y;
+    }
+    if (boil_.empty()) return screens_[l].sample(sx, sy);
+    return boiling_sample(l, sx, sy, t);
   }
   // OPD seen from aperture point (ax, ay) towards `star` at time t: the sum over the layers.
   [[nodiscard]] double path(const GuideStar& star, double ax, double ay, double t) const;
+
+  // Boiling: makes the keyframes that cover [t_from, t_to] and drops those before t_from.
+  // t_from may not decrease from one call to the next (std::logic_error), nor be negative
+  // (std::invalid_argument). Does nothing for frozen flow.
+  void advance(double t_from, double t_to);
+  [[nodiscard]] bool boiling() const { return !boil_.empty(); }
+  // Whether opd() may be sampled at time t (always, for frozen flow).
+  [[nodiscard]] bool covers(double t) const;
+  // Layer l's decorrelation rate r, 1/s (0 for frozen flow).
+  [[nodiscard]] double decorrelation_rate_per_s(int l) const {
+    return boil_.empty() ? 0.0 : boil_[std::size_t(l)].rate;
+  }
+  [[nodiscard]] const Boiling& boiling_options() const { return boiling_; }
 
   // The largest |t| for which no t = 0 footprint has reached a seam (infinity without wind).
   [[nodiscard]] double seam_free_time_s() const;
@@ -116,6 +180,22 @@ class FrozenFlowAtmosphere {
     double t = kInfinity, x = 0.0, y = 0.0;
   };
   std::vector<Change> changes_;  // per layer (t infinite: none)
+
+  // Boiling: per layer, its rate, the AR(1) factor a, and the keyframes first .. first +
+  // size - 1 (empty: frozen flow).
+  struct Keyframes {
+    double rate = 0.0, a = 1.0;
+    int period = 0;  // the innovations' tile, nodes
+    std::uint64_t seed = 0;
+    long first = 0;
+    std::deque<PhaseScreen> screens;
+  };
+  Boiling boiling_;
+  double r0_m_ = 0.0, outer_scale_m_ = 0.0;
+  bool subharmonics_ = true;
+  std::vector<Keyframes> boil_;
+  double advanced_from_ = 0.0;
+  [[nodiscard]] double boiling_sample(int l, double sx, double sy, double t) const;
 };
 
 }  // namespace tomo::sim

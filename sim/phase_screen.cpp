@@ -57,9 +57,16 @@ double PhaseScreen::sample(double x, double y) const {
 }
 
 PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double outer_scale,
-                                   double fraction, std::uint64_t seed, bool subharmonics) {
+                                   double fraction, std::uint64_t seed, bool subharmonics,
+                                   int period) {
   if (n < 2 || !(dx > 0.0) || !(r0_500nm > 0.0) || !(outer_scale > 0.0) || !(fraction >= 0.0))
     throw std::invalid_argument("make_von_karman_screen: bad size, spacing or turbulence");
+  if (period == 0) period = n;
+  if (period < 2 || period > n)
+    throw std::invalid_argument("make_von_karman_screen: period " + std::to_string(period) +
+                                ": expected 2 to n = " + std::to_string(n));
+  const int full = n;
+  n = period;  // the FFT part's side; tiled onto the full x full screen below
   const std::size_t nn = std::size_t(n) * n;
   const double length = n * dx;
   const double df = 1.0 / length;
@@ -102,10 +109,12 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
   }
 
   PhaseScreen s;
-  s.n = n;
+  s.n = full;
   s.dx = dx;
-  s.opd.resize(nn);
-  for (std::size_t k = 0; k < nn; ++k) s.opd[k] = c[k][0];
+  s.opd.resize(std::size_t(full) * full);
+  for (int j = 0; j < full; ++j)
+    for (int i = 0; i < full; ++i)
+      s.opd[std::size_t(j) * full + i] = c[std::size_t(j % n) * n + i % n][0];
   fftw_free(c);
 
   if (!subharmonics) return s;
@@ -117,6 +126,7 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
   using cplx = std::complex<double>;
   std::vector<cplx> coef(kLevels * 9);
   // ex[(p 3 + q) n + i] = exp(2 pi i df_p (q - 1) i dx), used along x and along y.
+  n = full;  // the subharmonics of the period's missing cell, evaluated on the full screen
   std::vector<cplx> ex(std::size_t(kLevels) * 3 * n);
   double dfp = df;
   for (int p = 0; p < kLevels; ++p) {
@@ -143,7 +153,8 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
       }
     }
   }
-  std::vector<double> low(nn);
+  const std::size_t n_full = std::size_t(n) * n;
+  std::vector<double> low(n_full);
   std::vector<cplx> e(std::size_t(kLevels) * 3);
   double mean = 0.0;
   for (int j = 0; j < n; ++j) {
@@ -166,8 +177,8 @@ PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double out
     }
     mean += row;
   }
-  mean /= static_cast<double>(nn);
-  for (std::size_t k = 0; k < nn; ++k) s.opd[k] += low[k] - mean;
+  mean /= static_cast<double>(n_full);
+  for (std::size_t k = 0; k < n_full; ++k) s.opd[k] += low[k] - mean;
   return s;
 }
 

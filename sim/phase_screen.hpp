@@ -56,8 +56,13 @@ struct PhaseScreen {
 
 // A screen of n x n nodes spaced dx metres for the part `fraction` of the Cn2 of an atmosphere
 // of Fried parameter r0_500nm (metres at 500 nm) and outer scale `outer_scale` (metres).
+// With 2 <= period < n, the FFT part is drawn on period x period nodes (L = period dx above)
+// and tiled over the n x n screen, and the subharmonics of its missing cell are evaluated on
+// the whole screen (so the statistics are the same at separations under L, for a cost of
+// period^2 draws and transforms instead of n^2; the boiling atmosphere's innovations). 0: n.
 PhaseScreen make_von_karman_screen(int n, double dx, double r0_500nm, double outer_scale,
-                                   double fraction, std::uint64_t seed, bool subharmonics = true);
+                                   double fraction, std::uint64_t seed, bool subharmonics = true,
+                                   int period = 0);
 
 // Deterministic helpers shared by the simulation: a 64-bit mixer (splitmix64) to derive
 // seeds, and a standard normal generator by Box-Muller on std::mt19937_64.

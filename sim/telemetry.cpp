@@ -68,6 +68,7 @@ constexpr double kParallelSamples = 1 << 16;
 
 void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
   if (slopes.size() != n_slopes_) throw std::invalid_argument("telemetry: wrong slope vector size");
+  check_time(t);
   std::vector<double> phase(static_cast<std::size_t>(n_nodes_));
   double* ph = phase.data();
   const int n_rows = static_cast<int>(row_wfs_.size());
@@ -169,6 +170,7 @@ void ShTelemetry::frame(double t, Eigen::Ref<Eigen::VectorXd> slopes) const {
 void ShTelemetry::science_phase(const Direction& d, double t, const Grid& nodes,
                                 Eigen::Ref<Eigen::VectorXd> out) const {
   if (out.size() != nodes.size()) throw std::invalid_argument("telemetry: wrong phase vector size");
+  check_time(t);
   const GuideStar star{d, kInfinity};
   double* o = out.data();
   const bool parallel = double(nodes.size()) * atm_.n_layers() >= kParallelSamples;
@@ -178,6 +180,12 @@ void ShTelemetry::science_phase(const Direction& d, double t, const Grid& nodes,
     for (int i = 0; i < nodes.nx; ++i)
       o[std::size_t(j) * nodes.nx + i] = atm_.path(star, nodes.x(i), y, t);
   }
+}
+
+void ShTelemetry::check_time(double t) const {
+  if (!atm_.covers(t))
+    throw std::logic_error("telemetry: time " + format_number(t) +
+                           " s is outside the boiling atmosphere's keyframes: advance() it first");
 }
 
 std::vector<Eigen::VectorXd> ShTelemetry::sequence(int n_frames) const {

@@ -1,4 +1,5 @@
-// Geometric Shack-Hartmann telemetry from a frozen-flow atmosphere (simulation truth).
+// Geometric Shack-Hartmann telemetry from a frozen-flow or boiling atmosphere (simulation
+// truth; a boiling one must be advanced to cover each frame's time, sim/atmosphere.hpp).
 //
 // WFS w samples the aperture-plane OPD towards its guide star on the grid w.nodes(os) of
 // os = sim_oversampling intervals per subaperture side ((n os + 1)^2 nodes, centred on the
@@ -74,7 +75,8 @@ class ShTelemetry {
   // (out.size() == nodes.size(), row-major, x fastest).
   void science_phase(const Direction& d, double t, const Grid& nodes,
                      Eigen::Ref<Eigen::VectorXd> out) const;
-  // Frames k = 0 .. n_frames - 1 at t = frame_time(k).
+  // Frames k = 0 .. n_frames - 1 at t = frame_time(k) (frozen flow only: a boiling
+  // atmosphere is advanced frame by frame by its caller).
   [[nodiscard]] std::vector<Eigen::VectorXd> sequence(int n_frames) const;
 
  private:
@@ -97,6 +99,8 @@ class ShTelemetry {
   std::vector<int> row_index_;              // ... and its row j within that WFS's grid
   std::vector<std::vector<double>> cells_;  // per WFS: gradient_cell_weights (empty: uniform)
   Index n_nodes_ = 0;
+  // std::logic_error when a boiling atmosphere does not cover t (FrozenFlowAtmosphere::advance).
+  void check_time(double t) const;
 };
 
 }  // namespace tomo::sim

@@ -65,6 +65,7 @@ target_link_libraries(reconstructor_test PRIVATE tomo_alloc_counter)
 tomo_add_test(estimation/online tomo_estimation tomo_sim tomo_alloc_counter)
 tomo_add_test(sim/phase_screen tomo_sim)
 tomo_add_test(sim/telemetry tomo_sim tomo_operators)
+tomo_add_test(sim/boiling tomo_sim)
 tomo_add_test(io/fits tomo_io)
 
 # The command-line program: the subcommands answer with the documented JSON keys.

@@ -40,11 +40,12 @@ struct Estimate {
 };
 
 Estimate measured_structure(int n, double dx, double r0, double outer_scale, double fraction,
-                            int n_seeds, bool subharmonics, const std::vector<int>& seps) {
+                            int n_seeds, bool subharmonics, const std::vector<int>& seps,
+                            int period = 0) {
   std::vector<double> sum(seps.size(), 0.0), sum2(seps.size(), 0.0);
   for (int seed = 1; seed <= n_seeds; ++seed) {
-    const PhaseScreen s =
-        make_von_karman_screen(n, dx, r0, outer_scale, fraction, std::uint64_t(seed), subharmonics);
+    const PhaseScreen s = make_von_karman_screen(n, dx, r0, outer_scale, fraction,
+                                                 std::uint64_t(seed), subharmonics, period);
     for (std::size_t q = 0; q < seps.size(); ++q) {
       const int k = seps[q];
       double acc = 0.0;
@@ -67,6 +68,33 @@ Estimate measured_structure(int n, double dx, double r0, double outer_scale, dou
     e.std_error.push_back(std::sqrt(var / (n_seeds - 1.0)));
   }
   return e;
+}
+
+// The boiling atmosphere's innovations: the FFT part on a tile of side P repeated over the
+// screen, the subharmonics of the tile's missing cell over the whole screen. Without
+// subharmonics the screen repeats exactly; with them its structure function at separations
+// under P is the von Karman one, as for a screen of side P (same tolerance as above).
+TEST(PhaseScreen, TiledScreensRepeatAndKeepTheStructureFunction) {
+  const int n = 160, period = 64, n_seeds = 150;
+  const double dx = 0.05, r0 = 0.15, outer = 30.0, fraction = 0.6;
+  const PhaseScreen bare = make_von_karman_screen(n, dx, r0, outer, fraction, 3, false, period);
+  ASSERT_EQ(bare.n, n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i + period < n; ++i) {
+      ASSERT_EQ(bare.at(i + period, j), bare.at(i, j));
+      ASSERT_EQ(bare.at(j, i + period), bare.at(j, i));
+    }
+  const std::vector<int> seps = {3, 8, 16};  // up to P / 4, as above
+  const Estimate tiled =
+      measured_structure(n, dx, r0, outer, fraction, n_seeds, true, seps, period);
+  for (std::size_t q = 0; q < seps.size(); ++q) {
+    const double theory = von_karman_structure(seps[q] * dx, r0, outer, fraction);
+    EXPECT_NEAR(tiled.mean[q] / theory, 1.0, 0.12) << "r = " << seps[q] * dx;
+  }
+  EXPECT_THROW((void)make_von_karman_screen(n, dx, r0, outer, fraction, 3, true, n + 2),
+               std::invalid_argument);
+  EXPECT_THROW((void)make_von_karman_screen(n, dx, r0, outer, fraction, 3, true, 1),
+               std::invalid_argument);
 }
 
 TEST(PhaseScreen, TheoreticalStructureFunctionTendsToKolmogorov) {

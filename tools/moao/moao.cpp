@@ -183,7 +183,8 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   const int n_frames = o.burn_in + o.frames;
   sim::ScreenOptions so;
   so.duration_s = (n_frames + o.lag_frames) / g.frame_rate_hz();
-  const sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
+  so.boiling = o.boiling;
+  sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
   const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise, o.noise_draw);
   const FinePupil pupil(g.telescope(), rec_single.science_nodes(), o.fine_sampling);
 
@@ -208,6 +209,8 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     }
   }
   for (int k = 0; k < n_frames; ++k) {
+    // A boiling atmosphere: the keyframes from this frame's WFS time to its science time.
+    atm.advance(wfs.frame_time(k), wfs.frame_time(k + o.lag_frames));
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<T>();
     result.frames_not_ok_single += rec_single.reconstruct(frame).ok() ? 0 : 1;

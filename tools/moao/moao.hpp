@@ -88,6 +88,7 @@ struct Options {
   int sim_oversampling = 2;  // WFS phase samples per subaperture side
   bool noise = true;
   sim::NoiseDraw noise_draw = sim::NoiseDraw::kGaussian;  // sim/telemetry.hpp
+  sim::Boiling boiling;  // the simulated atmosphere's (sim/atmosphere.hpp; frozen flow by default)
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
   // Pictures (Result::images): the long-exposure PSF of every direction and the residual OPD

@@ -14,6 +14,31 @@ namespace {
 
 double nm(double m2) { return std::sqrt(m2) * 1e9; }
 
+// The simulated atmosphere's boiling from the request's keys (ConfigError naming the key).
+sim::Boiling boiling_of(const std::string& model, double scale, double step_ms) {
+  if (!(step_ms > 0 && step_ms <= 1000))
+    throw ConfigError("boiling_step_ms (--boiling-step-ms)", format_number(step_ms),
+                      "a keyframe step > 0 and at most 1000 ms");
+  if (!(scale > 0 && std::isfinite(scale)))
+    throw ConfigError("boiling_scale (--boiling-scale)", format_number(scale),
+                      "a factor > 0 on the paper's rate");
+  try {
+    return sim::parse_boiling(model, scale, step_ms * 1e-3);
+  } catch (const std::invalid_argument&) {
+    throw ConfigError("boiling (--boiling)", "'" + model + "'",
+                      "frozen, paper, or an e-folding time in seconds (> 0)");
+  }
+}
+
+nlohmann::json boiling_json(const sim::Boiling& b) {
+  nlohmann::json j = {{"model", sim::to_string(b.model)}};
+  if (b.model == sim::Boiling::Model::kFrozen) return j;
+  if (b.model == sim::Boiling::Model::kPaper) j["scale"] = b.scale;
+  if (b.model == sim::Boiling::Model::kTime) j["time_s"] = b.time_s;
+  j["step_s"] = b.step_s;
+  return j;
+}
+
 // Estimated winds against the simulated ones: each entry's true wind and its error along and
 // across it, and the rms of the errors' lengths over the entries with a truth (null: none).
 struct WindTruth {
@@ -141,16 +166,50 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   // estimator (tools/wind, its defaults: 800 frames after 200) finds on telemetry of another
   // realisation of the same atmosphere (same profile and winds, seed + 1000), as an RTC
   // would from its earlier frames; the truth keeps the configured winds.
-  nlohmann::json model_winds;
-  if (o.wind_from_estimate) {
+  o.sim.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
+  if (!(o.dt_threshold > 0 && o.dt_threshold < 1))
+    throw ConfigError("dt_threshold (--dt-threshold)", format_number(o.dt_threshold),
+                      "a decay ratio between 0 and 1");
+  if (!(o.dt_min_fraction >= 0 && o.dt_min_fraction <= 1))
+    throw ConfigError("dt_min_fraction (--dt-min-fraction)", format_number(o.dt_min_fraction),
+                      "a Cn2 fraction from 0 to 1");
+  if (!(o.dt_max_ms > 0 && o.dt_max_ms <= 10000))
+    throw ConfigError("dt_max_ms (--dt-max-ms)", format_number(o.dt_max_ms),
+                      "a longest dt > 0 and at most 10,000 ms");
+  nlohmann::json model_winds, time_step;
+  wind::Result est;
+  if (o.wind_from_estimate || o.dt_from_estimate) {
     wind::Options wo;
     wo.threads = o.sim.threads;
     wo.seed = o.sim.seed + 1000;
     wo.noise = o.sim.noise;
     wo.sim_oversampling = o.sim.sim_oversampling;
+    wo.boiling = o.sim.boiling;
+    wo.dt_threshold = o.dt_threshold;
+    wo.dt_min_fraction = o.dt_min_fraction;
+    wo.dt_max_s = o.dt_max_ms * 1e-3;
     GeometryConfig on_axis = c.geometry.config();  // the estimator needs no field directions
     on_axis.science.clear();
-    const wind::Result est = wind::estimate_winds(SystemGeometry(on_axis), c.atmosphere, wo);
+    est = wind::estimate_winds(SystemGeometry(on_axis), c.atmosphere, wo);
+    if (o.dt_from_estimate) {
+      // N past offsets at j dt / N, distinct whole frames.
+      const int n = int(model.offsets_frames.size()) - 1;
+      const int frames = std::max(est.time_step.frames, n);
+      model.offsets_frames = {0};
+      for (int k = 1; k <= n; ++k)
+        model.offsets_frames.push_back(int(std::lround(double(k) * frames / n)));
+      std::vector<double> rates;
+      for (const wind::LayerWind& w : est.layers) rates.push_back(w.estimate.decay_rate_per_s);
+      time_step = {{"dt_ms", frames / c.geometry.frame_rate_hz() * 1e3},
+                   {"frames", frames},
+                   {"limiting_layer", est.time_step.limiting_layer},
+                   {"decay_rate_per_s", rates},
+                   {"threshold", o.dt_threshold},
+                   {"min_fraction", o.dt_min_fraction},
+                   {"max_ms", o.dt_max_ms}};
+    }
+  }
+  if (o.wind_from_estimate) {
     model_winds = nlohmann::json::array();
     for (std::size_t l = 0; l < model.layers.size(); ++l) {
       const auto& e = est.layers[l].estimate;
@@ -193,7 +252,9 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   j["time_offsets_s"] = dt;
   j["wind_error_ms"] = {{"parallel", o.sim.wind_error_parallel_ms},
                         {"perpendicular", o.sim.wind_error_perpendicular_ms}};
-  j["model_winds"] = model_winds;                                // null: the configured winds
+  j["model_winds"] = model_winds;  // null: the configured winds
+  j["time_step"] = time_step;      // null: the configured offsets
+  j["boiling"] = boiling_json(o.sim.boiling);
   if (box) j["strehl_box_arcsec"] = r.strehl_box_rad / kArcsec;  // as clipped to the PSF
   if (ee) j["ee_box_arcsec"] = r.ee_box_rad / kArcsec;
   // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
@@ -298,6 +359,17 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   if (frames_used.empty()) throw ConfigError("delays_ms (--delays-ms)", "''", "at least one delay");
   std::sort(frames_used.begin(), frames_used.end());
   for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz());
+  o.est.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
+  if (!(o.est.dt_threshold > 0 && o.est.dt_threshold < 1))
+    throw ConfigError("dt_threshold (--dt-threshold)", format_number(o.est.dt_threshold),
+                      "a decay ratio between 0 and 1");
+  if (!(o.est.dt_min_fraction >= 0 && o.est.dt_min_fraction <= 1))
+    throw ConfigError("dt_min_fraction (--dt-min-fraction)", format_number(o.est.dt_min_fraction),
+                      "a Cn2 fraction from 0 to 1");
+  if (!(o.dt_max_ms > 0 && o.dt_max_ms <= 10000))
+    throw ConfigError("dt_max_ms (--dt-max-ms)", format_number(o.dt_max_ms),
+                      "a longest dt > 0 and at most 10,000 ms");
+  o.est.dt_max_s = o.dt_max_ms * 1e-3;
   const auto t0 = std::chrono::steady_clock::now();
   const wind::Result result = wind::estimate_winds(g, c.atmosphere, o.est);
   const double seconds =
@@ -321,8 +393,20 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
                         {"shift_x_m", e.shift_x_m},
                         {"shift_y_m", e.shift_y_m},
                         {"peak_correlation", e.peak_correlation},
-                        {"delay_used", e.used}};
-    if (w.has_truth) truth.add(l, e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
+                        {"delay_used", e.used},
+                        {"cn2_fraction", w.cn2_fraction},
+                        {"decay_fitted", e.decay_fitted},
+                        {"decay_rate_per_s", e.decay_rate_per_s},
+                        {"decay_intercept", e.decay_intercept}};
+    // The delay at which this layer's decay ratio falls to the threshold.
+    l["decay_dt_ms"] =
+        e.decay_fitted && e.decay_rate_per_s > 0
+            ? nlohmann::json(std::log(1 / o.est.dt_threshold) / e.decay_rate_per_s * 1e3)
+            : nlohmann::json(nullptr);
+    if (w.has_truth) {
+      truth.add(l, e.vx_ms, e.vy_ms, w.true_x_ms, w.true_y_ms);
+      l["true_decay_rate_per_s"] = w.true_decay_rate_per_s;
+    }
     layers.push_back(l);
   }
   j["config"] = g.name();
@@ -336,6 +420,19 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   j["seed"] = o.est.seed;
   j["layers"] = layers;
   j["rms_error_ms"] = truth.rms();
+  j["boiling"] = boiling_json(o.est.boiling);
+  auto step = [&](const wind::TimeStep& t) {
+    return nlohmann::json{{"dt_ms", t.dt_s * 1e3},
+                          {"frames", t.frames},
+                          {"limiting_layer", t.limiting_layer},
+                          {"threshold", o.est.dt_threshold},
+                          {"min_fraction", o.est.dt_min_fraction},
+                          {"max_ms", o.dt_max_ms}};
+  };
+  j["time_step"] = step(result.time_step);
+  j["true_time_step"] = o.est.boiling.model == sim::Boiling::Model::kFrozen
+                            ? nlohmann::json(nullptr)
+                            : step(result.true_time_step);
   j["seconds"] = seconds;
   if (raw != nullptr) *raw = result;
   return j;

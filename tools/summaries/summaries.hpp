@@ -42,6 +42,16 @@ struct MoaoRequest {
   // The multi time-step model's winds from tomo wind's estimator on another realisation of
   // the same atmosphere (seed + 1000) instead of the configured ones.
   bool wind_from_estimate = false;
+  // The multi time-step model's dt from the same estimator's decay rates (choose_time_step,
+  // estimation/wind.hpp: the largest dt that keeps the decay ratio of the layers holding at
+  // least dt_min_fraction of the Cn2 at dt_threshold or above, at most dt_max_ms): its N past
+  // offsets become round(j dt / N), j = 1 .. N, N the configuration's.
+  bool dt_from_estimate = false;
+  double dt_threshold = 0.7, dt_min_fraction = 0.05, dt_max_ms = 200.0;
+  // The simulated atmosphere: "frozen", "paper" or an e-folding time in seconds
+  // (sim::parse_boiling), its scale and keyframe step; sets sim.boiling.
+  std::string boiling = "frozen";
+  double boiling_scale = 1.0, boiling_step_ms = 10.0;
   // > 0: also the paper's Strehl, the PSF's peak over its light in a box of this side
   // (arcsec; the paper's: 1), against the perfect PSF's the same way ("strehl_box_*").
   double strehl_box_arcsec = 0.0;
@@ -56,6 +66,11 @@ nlohmann::json moao(const Configuration& c, MoaoRequest request, moao::Result* r
 struct WindRequest {
   wind::Options est;  // its delays_s are set from delays_ms, rounded to whole frames
   std::vector<double> delays_ms = {25, 50, 100, 200};
+  // The simulated atmosphere: "frozen", "paper" or an e-folding time in seconds
+  // (sim::parse_boiling), and its scale and keyframe step; sets est.boiling.
+  std::string boiling = "frozen";
+  double boiling_scale = 1.0, boiling_step_ms = 10.0;
+  double dt_max_ms = 200.0;  // sets est.dt_max_s
 };
 // With `raw`, the estimator's result itself too (its correlation maps).
 nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* raw = nullptr);

@@ -154,6 +154,32 @@ inline CLI::Validator finite_in(double lo, double hi) {
       "NUMBER in " + range);
 }
 
+// --boiling, --boiling-scale and --boiling-step-ms: the simulated atmosphere's boiling
+// (sim/atmosphere.hpp), checked by the summaries (tools/summaries).
+inline void add_boiling_options(CLI::App& sub, std::string& model, double& scale, double& step_ms) {
+  sub.add_option("--boiling", model,
+                 "the simulated turbulence: frozen (flow), paper (each layer decorrelates at "
+                 "the rate of the paper's Eq. 3B-1 for its wind speed) or an e-folding time, s")
+      ->capture_default_str();
+  sub.add_option("--boiling-scale", scale, "a factor on the paper's boiling rate")
+      ->check(positive_number());
+  sub.add_option("--boiling-step-ms", step_ms, "the boiling keyframes' spacing, ms")
+      ->check(finite_in(0.1, 1000));
+}
+
+// --dt-threshold, --dt-min-fraction, --dt-max-ms: the rule that chooses the multi time-step
+// reconstructor's dt from the layers' decay rates (estimation/wind.hpp, choose_time_step).
+inline void add_time_step_options(CLI::App& sub, double& threshold, double& min_fraction,
+                                  double& max_ms) {
+  sub.add_option("--dt-threshold", threshold,
+                 "the decay ratio the chosen dt keeps on every layer that matters")
+      ->check(finite_in(0.01, 0.99));
+  sub.add_option("--dt-min-fraction", min_fraction,
+                 "the Cn2 fraction from which a layer matters to the chosen dt")
+      ->check(finite_in(0, 1));
+  sub.add_option("--dt-max-ms", max_ms, "the longest dt chosen, ms")->check(finite_in(1, 10000));
+}
+
 // Prints a JSON document on standard output (the --json summaries), with the version and the
 // commit of the build, and with `common`, the resolved configuration it loaded
 // (resolved_config: YAML text that tomo takes back as a configuration file).

@@ -168,6 +168,12 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_flag("--wind-from-estimate", r.wind_from_estimate,
                 "give the multi time-step model the winds estimated by tomo wind's method (on "
                 "another realisation of the same atmosphere) instead of the configured ones");
+  sub->add_flag("--dt-from-estimate", r.dt_from_estimate,
+                "give the multi time-step model the dt chosen from the layers' decay rates "
+                "that tomo wind's method estimates (on another realisation of the same "
+                "atmosphere): its N past steps at j dt / N");
+  add_time_step_options(*sub, r.dt_threshold, r.dt_min_fraction, r.dt_max_ms);
+  add_boiling_options(*sub, r.boiling, r.boiling_scale, r.boiling_step_ms);
   sub->add_option("--out", o->out,
                   "a FITS file of pictures: the long-exposure PSF of every direction, the "
                   "Strehl map over the field and the residual OPD of one frame");

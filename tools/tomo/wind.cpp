@@ -1,6 +1,8 @@
-// tomo wind: estimates each reconstruction layer's wind from the temporal correlation of the
-// reconstructed layers on simulated frozen-flow telemetry (estimation/wind.hpp; the paper's
-// Section 4), and compares it with the simulated wind, along (e_par) and across (e_perp) it.
+// tomo wind: estimates each reconstruction layer's wind and decay rate from the temporal
+// correlation of the reconstructed layers on simulated telemetry, frozen or boiling
+// (estimation/wind.hpp; the paper's Section 4), compares them with the simulated ones (the
+// wind along (e_par) and across (e_perp) it), and chooses the multi time-step dt from the
+// decays.
 #include <omp.h>
 
 #include <cstdio>
@@ -41,6 +43,7 @@ void write_maps(const std::string& path, const wind::Result& r, double frame_rat
     w.key("WIND_X", e.vx_ms, "[m/s] estimated wind, x");
     w.key("WIND_Y", e.vy_ms, "[m/s] estimated wind, y");
     w.key("RELIABLE", e.reliable, "a delay moved the peak 2 nodes or more");
+    w.key("DECAY", e.decay_rate_per_s, "[1/s] fitted decay rate of the peak's height");
     if (x.has_truth) {
       w.key("TRUE_X", x.true_x_ms, "[m/s] simulated wind, x");
       w.key("TRUE_Y", x.true_y_ms, "[m/s] simulated wind, y");
@@ -80,20 +83,29 @@ int run_wind(const WindCliOptions& o) {
               j["config"].get<std::string>().c_str(), j["frames"].get<int>(),
               j["burn_in"].get<int>());
   for (double s : j["delays_s"]) std::printf(" %g", s * 1e3);
-  std::printf(" ms\n%10s %18s %18s %8s %8s\n", "altitude", "estimated [m/s]", "true [m/s]", "e_par",
-              "e_perp");
+  std::printf(" ms\n%10s %18s %18s %8s %8s %12s\n", "altitude", "estimated [m/s]", "true [m/s]",
+              "e_par", "e_perp", "decay [1/s]");
   int unreliable = 0;
   for (const auto& l : j["layers"]) {
     unreliable += l["reliable"].get<bool>() ? 0 : 1;
     std::printf("%10.0f %8.2f %8.2f ", l["altitude_m"].get<double>(), l["wind_x_ms"].get<double>(),
                 l["wind_y_ms"].get<double>());
     if (l.contains("true_wind_x_ms"))
-      std::printf(" %8.2f %8.2f  %8.2f %8.2f\n", l["true_wind_x_ms"].get<double>(),
+      std::printf(" %8.2f %8.2f  %8.2f %8.2f", l["true_wind_x_ms"].get<double>(),
                   l["true_wind_y_ms"].get<double>(), l["error_parallel_ms"].get<double>(),
                   l["error_perpendicular_ms"].get<double>());
     else
-      std::printf(" %18s\n", "(not simulated)");
+      std::printf(" %18s %17s", "(not simulated)", "");
+    std::printf(" %12.2f\n", l["decay_rate_per_s"].get<double>());
   }
+  const auto& step = j["time_step"];
+  std::printf("dt for a decay ratio of %.2f on the layers of %.0f%% of the Cn2 or more: %.1f ms "
+              "(%d frames)",
+              step["threshold"].get<double>(), 100 * step["min_fraction"].get<double>(),
+              step["dt_ms"].get<double>(), step["frames"].get<int>());
+  if (!j["true_time_step"].is_null())
+    std::printf("; from the simulated rates: %.1f ms", j["true_time_step"]["dt_ms"].get<double>());
+  std::printf("\n");
   if (!j["rms_error_ms"].is_null())
     std::printf("rms error %.2f m/s  (%.0f s)\n", j["rms_error_ms"].get<double>(),
                 j["seconds"].get<double>());
@@ -129,6 +141,9 @@ void add_wind(CLI::App& app, int& exit_code) {
                   "WFS phase samples per subaperture side")
       ->check(count_in(1, sim::kMaxSimOversampling));
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
+  add_boiling_options(*sub, o->request.boiling, o->request.boiling_scale,
+                      o->request.boiling_step_ms);
+  add_time_step_options(*sub, s.dt_threshold, s.dt_min_fraction, o->request.dt_max_ms);
   sub->callback([o, &exit_code] { exit_code = run_wind(*o); });
 }
 const bool registered = register_subcommand(&add_wind);

@@ -60,22 +60,26 @@ Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosp
     lw.altitude_m = g.layers()[std::size_t(l)].altitude_m;
     lw.window_nodes = estimator.window_nodes(l);
     lw.dx_m = estimator.dx_m(l);
+    lw.cn2_fraction = g.layers()[std::size_t(l)].cn2_fraction;
     for (const Layer& a : atmosphere.layers)
       if (std::abs(a.altitude_m - lw.altitude_m) < 1e-6) {
         lw.has_truth = true;
         lw.true_x_ms = a.wind_x_ms;
         lw.true_y_ms = a.wind_y_ms;
+        lw.true_decay_rate_per_s = o.boiling.rate_per_s(std::hypot(a.wind_x_ms, a.wind_y_ms));
       }
     result.layers.push_back(lw);
   }
 
   sim::ScreenOptions so;
   so.duration_s = (o.burn_in + o.frames) / g.frame_rate_hz();
-  const sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
+  so.boiling = o.boiling;
+  sim::FrozenFlowAtmosphere atm(atmosphere, g, o.seed, so);
   const sim::ShTelemetry wfs(g, atm, o.sim_oversampling, o.seed + 1, o.noise);
   Eigen::VectorXd slopes(g.n_slopes());
   Vec<float> frame(g.n_slopes());
   for (int k = 0; k < o.burn_in + o.frames; ++k) {
+    atm.advance(wfs.frame_time(k), wfs.frame_time(k));
     wfs.frame(wfs.frame_time(k), slopes);
     frame = slopes.cast<float>();
     result.frames_not_ok += rec.reconstruct(frame).ok() ? 0 : 1;
@@ -84,7 +88,18 @@ Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosp
     estimator.add(rec.layers());
   }
   const std::vector<PatternVelocity::Estimate> e = estimator.estimate();
-  for (int l = 0; l < g.n_layers(); ++l) result.layers[std::size_t(l)].estimate = e[std::size_t(l)];
+  std::vector<double> rates, true_rates, fractions;
+  for (int l = 0; l < g.n_layers(); ++l) {
+    LayerWind& lw = result.layers[std::size_t(l)];
+    lw.estimate = e[std::size_t(l)];
+    rates.push_back(std::max(0.0, lw.estimate.decay_rate_per_s));
+    true_rates.push_back(lw.true_decay_rate_per_s);
+    fractions.push_back(lw.cn2_fraction);
+  }
+  result.time_step = choose_time_step(rates, fractions, g.frame_rate_hz(), o.dt_threshold,
+                                      o.dt_min_fraction, o.dt_max_s);
+  result.true_time_step = choose_time_step(true_rates, fractions, g.frame_rate_hz(), o.dt_threshold,
+                                           o.dt_min_fraction, o.dt_max_s);
   return result;
 }
 

@@ -1,6 +1,8 @@
-// tomo wind's run: frozen-flow telemetry simulated for a configuration, reconstructed frame
-// after frame, and each layer's wind estimated from the reconstructed layers by
-// LayerWindEstimator (estimation/wind.hpp, the method), against the simulated winds.
+// tomo wind's run: telemetry simulated for a configuration (frozen flow, or boiling:
+// sim/atmosphere.hpp), reconstructed frame after frame, and each layer's wind and decay rate
+// estimated from the reconstructed layers by LayerWindEstimator (estimation/wind.hpp, the
+// method), against the simulated ones; and the reconstructor's dt chosen from the decays
+// (choose_time_step).
 #pragma once
 
 #include <cstdint>
@@ -10,6 +12,7 @@
 #include "core/config.hpp"
 #include "core/geometry.hpp"
 #include "estimation/wind.hpp"
+#include "sim/atmosphere.hpp"
 
 namespace tomo::wind {
 
@@ -22,6 +25,9 @@ struct Options {
   std::uint64_t seed = 1;
   int sim_oversampling = 2;
   bool noise = true;
+  sim::Boiling boiling;  // frozen flow by default
+  // choose_time_step's rule: the decay ratio kept, the layers that count, the longest dt.
+  double dt_threshold = 0.7, dt_min_fraction = 0.05, dt_max_s = 0.2;
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
 };
@@ -31,14 +37,18 @@ struct LayerWind {
   PatternVelocity::Estimate estimate;
   bool has_truth = false;  // a simulated layer at this altitude
   double true_x_ms = 0.0, true_y_ms = 0.0;
-  int window_nodes = 0;  // the window's side, nodes
-  double dx_m = 0.0;     // the layer's node spacing
+  int window_nodes = 0;                // the window's side, nodes
+  double dx_m = 0.0;                   // the layer's node spacing
+  double true_decay_rate_per_s = 0.0;  // the simulated layer's (0: frozen flow, or no truth)
+  double cn2_fraction = 0.0;           // the reconstruction layer's, as choose_time_step takes it
 };
 
 struct Result {
   std::vector<LayerWind> layers;
   std::vector<int> delays_frames;  // the delays, rounded to whole frames, in the given order
   int frames_not_ok = 0;           // frames whose FrameStatus was not ok() (none expected)
+  TimeStep time_step;              // from the estimated decay rates
+  TimeStep true_time_step;         // ... and from the simulated ones (boiling only)
 };
 
 // Simulates frozen-flow telemetry for g (its atmosphere is the truth), reconstructs it frame
