@@ -6,6 +6,7 @@ option(TOMO_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TOMO_BUILD_TOOLS "Build the tomo command-line program" ON)
 option(TOMO_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
 option(TOMO_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TOMO_SANITIZE_THREAD "Build with ThreadSanitizer (not with TOMO_SANITIZE)" OFF)
 option(TOMO_WERROR "Treat warnings as errors (CI)" OFF)
 option(TOMO_BUILD_PYTHON "Build the Python module tomoao (needs pybind11 and numpy)" ON)
 
@@ -47,6 +48,13 @@ if(TOMO_SANITIZE)
   target_compile_options(tomo_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(tomo_flags INTERFACE -fsanitize=address,undefined)
 endif()
+if(TOMO_SANITIZE_THREAD)
+  if(TOMO_SANITIZE)
+    message(FATAL_ERROR "TOMO_SANITIZE_THREAD and TOMO_SANITIZE cannot be combined")
+  endif()
+  target_compile_options(tomo_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(tomo_flags INTERFACE -fsanitize=thread)
+endif()
 
 # The layers, each a folder and a library target (cmake/TomoLayers.cmake has the picture).
 include(cmake/TomoLayers.cmake)
@@ -66,7 +74,7 @@ if(TOMO_BUILD_TOOLS)
 endif()
 # tomoao, the Python module. Not in a sanitizer build: the interpreter is not instrumented,
 # and an instrumented module cannot be loaded into it.
-if(TOMO_BUILD_PYTHON AND NOT TOMO_SANITIZE)
+if(TOMO_BUILD_PYTHON AND NOT TOMO_SANITIZE AND NOT TOMO_SANITIZE_THREAD)
   add_subdirectory(python)
 endif()
 include(cmake/TomoInstall.cmake)  # cmake --install: headers, libraries, package files

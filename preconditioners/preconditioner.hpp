@@ -34,7 +34,7 @@ enum class PreconditionerKind { kFourier, kJacobi, kIdentity, kTwoLevel };
 const char* to_string(PreconditionerKind p);
 // The kind of a name, or nothing for a name that is none of them.
 std::optional<PreconditionerKind> parse_preconditioner(std::string_view name);
-// The names, for messages and option help: "fd, jacobi or none".
+// The names, for messages and option help (every kind's to_string, in order; tested).
 inline constexpr const char* kPreconditionerNames = "fd, jacobi, none or fd-coarse";
 // Every kind, in the enumeration's order.
 inline constexpr PreconditionerKind kPreconditionerKinds[] = {PreconditionerKind::kFourier,

@@ -799,6 +799,85 @@ def cmd_moao_profiles(a):
     save(fig, a.out, a.dpi)
 
 
+# --- scripts/boiling_study.sh -------------------------------------------------------------------
+
+
+def boiling_records(records, study, atmosphere):
+    """The records of one study (wind, dt, auto) and simulated atmosphere (frozen, paper...)."""
+    return [r for r in records if r["study"] == study and str(r["atmosphere"]) == atmosphere]
+
+
+def boiling_atmospheres(records):
+    return unique(str(r["atmosphere"]) for r in records)
+
+
+def boiling_label(atmosphere):
+    """A legend's words for a simulated atmosphere: frozen, paper, or an e-folding time."""
+    if atmosphere == "frozen":
+        return "frozen flow"
+    if atmosphere == "paper":
+        return "boiling at the paper's rates"
+    return f"boiling, e-folding time {atmosphere} s"
+
+
+def cmd_boiling_tables(a):
+    """boiling-tables: the Markdown tables of scripts/boiling_study.sh (stdout)."""
+    records = load_json(a.study)
+    r3 = lambda x: rounded(x, 3)  # noqa: E731
+    out = ["k_SR (multi / single time-step Strehl, mean over the radii, and on axis) against dt,",
+           "one past step; `auto`: the dt chosen from the estimated decays (--dt-from-estimate).",
+           "", "| atmosphere | dt [ms] | k_SR mean | k_SR on axis | Strehl single on axis |",
+           "| --- | --- | --- | --- | --- |"]
+    for atm in boiling_atmospheres(records):
+        rows = sorted(boiling_records(records, "dt", atm), key=lambda r: r["value"])
+        rows += boiling_records(records, "auto", atm)
+        for r in rows:
+            dt = r["time_offsets_s"][1] * 1e3
+            label = f"auto: {dt:g}" if r["study"] == "auto" else f"{dt:g}"
+            out.append(f"| {atm} | {label} | {r3(k_sr_over_radii(r))} | {r3(k_sr_at(r, 0.0))} | "
+                       f"{r3(next(f['strehl_single'] for f in r['field'] if f['radius_arcsec'] == 0))} |")
+    out += ["", "Decay rates of the correlation peaks of the reconstructed layers (tomo wind),",
+            "against the simulated rates, and the dt each gives (decay ratio 0.7):", "",
+            "| atmosphere | altitude [m] | Cn2 fraction | fitted [1/s] | simulated [1/s] | dt [ms] |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for atm in boiling_atmospheres(records):
+        for r in boiling_records(records, "wind", atm):
+            for l in r["layers"]:
+                out.append(f"| {atm} | {l['altitude_m']:g} | {r3(l['cn2_fraction'])} | "
+                           f"{r3(l['decay_rate_per_s'])} | "
+                           f"{r3(l.get('true_decay_rate_per_s'))} | {r3(l['decay_dt_ms'])} |")
+            t = r["time_step"]
+            true_dt = r["true_time_step"]["dt_ms"] if r.get("true_time_step") else None
+            out.append(f"| {atm} | chosen dt | | | | {r3(t['dt_ms'])} (simulated rates: "
+                       f"{r3(true_dt)}) |")
+    print("\n".join(out))
+
+
+def cmd_boiling_study(a):
+    """boiling-study: k_SR against dt, frozen and boiling, with the chosen dt marked."""
+    plt = pyplot()
+    records = load_json(a.study)
+    fig, ax = plt.subplots(figsize=(7, 4.8), layout="constrained")
+    colours = ["blue", "red", "green", "purple"]
+    for atm, colour in zip(boiling_atmospheres(records), colours):
+        rows = sorted(boiling_records(records, "dt", atm), key=lambda r: r["value"])
+        if rows:
+            ax.plot([r["time_offsets_s"][1] * 1e3 for r in rows],
+                    [k_sr_over_radii(r) for r in rows], "-o", color=colour,
+                    label=boiling_label(atm))
+        for r in boiling_records(records, "auto", atm):
+            ax.plot([r["time_offsets_s"][1] * 1e3], [k_sr_over_radii(r)], "*", ms=16,
+                    color=colour, markeredgecolor="black", label="  dt chosen from the decays")
+    ax.axhline(1.0, color="grey", lw=1, ls=":")
+    ax.set_xlabel("dt [ms]")
+    ax.set_ylabel("k_SR (mean over the radii)")
+    ax.grid(True, ls=":", alpha=0.6)
+    ax.legend(fontsize="small")
+    cases = ", ".join(unique(r["config"] for r in records))
+    ax.set_title(f"tomo moao ({cases}): k_SR against dt, frozen and boiling turbulence")
+    save(fig, a.out, a.dpi)
+
+
 # --- scripts/analytic_study.sh -------------------------------------------------------------------
 
 
@@ -1155,6 +1234,17 @@ def parser():
                 "k_SR on the right axis (docs/figures/moao_study.png).")
     s.add_argument("study", metavar="MOAO_STUDY.json")
     s.add_argument("--cases", help="cases, in order (default: every config in the records)")
+
+    s = command("boiling-study", cmd_boiling_study, "boiling study: k_SR against dt",
+                "k_SR against dt of scripts/boiling_study.sh, one line per simulated\n"
+                "atmosphere, the dt chosen from the estimated decays as a star\n"
+                "(docs/figures/boiling/boiling_study.png).")
+    s.add_argument("study", metavar="BOILING_STUDY.json")
+    s = command("boiling-tables", cmd_boiling_tables, "boiling study: Markdown tables (stdout)",
+                "Prints the tables of scripts/boiling_study.sh: k_SR against dt, and the\n"
+                "estimated and simulated decay rates (docs/figures/boiling/boiling_tables.md).",
+                out=False)
+    s.add_argument("study", metavar="BOILING_STUDY.json")
 
     s = command("moao-tables", cmd_moao_tables, "MOAO study: Markdown tables (stdout)",
                 "Prints the Markdown tables of scripts/moao_study.sh (docs/figures/\n"

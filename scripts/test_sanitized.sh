@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds everything under AddressSanitizer and UBSan (the `dev` preset: Debug, -fsanitize=
 # address,undefined) and runs the whole test suite there. Any sanitizer report fails the test
-# that made it. Extra arguments go to ctest (e.g. -L quick).
+# that made it. Extra arguments go to ctest (e.g. -LE slow, as CI runs it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh

@@ -212,6 +212,14 @@ if(TOMO_BUILD_TOOLS)
            --radii 0 --threads 2 --wind-from-estimate --json)
   set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"model_winds\": \\[.*\"altitude_m\".*\"reliable\".*\"wind_x_ms\".*\"wind_y_ms\"")
+  # Boiling telemetry, and the multi time-step dt chosen from the estimated decays.
+  add_test(NAME tomo_moao_dt_from_estimate COMMAND tomo moao small --frames 10 --burn-in 5
+           --radii 0 --threads 2 --boiling paper --boiling-step-ms 50 --dt-from-estimate --json)
+  set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"boiling\": {[^}]*\"model\": \"paper\".*\"time_offsets_frames\": \\[[^]]*0,[^]]*[1-9][0-9]*[^]]*\\].*\"time_step\": {.*\"decay_rate_per_s\": \\[.*\"dt_ms\".*\"frames\": [1-9]")
+  tomo_refusal_test(tomo_moao_bad_boiling 2
+                    "--boiling.*'0.1s'.*expected frozen, paper, or an e-folding time in seconds"
+                    moao small --frames 10 --boiling 0.1s)
   tomo_refusal_test(tomo_moao_radius_twice 2 "--radii.*10.* given twice.*expected distinct radii"
                     moao small --radii 0,10,10)
   tomo_refusal_test(tomo_moao_needs_a_past_offset 2
@@ -227,6 +235,12 @@ if(TOMO_BUILD_TOOLS)
            --threads 2 --json)
   set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\"")
+  add_test(NAME tomo_wind_boiling_json COMMAND tomo wind small --frames 60 --burn-in 5
+           --delays-ms 10,20,40 --boiling 0.1 --threads 2 --json)
+  set_tests_properties(tomo_wind_boiling_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"boiling\": {[^}]*\"model\": \"time\"[^}]*\"time_s\": 0.1[^}]*}.*\"layers\".*\"decay_fitted\": true.*\"decay_rate_per_s\".*\"true_decay_rate_per_s\": 10.0.*\"time_step\": {[^}]*\"dt_ms\"[^}]*\"threshold\": 0.7.*\"true_time_step\": {[^}]*\"dt_ms\": (29.9|30.0)")
+  tomo_refusal_test(tomo_wind_bad_dt_max 105 "--dt-max-ms: got '0', expected a number from 1 to 10000"
+                    wind small --frames 40 --dt-max-ms 0)
   tomo_refusal_test(tomo_wind_bad_delay 2
                     "--delays-ms.*expected delays that round to 1 to --frames - 1 whole frames"
                     wind small --frames 40 --delays-ms 1)

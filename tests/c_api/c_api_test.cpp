@@ -131,8 +131,8 @@ std::string served(std::size_t first, std::size_t own) {
 }
 
 TEST(CApi, VersionAndStructSizes) {
-  // This file tests the interface of version 3 field by field (version 1's fields from
-  // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 and 3, and the checks
+  // This file tests the interface of version 4 field by field (version 1's fields from
+  // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 to 4, and the checks
   // below): a library or header of another version fails here until its tests are written.
   // The library reports the version of the header it was built with.
   EXPECT_EQ(TOMO_API_VERSION, 4);

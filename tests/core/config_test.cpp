@@ -439,8 +439,8 @@ TEST(ConfigError, OversamplingOutOfRange) {
 TEST(ConfigError, GridTooLargeForMemory) {
   // A 1 km telescope with 100 x 100 subapertures of 10 m at four grid points each, and a wind
   // that carries the top layer 200,000 km in one time step: the grid of that layer has
-  // about 1e8 x 1e3 nodes, terabytes. complete_geometry only sizes the grids, so this
-  // must fail fast and without allocating them.
+  // about 1e8 x 1e3 nodes, terabytes. The geometry's constructor sizes the grids before it
+  // makes them, so this must fail fast and without allocating them.
   const std::vector<std::string> big = {"telescope.diameter_m=1000",
                                         "telescope.central_obstruction_m=0",
                                         "wfs_defaults.subapertures=100",
@@ -493,7 +493,7 @@ TEST(ConfigError, WfsBeyondTheMemoryRefusedAsRead) {
 }
 
 // Found with the above: marking the valid subapertures of a WFS of 2000 x 2000 subapertures
-// took 23 s (16 x 16 samples of each, 6 s for 1000 x 1000); only those on the pupil's edges
+// took tens of seconds when each was sampled 16 x 16 times; only those on the pupil's edges
 // are sampled now.
 TEST(Config, LargeWfsParsesInSeconds) {
   const auto start = std::chrono::steady_clock::now();

@@ -259,7 +259,7 @@ TEST(Reconstructor, ABurstOfGarbageIsHeldAndRecoveredFrom) {
   std::printf("back within 1%% of the clean run %d frames after a %d-frame burst\n", recovered_at,
               burst);
   ASSERT_GE(recovered_at, 0);
-  EXPECT_LE(recovered_at, 200);  // 138 measured (docs/robustness.md)
+  EXPECT_LE(recovered_at, 200);  // the measured count is in docs/robustness.md
 }
 
 // A solution beyond the plausible rms (outlier test off, so 1e-2 rad slopes reach the

@@ -22,6 +22,15 @@ TEST(PreconditionerNames, ParseWhatToStringWritesAndNothingElse) {
   EXPECT_EQ(std::string(to_string(PreconditionerKind::kTwoLevel)), "fd-coarse");
   for (const char* bad : {"", "FD", "fd ", "fourier", "identity", "Jacobi", "cg", "fd_coarse"})
     EXPECT_FALSE(parse_preconditioner(bad).has_value()) << "'" << bad << "'";
+  // The names of messages and help: every kind, in order, "a, b, c or d".
+  std::string names;
+  const std::size_t n = std::size(kPreconditionerKinds);
+  for (std::size_t i = 0; i < n; ++i)
+    names += std::string(i == 0       ? ""
+                         : i + 1 == n ? " or "
+                                      : ", ") +
+             to_string(kPreconditionerKinds[i]);
+  EXPECT_EQ(names, kPreconditionerNames);
 }
 
 template <class P>

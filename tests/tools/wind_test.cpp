@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "core/config.hpp"
+#include "sim/atmosphere.hpp"
 #include "sim/phase_screen.hpp"
 #include "tests/support/test_geometry.hpp"
 #include "tools/alloc_counter/alloc_counter.hpp"
@@ -84,6 +85,87 @@ TEST(PatternVelocity, RefusesBadSetUpsAndTooFewFrames) {
   EXPECT_THROW((void)est.estimate(), std::logic_error);
   feed(est, 8, 0.5, 100, 1.0, 0.0, 1);
   EXPECT_NO_THROW((void)est.estimate());
+}
+
+// A window fixed on one simulated layer (6 m/s at 30 deg) at 50 Hz, frozen or boiling with an
+// e-folding time of 0.1 s: the fitted decay rate of the peak is the simulated one.
+PatternVelocity::Estimate decay_of(const std::string& boiling) {
+  const SystemGeometry g = parse_config(tomo::test::kTwoLayers);
+  AtmosphereConfig atm{.r0_m = 0.15, .outer_scale_m = 30.0, .layers = {g.layers()[0]}};
+  atm.layers[0].cn2_fraction = 1.0;
+  sim::ScreenOptions so;
+  so.duration_s = 3.5;
+  so.boiling = sim::parse_boiling(boiling, 1.0, 0.02);
+  sim::FrozenFlowAtmosphere a(atm, g, 11, so);
+  const int n = 32, frames = 150;
+  const double dx = 0.25, rate = 50.0;
+  PatternVelocity est(n, dx, rate, {1, 3, 5, 10});
+  std::vector<double> w(std::size_t(n) * n);
+  for (int k = 0; k < frames; ++k) {
+    const double t = k / rate;
+    a.advance(t, t);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) w[std::size_t(j) * n + i] = a.opd(0, -4 + i * dx, -4 + j * dx, t);
+    est.add(w.data());
+  }
+  return est.estimate();
+}
+
+TEST(PatternVelocity, FitsTheDecayOfTheCorrelationPeak) {
+  // Frozen flow: the peak keeps its height, less what the bilinear sampling of the screen at
+  // moving sub-node positions smooths away (about 10%, at every delay alike).
+  const auto frozen = decay_of("frozen");
+  ASSERT_TRUE(frozen.decay_fitted);
+  EXPECT_LT(std::abs(frozen.decay_rate_per_s), 0.5);
+  EXPECT_GT(frozen.decay_intercept, 0.8);
+  // Boiling at 10/s: within 15% (one realisation of 150 frames), the intercept the frozen one.
+  const auto boiling = decay_of("0.1");
+  ASSERT_TRUE(boiling.decay_fitted);
+  EXPECT_NEAR(boiling.decay_rate_per_s, 10.0, 1.5);
+  EXPECT_NEAR(boiling.decay_intercept, frozen.decay_intercept, 0.1);
+  // The winds are still found.
+  EXPECT_NEAR(boiling.vx_ms, 6.0 * std::cos(30 * kDeg), 0.5);
+  EXPECT_NEAR(boiling.vy_ms, 6.0 * std::sin(30 * kDeg), 0.5);
+}
+
+TEST(ChooseTimeStep, KeepsTheDecayRatioOfTheLayersThatMatter) {
+  // ln(1 / 0.7) / r: 35.7 ms at 10/s, 71.3 ms at 5/s; the 2% layer does not count.
+  TimeStep t = choose_time_step({5.0, 10.0, 50.0}, {0.6, 0.38, 0.02}, 1000.0);
+  EXPECT_EQ(t.limiting_layer, 1);
+  EXPECT_EQ(t.frames, 35);
+  EXPECT_DOUBLE_EQ(t.dt_s, 0.035);
+  // With the third layer counted, it sets dt (7.1 ms).
+  t = choose_time_step({5.0, 10.0, 50.0}, {0.6, 0.38, 0.02}, 1000.0, 0.7, 0.01);
+  EXPECT_EQ(t.limiting_layer, 2);
+  EXPECT_EQ(t.frames, 7);
+  // The paper's rule for its fastest layer (33 m/s, f = 1 - 5.546 dt) as an exponential:
+  // f >= 0.7 for dt <= 64 ms (its linear law: 54 ms).
+  t = choose_time_step({0.157 * 33 + 0.365}, {1.0}, 800.0);
+  EXPECT_EQ(t.frames, 51);
+  // Nothing decays: the longest dt; at least one frame whatever the rate.
+  t = choose_time_step({0.0, 0.0}, {0.5, 0.5}, 800.0, 0.7, 0.05, 0.1);
+  EXPECT_EQ(t.limiting_layer, -1);
+  EXPECT_EQ(t.frames, 80);
+  EXPECT_EQ(choose_time_step({1e6}, {1.0}, 800.0).frames, 1);
+  // Refusals name the value.
+  auto message = [](auto f) {
+    try {
+      f();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(message([] {
+              (void)choose_time_step({1.0}, {0.5, 0.5}, 800.0);
+            }).find("1 rates and 2"),
+            std::string::npos);
+  EXPECT_NE(message([] { (void)choose_time_step({1.0}, {1.0}, 800.0, 1.0); }).find("threshold 1"),
+            std::string::npos);
+  EXPECT_NE(message([] { (void)choose_time_step({-1.0}, {1.0}, 800.0); }).find("rate -1"),
+            std::string::npos);
+  EXPECT_NE(message([] { (void)choose_time_step({1.0}, {1.0}, 0.0); }).find("frame rate 0"),
+            std::string::npos);
 }
 
 TEST(WindError, IsAlongAndAcrossTheTrueWind) {

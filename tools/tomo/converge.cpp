@@ -46,7 +46,9 @@ struct ConvergeOptions {
   std::uint64_t seed = 1;
   int sim_oversampling = 4;
   int threads = 0;
-  std::vector<std::string> preconditioners = {"fd", "jacobi", "none"};
+  std::vector<std::string> preconditioners = {to_string(PreconditionerKind::kFourier),
+                                              to_string(PreconditionerKind::kJacobi),
+                                              to_string(PreconditionerKind::kIdentity)};
   int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
   int transient_frames = 0;      // 0: no transient study
   int transient_every = 10;      // evaluated frames of the transient study

@@ -58,14 +58,15 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
 }
 
 ReconstructorOptions ReconstructorFlags::options() const {
-  if (fd_in_float && preconditioner != "fd")
+  const PreconditionerKind kind = parse_preconditioner(preconditioner).value();  // checked by CLI
+  if (fd_in_float && kind != PreconditionerKind::kFourier)
     throw ConfigError("--fd-in-float", "'--preconditioner " + preconditioner + "'",
                       "--preconditioner fd");
   ReconstructorOptions ro;
   ro.iterations = iterations;
   ro.threads = threads;
-  ro.warm_start = parse_warm_start(warm).value();                    // checked by CLI
-  ro.preconditioner = parse_preconditioner(preconditioner).value();  // checked by CLI
+  ro.warm_start = parse_warm_start(warm).value();  // checked by CLI
+  ro.preconditioner = kind;
   ro.fourier.planning = {.measure = fft_plan == "measure", .wisdom_file = fft_wisdom};
   ro.fourier_in_float = fd_in_float;
   ro.outlier_sigma = outlier_sigma;
@@ -84,10 +85,15 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["warm_start"] = warm;
   j["preconditioner"] = preconditioner;
   j["precision"] = precision;
-  j["fd_precision"] = preconditioner == "fd-coarse" ? nlohmann::json(precision)
-                      : preconditioner != "fd"      ? nlohmann::json()
-                      : fd_in_float                 ? nlohmann::json("float")
-                                                    : nlohmann::json(precision);
+  using enum PreconditionerKind;
+  const PreconditionerKind kind = parse_preconditioner(preconditioner).value();  // checked by CLI
+  const bool coarse =
+      kind == kTwoLevel ||
+      (!start_preconditioner.empty() && parse_preconditioner(start_preconditioner) == kTwoLevel);
+  j["fd_precision"] = kind == kTwoLevel  ? nlohmann::json(precision)
+                      : kind != kFourier ? nlohmann::json()
+                      : fd_in_float      ? nlohmann::json("float")
+                                         : nlohmann::json(precision);
   j["fft_plan"] = fft_wisdom.empty() ? fft_plan : "wisdom";
   j["fft_wisdom"] = fft_wisdom.empty() ? nlohmann::json() : nlohmann::json(fft_wisdom);
   j["outlier_sigma"] = outlier_sigma;
@@ -96,9 +102,7 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["start_iterations"] = start_iterations;
   j["start_preconditioner"] =
       start_preconditioner.empty() ? nlohmann::json() : nlohmann::json(start_preconditioner);
-  j["coarse_spacing"] = preconditioner == "fd-coarse" || start_preconditioner == "fd-coarse"
-                            ? nlohmann::json(coarse_spacing)
-                            : nlohmann::json();
+  j["coarse_spacing"] = coarse ? nlohmann::json(coarse_spacing) : nlohmann::json();
 }
 
 }  // namespace tomo::cli

@@ -15,7 +15,7 @@
 #include "engine/pcg_solver.hpp"
 #include "engine/reconstructor.hpp"
 #include "operators/normal_operator.hpp"
-#include "preconditioners/fourier.hpp"
+#include "preconditioners/preconditioner.hpp"
 #include "tools/alloc_counter/alloc_counter.hpp"
 #include "tools/tomo/command.hpp"
 #include "tools/tomo/progress.hpp"
@@ -166,7 +166,7 @@ nlohmann::json run_frames(const RunOptions& o, const SystemGeometry& g, const Te
   //    FDPCG to 1e-6, warm-started from the previous reference) and against the truth.
   Reconstructor<T> acc(g, ro);
   const NormalOperator<double> a(g, o.rec.threads);
-  const FourierPreconditioner<double> fd(g, {.threads = o.rec.threads});
+  const Preconditioner<double> fd(g, a, {.threads = o.rec.threads});
   std::vector<RayTrace<double>> rays;
   for (const Direction& d : g.science()) rays.emplace_back(g, tel.nodes, GuideStar{d}, 0.0);
   const PupilMetric metric(g, tel.nodes);
