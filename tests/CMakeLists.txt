@@ -217,6 +217,13 @@ if(TOMO_BUILD_TOOLS)
            --radii 0 --threads 2 --boiling paper --boiling-step-ms 50 --dt-from-estimate --json)
   set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"boiling\": {[^}]*\"model\": \"paper\".*\"time_offsets_frames\": \\[[^]]*0,[^]]*[1-9][0-9]*[^]]*\\].*\"time_step\": {.*\"decay_rate_per_s\": \\[.*\"dt_ms\".*\"frames\": [1-9]")
+  # The on-line model on RAVEN: a window of 500 frames at 250 Hz, its update applied.
+  add_test(NAME tomo_moao_online COMMAND tomo moao raven --frames 10 --burn-in 500 --radii 0
+           --threads 2 --online --online-window-s 2 --online-delays-ms 40,100,200,400 --json)
+  set_tests_properties(tomo_moao_online PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"field\".*\"k_sr_online\".*\"strehl_online\".*\"mean\".*\"k_sr_online\".*\"online\": {.*\"applied\": [1-9].*\"dropped_frames\": 0.*\"window_end_frames\": \\[[^]]*499[^]]*\\].*\"windows\": 1,.*\"winds\": \\[.*\"error_parallel_ms\"")
+  tomo_refusal_test(tomo_moao_online_bad_delay 105 "--online-delays-ms: got '-5'"
+                    moao small --online --online-delays-ms -5)
   tomo_refusal_test(tomo_moao_bad_boiling 2
                     "--boiling.*'0.1s'.*expected frozen, paper, or an e-folding time in seconds"
                     moao small --frames 10 --boiling 0.1s)

@@ -18,7 +18,7 @@ target_link_libraries(tomo_analytic PUBLIC tomo_engine PRIVATE Boost::headers to
 
 # tomo_moao: the end-to-end MOAO simulation (Strehl over the field, single vs multi time-step).
 add_library(tomo_moao moao/moao.cpp)
-target_link_libraries(tomo_moao PUBLIC tomo_engine PRIVATE tomo_sim tomo_warnings)
+target_link_libraries(tomo_moao PUBLIC tomo_engine tomo_estimation PRIVATE tomo_sim tomo_warnings)
 
 # tomo_wind: tomo wind's run (simulated telemetry, reconstructed, into the wind estimator of
 # tomo_estimation).

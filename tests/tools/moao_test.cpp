@@ -256,6 +256,43 @@ TEST(Simulate, TheMultiTimeStepGainsWithTheTrueWindsAndLosesWithReversedOnes) {
   EXPECT_LT(mean_strehl(reversed, true), 0.5 * mean_strehl(reversed, false));  // 0.03
 }
 
+TEST(Simulate, TheOnLineModelFindsTheWindsAndKeepsTheGain) {
+  // The third reconstructor starts with no wind; the estimator thread's windows of 0.5 s
+  // (100 frames) give it the winds through update_wind, and the run waits for each window,
+  // so it is deterministic.
+  const SystemGeometry g = parse_config(kGainCase);
+  Options o = quick();
+  o.frames = 60;
+  o.burn_in = 300;
+  o.online = true;
+  o.online_estimator.window_s = 0.5;
+  o.online_estimator.delays_s = {0.02, 0.05, 0.1};
+  const Result r = simulate(g, test::atmosphere_of(g), o);
+  const OnlineResult& on = r.online;
+  EXPECT_EQ(on.windows, 3u);
+  EXPECT_EQ(on.window_end_frames, (std::vector<int>{99, 199, 299}));
+  EXPECT_GE(on.applied, 1u);
+  EXPECT_EQ(on.dropped, 0u);
+  EXPECT_EQ(on.frames_not_ok, 0);
+  EXPECT_TRUE(on.error.empty()) << on.error;
+  ASSERT_EQ(on.wind_x_ms.size(), 2u);
+  for (int l = 0; l < 2; ++l) {
+    const Layer& truth = g.layers()[std::size_t(l)];
+    EXPECT_NEAR(on.wind_x_ms[std::size_t(l)], truth.wind_x_ms, 2.0) << "layer " << l;
+    EXPECT_NEAR(on.wind_y_ms[std::size_t(l)], truth.wind_y_ms, 2.0) << "layer " << l;
+  }
+  double online = 0;
+  for (const DirectionResult& d : r.directions) online += d.strehl_online;
+  online /= double(r.directions.size());
+  // The gain of the true model, nearly all of it (0.65 against 0.54 single, above).
+  EXPECT_GT(online, 1.1 * mean_strehl(r, false));
+  EXPECT_NEAR(online, mean_strehl(r, true), 0.03);
+  // The same run again: the same frames get the same updates.
+  const Result again = simulate(g, test::atmosphere_of(g), o);
+  for (std::size_t d = 0; d < r.directions.size(); ++d)
+    EXPECT_EQ(again.directions[d].strehl_online, r.directions[d].strehl_online);
+}
+
 TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
   const SystemGeometry g = field_geometry();
   Options o = quick();

@@ -9,6 +9,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "engine/reconstructor.hpp"
 #include "fft/fftw_plan.hpp"
@@ -179,6 +180,18 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   ro.iterations = o.iterations;
   ro.threads = o.threads;
   Reconstructor<T> rec_single(single, ro), rec_multi(multi, ro);
+  // The on-line model: no wind, on the grids of the configured winds.
+  std::unique_ptr<Reconstructor<T>> rec_online;
+  std::unique_ptr<OnlineEstimator<T>> estimator;
+  if (o.online) {
+    GeometryConfig still = g.config();
+    for (Layer& l : still.layers) l.wind_x_ms = l.wind_y_ms = 0.0;
+    rec_online = std::make_unique<Reconstructor<T>>(SystemGeometry(std::move(still), g), ro);
+    OnlineEstimatorOptions eo = o.online_estimator;
+    eo.apply = true;
+    estimator = std::make_unique<OnlineEstimator<T>>(*rec_online, eo);
+  }
+  std::uint64_t pushed = 0;
 
   const int n_frames = o.burn_in + o.frames;
   sim::ScreenOptions so;
@@ -190,7 +203,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
 
   const int n_dir = int(g.science().size());
   struct Sums {
-    double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0;
+    double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0, s_online = 0, v_online = 0;
   };
   std::vector<Sums> sums(static_cast<std::size_t>(n_dir));
   Result result;
@@ -215,6 +228,29 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     frame = slopes.cast<T>();
     result.frames_not_ok_single += rec_single.reconstruct(frame).ok() ? 0 : 1;
     result.frames_not_ok_multi += rec_multi.reconstruct(frame).ok() ? 0 : 1;
+    if (estimator) {
+      result.online.frames_not_ok += rec_online->reconstruct(frame).ok() ? 0 : 1;
+      const auto ring = std::uint64_t(estimator->options().ring_frames);
+      while (pushed - estimator->consumed() >= ring)
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+      if (estimator->push(frame, std::uint64_t(k))) ++pushed;
+      // Fed frames so far; at the end of a window, wait for its estimate (and update).
+      const auto fed = std::uint64_t(k) / std::uint64_t(estimator->options().feed_every) + 1;
+      if (std::uint64_t(k) % std::uint64_t(estimator->options().feed_every) == 0 &&
+          fed % std::uint64_t(estimator->window_frames()) == 0) {
+        const std::uint64_t want = fed / std::uint64_t(estimator->window_frames());
+        const auto since = std::chrono::steady_clock::now();
+        while (estimator->latest().windows < want) {
+          if (std::chrono::steady_clock::now() - since > std::chrono::minutes(10))
+            throw std::runtime_error("moao: the on-line estimator published no estimate for "
+                                     "window " +
+                                     std::to_string(want) + " in 10 minutes (" +
+                                     estimator->latest().error + ")");
+          std::this_thread::sleep_for(std::chrono::microseconds(200));
+        }
+        result.online.window_end_frames.push_back(k);
+      }
+    }
     if (o.progress) o.progress(k + 1, n_frames);
     if (k < o.burn_in) continue;
     const double t = wfs.frame_time(k + o.lag_frames);
@@ -225,6 +261,11 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
       for (int d = 0; d < n_dir; ++d) {
         wfs.science_phase(g.science()[std::size_t(d)], t, pupil.grid(), truth);
         Sums& s = sums[std::size_t(d)];
+        if (rec_online) {
+          pupil.residual(truth, rec_online->science(d), r);
+          s.s_online += strehl(r, o.wavelength_m);
+          s.v_online += std::pow(rms_nm(r), 2);
+        }
         for (int which = 0; which < 2; ++which) {
           if (which == 0)
             pupil.residual(truth, rec_single.science(d), r);
@@ -250,6 +291,21 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     result.directions.push_back({g.science()[std::size_t(d)], s.s_single / o.frames,
                                  s.s_multi / o.frames, std::sqrt(s.v_single / o.frames),
                                  std::sqrt(s.v_multi / o.frames)});
+    result.directions.back().strehl_online = s.s_online / o.frames;
+    result.directions.back().residual_nm_online = std::sqrt(s.v_online / o.frames);
+  }
+  if (estimator) {
+    const OnlineEstimate e = estimator->latest();
+    OnlineResult& on = result.online;
+    on.windows = e.windows;
+    on.applied = e.applied;
+    on.profiles = e.profiles;
+    on.dropped = estimator->dropped();
+    on.wind_x_ms = e.wind_x_ms;
+    on.wind_y_ms = e.wind_y_ms;
+    on.reliable = e.reliable;
+    on.cn2_fraction = e.cn2_fraction;
+    on.error = e.error;
   }
   if (psf) {
     std::vector<std::array<Eigen::ArrayXXd, 2>> psfs = psf->result(o.frames);

@@ -24,6 +24,17 @@
 // The multi time-step reconstructor's model may be given wrong winds (the same error on all
 // layers, along and across each layer's wind), to study the tolerance to wind-estimation
 // errors; the truth keeps the configured winds.
+//
+// With Options::online, a third reconstructor runs beside them on the same slopes: multi
+// time-step, with a model that starts with no wind (zero on every layer; its grids are those
+// of the configured winds, as an RTC sizes them for the winds it expects) and takes the winds
+// that an OnlineEstimator (estimation/online.hpp) finds on its own reconstructed layers,
+// window after window, through update_wind at a frame boundary (and, with the estimator's
+// `profile`, the SLODAR profile through update_profile). The estimator thread runs as in a
+// live loop, but the simulation waits for it: before a push when its ring is full (no frame
+// is dropped) and after the last frame of each window until that window's estimate is
+// published, so that an update always lands on the same frame and the run stays
+// deterministic.
 #pragma once
 
 #include <array>
@@ -33,6 +44,7 @@
 
 #include "core/config.hpp"
 #include "core/geometry.hpp"
+#include "estimation/online.hpp"
 #include "sim/telemetry.hpp"
 
 #include <Eigen/Core>
@@ -89,6 +101,9 @@ struct Options {
   bool noise = true;
   sim::NoiseDraw noise_draw = sim::NoiseDraw::kGaussian;  // sim/telemetry.hpp
   sim::Boiling boiling;  // the simulated atmosphere's (sim/atmosphere.hpp; frozen flow by default)
+  // The on-line model's reconstructor and its estimator (above); its `apply` is forced on.
+  bool online = false;
+  OnlineEstimatorOptions online_estimator;
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
   // Pictures (Result::images): the long-exposure PSF of every direction and the residual OPD
@@ -127,6 +142,19 @@ struct DirectionResult {
   double strehl_box_single = 0.0, strehl_box_multi = 0.0;
   // With Options::ee_box_rad: the share of the PSF's light in that box.
   double ee_single = 0.0, ee_multi = 0.0;
+  // With Options::online: the on-line model's reconstructor.
+  double strehl_online = 0.0, residual_nm_online = 0.0;
+};
+
+// With Options::online: what the estimator did, and the model's winds at the end.
+struct OnlineResult {
+  std::uint64_t windows = 0, applied = 0, profiles = 0, dropped = 0;
+  std::vector<int> window_end_frames;        // the frame after which each window's update was made
+  std::vector<double> wind_x_ms, wind_y_ms;  // the model's winds at the end, per layer
+  std::vector<bool> reliable;                // of the last window, per layer
+  std::vector<double> cn2_fraction;          // the last profile (empty: none)
+  std::string error;                         // the last refusal (empty: none)
+  int frames_not_ok = 0;
 };
 
 struct Result {
@@ -137,6 +165,7 @@ struct Result {
   double strehl_box_rad = 0.0;  // the box used (clipped to the PSF's field), 0 without
   double ee_box_rad = 0.0;      // likewise
   Images images;                // with Options::images
+  OnlineResult online;          // with Options::online
 };
 
 // Runs the simulation on `g` (completed; its science directions are the evaluated ones and its

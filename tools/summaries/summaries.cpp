@@ -227,6 +227,17 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
     }
   }
   const SystemGeometry g(model);
+  if (o.sim.online) {
+    if (o.online_delays_ms.empty())
+      throw ConfigError("online_delays_ms (--online-delays-ms)", "''", "at least one delay");
+    o.sim.online_estimator.delays_s.clear();
+    for (double ms : o.online_delays_ms) {
+      if (!(ms > 0 && ms <= 1e5))
+        throw ConfigError("online_delays_ms (--online-delays-ms)", format_number(ms),
+                          "delays > 0 and at most 100 s");
+      o.sim.online_estimator.delays_s.push_back(ms * 1e-3);
+    }
+  }
   o.sim.wavelength_m = o.wavelength_um * 1e-6;
   o.sim.single_precision = o.precision == "float";
   o.sim.strehl_box_rad = o.strehl_box_arcsec * kArcsec;
@@ -260,7 +271,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   // Per radius: the mean over its azimuths (directions of equal radius, to 1e-9 arcsec).
   std::map<long long, std::vector<const moao::DirectionResult*>> by_radius;
   nlohmann::json dirs = nlohmann::json::array();
-  double s1 = 0, sm = 0, b1 = 0, bm = 0;
+  double s1 = 0, sm = 0, so = 0, b1 = 0, bm = 0;
   for (const moao::DirectionResult& d : r.directions) {
     const double x = d.direction.x_rad / kArcsec, y = d.direction.y_rad / kArcsec;
     by_radius[std::llround(std::hypot(x, y) * 1e9)].push_back(&d);
@@ -270,6 +281,10 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                     {"strehl_multi", d.strehl_multi},
                     {"residual_nm_single", d.residual_nm_single},
                     {"residual_nm_multi", d.residual_nm_multi}});
+    if (o.sim.online) {
+      dirs.back()["strehl_online"] = d.strehl_online;
+      dirs.back()["residual_nm_online"] = d.residual_nm_online;
+    }
     if (box) {
       dirs.back()["strehl_box_single"] = d.strehl_box_single;
       dirs.back()["strehl_box_multi"] = d.strehl_box_multi;
@@ -280,15 +295,18 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
     }
     s1 += d.strehl_single;
     sm += d.strehl_multi;
+    so += d.strehl_online;
     b1 += d.strehl_box_single;
     bm += d.strehl_box_multi;
   }
   nlohmann::json profile = nlohmann::json::array();
   for (const auto& [key, list] : by_radius) {
-    double a = 0, b = 0, va = 0, vb = 0, ba = 0, bb = 0;
+    double a = 0, b = 0, va = 0, vb = 0, ba = 0, bb = 0, on_s = 0, on_v = 0;
     for (const moao::DirectionResult* d : list) {
       a += d->strehl_single;
       b += d->strehl_multi;
+      on_s += d->strehl_online;
+      on_v += d->residual_nm_online * d->residual_nm_online;
       va += d->residual_nm_single * d->residual_nm_single;
       vb += d->residual_nm_multi * d->residual_nm_multi;
       ba += d->strehl_box_single;
@@ -302,6 +320,11 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
                        {"k_sr", a > 0 ? nlohmann::json(b / a) : nlohmann::json()},
                        {"residual_nm_single", std::sqrt(va / n)},
                        {"residual_nm_multi", std::sqrt(vb / n)}});
+    if (o.sim.online) {
+      profile.back()["strehl_online"] = on_s / n;
+      profile.back()["k_sr_online"] = a > 0 ? nlohmann::json(on_s / a) : nlohmann::json();
+      profile.back()["residual_nm_online"] = std::sqrt(on_v / n);
+    }
     if (box) {
       profile.back()["strehl_box_single"] = ba / n;
       profile.back()["strehl_box_multi"] = bb / n;
@@ -310,20 +333,52 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   }
   const double n = double(r.directions.size());
   // k_SR over the field two ways: the ratio of the mean Strehls over all directions, and the
-  // paper's, the mean over the radii of the profile's k_SR.
-  double k_sum = 0;
-  int k_count = 0;
-  for (const auto& p : profile)
-    if (!p["k_sr"].is_null()) {
-      k_sum += p["k_sr"].get<double>();
-      ++k_count;
-    }
+  // paper's, the mean over the radii of the profile's k_SR (key: "k_sr" or "k_sr_online").
+  auto over_radii = [&profile](const char* key) {
+    double sum = 0;
+    int count = 0;
+    for (const auto& p : profile)
+      if (!p[key].is_null()) {
+        sum += p[key].get<double>();
+        ++count;
+      }
+    return count > 0 ? nlohmann::json(sum / count) : nlohmann::json();
+  };
   j["field"] = profile;
   j["mean"] = {{"strehl_single", s1 / n},
                {"strehl_multi", sm / n},
                {"k_sr", s1 > 0 ? nlohmann::json(sm / s1) : nlohmann::json()},
-               {"k_sr_over_radii",
-                k_count > 0 ? nlohmann::json(k_sum / k_count) : nlohmann::json()}};
+               {"k_sr_over_radii", over_radii("k_sr")}};
+  if (o.sim.online) {
+    j["mean"]["strehl_online"] = so / n;
+    j["mean"]["k_sr_online"] = s1 > 0 ? nlohmann::json(so / s1) : nlohmann::json();
+    j["mean"]["k_sr_online_over_radii"] = over_radii("k_sr_online");
+    const moao::OnlineResult& on = r.online;
+    nlohmann::json winds = nlohmann::json::array();
+    WindTruth truth;
+    for (std::size_t l = 0; l < on.wind_x_ms.size(); ++l) {
+      nlohmann::json w = {{"altitude_m", g.layers()[l].altitude_m},
+                          {"wind_x_ms", on.wind_x_ms[l]},
+                          {"wind_y_ms", on.wind_y_ms[l]},
+                          {"reliable", l < on.reliable.size() && on.reliable[l]}};
+      for (const Layer& a : c.atmosphere.layers)
+        if (std::abs(a.altitude_m - g.layers()[l].altitude_m) < 1e-6)
+          truth.add(w, on.wind_x_ms[l], on.wind_y_ms[l], a.wind_x_ms, a.wind_y_ms);
+      winds.push_back(w);
+    }
+    j["online"] = {{"windows", on.windows},
+                   {"applied", on.applied},
+                   {"profiles", on.profiles},
+                   {"dropped_frames", on.dropped},
+                   {"window_end_frames", on.window_end_frames},
+                   {"window_s", o.sim.online_estimator.window_s},
+                   {"delays_s", o.sim.online_estimator.delays_s},
+                   {"winds", winds},
+                   {"rms_wind_error_ms", truth.rms()},
+                   {"cn2_fraction", on.cn2_fraction},
+                   {"error", on.error},
+                   {"frames_not_ok", on.frames_not_ok}};
+  }
   if (box) {
     j["mean"]["strehl_box_single"] = b1 / n;
     j["mean"]["strehl_box_multi"] = bm / n;

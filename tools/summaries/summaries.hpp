@@ -52,6 +52,8 @@ struct MoaoRequest {
   // (sim::parse_boiling), its scale and keyframe step; sets sim.boiling.
   std::string boiling = "frozen";
   double boiling_scale = 1.0, boiling_step_ms = 10.0;
+  // sim.online: the on-line model; its estimator's delays from these (ms, > 0 each).
+  std::vector<double> online_delays_ms = {25, 50, 100, 200};
   // > 0: also the paper's Strehl, the PSF's peak over its light in a box of this side
   // (arcsec; the paper's: 1), against the perfect PSF's the same way ("strehl_box_*").
   double strehl_box_arcsec = 0.0;

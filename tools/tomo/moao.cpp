@@ -121,6 +121,14 @@ int run_moao(const MoaoCliOptions& o) {
               mean["strehl_single"].get<double>(), mean["strehl_multi"].get<double>(),
               k_text(mean["k_sr"]).c_str(), k_text(mean["k_sr_over_radii"]).c_str(),
               j["seconds"].get<double>());
+  if (j.contains("online")) {
+    const nlohmann::json& on = j["online"];
+    std::printf("on-line model: Strehl %.4f over the field, k_SR %s (over the radii %s); %d "
+                "window(s), %d update(s) applied, rms wind error at the end %s m/s\n",
+                mean["strehl_online"].get<double>(), k_text(mean["k_sr_online"]).c_str(),
+                k_text(mean["k_sr_online_over_radii"]).c_str(), on["windows"].get<int>(),
+                on["applied"].get<int>(), k_text(on["rms_wind_error_ms"]).c_str());
+  }
   const int not_ok_single = j["frames_not_ok"]["single"],
             not_ok_multi = j["frames_not_ok"]["multi"];
   if (not_ok_single + not_ok_multi > 0)
@@ -173,6 +181,22 @@ void add_moao(CLI::App& app, int& exit_code) {
                 "that tomo wind's method estimates (on another realisation of the same "
                 "atmosphere): its N past steps at j dt / N");
   add_time_step_options(*sub, r.dt_threshold, r.dt_min_fraction, r.dt_max_ms);
+  sub->add_flag("--online", s.online,
+                "also a multi time-step reconstructor whose model starts with no wind and takes "
+                "the winds the engine's estimator thread finds on its layers, window after "
+                "window (k_sr_online, and \"online\")");
+  sub->add_option("--online-window-s", s.online_estimator.window_s,
+                  "--online: the estimator's window, s")
+      ->check(finite_in(0.01, 3600));
+  sub->add_option("--online-delays-ms", r.online_delays_ms,
+                  "--online: the layer correlation's delays, ms (comma-separated)")
+      ->delimiter(',')
+      ->check(positive_number());
+  sub->add_flag("--online-profile", s.online_estimator.profile,
+                "--online: also the SLODAR profile of the slopes, to update_profile");
+  sub->add_option("--online-profile-window-s", s.online_estimator.profile_window_s,
+                  "--online-profile: its window, s")
+      ->check(finite_in(0.01, 3600));
   add_boiling_options(*sub, r.boiling, r.boiling_scale, r.boiling_step_ms);
   sub->add_option("--out", o->out,
                   "a FITS file of pictures: the long-exposure PSF of every direction, the "
