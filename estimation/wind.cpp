@@ -204,6 +204,8 @@ TimeStep choose_time_step(const std::vector<double>& rates, const std::vector<do
     fail("frame rate " + format_number(frame_rate_hz) + " Hz: expected > 0");
   if (!(max_dt_s > 0) || !std::isfinite(max_dt_s))
     fail("max_dt_s " + format_number(max_dt_s) + ": expected > 0");
+  if (!(min_fraction >= 0 && min_fraction <= 1))
+    fail("min_fraction " + format_number(min_fraction) + ": expected a fraction from 0 to 1");
   TimeStep t;
   t.dt_s = max_dt_s;
   for (std::size_t l = 0; l < rates.size(); ++l) {

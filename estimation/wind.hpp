@@ -149,7 +149,8 @@ class LayerWindEstimator {
 // capped at max_dt_s and rounded down to whole frames (at least one). `limiting_layer` is the
 // layer that sets it (-1 when max_dt_s does, as when no layer that matters decays). Throws
 // std::invalid_argument, naming the value, on sizes that differ, a threshold outside (0, 1),
-// a rate or fraction that is negative or not finite, or a frame rate or max_dt_s not > 0.
+// a min_fraction outside [0, 1], a rate or fraction that is negative or not finite, or a
+// frame rate or max_dt_s not > 0.
 struct TimeStep {
   double dt_s = 0.0;
   int frames = 0;

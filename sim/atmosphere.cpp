@@ -149,9 +149,10 @@ FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const Sy
       subharmonics_(options.subharmonics) {
   const bool boils = boiling_.model != Boiling::Model::kFrozen;
   if (boils) parse_boiling("frozen", boiling_.scale, boiling_.step_s);  // checks the numbers
-  if (boiling_.model == Boiling::Model::kTime && !(boiling_.time_s > 0))
+  if (boiling_.model == Boiling::Model::kTime &&
+      !(boiling_.time_s > 0 && std::isfinite(boiling_.time_s)))
     throw std::invalid_argument("boiling e-folding time " + format_number(boiling_.time_s) +
-                                " s: expected > 0");
+                                " s: expected a finite time > 0");
   // The screens (double), and the complex spectrum each is drawn from, against half the
   // machine's memory: refused at the key, before any is drawn.
   // Boiling keeps about three keyframes per layer besides.
@@ -188,7 +189,8 @@ FrozenFlowAtmosphere::FrozenFlowAtmosphere(const AtmosphereConfig& atm, const Sy
     const double speed = std::max(std::hypot(layers_[l].wind_x_ms, layers_[l].wind_y_ms),
                                   std::max(options.min_speed_ms, 0.0));
     const double side = std::max(2 * extent, extent + 3 * speed / k.rate);
-    k.period = std::min(s.n, fft_friendly_size(int(std::ceil(side / s.dx - 1e-9)), 8));
+    const double nodes = std::ceil(side / s.dx - 1e-9);  // may be huge for a slow boiling
+    k.period = nodes >= s.n ? s.n : std::min(s.n, fft_friendly_size(int(nodes), 8));
     k.screens.push_back(screens_[std::size_t(l)]);
     boil_.push_back(std::move(k));
   }
@@ -203,35 +205,42 @@ void FrozenFlowAtmosphere::advance(double t_from, double t_to) {
     throw std::logic_error("atmosphere: advance from " + format_number(t_from) +
                            " s, before the last one's " + format_number(advanced_from_) +
                            " s: a boiling atmosphere only goes forward");
-  advanced_from_ = t_from;
   const long lo = long(std::floor(t_from / boiling_.step_s));
   const long hi = long(std::floor(t_to / boiling_.step_s)) + 1;
+  // The keyframes held after this call: lo .. hi on every layer, against half the memory.
+  double bytes = 0;
+  for (const ScreenLayout& s : layouts_) bytes += double(s.n) * s.n * sizeof(double);
+  const double held = double(hi - lo + 1) * bytes, have = double(physical_memory_bytes()) / 2;
+  if (held > have)
+    throw std::invalid_argument(
+        "atmosphere: advance from " + format_number(t_from) + " to " + format_number(t_to) +
+        " s holds " + std::to_string(hi - lo + 1) + " keyframes of " +
+        format_number(std::round(bytes / double(1 << 20))) +
+        " MiB: expected a span of keyframes that fits in half the machine's memory (a " +
+        "shorter span, or a longer boiling step)");
+  // The new keyframes of each layer first (nothing changes if one fails), then the commit.
+  std::vector<std::vector<PhaseScreen>> made(boil_.size());
   std::exception_ptr failure;
 #pragma omp parallel for schedule(dynamic, 1) if (n_layers() > 1)
   for (int l = 0; l < n_layers(); ++l) {
     try {
-      Keyframes& k = boil_[std::size_t(l)];
+      const Keyframes& k = boil_[std::size_t(l)];
       const ScreenLayout& s = layouts_[std::size_t(l)];
       const double innovation = std::sqrt(std::max(0.0, 1.0 - k.a * k.a));
-      while (k.first + long(k.screens.size()) - 1 < hi) {
-        const long next = k.first + long(k.screens.size());
+      std::vector<PhaseScreen>& out = made[std::size_t(l)];
+      for (long next = k.first + long(k.screens.size()); next <= hi; ++next) {
+        // Keyframes before lo - 1 are dropped at once: only the chain's last one is needed.
         PhaseScreen fresh =
             make_von_karman_screen(s.n, s.dx, r0_m_, outer_scale_m_,
                                    layers_[std::size_t(l)].cn2_fraction,
                                    mix_seed(k.seed, std::uint64_t(next)), subharmonics_, k.period);
-        const PhaseScreen& last = k.screens.back();
+        const PhaseScreen& last = out.empty() ? k.screens.back() : out.back();
         for (std::size_t i = 0; i < fresh.opd.size(); ++i)
           fresh.opd[i] = k.a * last.opd[i] + innovation * fresh.opd[i];
-        k.screens.push_back(std::move(fresh));
-        // Keep the keyframe just before lo + 1 only while the chain still needs it.
-        while (k.first < lo && k.screens.size() > 1) {
-          k.screens.pop_front();
-          ++k.first;
-        }
-      }
-      while (k.first < lo) {
-        k.screens.pop_front();
-        ++k.first;
+        if (next < lo && !out.empty())
+          out.back() = std::move(fresh);
+        else
+          out.push_back(std::move(fresh));
       }
     } catch (...) {
 #pragma omp critical(tomo_atmosphere_advance)
@@ -239,11 +248,34 @@ void FrozenFlowAtmosphere::advance(double t_from, double t_to) {
     }
   }
   if (failure) std::rethrow_exception(failure);
+  advanced_from_ = t_from;
+  for (std::size_t l = 0; l < boil_.size(); ++l) {
+    Keyframes& k = boil_[l];
+    std::vector<PhaseScreen>& out = made[l];
+    if (out.empty()) {
+      while (k.first < lo) {
+        k.screens.pop_front();
+        ++k.first;
+      }
+      continue;
+    }
+    // The made keyframes are next .. hi, or (when the earliest were dropped) hi - size + 1 .. hi.
+    const long first_made = hi - long(out.size()) + 1;
+    if (first_made > k.first + long(k.screens.size())) {  // the old ones are all before lo
+      k.screens.clear();
+      k.first = first_made;
+    }
+    for (PhaseScreen& s : out) k.screens.push_back(std::move(s));
+    while (k.first < lo) {
+      k.screens.pop_front();
+      ++k.first;
+    }
+  }
 }
 
 bool FrozenFlowAtmosphere::covers(double t) const {
   if (boil_.empty()) return true;
-  if (!(t >= 0)) return false;
+  if (!(t >= 0) || !std::isfinite(t)) return false;
   const Keyframes& k = boil_.front();
   const long i = long(std::floor(t / boiling_.step_s));
   return i >= k.first && i + 1 <= k.first + long(k.screens.size()) - 1;

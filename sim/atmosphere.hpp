@@ -49,8 +49,9 @@
 // tau = 0 (where f = 0.7, at tau = 0.3 / r, the exponential gives 0.74); or r = 1 / time_s for
 // every layer. The speed is the layer's wind at t = 0 (change_wind leaves the rate alone).
 // Keyframes are made by advance(t_from, t_to), which the caller runs before sampling times in
-// [t_from, t_to] (t_from never decreasing); each keyframe costs one P x P screen per layer
-// (drawn on the layers in parallel) and the memory of one screen.
+// [t_from, t_to] (t_from never decreasing); each keyframe costs per layer one P x P draw and
+// transform, the subharmonics and the mix over the n x n screen (the layers in parallel), and
+// the memory of one screen. A refused or failed advance() changes nothing.
 #pragma once
 
 #include <cstdint>

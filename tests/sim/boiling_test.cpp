@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "sim/atmosphere.hpp"
@@ -168,9 +169,16 @@ TEST(Boiling, TimeOnlyGoesForwardAndTelemetryChecksTheKeyframes) {
   EXPECT_FALSE(atm.covers(0.21));
   EXPECT_NO_THROW(tel.frame(0.15, slopes));
   EXPECT_THROW(tel.frame(0.25, slopes), std::logic_error);
+  const std::size_t held = atm.memory_bytes();
   EXPECT_THROW(atm.advance(0.05, 0.3), std::logic_error);
   EXPECT_THROW(atm.advance(0.3, 0.2), std::invalid_argument);
-  EXPECT_TRUE(atm.covers(0.1));  // the refused calls changed nothing
+  EXPECT_THROW(atm.advance(0.1, 1e7), std::invalid_argument);  // 1e9 keyframes: beyond memory
+  EXPECT_THROW(atm.advance(0.1, std::numeric_limits<double>::infinity()), std::invalid_argument);
+  // The refused calls changed nothing.
+  EXPECT_TRUE(atm.covers(0.1) && atm.covers(0.2));
+  EXPECT_FALSE(atm.covers(0.25));
+  EXPECT_FALSE(atm.covers(std::numeric_limits<double>::infinity()));
+  EXPECT_EQ(atm.memory_bytes(), held);
   // The keyframes held are the window's: 0.1 .. 0.2 s and the next one (memory stays bounded).
   const std::size_t screens = atm.memory_bytes();
   atm.advance(0.5, 0.6);

@@ -166,6 +166,14 @@ TEST(ChooseTimeStep, KeepsTheDecayRatioOfTheLayersThatMatter) {
             std::string::npos);
   EXPECT_NE(message([] { (void)choose_time_step({1.0}, {1.0}, 0.0); }).find("frame rate 0"),
             std::string::npos);
+  EXPECT_NE(message([] {
+              (void)choose_time_step({1.0}, {1.0}, 800.0, 0.7, 0.05, 0.0);
+            }).find("max_dt_s 0"),
+            std::string::npos);
+  EXPECT_NE(message([] {
+              (void)choose_time_step({1.0}, {1.0}, 800.0, 0.7, std::nan(""), 0.2);
+            }).find("min_fraction nan"),
+            std::string::npos);
 }
 
 TEST(WindError, IsAlongAndAcrossTheTrueWind) {

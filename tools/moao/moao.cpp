@@ -192,6 +192,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     estimator = std::make_unique<OnlineEstimator<T>>(*rec_online, eo);
   }
   std::uint64_t pushed = 0;
+  std::string window_error;  // the estimator's error when the last window was published
 
   const int n_frames = o.burn_in + o.frames;
   sim::ScreenOptions so;
@@ -240,14 +241,21 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
           fed % std::uint64_t(estimator->window_frames()) == 0) {
         const std::uint64_t want = fed / std::uint64_t(estimator->window_frames());
         const auto since = std::chrono::steady_clock::now();
-        while (estimator->latest().windows < want) {
+        for (;;) {
+          const OnlineEstimate e = estimator->latest();
+          if (e.windows >= want) break;
+          // A failed window restarts the estimator's count: the windows no longer line up.
+          // (With the profile, its own refusals publish errors too: the timeout decides.)
+          if (!o.online_estimator.profile && e.error != window_error)
+            throw std::runtime_error("moao: the on-line estimator failed in window " +
+                                     std::to_string(want) + ": " + e.error);
           if (std::chrono::steady_clock::now() - since > std::chrono::minutes(10))
             throw std::runtime_error("moao: the on-line estimator published no estimate for "
                                      "window " +
-                                     std::to_string(want) + " in 10 minutes (" +
-                                     estimator->latest().error + ")");
+                                     std::to_string(want) + " in 10 minutes");
           std::this_thread::sleep_for(std::chrono::microseconds(200));
         }
+        window_error = estimator->latest().error;
         result.online.window_end_frames.push_back(k);
       }
     }

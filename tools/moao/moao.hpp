@@ -33,8 +33,9 @@
 // `profile`, the SLODAR profile through update_profile). The estimator thread runs as in a
 // live loop, but the simulation waits for it: before a push when its ring is full (no frame
 // is dropped) and after the last frame of each window until that window's estimate is
-// published, so that an update always lands on the same frame and the run stays
-// deterministic.
+// published, so that a wind update always lands on the same frame and the run stays
+// deterministic (std::runtime_error if a window fails instead). The profile's updates
+// (`profile`) are not waited for: the frame that takes one depends on the thread's timing.
 #pragma once
 
 #include <array>

@@ -22,12 +22,31 @@ sim::Boiling boiling_of(const std::string& model, double scale, double step_ms) 
   if (!(scale > 0 && std::isfinite(scale)))
     throw ConfigError("boiling_scale (--boiling-scale)", format_number(scale),
                       "a factor > 0 on the paper's rate");
+  sim::Boiling b;
   try {
-    return sim::parse_boiling(model, scale, step_ms * 1e-3);
+    b = sim::parse_boiling(model, scale, step_ms * 1e-3);
   } catch (const std::invalid_argument&) {
     throw ConfigError("boiling (--boiling)", "'" + model + "'",
                       "frozen, paper, or an e-folding time in seconds (> 0)");
   }
+  if (scale != 1.0 && b.model != sim::Boiling::Model::kPaper)
+    throw ConfigError("boiling_scale (--boiling-scale)",
+                      format_number(scale) + " with --boiling " + model,
+                      "a scale only with --boiling paper (the factor on its rate)");
+  return b;
+}
+
+// choose_time_step's rule from the request's keys (ConfigError naming the key).
+void check_time_step_keys(double threshold, double min_fraction, double max_ms) {
+  if (!(threshold > 0 && threshold < 1))
+    throw ConfigError("dt_threshold (--dt-threshold)", format_number(threshold),
+                      "a decay ratio between 0 and 1");
+  if (!(min_fraction >= 0 && min_fraction <= 1))
+    throw ConfigError("dt_min_fraction (--dt-min-fraction)", format_number(min_fraction),
+                      "a Cn2 fraction from 0 to 1");
+  if (!(max_ms > 0 && max_ms <= 10000))
+    throw ConfigError("dt_max_ms (--dt-max-ms)", format_number(max_ms),
+                      "a longest dt > 0 and at most 10,000 ms");
 }
 
 nlohmann::json boiling_json(const sim::Boiling& b) {
@@ -167,15 +186,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   // realisation of the same atmosphere (same profile and winds, seed + 1000), as an RTC
   // would from its earlier frames; the truth keeps the configured winds.
   o.sim.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
-  if (!(o.dt_threshold > 0 && o.dt_threshold < 1))
-    throw ConfigError("dt_threshold (--dt-threshold)", format_number(o.dt_threshold),
-                      "a decay ratio between 0 and 1");
-  if (!(o.dt_min_fraction >= 0 && o.dt_min_fraction <= 1))
-    throw ConfigError("dt_min_fraction (--dt-min-fraction)", format_number(o.dt_min_fraction),
-                      "a Cn2 fraction from 0 to 1");
-  if (!(o.dt_max_ms > 0 && o.dt_max_ms <= 10000))
-    throw ConfigError("dt_max_ms (--dt-max-ms)", format_number(o.dt_max_ms),
-                      "a longest dt > 0 and at most 10,000 ms");
+  check_time_step_keys(o.dt_threshold, o.dt_min_fraction, o.dt_max_ms);
   nlohmann::json model_winds, time_step;
   wind::Result est;
   if (o.wind_from_estimate || o.dt_from_estimate) {
@@ -415,15 +426,7 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   std::sort(frames_used.begin(), frames_used.end());
   for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz());
   o.est.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
-  if (!(o.est.dt_threshold > 0 && o.est.dt_threshold < 1))
-    throw ConfigError("dt_threshold (--dt-threshold)", format_number(o.est.dt_threshold),
-                      "a decay ratio between 0 and 1");
-  if (!(o.est.dt_min_fraction >= 0 && o.est.dt_min_fraction <= 1))
-    throw ConfigError("dt_min_fraction (--dt-min-fraction)", format_number(o.est.dt_min_fraction),
-                      "a Cn2 fraction from 0 to 1");
-  if (!(o.dt_max_ms > 0 && o.dt_max_ms <= 10000))
-    throw ConfigError("dt_max_ms (--dt-max-ms)", format_number(o.dt_max_ms),
-                      "a longest dt > 0 and at most 10,000 ms");
+  check_time_step_keys(o.est.dt_threshold, o.est.dt_min_fraction, o.dt_max_ms);
   o.est.dt_max_s = o.dt_max_ms * 1e-3;
   const auto t0 = std::chrono::steady_clock::now();
   const wind::Result result = wind::estimate_winds(g, c.atmosphere, o.est);
@@ -485,6 +488,13 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
                           {"max_ms", o.dt_max_ms}};
   };
   j["time_step"] = step(result.time_step);
+  // The layers that matter to the rule whose decay could not be fitted (they bound nothing).
+  std::vector<int> unfitted;
+  for (std::size_t l = 0; l < result.layers.size(); ++l)
+    if (result.layers[l].cn2_fraction >= o.est.dt_min_fraction &&
+        !result.layers[l].estimate.decay_fitted)
+      unfitted.push_back(int(l));
+  j["time_step"]["unfitted_layers"] = unfitted;
   j["true_time_step"] = o.est.boiling.model == sim::Boiling::Model::kFrozen
                             ? nlohmann::json(nullptr)
                             : step(result.true_time_step);

@@ -181,22 +181,28 @@ void add_moao(CLI::App& app, int& exit_code) {
                 "that tomo wind's method estimates (on another realisation of the same "
                 "atmosphere): its N past steps at j dt / N");
   add_time_step_options(*sub, r.dt_threshold, r.dt_min_fraction, r.dt_max_ms);
-  sub->add_flag("--online", s.online,
-                "also a multi time-step reconstructor whose model starts with no wind and takes "
-                "the winds the engine's estimator thread finds on its layers, window after "
-                "window (k_sr_online, and \"online\")");
+  CLI::Option* online = sub->add_flag(
+      "--online", s.online,
+      "also a multi time-step reconstructor whose model starts with no wind and takes "
+      "the winds the engine's estimator thread finds on its layers, window after "
+      "window (k_sr_online, and \"online\")");
   sub->add_option("--online-window-s", s.online_estimator.window_s,
                   "--online: the estimator's window, s")
-      ->check(finite_in(0.01, 3600));
+      ->check(finite_in(0.01, 3600))
+      ->needs(online);
   sub->add_option("--online-delays-ms", r.online_delays_ms,
                   "--online: the layer correlation's delays, ms (comma-separated)")
       ->delimiter(',')
-      ->check(positive_number());
-  sub->add_flag("--online-profile", s.online_estimator.profile,
-                "--online: also the SLODAR profile of the slopes, to update_profile");
+      ->check(positive_number())
+      ->needs(online);
+  CLI::Option* profile =
+      sub->add_flag("--online-profile", s.online_estimator.profile,
+                    "--online: also the SLODAR profile of the slopes, to update_profile")
+          ->needs(online);
   sub->add_option("--online-profile-window-s", s.online_estimator.profile_window_s,
                   "--online-profile: its window, s")
-      ->check(finite_in(0.01, 3600));
+      ->check(finite_in(0.01, 3600))
+      ->needs(profile);
   add_boiling_options(*sub, r.boiling, r.boiling_scale, r.boiling_step_ms);
   sub->add_option("--out", o->out,
                   "a FITS file of pictures: the long-exposure PSF of every direction, the "
