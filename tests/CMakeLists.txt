@@ -213,10 +213,12 @@ if(TOMO_BUILD_TOOLS)
   set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"model_winds\": \\[.*\"altitude_m\".*\"reliable\".*\"wind_x_ms\".*\"wind_y_ms\"")
   # Boiling telemetry, and the multi time-step dt chosen from the estimated decays.
-  # The configured dt (0.5 s, 50 frames) is replaced by the chosen one (at most 200 ms).
+  # The configured dt (0.25 s, 25 frames) is replaced by the chosen one (at most 200 ms).
+  # Slow: a minute under the sanitizers (the wind estimate's 1,000 boiling frames).
   add_test(NAME tomo_moao_dt_from_estimate COMMAND tomo moao small --frames 10 --burn-in 5
            --radii 0 --threads 2 --boiling paper --boiling-step-ms 50 --dt-from-estimate
-           --set "time_offsets={dt_s: [0.5]}" --json)
+           --set "time_offsets={dt_s: [0.25]}" --json)
+  set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES LABELS "cli;slow")
   set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
     "\"boiling\": {[^}]*\"model\": \"paper\".*\"time_offsets_frames\": \\[[ \n]*0,[ \n]*([1-9]|1[0-9]|20)[ \n]*\\].*\"time_step\": {.*\"decay_rate_per_s\": \\[.*\"dt_ms\".*\"frames\": ([1-9]|1[0-9]|20)[,\n]")
   tomo_refusal_test(tomo_moao_online_option_needs_online 107 "--online-window-s requires --online"
