@@ -151,6 +151,9 @@ void check_headers(const std::string& path) {
   const auto size = static_cast<std::uint64_t>(std::filesystem::file_size(path));
   std::uint64_t at = 0;
   char card[80];
+  if (size < 80)
+    throw FitsError(path + ": not a readable FITS file: " + std::to_string(size) +
+                    " bytes, expected at least one 80-byte header card");
   for (int hdu = 1; at + 80 <= size; ++hdu) {
     std::int64_t bitpix = 0, naxis = 0, pcount = 0, gcount = 1;
     std::vector<std::int64_t> axes;
@@ -160,7 +163,10 @@ void check_headers(const std::string& path) {
       in.seekg(std::streamoff(at));
       if (!in.read(card, sizeof card)) return;
       const std::string_view c(card, sizeof card);
-      if (hdu == 1 && at == 0 && c.substr(0, 9) != "SIMPLE  =") return;  // not FITS: cfitsio says
+      // Not FITS: refused here, before cfitsio, which takes some first bytes for a compressed
+      // file ("BZ": bzip2) and overflowed a buffer decompressing one (found by fuzzing).
+      if (hdu == 1 && at == 0 && c.substr(0, 9) != "SIMPLE  =")
+        throw FitsError(path + ": not a readable FITS file: it does not begin with 'SIMPLE  ='");
       // A header is ASCII text, bytes 32 to 126 (FITS 4.0, section 4.1.1). cfitsio overflowed
       // a buffer (an abort under _FORTIFY_SOURCE) on a BINTABLE header whose TTYPE1 card held
       // bytes 255 (found by fuzzing: fuzz/findings/fits_header_not_ascii, whose first header
