@@ -224,6 +224,37 @@ TEST(Fits, RefusesHeaderBytesThatAreNotAsciiText) {
   fs::remove(path);
 }
 
+// Found by fuzzing: cfitsio takes a file beginning with "BZ" for bzip2 and overflowed a buffer
+// decompressing it (fuzz/findings/fits_bzip2_magic begins "BZEROE  ="). A file that does not
+// begin with SIMPLE, or is shorter than one header card, is refused before cfitsio opens it.
+TEST(Fits, RefusesAFileThatDoesNotBeginWithSimpleOrIsShorterThanACard) {
+  const char* src = std::getenv("TOMO_SOURCE_DIR");
+  ASSERT_NE(src, nullptr);
+  const std::string finding = std::string(src) + "/fuzz/findings/fits_bzip2_magic";
+  ASSERT_TRUE(fs::exists(finding));
+  try {
+    FitsReader r(finding);
+    ADD_FAILURE() << "opened: " << finding;
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("it does not begin with 'SIMPLE  ='"), std::string::npos)
+        << e.what();
+  }
+  const std::string gz = write_header(temp_path("gz.fits"), {"\x1f\x8b", "END"});
+  EXPECT_THROW(FitsReader r(gz), FitsError);
+  const std::string short_file = temp_path("short.fits");
+  std::ofstream(short_file, std::ios::binary) << "SIMPLE  =";
+  try {
+    FitsReader r(short_file);
+    ADD_FAILURE() << "opened a file of 9 bytes";
+  } catch (const FitsError& e) {
+    EXPECT_NE(std::string(e.what()).find("9 bytes, expected at least one 80-byte header card"),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove(gz);
+  fs::remove(short_file);
+}
+
 // A slope file of the test geometry written by the project's own functions is read back frame
 // by frame in the engine's order, from either slope order, and checked against the geometry.
 TEST(SlopeFile, ReadsBothOrdersAndRefusesAnotherLayout) {
