@@ -18,6 +18,16 @@ ShGradient<T>::ShGradient(const Wfs& wfs, int oversampling)
     const double scale = 0.5 * os_ / wfs.pitch_m;  // 1 / (2h)
     for (double a : gradient_cell_weights(wfs, os_)) cell_.push_back(static_cast<T>(a * scale));
   }
+  if (os_ == 1 && cell_.empty()) {
+    for (Index s = 0; s < Index(corner_.size()); ++s) {
+      const Index c = corner_[std::size_t(s)];
+      if (!runs_.empty() && runs_.back().first + runs_.back().length == s &&
+          runs_.back().corner + runs_.back().length == c)
+        ++runs_.back().length;
+      else
+        runs_.push_back({c, s, 1});
+    }
+  }
 }
 
 template <class T>
@@ -39,6 +49,21 @@ void ShGradient<T>::apply(const T* phase, T* slopes) const noexcept {
       }
       slopes[s] = sx;
       slopes[nv + s] = sy;
+    }
+    return;
+  }
+  if (!runs_.empty()) {
+    // sx = (p10 + p11 - p00 - p01) / (2d), sy = (p01 + p11 - p00 - p10) / (2d).
+    const T h = inv_pitch_ / 2;
+    for (const Run& run : runs_) {
+      const T* r0 = phase + run.corner;
+      const T* r1 = r0 + side_;
+      T* sx = slopes + run.first;
+      T* sy = slopes + nv + run.first;
+      for (Index k = 0; k < run.length; ++k) {
+        sx[k] = h * ((r0[k + 1] - r0[k]) + (r1[k + 1] - r1[k]));
+        sy[k] = h * ((r1[k] - r0[k]) + (r1[k + 1] - r0[k + 1]));
+      }
     }
     return;
   }
@@ -73,6 +98,27 @@ void ShGradient<T>::add_adjoint(const T* slopes, T* phase) const noexcept {
           p[a + side_] -= d2;
         }
       }
+    }
+    return;
+  }
+  if (!runs_.empty()) {
+    // With a = h (gx + gy), b = h (gx - gy) of each subaperture, node k of a run's lower row
+    // gets b[k-1] - a[k], of its upper row a[k-1] - b[k] (the terms outside the run zero).
+    const T h = inv_pitch_ / 2;
+    for (const Run& run : runs_) {
+      T* r0 = phase + run.corner;
+      T* r1 = r0 + side_;
+      const T* gx = slopes + run.first;
+      const T* gy = slopes + nv + run.first;
+      const Index n = run.length;
+      r0[0] -= h * (gx[0] + gy[0]);
+      r1[0] -= h * (gx[0] - gy[0]);
+      for (Index k = 1; k < n; ++k) {
+        r0[k] += h * ((gx[k - 1] - gy[k - 1]) - (gx[k] + gy[k]));
+        r1[k] += h * ((gx[k - 1] + gy[k - 1]) - (gx[k] - gy[k]));
+      }
+      r0[n] += h * (gx[n - 1] - gy[n - 1]);
+      r1[n] += h * (gx[n - 1] + gy[n - 1]);
     }
     return;
   }

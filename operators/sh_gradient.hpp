@@ -14,6 +14,10 @@
 // whatever the amplitude at os = 1.
 // Slopes are dimensionless (radians of angle of arrival); the output of one WFS is all x
 // slopes of its valid subapertures, then all y slopes.
+// At os = 1 the valid subapertures are taken in runs of consecutive ones along x (consecutive
+// slopes, consecutive nodes), so that both G and G^T are stencils over contiguous memory that
+// the compiler vectorises; G^T is then, per node of a run's two node rows, the difference of
+// the two neighbouring subapertures' weights (no scatter).
 #pragma once
 
 #include <vector>
@@ -44,6 +48,12 @@ class ShGradient {
   std::vector<T> edge_;        // trapezoidal weights t_k, k = 0..os
   std::vector<Index> corner_;  // node index of each valid subaperture's lower-left corner
   std::vector<T> cell_;        // amplitude weights a_c / (2h), os^2 per subaperture; empty: edge_
+  struct Run {
+    Index corner;  // the first subaperture's lower-left node
+    Index first;   // its index among the valid subapertures
+    Index length;  // subapertures in the run
+  };
+  std::vector<Run> runs_;  // os = 1 without amplitude weights: runs of consecutive subapertures
 };
 
 }  // namespace tomo

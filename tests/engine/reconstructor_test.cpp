@@ -224,16 +224,22 @@ TEST(Reconstructor, ExpectedSlopeRmsBoundsTheSimulatedSlopes) {
   EXPECT_LT(expected_slope_rms(g, 2), expected_slope_rms(g, 0));
 }
 
-// A burst of finite garbage (20 frames of 0.01 rad slopes, the case) is rejected
-// whole: those frames are held (no solve; the solution stays), they never enter the multi
-// time-step history as data, and after the burst the science output is back within 1% of a
-// run that never saw it within a bounded number of frames.
-TEST(Reconstructor, ABurstOfGarbageIsHeldAndRecoveredFrom) {
+// A burst of finite garbage (20 frames of 0.01 rad slopes) is rejected whole: those frames
+// are held (no solve; the solution stays), and they never enter the multi time-step history
+// as data: every later frame is bit for bit that of a run in which the 20 frames were missing
+// (not finite). Against a run that never lost the frames, the relative rms difference of the
+// science output over windows of 20 frames stays bounded (3-20% on this case, 2 iterations
+// per frame): it is the warm-started solver's memory in the modes it barely corrects, which
+// does not fade (docs/robustness.md), so no frame count of recovery is asserted.
+TEST(Reconstructor, ABurstOfGarbageIsHeldAndLeavesWhatMissingFramesLeave) {
   const SystemGeometry g = test::small_geometry();
-  Reconstructor<float> rec(g, {}), clean(g, {});
-  const int burst_start = 200, burst = 20, total = 400;
+  Reconstructor<float> rec(g, {}), missing(g, {}), clean(g, {});
+  const int burst_start = 200, burst = 20, total = 400, window = 20;
   const auto frames = telemetry<float>(g, total);
-  int recovered_at = -1;
+  const Vec<float> nan =
+      Vec<float>::Constant(g.n_slopes(), std::numeric_limits<float>::quiet_NaN());
+  std::vector<double> windows;  // relative rms difference to the clean run, per window
+  double diff2 = 0, clean2 = 0;
   for (int k = 0; k < total; ++k) {
     const bool garbage = k >= burst_start && k < burst_start + burst;
     Vec<float> in = frames[k];
@@ -241,9 +247,11 @@ TEST(Reconstructor, ABurstOfGarbageIsHeldAndRecoveredFrom) {
       for (Index i = 0; i < in.size(); ++i) in[i] = (i % 3 == 0 ? -0.01f : 0.01f);
     const Vec<float> before = rec.layers();
     const FrameStatus st = rec.reconstruct(in);
+    const FrameStatus sm = missing.reconstruct(garbage ? nan : frames[k]);
     clean.reconstruct(frames[k]);
     if (garbage) {
       EXPECT_TRUE(st.held) << k;
+      EXPECT_TRUE(sm.held) << k;
       EXPECT_EQ(st.iterations, 0);
       EXPECT_EQ(st.outlier_subapertures, g.n_slopes() / 2);
       ASSERT_EQ(rec.layers(), before);
@@ -251,15 +259,23 @@ TEST(Reconstructor, ABurstOfGarbageIsHeldAndRecoveredFrom) {
       EXPECT_FALSE(st.held) << k;
       EXPECT_EQ(st.outlier_subapertures, 0) << k;
     }
-    if (k >= burst_start + burst && recovered_at < 0) {
-      const double diff = (rec.science(0) - clean.science(0)).norm() / clean.science(0).norm();
-      if (diff <= 0.01) recovered_at = k - (burst_start + burst);
+    ASSERT_EQ(rec.layers(), missing.layers()) << "frame " << k;
+    ASSERT_EQ(rec.science(0), missing.science(0)) << "frame " << k;
+    if (k >= burst_start + burst) {
+      diff2 += (rec.science(0) - clean.science(0)).squaredNorm();
+      clean2 += clean.science(0).squaredNorm();
+      if ((k + 1 - burst_start - burst) % window == 0) {
+        windows.push_back(std::sqrt(diff2 / clean2));
+        diff2 = clean2 = 0;
+      }
     }
   }
-  std::printf("back within 1%% of the clean run %d frames after a %d-frame burst\n", recovered_at,
-              burst);
-  ASSERT_GE(recovered_at, 0);
-  EXPECT_LE(recovered_at, 200);  // the measured count is in docs/robustness.md
+  std::printf("relative rms difference to the clean run, windows of %d frames after the burst:",
+              window);
+  for (double w : windows) std::printf(" %.3f", w);
+  std::printf("\n");
+  ASSERT_EQ(windows.size(), std::size_t((total - burst_start - burst) / window));
+  for (double w : windows) EXPECT_LT(w, 0.3);  // bounded: the difference does not grow
 }
 
 // A solution beyond the plausible rms (outlier test off, so 1e-2 rad slopes reach the

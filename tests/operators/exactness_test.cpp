@@ -93,6 +93,37 @@ TEST(Exactness, QuadraticPhaseGivesAnalyticFriedSlopes) {
   }
 }
 
+// At oversampling 1, G and G^T work on runs of consecutive subapertures: against the Fried
+// formula applied subaperture by subaperture, on a mask whose runs are broken by holes (and
+// runs of one), for a random phase and random slopes.
+TEST(Exactness, FriedGradientByRunsIsTheFormulaSubapertureBySubaperture) {
+  const SystemGeometry g =
+      test::small_geometry({"wfs.0.valid_subapertures=['0110','1011','1111','0101']"});
+  const Wfs& w = g.wfs()[0];
+  const ShGradient<double> grad(w, 1);
+  const int side = w.n_subap + 1;
+  const Index nv = w.n_valid();
+  const Vec<double> phase = Vec<double>::Random(grad.cols());
+  const Vec<double> slopes = Vec<double>::Random(grad.rows());
+  Vec<double> s(grad.rows()), adj(grad.cols());
+  grad.apply(phase, s);
+  grad.apply_adjoint(slopes, adj);
+  Vec<double> adj_expect = Vec<double>::Zero(grad.cols());
+  const double h = 0.5 / w.pitch_m;
+  for (Index v = 0; v < nv; ++v) {
+    const int i = w.valid_index[v] % w.n_subap, j = w.valid_index[v] / w.n_subap;
+    const Index p00 = Index(j) * side + i, p10 = p00 + 1, p01 = p00 + side, p11 = p01 + 1;
+    EXPECT_NEAR(s[v], h * (phase[p10] + phase[p11] - phase[p00] - phase[p01]), 1e-14);
+    EXPECT_NEAR(s[nv + v], h * (phase[p01] + phase[p11] - phase[p00] - phase[p10]), 1e-14);
+    const double gx = slopes[v], gy = slopes[nv + v];
+    adj_expect[p10] += h * (gx - gy);
+    adj_expect[p11] += h * (gx + gy);
+    adj_expect[p00] -= h * (gx + gy);
+    adj_expect[p01] -= h * (gx - gy);
+  }
+  for (Index n = 0; n < grad.cols(); ++n) EXPECT_NEAR(adj[n], adj_expect[n], 1e-14) << n;
+}
+
 // With a pupil amplitude map a slope is the light-weighted mean of the cells' gradients. For
 // phi = x^2 / 2 + y^2 / 2 a cell's Fried gradient is exactly its centre, so the slopes are
 // the centroid of the light over the cells (the weights' own definition), and a uniform map
