@@ -9,7 +9,8 @@
 # fft_double_ms and the current frame over it; then the medians of the ratios over the rounds.
 # The shared machines drift 2-7x between hours: only ratios within one run compare.
 # CASE (default elt_8lgs_wide), FRAMES (default 2000), BURN_IN (default 0), THREADS (default 2);
-# REF_ARGS, when set, replaces the extra arguments for REV (an option it does not have).
+# REF_ARGS, when set, replaces the extra arguments for REV (an option it does not have);
+# KEY (default latency_ms.median) the figure of the JSON compared, e.g. KEY=iteration_ms.
 #   scripts/compare_frame.sh 17aad00 --iterations 1 --set time_offsets.dt_s=[0.05]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -39,11 +40,11 @@ run() {
   local tomo=$1
   shift
   "$tomo" run "${CASE:-elt_8lgs_wide}" --frames "${FRAMES:-2000}" --burn-in "${BURN_IN:-0}" \
-    --threads "${THREADS:-2}" --json "$@" | jq -r '.latency_ms.median'
+    --threads "${THREADS:-2}" --json "$@" | jq -r ".${KEY:-latency_ms.median}"
 }
 ref_args=("$@")
 [ -n "${REF_ARGS+x}" ] && read -r -a ref_args <<<"$REF_ARGS"
-echo "| round | $sha median ms | current median ms | current / $sha | fft_double_ms | current / fft_double_ms |"
+echo "| round | $sha ${KEY:-median} ms | current ${KEY:-median} ms | current / $sha | fft_double_ms | current / fft_double_ms |"
 echo "| --- | --- | --- | --- | --- | --- |"
 ratios=() fft_ratios=()
 for r in $(seq 1 "${ROUNDS:-3}"); do
