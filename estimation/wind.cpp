@@ -227,6 +227,48 @@ TimeStep choose_time_step(const std::vector<double>& rates, const std::vector<do
   return t;
 }
 
+PreviousSteps choose_previous_steps(const std::vector<double>& speeds,
+                                    const std::vector<double>& dx,
+                                    const std::vector<double>& fractions, const TimeStep& dt,
+                                    int max_steps, double min_fraction, double min_shift_nodes) {
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("previous steps: " + what);
+  };
+  if (speeds.size() != fractions.size() || dx.size() != fractions.size())
+    fail(std::to_string(speeds.size()) + " speeds, " + std::to_string(dx.size()) +
+         " spacings and " + std::to_string(fractions.size()) +
+         " fractions: expected one of each per layer");
+  if (max_steps < 1) fail("max_steps " + std::to_string(max_steps) + ": expected >= 1");
+  if (!(min_fraction >= 0 && min_fraction <= 1))
+    fail("min_fraction " + format_number(min_fraction) + ": expected a fraction from 0 to 1");
+  if (!(min_shift_nodes > 0) || !std::isfinite(min_shift_nodes))
+    fail("min_shift_nodes " + format_number(min_shift_nodes) + ": expected > 0");
+  if (dt.frames < 1 || !(dt.dt_s > 0) || !std::isfinite(dt.dt_s))
+    fail("time step of " + std::to_string(dt.frames) + " frames, " + format_number(dt.dt_s) +
+         " s: expected at least one frame");
+  PreviousSteps p;
+  double most = 0.0;  // the largest number of step shifts in dt
+  for (std::size_t l = 0; l < speeds.size(); ++l) {
+    if (!(speeds[l] >= 0) || !std::isfinite(speeds[l]))
+      fail("layer " + std::to_string(l) + " speed " + format_number(speeds[l]) +
+           " m/s: expected >= 0");
+    if (!(dx[l] > 0) || !std::isfinite(dx[l]))
+      fail("layer " + std::to_string(l) + " spacing " + format_number(dx[l]) + " m: expected > 0");
+    if (!(fractions[l] >= 0) || !std::isfinite(fractions[l]))
+      fail("layer " + std::to_string(l) + " fraction " + format_number(fractions[l]) +
+           ": expected >= 0");
+    if (fractions[l] < min_fraction) continue;
+    const double shifts = speeds[l] * dt.dt_s / (min_shift_nodes * dx[l]);
+    if (shifts >= 1.0 && shifts > most) {
+      most = shifts;
+      p.fastest_layer = int(l);
+    }
+  }
+  const double cap = double(std::min(max_steps, dt.frames));
+  p.steps = std::max(1, int(std::min(cap, std::floor(most + 1e-9))));
+  return p;
+}
+
 WindError wind_error(double est_x, double est_y, double true_x, double true_y) {
   const double speed = std::hypot(true_x, true_y);
   const double ux = speed > 0 ? true_x / speed : 1.0, uy = speed > 0 ? true_y / speed : 0.0;

@@ -161,6 +161,29 @@ TimeStep choose_time_step(const std::vector<double>& rates_per_s,
                           double threshold = 0.7, double min_fraction = 0.05,
                           double max_dt_s = 0.2);
 
+// The number N of past steps of the multi time-step model, at j dt / N (j = 1 .. N), from the
+// layers' winds: a further step is worth its cost (as many beams again per frame) only when a
+// layer that matters moves, between consecutive steps, by at least min_shift_nodes of its own
+// grid (a smaller shift shows the high layers through nearly the same lines of sight). So
+//
+//   N = max over layers with fraction >= min_fraction of floor(|v_l| dt / (min_shift_nodes dx_l)),
+//
+// at least 1, at most max_steps and at most dt's frames (the steps fall on distinct frames).
+// A layer whose wind is not known should be given speed 0. `fastest_layer` is the layer that
+// sets N (-1 when none moves one step's shift). Throws std::invalid_argument, naming the value,
+// on sizes that differ, a speed or fraction that is negative or not finite, a spacing not > 0,
+// a max_steps under 1, a min_fraction outside [0, 1], a min_shift_nodes not > 0 or a time step
+// without frames.
+struct PreviousSteps {
+  int steps = 1;
+  int fastest_layer = -1;
+};
+PreviousSteps choose_previous_steps(const std::vector<double>& speeds_ms,
+                                    const std::vector<double>& dx_m,
+                                    const std::vector<double>& fractions, const TimeStep& dt,
+                                    int max_steps, double min_fraction = 0.05,
+                                    double min_shift_nodes = 1.0);
+
 // The error of an estimated wind, along and across the true wind (the paper's e_par and
 // e_perp; across is 90 deg counter-clockwise; +x when the true wind is zero).
 struct WindError {

@@ -6,7 +6,8 @@
 #   - tomo moao (single against multi time-step, one past step) at every dt of DTS, frozen and
 #     boiling;
 #   - tomo moao --dt-from-estimate, frozen and boiling: the multi time-step model's dt from the
-#     estimator's decays on another realisation of the same atmosphere.
+#     estimator's decays on another realisation of the same atmosphere, with one past step
+#     (the presets') and with up to MAX_STEPS chosen from the estimated winds.
 # Writes $OUT/boiling_study.json (one record per run), boiling_tables.md and boiling_study.png.
 # Environment (defaults in brackets):
 #   TOMO     the tomo program [build/release/bin/tomo, built if missing]
@@ -14,6 +15,7 @@
 #            (the paper's rates, and e-folding times of 1 and 10 s)
 #   FRAMES   evaluated frames [400];  BURN_IN  frames before them [400]
 #   DTS      dt, s ["0.02 0.04 0.06 0.1 0.2"];  THREADS  [0: all]
+#   MAX_STEPS  the most past steps --dt-max-steps may choose [3]
 #   OUT      the folder written [docs/figures/boiling]
 #   PLOT_ONLY=1  tables and plot from the JSON already written
 # On RAVEN on 2 cores: 1 s per frozen run, 12-14 s per boiling one (30 s at the 10 s e-folding
@@ -26,6 +28,7 @@ BOILING=${BOILING:-"paper 1 10"}
 FRAMES=${FRAMES:-400}
 BURN_IN=${BURN_IN:-400}
 DTS=${DTS:-"0.02 0.04 0.06 0.1 0.2"}
+MAX_STEPS=${MAX_STEPS:-3}
 THREADS=${THREADS:-0}
 out=${OUT:-docs/figures/boiling}
 mkdir -p "$out"
@@ -54,6 +57,8 @@ if [ "${PLOT_ONLY:-0}" != 1 ]; then
           --set "time_offsets={dt_s: [$dt]}"
       done
       record auto 0 "$b" moao "$c" --frames "$FRAMES" --burn-in "$BURN_IN" --dt-from-estimate
+      record steps "$MAX_STEPS" "$b" moao "$c" --frames "$FRAMES" --burn-in "$BURN_IN" \
+        --dt-from-estimate --dt-max-steps "$MAX_STEPS"
     done
   done >"$tmp"
   "$PYTHON" scripts/plot.py json-collect "$tmp" >"$out/boiling_study.json"

@@ -220,7 +220,7 @@ if(TOMO_BUILD_TOOLS)
            --set "time_offsets={dt_s: [0.25]}" --json)
   set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES LABELS "cli;slow")
   set_tests_properties(tomo_moao_dt_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION
-    "\"boiling\": {[^}]*\"model\": \"paper\".*\"time_offsets_frames\": \\[[ \n]*0,[ \n]*([1-9]|1[0-9]|20)[ \n]*\\].*\"time_step\": {.*\"decay_rate_per_s\": \\[.*\"dt_ms\".*\"frames\": ([1-9]|1[0-9]|20)[,\n]")
+    "\"boiling\": {[^}]*\"model\": \"paper\".*\"time_offsets_frames\": \\[[ \n]*0,[ \n]*([1-9]|1[0-9]|20)[ \n]*\\].*\"time_step\": {.*\"decay_rate_per_s\": \\[.*\"dt_ms\".*\"frames\": ([1-9]|1[0-9]|20)[,\n].*\"max_steps\": 1,.*\"previous_steps\": 1,")
   tomo_refusal_test(tomo_moao_online_option_needs_online 107 "--online-window-s requires --online"
                     moao small --online-window-s 2)
   tomo_refusal_test(tomo_moao_boiling_scale_needs_paper 2
@@ -247,10 +247,13 @@ endif()
 if(TOMO_BUILD_TOOLS)
   tomo_add_test(tools/wind tomo_wind tomo_sim tomo_alloc_counter)
   tomo_add_test(tools/slodar tomo_slodar tomo_sim tomo_alloc_counter)
+  # The past steps chosen up to --dt-max-steps (the rule itself: wind_test).
   add_test(NAME tomo_wind_json COMMAND tomo wind small --frames 40 --burn-in 5 --delays-ms 10,20
-           --threads 2 --json)
+           --threads 2 --dt-max-steps 4 --json)
   set_tests_properties(tomo_wind_json PROPERTIES PASS_REGULAR_EXPRESSION
-    "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\"")
+    "\"layers\".*\"altitude_m\".*\"error_parallel_ms\".*\"error_perpendicular_ms\".*\"true_wind_x_ms\".*\"wind_x_ms\".*\"wind_y_ms\".*\"rms_error_ms\".*\"time_step\": {[^}]*\"dt_ms\": [0-9.]+,[^}]*\"fastest_layer\": -?[0-9],[^}]*\"max_steps\": 4,[^}]*\"previous_steps\": [1-4],")
+  tomo_refusal_test(tomo_wind_bad_max_steps 105 "--dt-max-steps: Value 17 not in range 0 to 16"
+                    wind small --frames 40 --dt-max-steps 17)
   add_test(NAME tomo_wind_boiling_json COMMAND tomo wind small --frames 60 --burn-in 5
            --delays-ms 10,20,40 --boiling 0.1 --threads 2 --json)
   set_tests_properties(tomo_wind_boiling_json PROPERTIES PASS_REGULAR_EXPRESSION

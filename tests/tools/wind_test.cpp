@@ -128,6 +128,17 @@ TEST(PatternVelocity, FitsTheDecayOfTheCorrelationPeak) {
   EXPECT_NEAR(boiling.vy_ms, 6.0 * std::sin(30 * kDeg), 0.5);
 }
 
+// The message of the std::invalid_argument that f throws ("accepted" when it throws none).
+template <class F>
+std::string message(F f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return std::string(e.what());
+  }
+  return std::string("accepted");
+}
+
 TEST(ChooseTimeStep, KeepsTheDecayRatioOfTheLayersThatMatter) {
   // ln(1 / 0.7) / r: 35.7 ms at 10/s, 71.3 ms at 5/s; the 2% layer does not count.
   TimeStep t = choose_time_step({5.0, 10.0, 50.0}, {0.6, 0.38, 0.02}, 1000.0);
@@ -148,14 +159,6 @@ TEST(ChooseTimeStep, KeepsTheDecayRatioOfTheLayersThatMatter) {
   EXPECT_EQ(t.frames, 80);
   EXPECT_EQ(choose_time_step({1e6}, {1.0}, 800.0).frames, 1);
   // Refusals name the value.
-  auto message = [](auto f) {
-    try {
-      f();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("accepted");
-  };
   EXPECT_NE(message([] {
               (void)choose_time_step({1.0}, {0.5, 0.5}, 800.0);
             }).find("1 rates and 2"),
@@ -173,6 +176,56 @@ TEST(ChooseTimeStep, KeepsTheDecayRatioOfTheLayersThatMatter) {
   EXPECT_NE(message([] {
               (void)choose_time_step({1.0}, {1.0}, 800.0, 0.7, std::nan(""), 0.2);
             }).find("min_fraction nan"),
+            std::string::npos);
+}
+
+TEST(ChoosePreviousSteps, TakesAStepPerNodeTheFastestLayerThatMattersMoves) {
+  // dt 100 ms: 20 m/s on a 0.5 m grid moves 4 nodes, 6 m/s 1.2 nodes; the 2% layer at 60 m/s
+  // does not count.
+  const TimeStep dt{0.1, 80, 0};
+  PreviousSteps p =
+      choose_previous_steps({6.0, 20.0, 60.0}, {0.5, 0.5, 0.5}, {0.6, 0.38, 0.02}, dt, 8);
+  EXPECT_EQ(p.steps, 4);
+  EXPECT_EQ(p.fastest_layer, 1);
+  EXPECT_EQ(
+      choose_previous_steps({6.0, 20.0, 60.0}, {0.5, 0.5, 0.5}, {0.6, 0.38, 0.02}, dt, 3).steps,
+      3);  // the cap
+  // Two nodes a step: 2 steps; on a grid twice as coarse the same.
+  EXPECT_EQ(choose_previous_steps({20.0}, {0.5}, {1.0}, dt, 8, 0.05, 2.0).steps, 2);
+  EXPECT_EQ(choose_previous_steps({20.0}, {1.0}, {1.0}, dt, 8).steps, 2);
+  // Counted from 1%: the 60 m/s layer sets it (12 nodes), capped by dt's frames.
+  p = choose_previous_steps({6.0, 20.0, 60.0}, {0.5, 0.5, 0.5}, {0.6, 0.38, 0.02},
+                            TimeStep{0.01, 8, 0}, 16, 0.01);
+  EXPECT_EQ(p.fastest_layer, 2);
+  EXPECT_EQ(p.steps, 1);  // 60 m/s x 10 ms = 1.2 nodes
+  p = choose_previous_steps({60.0}, {0.05}, {1.0}, TimeStep{0.01, 8, 0}, 16);
+  EXPECT_EQ(p.steps, 8);  // 12 nodes, 8 frames
+  // Nothing moves a node (a layer of unknown wind given 0): one step, no layer.
+  p = choose_previous_steps({0.0, 4.0}, {0.5, 0.5}, {0.5, 0.5}, dt, 8);
+  EXPECT_EQ(p.steps, 1);
+  EXPECT_EQ(p.fastest_layer, -1);
+  EXPECT_NE(message([&] {
+              (void)choose_previous_steps({1.0}, {0.5, 0.5}, {1.0}, dt, 2);
+            }).find("1 speeds, 2 spacings and 1 fractions"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              (void)choose_previous_steps({-1.0}, {0.5}, {1.0}, dt, 2);
+            }).find("layer 0 speed -1"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              (void)choose_previous_steps({1.0}, {0.0}, {1.0}, dt, 2);
+            }).find("layer 0 spacing 0"),
+            std::string::npos);
+  EXPECT_NE(
+      message([&] { (void)choose_previous_steps({1.0}, {0.5}, {1.0}, dt, 0); }).find("max_steps 0"),
+      std::string::npos);
+  EXPECT_NE(message([&] {
+              (void)choose_previous_steps({1.0}, {0.5}, {1.0}, TimeStep{}, 2);
+            }).find("time step of 0 frames"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              (void)choose_previous_steps({1.0}, {0.5}, {1.0}, dt, 2, 0.05, 0.0);
+            }).find("min_shift_nodes 0"),
             std::string::npos);
 }
 

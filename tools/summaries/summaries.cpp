@@ -49,6 +49,13 @@ void check_time_step_keys(double threshold, double min_fraction, double max_ms) 
                       "a longest dt > 0 and at most 10,000 ms");
 }
 
+// choose_previous_steps's cap (0: the configuration's number of past offsets).
+void check_max_steps_key(int max_steps) {
+  if (max_steps < 0 || max_steps > 16)
+    throw ConfigError("dt_max_steps (--dt-max-steps)", std::to_string(max_steps),
+                      "0 (the configuration's number of past steps) to 16");
+}
+
 nlohmann::json boiling_json(const sim::Boiling& b) {
   nlohmann::json j = {{"model", sim::to_string(b.model)}};
   if (b.model == sim::Boiling::Model::kFrozen) return j;
@@ -187,6 +194,7 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
   // would from its earlier frames; the truth keeps the configured winds.
   o.sim.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
   check_time_step_keys(o.dt_threshold, o.dt_min_fraction, o.dt_max_ms);
+  check_max_steps_key(o.dt_max_steps);
   nlohmann::json model_winds, time_step;
   wind::Result est;
   if (o.wind_from_estimate || o.dt_from_estimate) {
@@ -199,13 +207,14 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
     wo.dt_threshold = o.dt_threshold;
     wo.dt_min_fraction = o.dt_min_fraction;
     wo.dt_max_s = o.dt_max_ms * 1e-3;
+    wo.dt_max_steps = o.dt_max_steps;
     GeometryConfig on_axis = c.geometry.config();  // the estimator needs no field directions
     on_axis.science.clear();
     est = wind::estimate_winds(SystemGeometry(on_axis), c.atmosphere, wo);
     if (o.dt_from_estimate) {
-      // N past offsets at j dt / N, distinct whole frames.
-      const int n = int(model.offsets_frames.size()) - 1;
-      const int frames = std::max(est.time_step.frames, n);
+      // N past offsets at j dt / N, distinct whole frames (N <= dt's frames).
+      const int n = est.previous_steps.steps;
+      const int frames = est.time_step.frames;
       model.offsets_frames = {0};
       for (int k = 1; k <= n; ++k)
         model.offsets_frames.push_back(int(std::lround(double(k) * frames / n)));
@@ -214,6 +223,9 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
       time_step = {{"dt_ms", frames / c.geometry.frame_rate_hz() * 1e3},
                    {"frames", frames},
                    {"limiting_layer", est.time_step.limiting_layer},
+                   {"previous_steps", n},
+                   {"fastest_layer", est.previous_steps.fastest_layer},
+                   {"max_steps", est.max_steps},
                    {"decay_rate_per_s", rates},
                    {"threshold", o.dt_threshold},
                    {"min_fraction", o.dt_min_fraction},
@@ -427,7 +439,9 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
   for (long f : frames_used) o.est.delays_s.push_back(double(f) / g.frame_rate_hz());
   o.est.boiling = boiling_of(o.boiling, o.boiling_scale, o.boiling_step_ms);
   check_time_step_keys(o.est.dt_threshold, o.est.dt_min_fraction, o.dt_max_ms);
+  check_max_steps_key(o.dt_max_steps);
   o.est.dt_max_s = o.dt_max_ms * 1e-3;
+  o.est.dt_max_steps = o.dt_max_steps;
   const auto t0 = std::chrono::steady_clock::now();
   const wind::Result result = wind::estimate_winds(g, c.atmosphere, o.est);
   const double seconds =
@@ -488,6 +502,9 @@ nlohmann::json wind(const Configuration& c, WindRequest o, wind::Result* raw) {
                           {"max_ms", o.dt_max_ms}};
   };
   j["time_step"] = step(result.time_step);
+  j["time_step"]["previous_steps"] = result.previous_steps.steps;
+  j["time_step"]["fastest_layer"] = result.previous_steps.fastest_layer;
+  j["time_step"]["max_steps"] = result.max_steps;
   // The layers that matter to the rule whose decay could not be fitted (they bound nothing).
   std::vector<int> unfitted;
   for (std::size_t l = 0; l < result.layers.size(); ++l)

@@ -45,9 +45,12 @@ struct MoaoRequest {
   // The multi time-step model's dt from the same estimator's decay rates (choose_time_step,
   // estimation/wind.hpp: the largest dt that keeps the decay ratio of the layers holding at
   // least dt_min_fraction of the Cn2 at dt_threshold or above, at most dt_max_ms): its N past
-  // offsets become round(j dt / N), j = 1 .. N, N the configuration's.
+  // offsets become round(j dt / N), j = 1 .. N, N chosen from the estimated winds
+  // (choose_previous_steps: a layer that matters moves a node between steps), at most
+  // dt_max_steps (0: the configuration's number of past offsets).
   bool dt_from_estimate = false;
   double dt_threshold = 0.7, dt_min_fraction = 0.05, dt_max_ms = 200.0;
+  int dt_max_steps = 0;
   // The simulated atmosphere: "frozen", "paper" or an e-folding time in seconds
   // (sim::parse_boiling), its scale and keyframe step; sets sim.boiling.
   std::string boiling = "frozen";
@@ -73,6 +76,7 @@ struct WindRequest {
   std::string boiling = "frozen";
   double boiling_scale = 1.0, boiling_step_ms = 10.0;
   double dt_max_ms = 200.0;  // sets est.dt_max_s
+  int dt_max_steps = 0;      // sets est.dt_max_steps (0: the configuration's past offsets)
 };
 // With `raw`, the estimator's result itself too (its correlation maps).
 nlohmann::json wind(const Configuration& c, WindRequest request, wind::Result* raw = nullptr);

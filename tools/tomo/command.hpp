@@ -167,10 +167,11 @@ inline void add_boiling_options(CLI::App& sub, std::string& model, double& scale
       ->check(finite_in(0.1, 1000));
 }
 
-// --dt-threshold, --dt-min-fraction, --dt-max-ms: the rule that chooses the multi time-step
-// reconstructor's dt from the layers' decay rates (estimation/wind.hpp, choose_time_step).
+// --dt-threshold, --dt-min-fraction, --dt-max-ms, --dt-max-steps: the rules that choose the
+// multi time-step reconstructor's dt from the layers' decay rates, and its number of past
+// steps from their winds (estimation/wind.hpp, choose_time_step and choose_previous_steps).
 inline void add_time_step_options(CLI::App& sub, double& threshold, double& min_fraction,
-                                  double& max_ms) {
+                                  double& max_ms, int& max_steps) {
   sub.add_option("--dt-threshold", threshold,
                  "the decay ratio the chosen dt keeps on every layer that matters")
       ->check(finite_in(0.01, 0.99));
@@ -178,6 +179,9 @@ inline void add_time_step_options(CLI::App& sub, double& threshold, double& min_
                  "the Cn2 fraction from which a layer matters to the chosen dt")
       ->check(finite_in(0, 1));
   sub.add_option("--dt-max-ms", max_ms, "the longest dt chosen, ms")->check(finite_in(1, 10000));
+  sub.add_option("--dt-max-steps", max_steps,
+                 "the most past steps chosen (at j dt / N; 0: the configuration's number)")
+      ->check(CLI::Range(0, 16));
 }
 
 // Prints a JSON document on standard output (the --json summaries), with the version and the

@@ -179,8 +179,9 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_flag("--dt-from-estimate", r.dt_from_estimate,
                 "give the multi time-step model the dt chosen from the layers' decay rates "
                 "that tomo wind's method estimates (on another realisation of the same "
-                "atmosphere): its N past steps at j dt / N");
-  add_time_step_options(*sub, r.dt_threshold, r.dt_min_fraction, r.dt_max_ms);
+                "atmosphere): its N past steps at j dt / N, N from the estimated winds (at most "
+                "--dt-max-steps)");
+  add_time_step_options(*sub, r.dt_threshold, r.dt_min_fraction, r.dt_max_ms, r.dt_max_steps);
   CLI::Option* online = sub->add_flag(
       "--online", s.online,
       "also a multi time-step reconstructor whose model starts with no wind and takes "

@@ -106,6 +106,8 @@ int run_wind(const WindCliOptions& o) {
   if (!j["true_time_step"].is_null())
     std::printf("; from the simulated rates: %.1f ms", j["true_time_step"]["dt_ms"].get<double>());
   std::printf("\n");
+  std::printf("past steps at j dt / N: N = %d (a layer moves a node between steps; at most %d)\n",
+              step["previous_steps"].get<int>(), step["max_steps"].get<int>());
   if (!j["rms_error_ms"].is_null())
     std::printf("rms error %.2f m/s  (%.0f s)\n", j["rms_error_ms"].get<double>(),
                 j["seconds"].get<double>());
@@ -143,7 +145,8 @@ void add_wind(CLI::App& app, int& exit_code) {
   sub->add_flag("!--no-noise", s.noise, "noise-free slopes");
   add_boiling_options(*sub, o->request.boiling, o->request.boiling_scale,
                       o->request.boiling_step_ms);
-  add_time_step_options(*sub, s.dt_threshold, s.dt_min_fraction, o->request.dt_max_ms);
+  add_time_step_options(*sub, s.dt_threshold, s.dt_min_fraction, o->request.dt_max_ms,
+                        o->request.dt_max_steps);
   sub->callback([o, &exit_code] { exit_code = run_wind(*o); });
 }
 const bool registered = register_subcommand(&add_wind);

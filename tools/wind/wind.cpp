@@ -100,6 +100,15 @@ Result estimate_winds(const SystemGeometry& g_in, const AtmosphereConfig& atmosp
                                       o.dt_min_fraction, o.dt_max_s);
   result.true_time_step = choose_time_step(true_rates, fractions, g.frame_rate_hz(), o.dt_threshold,
                                            o.dt_min_fraction, o.dt_max_s);
+  std::vector<double> speeds, spacings;
+  for (const LayerWind& lw : result.layers) {
+    speeds.push_back(lw.estimate.reliable ? std::hypot(lw.estimate.vx_ms, lw.estimate.vy_ms) : 0.0);
+    spacings.push_back(lw.dx_m);
+  }
+  result.max_steps =
+      o.dt_max_steps > 0 ? o.dt_max_steps : std::max(1, int(g_in.offsets_frames().size()) - 1);
+  result.previous_steps = choose_previous_steps(speeds, spacings, fractions, result.time_step,
+                                                result.max_steps, o.dt_min_fraction);
   return result;
 }
 

@@ -28,6 +28,9 @@ struct Options {
   sim::Boiling boiling;  // frozen flow by default
   // choose_time_step's rule: the decay ratio kept, the layers that count, the longest dt.
   double dt_threshold = 0.7, dt_min_fraction = 0.05, dt_max_s = 0.2;
+  // choose_previous_steps's cap: the most past steps chosen (0: the geometry's own count of
+  // past offsets, at least 1).
+  int dt_max_steps = 0;
   // Called after each frame with (frames done, frames in all), on the calling thread.
   std::function<void(int done, int total)> progress;
 };
@@ -49,6 +52,8 @@ struct Result {
   int frames_not_ok = 0;           // frames whose FrameStatus was not ok() (none expected)
   TimeStep time_step;              // from the estimated decay rates
   TimeStep true_time_step;         // ... and from the simulated ones (boiling only)
+  int max_steps = 1;               // the cap choose_previous_steps was given
+  PreviousSteps previous_steps;    // from time_step and the estimated (reliable) winds
 };
 
 // Simulates frozen-flow telemetry for g (its atmosphere is the truth), reconstructs it frame
