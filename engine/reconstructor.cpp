@@ -112,7 +112,7 @@ Reconstructor<T>::Reconstructor(const SystemGeometry& g, ReconstructorOptions op
       frame_slopes_(g.n_slopes()),
       history_(g),
       ws_(g.n_unknowns()) {
-  stacked_ = Vec<T>::Zero(frame_slopes_ * g.n_offsets());
+  beam_slopes_.assign(std::size_t(g.n_offsets()) * g.n_wfs(), nullptr);
   b_ = Vec<T>::Zero(g.n_unknowns());
   x_ = Vec<T>::Zero(g.n_unknowns());
   x_start_ = Vec<T>::Zero(g.n_unknowns());
@@ -183,8 +183,8 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   status.outlier_subapertures = counts.outlier_subapertures;
 
   // 2. This frame's weights: the beams of the offsets in the history, each with the keep
-  //    flags of the frame it sees; and the stacked slopes and b. A change of A (weights,
-  //    beams, model) ends the carried A x.
+  //    flags of the frame it sees; and b, from each beam's slopes where the history holds
+  //    them. A change of A (weights, beams, model) ends the carried A x.
   bool a_changed = status.model_updated;
   for (int k = 0; k < g.n_offsets(); ++k) {
     const int back = g.offsets_frames()[k];
@@ -197,10 +197,9 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
         continue;
       }
       a_changed |=
-          m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w));
-      const Index n = g.wfs()[w].n_slopes();
-      const T* from = history_.frame(back) + history_.wfs_slope_offset(w);
-      std::copy(from, from + n, stacked_.data() + m.a.model().beam_slope_offset(beam));
+          m.frame.assign_masked(beam, m.base, history_.keep(back) + history_.wfs_valid_offset(w),
+                                history_.all_kept(back, w));
+      beam_slopes_[std::size_t(beam)] = history_.frame(back) + history_.wfs_slope_offset(w);
     }
   }
   if (a_changed) ax_valid_ = false;
@@ -210,7 +209,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
     ++frames_;
     return status;
   }
-  m.a.rhs(stacked_, b_);
+  m.a.rhs(beam_slopes_.data(), b_);
 
   // 3. Warm start and a fixed number of iterations.
   // A start frame: cold, or the first with every offset since.

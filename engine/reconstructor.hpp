@@ -184,7 +184,8 @@ class Reconstructor {
 
   Index frame_slopes_ = 0;
   SlopeHistory<T> history_;
-  Vec<T> stacked_, b_, x_, x_start_;
+  std::vector<const T*> beam_slopes_;  // per beam, its slopes in the history (step 2)
+  Vec<T> b_, x_, x_start_;
   PcgWorkspace<T> ws_;
   // A x_ under this frame's weights, as the last solve's recurrence left it (step 3), valid
   // while the weights and the model stay; and the frames it has been carried.

@@ -19,6 +19,7 @@ SlopeHistory<T>::SlopeHistory(const SystemGeometry& g)
   wfs_valid_offset_.push_back(valid);
   slopes_.assign(std::size_t(frame_slopes_) * depth_, T(0));
   keep_.assign(std::size_t(valid) * depth_, 0);
+  all_kept_.assign(n_valid_wfs_.size() * depth_, 0);
   flag_next_.assign(std::size_t(valid), 0);
 }
 
@@ -44,12 +45,14 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T*
   ++pushed_;
   T* frame = slopes_.data() + std::size_t(slot(0)) * frame_slopes_;
   unsigned char* keep = keep_.data() + std::size_t(slot(0)) * n_valid();
+  unsigned char* all_kept = all_kept_.data() + std::size_t(slot(0)) * n_valid_wfs_.size();
   for (std::size_t w = 0; w < n_valid_wfs_.size(); ++w) {
     const Index nv = n_valid_wfs_[w];
     const T* in = slopes + wfs_slope_offset_[w];
     T* out = frame + wfs_slope_offset_[w];
     const T limit = limits != nullptr ? limits[w] : std::numeric_limits<T>::infinity();
     bool whole = true;
+    Index kept = 0;
     for (Index s = 0; s < nv; ++s) {
       const Index v = wfs_valid_offset_[w] + s;
       const bool finite = std::isfinite(in[s]) && std::isfinite(in[nv + s]);
@@ -63,12 +66,14 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T*
       else if (outlier)
         ++counts.outlier_subapertures;
       keep[v] = (finite && !flagged && !outlier) ? 1 : 0;
-      counts.kept += keep[v];
+      kept += keep[v];
       out[s] = keep[v] ? in[s] : T(0);
       out[nv + s] = keep[v] ? in[nv + s] : T(0);
       flag_next_[v] = 0;
     }
     if (whole && nv > 0) ++counts.flagged_wfs;
+    counts.kept += kept;
+    all_kept[w] = kept == nv ? 1 : 0;
   }
   return counts;
 }
@@ -78,6 +83,8 @@ void SlopeHistory<T>::drop_newest() noexcept {
   if (pushed_ == start_) return;
   std::fill_n(slopes_.begin() + std::ptrdiff_t(slot(0)) * frame_slopes_, frame_slopes_, T(0));
   std::fill_n(keep_.begin() + std::ptrdiff_t(slot(0)) * n_valid(), n_valid(), 0);
+  std::fill_n(all_kept_.begin() + std::ptrdiff_t(slot(0)) * std::ptrdiff_t(n_valid_wfs_.size()),
+              n_valid_wfs_.size(), 0);
 }
 
 template <class T>
@@ -85,6 +92,7 @@ void SlopeHistory<T>::reset() noexcept {
   start_ = pushed_;
   std::fill(slopes_.begin(), slopes_.end(), T(0));
   std::fill(keep_.begin(), keep_.end(), 0);
+  std::fill(all_kept_.begin(), all_kept_.end(), 0);
 }
 
 template class SlopeHistory<float>;

@@ -60,6 +60,10 @@ class SlopeHistory {
   [[nodiscard]] const unsigned char* keep(int back) const noexcept {
     return keep_.data() + std::size_t(slot(back)) * n_valid();
   }
+  // Whether that frame kept every valid subaperture of WFS w (all of its keep flags are 1).
+  [[nodiscard]] bool all_kept(int back, int w) const noexcept {
+    return all_kept_[std::size_t(slot(back)) * n_valid_wfs_.size() + std::size_t(w)] != 0;
+  }
   // Forgets every frame (not the flags for the next one): the next push starts a new history.
   void reset() noexcept;
 
@@ -74,6 +78,7 @@ class SlopeHistory {
   std::vector<int> n_valid_wfs_;
   std::vector<T> slopes_;                 // frame_slopes x depth
   std::vector<unsigned char> keep_;       // n_valid x depth
+  std::vector<unsigned char> all_kept_;   // n_wfs x depth
   std::vector<unsigned char> flag_next_;  // n_valid
   std::uint64_t pushed_ = 0;              // frames pushed since construction
   std::uint64_t start_ = 0;               // pushed_ at the last reset

@@ -16,14 +16,15 @@ DataTerm<T>::DataTerm(const SystemGeometry& g, const FrameWeights<T>& weights, i
 }
 
 template <class T>
-void DataTerm<T>::rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept {
+template <class SlopesOf>
+void DataTerm<T>::rhs_with(SlopesOf&& slopes_of, VecView<T> b) const noexcept {
   const int nb = model_.n_beams(), nl = model_.n_layers();
   auto& buf = *buffers_;
 #pragma omp parallel num_threads(model_.threads())
   {
 #pragma omp for schedule(static)
     for (int k = 0; k < nb; ++k)
-      model_.beam_weighted_adjoint(k, slopes.data(), weights_->weight(k), weights_->active(k), buf);
+      model_.beam_weighted_adjoint(k, slopes_of(k), weights_->weight(k), weights_->active(k), buf);
 #pragma omp for schedule(dynamic, 1)
     for (int i = 0; i < nl; ++i) {
       const int l = model_.layer_by_size(i);
@@ -32,6 +33,16 @@ void DataTerm<T>::rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept {
       model_.gather_layer(l, buf, weights_, b.data() + model_.layer_offset(l));
     }
   }
+}
+
+template <class T>
+void DataTerm<T>::rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept {
+  rhs_with([&](int k) { return slopes.data() + model_.beam_slope_offset(k); }, b);
+}
+
+template <class T>
+void DataTerm<T>::rhs(const T* const* beam_slopes, VecView<T> b) const noexcept {
+  rhs_with([&](int k) { return beam_slopes[k]; }, b);
 }
 
 template class DataTerm<float>;

@@ -41,6 +41,9 @@ class DataTerm {
   void apply_adjoint(ConstVecView<T> x, VecView<T> out) const noexcept { apply(x, out); }
   // b = M^T C^-1 s for the stacked slopes s (ForwardModel's layout).
   void rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept;
+  // The same with beam k's slopes at beam_slopes[k] (n_beams() pointers; an inactive beam's
+  // is not read), so a driver need not stack them.
+  void rhs(const T* const* beam_slopes, VecView<T> b) const noexcept;
 
   // out = P x + M^T C^-1 M x in one pass, P block diagonal over the layers:
   // per_layer(l, x_l, out_l, n_l) writes all n_l values of out_l = P_l x_l (it runs on one
@@ -65,6 +68,10 @@ class DataTerm {
   }
 
  private:
+  // rhs with beam k's slopes at slopes_of(k).
+  template <class SlopesOf>
+  void rhs_with(SlopesOf&& slopes_of, VecView<T> b) const noexcept;
+
   ForwardModel<T> model_;
   const FrameWeights<T>* weights_;
   // Scratch of every apply (one node and one slope buffer per beam, sized once), so one data

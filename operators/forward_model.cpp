@@ -81,12 +81,12 @@ void ForwardModel<T>::apply_adjoint(ConstVecView<T> slopes, VecView<T> x) const 
 }
 
 template <class T>
-void ForwardModel<T>::beam_weighted_adjoint(int b, const T* s, const NoiseWeight<T>& w, bool active,
-                                            BeamBuffers& buf) const noexcept {
+void ForwardModel<T>::beam_weighted_adjoint(int b, const T* s_b, const NoiseWeight<T>& w,
+                                            bool active, BeamBuffers& buf) const noexcept {
   const Beam& beam = beams_[b];
   buf.nodes[b].setZero();
   if (!active) return;
-  w.apply(s + beam.slope_offset, buf.slopes[b].data());
+  w.apply(s_b, buf.slopes[b].data());
   gradients_[beam.wfs].add_adjoint(buf.slopes[b].data(), buf.nodes[b].data());
 }
 

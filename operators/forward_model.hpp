@@ -68,8 +68,8 @@ class ForwardModel {
   // nodes_b = G^T W_b G H_b x for beam b (x the stacked layers); zero if `active` is false.
   void beam_normal(int b, const T* x, const NoiseWeight<T>& w, bool active,
                    BeamBuffers& buf) const noexcept;
-  // nodes_b = G^T W_b s_b (s the stacked slopes); zero if `active` is false.
-  void beam_weighted_adjoint(int b, const T* s, const NoiseWeight<T>& w, bool active,
+  // nodes_b = G^T W_b s_b (s_b beam b's slopes, not read if `active` is false: then zero).
+  void beam_weighted_adjoint(int b, const T* s_b, const NoiseWeight<T>& w, bool active,
                              BeamBuffers& buf) const noexcept;
   // out_l += sum over the beams (the active ones of `weights`; every beam if it is null) of
   // H_bl^T nodes_b, in beam order.

@@ -8,6 +8,7 @@ FrameWeights<T>::FrameWeights(const SystemGeometry& g) {
     for (const Wfs& w : g.wfs()) {
       weights_.emplace_back(w);
       active_.push_back(1);
+      unmasked_.push_back(0);
     }
 }
 

@@ -23,7 +23,11 @@ class FrameWeights {
 
   [[nodiscard]] int n_beams() const { return static_cast<int>(weights_.size()); }
   [[nodiscard]] const NoiseWeight<T>& weight(int beam) const { return weights_[beam]; }
-  [[nodiscard]] NoiseWeight<T>& weight(int beam) { return weights_[beam]; }
+  // Whoever edits a beam's weights here takes them off assign_masked's short cut.
+  [[nodiscard]] NoiseWeight<T>& weight(int beam) {
+    unmasked_[beam] = 0;
+    return weights_[beam];
+  }
   // An inactive beam drops out of A and b entirely.
   [[nodiscard]] bool active(int beam) const { return active_[beam] != 0; }
   // Both setters return whether the beam's part of A changed (a driver that keeps A x
@@ -35,15 +39,22 @@ class FrameWeights {
     return changed;
   }
   // Beam `beam` takes base's weights with the blocks of the subapertures whose keep flag is 0
-  // zeroed, and is active.
-  bool assign_masked(int beam, const FrameWeights& base, const unsigned char* keep) noexcept {
+  // zeroed, and is active. `all_kept`: the caller knows every flag is 1; then a beam that
+  // holds base's weights unmasked already is left as it is, without a pass over its blocks
+  // (the common frame, in which no subaperture is dropped). A driver passes the same `base`
+  // at every call.
+  bool assign_masked(int beam, const FrameWeights& base, const unsigned char* keep,
+                     bool all_kept = false) noexcept {
+    if (all_kept && unmasked_[beam] != 0) return set_active(beam, true);
     const bool changed = weights_[beam].assign_masked(base.weights_[beam], keep);
+    unmasked_[beam] = all_kept ? 1 : 0;
     return set_active(beam, true) || changed;
   }
 
  private:
   std::vector<NoiseWeight<T>> weights_;
   std::vector<unsigned char> active_;
+  std::vector<unsigned char> unmasked_;  // the beam holds base's weights, none zeroed
 };
 
 }  // namespace tomo

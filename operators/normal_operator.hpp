@@ -37,6 +37,8 @@ class NormalOperator {
   void apply_adjoint(ConstVecView<T> x, VecView<T> out) const noexcept { apply(x, out); }
   // b = M^T C^-1 s for the stacked slopes s (ForwardModel's layout).
   void rhs(ConstVecView<T> slopes, VecView<T> b) const noexcept { data_.rhs(slopes, b); }
+  // The same with beam k's slopes at beam_slopes[k] (DataTerm::rhs).
+  void rhs(const T* const* beam_slopes, VecView<T> b) const noexcept { data_.rhs(beam_slopes, b); }
 
   [[nodiscard]] const DataTerm<T>& data() const { return data_; }
   [[nodiscard]] const ForwardModel<T>& model() const { return data_.model(); }

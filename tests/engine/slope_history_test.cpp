@@ -36,6 +36,7 @@ TEST(SlopeHistory, KeepsTheLastDepthFramesInOrder) {
       EXPECT_EQ(h.frame(back)[h.frame_slopes() - 1],
                 float(k - back) + float(h.frame_slopes() - 1) / 1000.0f);
       for (Index v = 0; v < h.n_valid(); ++v) EXPECT_EQ(h.keep(back)[v], 1);
+      for (int w = 0; w < g.n_wfs(); ++w) EXPECT_TRUE(h.all_kept(back, w));
     }
   }
 }
@@ -65,12 +66,21 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
     EXPECT_EQ(f[first + nv + v], dropped ? 0.0f : s[std::size_t(first + nv + v)]);
   }
   for (Index v = 0; v < g.wfs()[2].n_valid(); ++v) EXPECT_EQ(keep[h.wfs_valid_offset(2) + v], 0);
+  // all_kept: per WFS, whether no subaperture of the frame was dropped.
+  for (int v = 0; v < g.n_wfs(); ++v) EXPECT_EQ(h.all_kept(0, v), v != w && v != 2) << v;
   // The flags held for that frame only; the first frame keeps its drops.
   const auto clean = frame_of(h, 2.0f);
   const auto next = h.push(clean.data());
   EXPECT_EQ(next.flagged_subapertures + next.nonfinite_subapertures + next.flagged_wfs, 0);
   for (Index v = 0; v < h.n_valid(); ++v) EXPECT_EQ(h.keep(0)[v], 1);
   EXPECT_EQ(h.keep(1)[h.wfs_valid_offset(w)], 0);
+  for (int v = 0; v < g.n_wfs(); ++v) {
+    EXPECT_TRUE(h.all_kept(0, v)) << v;
+    EXPECT_EQ(h.all_kept(1, v), v != w && v != 2) << v;
+  }
+  // A dropped frame keeps nothing.
+  h.drop_newest();
+  for (int v = 0; v < g.n_wfs(); ++v) EXPECT_FALSE(h.all_kept(0, v)) << v;
 }
 
 TEST(SlopeHistory, RefusesOutOfRangeFlagsAndFlagsNothing) {
@@ -111,6 +121,7 @@ TEST(SlopeHistory, ResetForgetsEveryFrameButNotTheNextFlags) {
   for (int back = 1; back < h.depth(); ++back) {  // the older slots were cleared
     for (Index i = 0; i < h.frame_slopes(); ++i) ASSERT_EQ(h.frame(back)[i], 0.0f);
     for (Index v = 0; v < h.n_valid(); ++v) ASSERT_EQ(h.keep(back)[v], 0);
+    for (int w = 0; w < g.n_wfs(); ++w) ASSERT_FALSE(h.all_kept(back, w));
   }
 }
 

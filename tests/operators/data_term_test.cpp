@@ -1,6 +1,7 @@
 // The data term D = M^T C^-1 M and b = M^T C^-1 s for one frame's weights: symmetric, equal
 // to the product of its pieces with masked weights and inactive beams, and reading the
-// weights at every apply (a driver's change of them between frames takes effect).
+// weights at every apply (a driver's change of them between frames takes effect); b from each
+// beam's own slopes; the frame weights' short cut for a frame that kept everything.
 #include "operators/data_term.hpp"
 
 #include <gtest/gtest.h>
@@ -67,6 +68,15 @@ TEST_P(DataTermTest, EqualsTheProductOfItsPiecesWithMaskedWeights) {
       w.weight(k).apply(s.data() + m.beam_slope_offset(k), ws.data() + m.beam_slope_offset(k));
   m.apply_adjoint(ws, mt);
   EXPECT_LE((b - mt).norm(), 1e-12 * mt.norm());
+  // From each beam's own slopes, as a driver passes them: the same b, bit for bit.
+  std::vector<Vec<double>> own;
+  std::vector<const double*> ptr;
+  for (int k = 0; k < m.n_beams(); ++k)
+    own.push_back(s.segment(m.beam_slope_offset(k), m.gradient(m.beam_wfs(k)).rows()));
+  for (const Vec<double>& o : own) ptr.push_back(o.data());
+  Vec<double> b2(d.cols());
+  d.rhs(ptr.data(), b2);
+  EXPECT_EQ(b2, b);
 }
 
 TEST_P(DataTermTest, ReadsTheWeightsAtEveryApply) {
@@ -81,6 +91,43 @@ TEST_P(DataTermTest, ReadsTheWeightsAtEveryApply) {
   const Mat<double> expect = dense_data_term(g, w);
   EXPECT_LE((fewer - expect * x).norm(), 1e-12 * (expect * x).norm());
   EXPECT_GT((all - fewer).norm(), 1e-3 * all.norm());
+}
+
+// assign_masked's short cut for a frame that kept everything: the weights are base's, the
+// same as the full pass leaves them, and a change is reported exactly when one happened.
+TEST(FrameWeights, AllKeptLeavesBasesWeightsAsTheFullPassDoes) {
+  const SystemGeometry g = test::small_geometry();
+  const FrameWeights<double> base(g);
+  const int b = 1;
+  const Index nv = g.wfs()[b % g.n_wfs()].n_valid();
+  const std::vector<unsigned char> all(std::size_t(nv), 1);
+  std::vector<unsigned char> some = all;
+  some[2] = 0;
+  const Vec<double> s = test::random_vector<double>(2 * nv, 3);
+  auto weighted = [&](const FrameWeights<double>& w) {
+    Vec<double> out(2 * nv);
+    w.weight(b).apply(s, out);
+    return out;
+  };
+  const Vec<double> unmasked = weighted(base);
+  FrameWeights<double> w(g);
+  EXPECT_TRUE(w.assign_masked(b, base, some.data()));
+  EXPECT_NE(weighted(w), unmasked);
+  EXPECT_TRUE(w.assign_masked(b, base, all.data(), true));  // back to base: a change
+  EXPECT_EQ(weighted(w), unmasked);
+  EXPECT_FALSE(w.assign_masked(b, base, all.data(), true));  // the short cut: no change
+  EXPECT_EQ(weighted(w), unmasked);
+  EXPECT_TRUE(w.assign_masked(b, base, some.data()));
+  EXPECT_TRUE(w.assign_masked(b, base, all.data(), true));
+  EXPECT_EQ(weighted(w), unmasked);
+  // An edit through weight() takes the beam off the short cut.
+  w.weight(b).set_block(0, 0.0, 0.0, 0.0);
+  EXPECT_TRUE(w.assign_masked(b, base, all.data(), true));
+  EXPECT_EQ(weighted(w), unmasked);
+  // An inactive beam is made active again, and that is a change.
+  w.set_active(b, false);
+  EXPECT_TRUE(w.assign_masked(b, base, all.data(), true));
+  EXPECT_TRUE(w.active(b));
 }
 
 TEST(DataTerm, RefusesWeightsOfAnotherGeometry) {
