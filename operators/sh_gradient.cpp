@@ -18,11 +18,11 @@ ShGradient<T>::ShGradient(const Wfs& wfs, int oversampling)
     const double scale = 0.5 * os_ / wfs.pitch_m;  // 1 / (2h)
     for (double a : gradient_cell_weights(wfs, os_)) cell_.push_back(static_cast<T>(a * scale));
   }
-  if (os_ == 1 && cell_.empty()) {
+  if (cell_.empty()) {
     for (Index s = 0; s < Index(corner_.size()); ++s) {
       const Index c = corner_[std::size_t(s)];
       if (!runs_.empty() && runs_.back().first + runs_.back().length == s &&
-          runs_.back().corner + runs_.back().length == c)
+          runs_.back().corner + runs_.back().length * os_ == c)
         ++runs_.back().length;
       else
         runs_.push_back({c, s, 1});
@@ -52,7 +52,7 @@ void ShGradient<T>::apply(const T* phase, T* slopes) const noexcept {
     }
     return;
   }
-  if (!runs_.empty()) {
+  if (os_ == 1) {
     // sx = (p10 + p11 - p00 - p01) / (2d), sy = (p01 + p11 - p00 - p10) / (2d).
     const T h = inv_pitch_ / 2;
     for (const Run& run : runs_) {
@@ -101,7 +101,11 @@ void ShGradient<T>::add_adjoint(const T* slopes, T* phase) const noexcept {
     }
     return;
   }
-  if (!runs_.empty()) {
+  if (os_ > 1) {
+    add_adjoint_runs(slopes, phase);
+    return;
+  }
+  {
     // With a = h (gx + gy), b = h (gx - gy) of each subaperture, node k of a run's lower row
     // gets b[k-1] - a[k], of its upper row a[k-1] - b[k] (the terms outside the run zero).
     const T h = inv_pitch_ / 2;
@@ -122,15 +126,46 @@ void ShGradient<T>::add_adjoint(const T* slopes, T* phase) const noexcept {
     }
     return;
   }
-  for (Index s = 0; s < nv; ++s) {
-    T* p = phase + corner_[s];
-    const T gx = slopes[s] * inv_pitch_;
-    const T gy = slopes[nv + s] * inv_pitch_;
+}
+
+template <class T>
+void ShGradient<T>::add_adjoint_runs(const T* slopes, T* phase) const noexcept {
+  // G^T of the edge rule at os > 1, by runs, as a gather: every node the run touches gets its
+  // terms from the one or two subapertures it belongs to, so no node is written twice in a
+  // loop. Per subaperture m of a run (lower-left node os m of its rows k = 0..os):
+  //   sx: row k, columns os m and os m + os: -t_k gx[m], +t_k gx[m];
+  //   sy: rows 0 and os, column os m + k: -t_k gy[m], +t_k gy[m].
+  const Index nv = Index(corner_.size());
+  const Index os = os_;
+  const T e = edge_[0] * inv_pitch_;  // t_0 = t_os, times 1/d
+  for (const Run& run : runs_) {
+    const Index n = run.length;
+    const T* gx = slopes + run.first;
+    const T* gy = slopes + nv + run.first;
     for (Index k = 0; k <= os; ++k) {
-      p[k * side_ + os] += edge_[k] * gx;
-      p[k * side_] -= edge_[k] * gx;
-      p[os * side_ + k] += edge_[k] * gy;
-      p[k] -= edge_[k] * gy;
+      T* r = phase + run.corner + k * side_;
+      const T t = edge_[std::size_t(k)] * inv_pitch_;
+      r[0] -= t * gx[0];
+      for (Index q = 1; q < n; ++q) r[q * os] += t * (gx[q - 1] - gx[q]);
+      r[n * os] += t * gx[n - 1];
+    }
+    T* bottom = phase + run.corner;
+    T* top = bottom + os * side_;
+    bottom[0] -= e * gy[0];
+    top[0] += e * gy[0];
+    for (Index q = 1; q < n; ++q) {
+      const T g = e * (gy[q - 1] + gy[q]);
+      bottom[q * os] -= g;
+      top[q * os] += g;
+    }
+    bottom[n * os] -= e * gy[n - 1];
+    top[n * os] += e * gy[n - 1];
+    for (Index k = 1; k < os; ++k) {
+      const T t = edge_[std::size_t(k)] * inv_pitch_;
+      for (Index m = 0; m < n; ++m) {
+        bottom[m * os + k] -= t * gy[m];
+        top[m * os + k] += t * gy[m];
+      }
     }
   }
 }

@@ -14,10 +14,12 @@
 // whatever the amplitude at os = 1.
 // Slopes are dimensionless (radians of angle of arrival); the output of one WFS is all x
 // slopes of its valid subapertures, then all y slopes.
-// At os = 1 the valid subapertures are taken in runs of consecutive ones along x (consecutive
-// slopes, consecutive nodes), so that both G and G^T are stencils over contiguous memory that
-// the compiler vectorises; G^T is then, per node of a run's two node rows, the difference of
-// the two neighbouring subapertures' weights (no scatter).
+// Without an amplitude map the valid subapertures are taken in runs of consecutive ones along
+// x (consecutive slopes, nodes os apart). At os = 1 both G and G^T are stencils over contiguous
+// memory that the compiler vectorises; G^T is then, per node of a run's two node rows, the
+// difference of the two neighbouring subapertures' weights (no scatter). At os > 1 G^T is the
+// same gather over the run's os + 1 node rows (each node written once per pass); G keeps the
+// per-subaperture edge sums, which only read.
 #pragma once
 
 #include <vector>
@@ -42,6 +44,8 @@ class ShGradient {
   void add_adjoint(const T* slopes, T* phase) const noexcept;
 
  private:
+  void add_adjoint_runs(const T* slopes, T* phase) const noexcept;  // os > 1, no amplitude map
+
   int os_ = 1;
   int side_ = 0;               // nodes per side
   T inv_pitch_ = 1;            // 1/d
@@ -53,7 +57,7 @@ class ShGradient {
     Index first;   // its index among the valid subapertures
     Index length;  // subapertures in the run
   };
-  std::vector<Run> runs_;  // os = 1 without amplitude weights: runs of consecutive subapertures
+  std::vector<Run> runs_;  // without amplitude weights: runs of consecutive subapertures
 };
 
 }  // namespace tomo

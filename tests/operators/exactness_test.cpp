@@ -124,6 +124,40 @@ TEST(Exactness, FriedGradientByRunsIsTheFormulaSubapertureBySubaperture) {
   for (Index n = 0; n < grad.cols(); ++n) EXPECT_NEAR(adj[n], adj_expect[n], 1e-14) << n;
 }
 
+// At oversampling 2 and 3 G^T by runs (a gather) is the transpose of the edge rule written
+// subaperture by subaperture, on a mask with holes and runs of one subaperture.
+TEST(Exactness, EdgeRuleAdjointByRunsIsTheScatterSubapertureBySubaperture) {
+  for (int os : {2, 3}) {
+    const SystemGeometry g =
+        test::small_geometry({"wfs.0.valid_subapertures=['0110','1011','1111','0101']",
+                              "reconstruction.oversampling=" + std::to_string(os)});
+    const Wfs& w = g.wfs()[0];
+    const ShGradient<double> grad(w, os);
+    const int side = w.n_subap * os + 1;
+    const Index nv = w.n_valid();
+    const Vec<double> slopes = Vec<double>::Random(grad.rows());
+    Vec<double> adj(grad.cols());
+    grad.apply_adjoint(slopes, adj);
+    std::vector<double> t(std::size_t(os) + 1, 1.0 / os);
+    t.front() = t.back() = 0.5 / os;
+    Vec<double> expect = Vec<double>::Zero(grad.cols());
+    for (Index v = 0; v < nv; ++v) {
+      const int i = w.valid_index[v] % w.n_subap, j = w.valid_index[v] / w.n_subap;
+      const Index c = Index(j) * os * side + Index(i) * os;
+      const double gx = slopes[v] / w.pitch_m, gy = slopes[nv + v] / w.pitch_m;
+      for (int k = 0; k <= os; ++k) {
+        expect[c + k * side + os] += t[std::size_t(k)] * gx;
+        expect[c + k * side] -= t[std::size_t(k)] * gx;
+        expect[c + os * side + k] += t[std::size_t(k)] * gy;
+        expect[c + k] -= t[std::size_t(k)] * gy;
+      }
+    }
+    for (Index n = 0; n < grad.cols(); ++n)
+      EXPECT_NEAR(adj[n], expect[n], 1e-12) << os << ", " << n;
+    EXPECT_GT(expect.norm(), 1.0);
+  }
+}
+
 // With a pupil amplitude map a slope is the light-weighted mean of the cells' gradients. For
 // phi = x^2 / 2 + y^2 / 2 a cell's Fried gradient is exactly its centre, so the slopes are
 // the centroid of the light over the cells (the weights' own definition), and a uniform map
