@@ -105,26 +105,23 @@ void ShGradient<T>::add_adjoint(const T* slopes, T* phase) const noexcept {
     add_adjoint_runs(slopes, phase);
     return;
   }
-  {
-    // With a = h (gx + gy), b = h (gx - gy) of each subaperture, node k of a run's lower row
-    // gets b[k-1] - a[k], of its upper row a[k-1] - b[k] (the terms outside the run zero).
-    const T h = inv_pitch_ / 2;
-    for (const Run& run : runs_) {
-      T* r0 = phase + run.corner;
-      T* r1 = r0 + side_;
-      const T* gx = slopes + run.first;
-      const T* gy = slopes + nv + run.first;
-      const Index n = run.length;
-      r0[0] -= h * (gx[0] + gy[0]);
-      r1[0] -= h * (gx[0] - gy[0]);
-      for (Index k = 1; k < n; ++k) {
-        r0[k] += h * ((gx[k - 1] - gy[k - 1]) - (gx[k] + gy[k]));
-        r1[k] += h * ((gx[k - 1] + gy[k - 1]) - (gx[k] - gy[k]));
-      }
-      r0[n] += h * (gx[n - 1] - gy[n - 1]);
-      r1[n] += h * (gx[n - 1] + gy[n - 1]);
+  // With a = h (gx + gy), b = h (gx - gy) of each subaperture, node k of a run's lower row
+  // gets b[k-1] - a[k], of its upper row a[k-1] - b[k] (the terms outside the run zero).
+  const T h = inv_pitch_ / 2;
+  for (const Run& run : runs_) {
+    T* r0 = phase + run.corner;
+    T* r1 = r0 + side_;
+    const T* gx = slopes + run.first;
+    const T* gy = slopes + nv + run.first;
+    const Index n = run.length;
+    r0[0] -= h * (gx[0] + gy[0]);
+    r1[0] -= h * (gx[0] - gy[0]);
+    for (Index k = 1; k < n; ++k) {
+      r0[k] += h * ((gx[k - 1] - gy[k - 1]) - (gx[k] + gy[k]));
+      r1[k] += h * ((gx[k - 1] + gy[k - 1]) - (gx[k] - gy[k]));
     }
-    return;
+    r0[n] += h * (gx[n - 1] - gy[n - 1]);
+    r1[n] += h * (gx[n - 1] + gy[n - 1]);
   }
 }
 

@@ -10,7 +10,7 @@
 #   PERP     e_perp, m/s ["-7 -6 -5 5 6 7"];  PAR  e_par, m/s ["-6 -5 -4 6 7 8"] (empty: none)
 #   FRAMES   [400];  BURN_IN [1600];  THREADS [2]
 #   OUT      the folder written [docs/figures/moao_elongated]
-# 65-130 s per run on 2 cores: 12 runs, about 20 min per case.
+# 45-200 s per run on 2 cores (elt_8lgs_wide, 2026-12-18): 12 runs, 10-25 min per case.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CASES=${CASES:-"elt_8lgs_wide"}
