@@ -208,6 +208,13 @@ if(TOMO_BUILD_TOOLS)
            --threads 2 --json)
   set_tests_properties(tomo_moao_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"field\".*\"k_sr\".*\"radius_arcsec\".*\"strehl_multi\".*\"strehl_single\".*\"mean\".*\"k_sr\".*\"strehl_multi\".*\"strehl_single\".*\"time_offsets_frames\"")
+  # The paired steady-state check: its keys, and k_SR's change against the main pair.
+  add_test(NAME tomo_moao_check_json COMMAND tomo moao small --frames 10 --burn-in 5 --radii 0,10
+           --threads 2 --check-burn-in 2 --json)
+  set_tests_properties(tomo_moao_check_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"check\": {[ \n]*\"burn_in\": 2,.*\"field\": \\[.*\"k_sr\".*\"iterations_per_frame\": 4,[ \n]*\"k_sr_over_radii_change\": -?[0-9].*\"mean\": {.*\"k_sr_over_radii\"")
+  tomo_refusal_test(tomo_moao_check_burn_in_past_the_start 1 "check_burn_in = 6: expected -1"
+                    moao small --frames 2 --burn-in 5 --check-burn-in 6)
   add_test(NAME tomo_moao_wind_from_estimate COMMAND tomo moao small --frames 10 --burn-in 5
            --radii 0 --threads 2 --wind-from-estimate --json)
   set_tests_properties(tomo_moao_wind_from_estimate PROPERTIES PASS_REGULAR_EXPRESSION

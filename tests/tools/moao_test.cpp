@@ -136,6 +136,13 @@ double mean_strehl(const Result& r, bool multi) {
   return s / double(r.directions.size());
 }
 
+double mean_strehl_check(const Result& r, bool multi) {
+  double s = 0;
+  for (const DirectionResult& d : r.directions)
+    s += multi ? d.strehl_check_multi : d.strehl_check_single;
+  return s / double(r.directions.size());
+}
+
 TEST(Simulate, BoxStrehlIsTheExactOneOverTheWholePsfAndHigherInASmallerBox) {
   // The paper's Strehl: the PSF's peak over its light in a box, against the perfect PSF's.
   // Over the whole PSF both hold the same light (Parseval: |exp(i phi)| = 1 on the pupil), so
@@ -293,6 +300,56 @@ TEST(Simulate, TheOnLineModelFindsTheWindsAndKeepsTheGain) {
     EXPECT_EQ(again.directions[d].strehl_online, r.directions[d].strehl_online);
 }
 
+TEST(Simulate, ACheckPairWithTheMainPairsSettingsIsTheMainPairBitForBit) {
+  const SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.check_burn_in = o.burn_in;
+  o.check_iterations = o.iterations;
+  const Result r = simulate(g, test::atmosphere_of(g), o);
+  EXPECT_EQ(r.frames_not_ok_check, 0);
+  for (const DirectionResult& d : r.directions) {
+    EXPECT_GT(d.strehl_single, 0.0);
+    EXPECT_EQ(d.strehl_check_single, d.strehl_single);
+    EXPECT_EQ(d.strehl_check_multi, d.strehl_multi);
+  }
+  // Without a check, none.
+  EXPECT_EQ(simulate(g, test::atmosphere_of(g), quick()).directions[0].strehl_check_single, 0.0);
+}
+
+TEST(Simulate, ACheckPairAtOtherIterationsIsTheMainPairOfARunAtThem) {
+  const SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.check_iterations = 1;
+  const Result r = simulate(g, test::atmosphere_of(g), o);
+  o = quick();
+  o.iterations = 1;
+  const Result one = simulate(g, test::atmosphere_of(g), o);
+  for (std::size_t d = 0; d < r.directions.size(); ++d) {
+    EXPECT_EQ(r.directions[d].strehl_check_single, one.directions[d].strehl_single);
+    EXPECT_EQ(r.directions[d].strehl_check_multi, one.directions[d].strehl_multi);
+    EXPECT_NE(r.directions[d].strehl_check_single, r.directions[d].strehl_single);
+  }
+}
+
+TEST(Simulate, ACheckPairStartedColdAtTheWindowCarriesItsTransient) {
+  // Started at the first evaluated frame, the check pair's first frames are those of a cold
+  // solver at one iteration per frame: both its Strehls are below the main pair's, on the same
+  // frames. (At 4 iterations the small system converges within the first frame, and the
+  // multi time-step pair, whose past beams join as its history fills, ends no lower.)
+  const SystemGeometry g = field_geometry();
+  Options o = quick();
+  o.check_burn_in = 0;
+  o.frames = 10;
+  o.iterations = 1;
+  const Result r = simulate(g, test::atmosphere_of(g), o);
+  EXPECT_LT(mean_strehl_check(r, false), mean_strehl(r, false));
+  EXPECT_LT(mean_strehl_check(r, true), mean_strehl(r, true));
+  // Started with a burn-in of its own, it comes nearer.
+  o.check_burn_in = o.burn_in / 2;
+  const Result later = simulate(g, test::atmosphere_of(g), o);
+  EXPECT_GT(mean_strehl_check(later, true), mean_strehl_check(r, true));
+}
+
 TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
   const SystemGeometry g = field_geometry();
   Options o = quick();
@@ -302,6 +359,12 @@ TEST(Simulate, NeedsAPastOffsetAndSaneOptions) {
   single.offsets_frames = {0};
   const SystemGeometry s(single);
   EXPECT_THROW(simulate(s, test::atmosphere_of(s), quick()), std::invalid_argument);
+  o = quick();
+  o.check_burn_in = o.burn_in + 1;  // the check pair cannot start before the run
+  EXPECT_THROW(simulate(g, test::atmosphere_of(g), o), std::invalid_argument);
+  o = quick();
+  o.check_iterations = -1;
+  EXPECT_THROW(simulate(g, test::atmosphere_of(g), o), std::invalid_argument);
 }
 
 }  // namespace

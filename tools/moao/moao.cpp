@@ -180,6 +180,15 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   ro.iterations = o.iterations;
   ro.threads = o.threads;
   Reconstructor<T> rec_single(single, ro), rec_multi(multi, ro);
+  // The check pair (Options::check_*): the same models, started at frame check_start.
+  std::unique_ptr<Reconstructor<T>> check_single, check_multi;
+  const int check_start = o.check_burn_in >= 0 ? o.burn_in - o.check_burn_in : 0;
+  if (o.check()) {
+    ReconstructorOptions rc = ro;
+    if (o.check_iterations > 0) rc.iterations = o.check_iterations;
+    check_single = std::make_unique<Reconstructor<T>>(single, rc);
+    check_multi = std::make_unique<Reconstructor<T>>(multi, rc);
+  }
   // The on-line model: no wind, on the grids of the configured winds.
   std::unique_ptr<Reconstructor<T>> rec_online;
   std::unique_ptr<OnlineEstimator<T>> estimator;
@@ -205,6 +214,7 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
   const int n_dir = int(g.science().size());
   struct Sums {
     double s_single = 0, s_multi = 0, v_single = 0, v_multi = 0, s_online = 0, v_online = 0;
+    double s_check_single = 0, s_check_multi = 0;
   };
   std::vector<Sums> sums(static_cast<std::size_t>(n_dir));
   Result result;
@@ -229,6 +239,10 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
     frame = slopes.cast<T>();
     result.frames_not_ok_single += rec_single.reconstruct(frame).ok() ? 0 : 1;
     result.frames_not_ok_multi += rec_multi.reconstruct(frame).ok() ? 0 : 1;
+    if (check_single && k >= check_start) {
+      result.frames_not_ok_check += check_single->reconstruct(frame).ok() ? 0 : 1;
+      result.frames_not_ok_check += check_multi->reconstruct(frame).ok() ? 0 : 1;
+    }
     if (estimator) {
       result.online.frames_not_ok += rec_online->reconstruct(frame).ok() ? 0 : 1;
       const auto ring = std::uint64_t(estimator->options().ring_frames);
@@ -274,6 +288,12 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
           s.s_online += strehl(r, o.wavelength_m);
           s.v_online += std::pow(rms_nm(r), 2);
         }
+        if (check_single) {
+          pupil.residual(truth, check_single->science(d), r);
+          s.s_check_single += strehl(r, o.wavelength_m);
+          pupil.residual(truth, check_multi->science(d), r);
+          s.s_check_multi += strehl(r, o.wavelength_m);
+        }
         for (int which = 0; which < 2; ++which) {
           if (which == 0)
             pupil.residual(truth, rec_single.science(d), r);
@@ -301,6 +321,8 @@ Result run(const SystemGeometry& g, const AtmosphereConfig& atmosphere, const Op
                                  std::sqrt(s.v_multi / o.frames)});
     result.directions.back().strehl_online = s.s_online / o.frames;
     result.directions.back().residual_nm_online = std::sqrt(s.v_online / o.frames);
+    result.directions.back().strehl_check_single = s.s_check_single / o.frames;
+    result.directions.back().strehl_check_multi = s.s_check_multi / o.frames;
   }
   if (estimator) {
     const OnlineEstimate e = estimator->latest();
@@ -377,6 +399,13 @@ Result simulate(const SystemGeometry& g, const AtmosphereConfig& atmosphere, con
   in("lag_frames", o.lag_frames, 0, kMaxFrames);
   in("iterations", o.iterations, 1, kMaxIterations);
   in("fine_sampling", o.fine_sampling, 1, kMaxFineSampling);
+  check(o.check_burn_in >= -1 && o.check_burn_in <= o.burn_in,
+        "check_burn_in = " + std::to_string(o.check_burn_in) +
+            ": expected -1 (the main pair's) or 0 to burn_in = " + std::to_string(o.burn_in));
+  check(o.check_iterations == 0 ||
+            (o.check_iterations >= 1 && o.check_iterations <= kMaxIterations),
+        "check_iterations = " + std::to_string(o.check_iterations) +
+            ": expected 0 (the main pair's) or 1 to " + std::to_string(kMaxIterations));
   in("sim_oversampling", o.sim_oversampling, 1, sim::kMaxSimOversampling);
   check(o.strehl_box_rad >= 0 && std::isfinite(o.strehl_box_rad),
         "strehl_box_rad = " + std::to_string(o.strehl_box_rad) + ": expected 0 or a box > 0");

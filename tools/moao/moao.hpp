@@ -36,6 +36,10 @@
 // published, so that a wind update always lands on the same frame and the run stays
 // deterministic (std::runtime_error if a window fails instead). The profile's updates
 // (`profile`) are not waited for: the frame that takes one depends on the thread's timing.
+//
+// With Options::check(), a second pair (single and multi) runs on the same slopes with another
+// burn-in or iteration count and is evaluated on the same frames: a paired test of whether the
+// main pair is in its steady state, free of the window-to-window spread of the turbulence.
 #pragma once
 
 #include <array>
@@ -117,6 +121,16 @@ struct Options {
   // > 0: also the ensquared energy (DirectionResult::ee_*), the share of the long-exposure
   // PSF's light in a box of this side (radians; the paper's on RAVEN: 140 mas).
   double ee_box_rad = 0.0;
+  // The paired steady-state check (DirectionResult::strehl_check_*): with check_burn_in >= 0
+  // or check_iterations > 0, a second single and multi time-step pair runs on the same slopes
+  // and is evaluated on the same frames, started cold check_burn_in frames before the
+  // evaluation (-1: with the main pair, burn_in frames before it) at check_iterations per
+  // frame (0: `iterations`). The two pairs see the same turbulence and the same noise, so the
+  // difference of their k_SR is what the burn-in or the iterations alone make of it, without
+  // the spread of another evaluation window.
+  int check_burn_in = -1;    // -1 or 0 to burn_in
+  int check_iterations = 0;  // 0 or 1 to kMaxIterations
+  [[nodiscard]] bool check() const { return check_burn_in >= 0 || check_iterations > 0; }
 };
 
 // The pictures of a run with Options::images: per direction, for the single (index 0) and the
@@ -145,6 +159,8 @@ struct DirectionResult {
   double ee_single = 0.0, ee_multi = 0.0;
   // With Options::online: the on-line model's reconstructor.
   double strehl_online = 0.0, residual_nm_online = 0.0;
+  // With Options::check(): the check pair's.
+  double strehl_check_single = 0.0, strehl_check_multi = 0.0;
 };
 
 // With Options::online: what the estimator did, and the model's winds at the end.
@@ -162,6 +178,7 @@ struct Result {
   std::vector<DirectionResult> directions;  // in the order of g.science()
   std::vector<int> multi_offsets_frames;
   int frames_not_ok_single = 0, frames_not_ok_multi = 0;  // FrameStatus not ok() (none expected)
+  int frames_not_ok_check = 0;                            // the check pair's, both together
   double seconds = 0.0;
   double strehl_box_rad = 0.0;  // the box used (clipped to the PSF's field), 0 without
   double ee_box_rad = 0.0;      // likewise

@@ -406,6 +406,52 @@ nlohmann::json moao(const Configuration& c, MoaoRequest o, moao::Result* raw) {
     j["mean"]["strehl_box_single"] = b1 / n;
     j["mean"]["strehl_box_multi"] = bm / n;
   }
+  if (o.sim.check()) {
+    // The check pair against the main one, per radius and over the field, as above.
+    const int check_burn_in = o.sim.check_burn_in >= 0 ? o.sim.check_burn_in : o.sim.burn_in;
+    const int check_iterations =
+        o.sim.check_iterations > 0 ? o.sim.check_iterations : o.sim.iterations;
+    nlohmann::json field = nlohmann::json::array();
+    double kc = 0, km = 0;
+    int radii = 0;
+    std::size_t i = 0;
+    for (const auto& [key, list] : by_radius) {
+      double a = 0, b = 0;
+      for (const moao::DirectionResult* d : list) {
+        a += d->strehl_check_single;
+        b += d->strehl_check_multi;
+      }
+      const nlohmann::json& main = profile[i++];
+      const double n_r = double(list.size());
+      field.push_back({{"radius_arcsec", double(key) / 1e9},
+                       {"strehl_single", a / n_r},
+                       {"strehl_multi", b / n_r},
+                       {"k_sr", a > 0 ? nlohmann::json(b / a) : nlohmann::json()}});
+      if (a > 0 && !main["k_sr"].is_null()) {
+        kc += b / a;
+        km += main["k_sr"].get<double>();
+        ++radii;
+      }
+    }
+    double t1 = 0, tm = 0;
+    for (const moao::DirectionResult& d : r.directions) {
+      t1 += d.strehl_check_single;
+      tm += d.strehl_check_multi;
+    }
+    j["check"] = {
+        {"burn_in", check_burn_in},
+        {"iterations_per_frame", check_iterations},
+        {"field", field},
+        {"mean",
+         {{"strehl_single", t1 / n},
+          {"strehl_multi", tm / n},
+          {"k_sr", t1 > 0 ? nlohmann::json(tm / t1) : nlohmann::json()},
+          {"k_sr_over_radii", radii > 0 ? nlohmann::json(kc / radii) : nlohmann::json()}}},
+        // The main pair's k_SR over the radii over the check pair's, minus 1.
+        {"k_sr_over_radii_change",
+         radii > 0 && kc > 0 ? nlohmann::json(km / kc - 1.0) : nlohmann::json()},
+        {"frames_not_ok", r.frames_not_ok_check}};
+  }
   j["frames_not_ok"] = {{"single", r.frames_not_ok_single}, {"multi", r.frames_not_ok_multi}};
   j["directions"] = dirs;
   j["seconds"] = r.seconds;

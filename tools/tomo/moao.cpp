@@ -217,6 +217,15 @@ void add_moao(CLI::App& app, int& exit_code) {
   sub->add_option("--ee-box-arcsec", r.ee_box_arcsec,
                   "also the ensquared energy: the share of the long-exposure PSF's light in a "
                   "box of this side (0.14: the paper's on RAVEN; 0: none)");
+  sub->add_option("--check-burn-in", s.check_burn_in,
+                  "also a check pair on the same slopes and frames, started cold this many "
+                  "frames before the evaluation (at most --burn-in): k_SR's change with the "
+                  "burn-in alone (\"check\")")
+      ->check(CLI::Range(0, 1000000));
+  sub->add_option("--check-iterations", s.check_iterations,
+                  "also a check pair on the same slopes and frames at this many PCG "
+                  "iterations per frame: k_SR's change with the iterations alone (\"check\")")
+      ->check(count_in(1, kMaxIterations));
   sub->add_option("--seed", s.seed, "atmosphere and noise seed");
   sub->add_option("--sim-oversampling", s.sim_oversampling,
                   "WFS phase samples per subaperture side")
