@@ -15,9 +15,11 @@
 #            still 2-3% low on the wide case, docs/moao.md]
 #   DTS      study (b), s ["0.02 0.05 0.1 0.2"];  STEPS  study (c) ["1 2 3"]
 #   ERRORS   study (d), m/s ["-8 -4 4 8"];  THREADS  [0: all]
+#   ITERATIONS  FDPCG iterations per frame, both reconstructors: a number, or CASE=N pairs
+#            (scripts/study_iterations.sh: narrow 16, wide 8)
 #   OUT      the folder written [docs/figures]
 #   PLOT_ONLY=1  tables and plot from the JSON already written
-# About 1.5-3 min per run on 2 cores; the defaults make 15 runs per case (45-90 min in all).
+# About 1.5-3.5 min per run on 2 cores; the defaults make 15 runs per case (50-100 min in all).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -39,7 +41,8 @@ moao() {  # moao CASE STUDY VALUE ARGS... -> one JSON line, tagged
   local case=$1 study=$2 value=$3
   shift 3
   echo "moao_study: $case, ($study) $value" >&2
-  "$TOMO" moao "$case" --json --frames "$FRAMES" --burn-in "$BURN_IN" --threads "$THREADS" "$@" |
+  "$TOMO" moao "$case" --json --frames "$FRAMES" --burn-in "$BURN_IN" --threads "$THREADS" \
+    --iterations "$(scripts/study_iterations.sh "$case")" "$@" |
     "$PYTHON" scripts/plot.py json-record --set study="$study" --set value="$value" --drop directions
 }
 

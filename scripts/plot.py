@@ -701,7 +701,10 @@ def moao_tables(records, cases):
     first = records[0]
     out.append(f"<!-- written by scripts/moao_study.sh: tomo moao, {number(first['frames'])} "
                f"frames after {number(first['burn_in'])}, lag {number(first['lag_frames'])} "
-               f"frames, {number(first['wavelength_m'] * 1e6)} um -->")
+               f"frames, {number(first['wavelength_m'] * 1e6)} um, iterations per frame "
+               + ", ".join(f"{c} {number(n)}" for c, n in sorted(
+                   {r['config']: r['iterations_per_frame'] for r in records}.items()))
+               + " -->")
     out.append("")
     out.append("**(a) Strehl over the field, dt = 50 ms** (mean over six azimuths; single / "
                "multi, k_SR; the field row: mean over all directions)")

@@ -8,7 +8,7 @@
 #   TOMO     the tomo program [build/release/bin/tomo, built if missing]
 #   CASES    presets ["elt_8lgs_wide"]
 #   PERP     e_perp, m/s ["-7 -6 -5 5 6 7"];  PAR  e_par, m/s ["-6 -5 -4 6 7 8"] (empty: none)
-#   FRAMES   [400];  BURN_IN [1600];  THREADS [2]
+#   FRAMES   [400];  BURN_IN [1600];  THREADS [2];  ITERATIONS  per frame (scripts/study_iterations.sh)
 #   OUT      the folder written [docs/figures/moao_elongated]
 # 45-200 s per run on 2 cores (elt_8lgs_wide, 2026-12-18): 12 runs, 10-25 min per case.
 set -euo pipefail
@@ -31,7 +31,7 @@ for c in $CASES; do
     [ "$axis" = parallel ] && errors=$PAR
     for e in $errors; do
       args=(--set 'time_offsets={dt_s: [0.05]}' --frames "$FRAMES" --burn-in "$BURN_IN"
-        --threads "$THREADS" --json "--wind-error-$axis" "$e")
+        --iterations "$(scripts/study_iterations.sh "$c")" --threads "$THREADS" --json "--wind-error-$axis" "$e")
       echo "wind_error_study: $c, e_$axis $e m/s" >&2
       "$TOMO" moao "$c" "${args[@]}" |
         "$PYTHON" scripts/plot.py json-record --set case="$c" --set error="$axis" \
