@@ -254,12 +254,19 @@ void FourierPreconditioner<T>::factor(const SystemGeometry& g) {
       *pivot_value(pivot_.data(), L, f, i) = pivot;
     }
   }
-  if (failed) throw std::runtime_error("FourierPreconditioner: a block is not positive definite");
+  // Both come from the model's values (a noise or a layer weight many orders of magnitude
+  // from the others), so they are the caller's to correct: std::invalid_argument.
+  if (failed)
+    throw std::invalid_argument(
+        "FourierPreconditioner: a block is not positive definite: expected noise variances "
+        "and layer weights within a few orders of magnitude of each other");
   if (out_of_range)
-    throw std::runtime_error("FourierPreconditioner: a block's factors leave the range of their "
-                             "storage (unit values in " +
-                             std::to_string(sizeof(Factor) * 8) +
-                             "-bit floating point, pivots 1/D^2 in float)");
+    throw std::invalid_argument(
+        "FourierPreconditioner: a block's factors leave the range of their storage (unit "
+        "values in " +
+        std::to_string(sizeof(Factor) * 8) +
+        "-bit floating point, pivots 1/D^2 in float): expected noise variances and layer "
+        "weights within a few orders of magnitude of each other");
 }
 
 template <class T>

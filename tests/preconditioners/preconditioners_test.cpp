@@ -433,7 +433,7 @@ TYPED_TEST(PreconditionerTest, FactorsOutOfTheirStorageRangeAreAnError) {
   try {
     const FourierPreconditioner<T> fd(g);
     FAIL() << "no error";
-  } catch (const std::runtime_error& e) {
+  } catch (const std::invalid_argument& e) {  // the caller's values: a refusal, not a fault
     EXPECT_NE(std::string(e.what()).find("leave the range"), std::string::npos) << e.what();
   }
 }
