@@ -182,9 +182,8 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
       return summary;
     }
   }
-  m_inv.apply(ws.r, ws.z);
-  detail::copy(ws.z, ws.p, threads);
-  double rz = dot(ws.r, ws.z);
+  m_inv.apply(ws.r, ws.p);  // the first direction is z = M^-1 r itself
+  double rz = dot(ws.r, ws.p);
   for (int k = 0; k < options.max_iterations; ++k) {
     a.apply(ws.p, ws.q);                // q = A p
     const double pq = dot(ws.p, ws.q);  // p . A p

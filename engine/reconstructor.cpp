@@ -176,7 +176,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   // 1. Into the history, sanitised: a subaperture with a non-finite slope, or flagged, is
   //    dropped from this frame.
   const typename SlopeHistory<T>::Counts counts =
-      history_.push(slopes.data(), m.slope_limit.data());
+      history_.push(slopes.data(), m.slope_limit.data(), m.a.model().threads());
   status.nonfinite_subapertures = counts.nonfinite_subapertures;
   status.flagged_subapertures = counts.flagged_subapertures;
   status.flagged_wfs = counts.flagged_wfs;

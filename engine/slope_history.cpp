@@ -21,6 +21,7 @@ SlopeHistory<T>::SlopeHistory(const SystemGeometry& g)
   keep_.assign(std::size_t(valid) * depth_, 0);
   all_kept_.assign(n_valid_wfs_.size() * depth_, 0);
   flag_next_.assign(std::size_t(valid), 0);
+  wfs_counts_.resize(n_valid_wfs_.size());
 }
 
 template <class T>
@@ -40,13 +41,19 @@ bool SlopeHistory<T>::flag_wfs(int wfs) noexcept {
 }
 
 template <class T>
-typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T* limits) noexcept {
-  Counts counts;
+typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T* limits,
+                                                       int threads) noexcept {
   ++pushed_;
   T* frame = slopes_.data() + std::size_t(slot(0)) * frame_slopes_;
   unsigned char* keep = keep_.data() + std::size_t(slot(0)) * n_valid();
   unsigned char* all_kept = all_kept_.data() + std::size_t(slot(0)) * n_valid_wfs_.size();
-  for (std::size_t w = 0; w < n_valid_wfs_.size(); ++w) {
+  const int n_wfs = int(n_valid_wfs_.size());
+  // WFS w on thread w % threads (schedule(static, 1)), as the data term hands out its beams:
+  // the thread that stores a WFS's slopes is the one that reads them next.
+#pragma omp parallel for schedule(static, 1) num_threads(std::max(1, threads))
+  for (int w = 0; w < n_wfs; ++w) {
+    Counts& counts = wfs_counts_[std::size_t(w)];
+    counts = Counts{};
     const Index nv = n_valid_wfs_[w];
     const T* in = slopes + wfs_slope_offset_[w];
     T* out = frame + wfs_slope_offset_[w];
@@ -71,11 +78,19 @@ typename SlopeHistory<T>::Counts SlopeHistory<T>::push(const T* slopes, const T*
       out[nv + s] = keep[v] ? in[nv + s] : T(0);
       flag_next_[v] = 0;
     }
-    if (whole && nv > 0) ++counts.flagged_wfs;
-    counts.kept += kept;
+    if (whole && nv > 0) counts.flagged_wfs = 1;
+    counts.kept = kept;
     all_kept[w] = kept == nv ? 1 : 0;
   }
-  return counts;
+  Counts total;
+  for (const Counts& c : wfs_counts_) {
+    total.nonfinite_subapertures += c.nonfinite_subapertures;
+    total.flagged_subapertures += c.flagged_subapertures;
+    total.flagged_wfs += c.flagged_wfs;
+    total.outlier_subapertures += c.outlier_subapertures;
+    total.kept += c.kept;
+  }
+  return total;
 }
 
 template <class T>

@@ -43,7 +43,8 @@ class SlopeHistory {
   };
   // Stores `slopes` (frame_slopes() values) as the newest frame and clears the flags.
   // `limits`: per WFS, the largest |slope| kept (infinity: no limit); nullptr: none.
-  Counts push(const T* slopes, const T* limits = nullptr) noexcept;
+  // `threads`: OpenMP threads over the WFS (the result does not depend on it).
+  Counts push(const T* slopes, const T* limits = nullptr, int threads = 1) noexcept;
   // Marks the newest frame as holding nothing (every keep flag 0, its slopes zero): a frame
   // whose solve failed is not replayed by the later frames' time offsets.
   void drop_newest() noexcept;
@@ -80,6 +81,7 @@ class SlopeHistory {
   std::vector<unsigned char> keep_;       // n_valid x depth
   std::vector<unsigned char> all_kept_;   // n_wfs x depth
   std::vector<unsigned char> flag_next_;  // n_valid
+  std::vector<Counts> wfs_counts_;        // push's, per WFS
   std::uint64_t pushed_ = 0;              // frames pushed since construction
   std::uint64_t start_ = 0;               // pushed_ at the last reset
 };

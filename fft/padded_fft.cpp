@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -37,11 +38,16 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
                                   " x " + std::to_string(ny));
     compact_offset_.push_back(offset);
     offset += Index(s.nx) * s.ny;
+    row_first_.push_back(Index(row_tasks_.size()));
+    column_first_.push_back(Index(column_tasks_.size()));
     for (int j = 0; j < s.ny; j += kChunk)
       row_tasks_.push_back({int(a), j, std::min(kChunk, s.ny - j)});
     for (int p = 0; p < nxc_; p += kChunk)
       column_tasks_.push_back({int(a), p, std::min(kChunk, nxc_ - p)});
   }
+  row_first_.push_back(Index(row_tasks_.size()));
+  column_first_.push_back(Index(column_tasks_.size()));
+  partition_arrays();
   if (layout_ == SpectrumLayout::automatic)
     layout_ = Index(ny_) * nxc_ > kColumnsAbove ? SpectrumLayout::columns : SpectrumLayout::rows;
   const bool by_columns = layout_ == SpectrumLayout::columns;
@@ -106,6 +112,90 @@ PaddedFft<T>::PaddedFft(int nx, int ny, std::vector<Size> sizes, int threads,
 }
 
 template <class T>
+void PaddedFft<T>::partition_arrays() {
+  // An array's work, in units of one complex point of a column transform: its rows' real
+  // transforms (nx reals, about half a complex transform of nx points each) and its nxc
+  // column transforms of ny points.
+  const double row = 0.5 * nx_ * std::log2(double(nx_)), column = ny_ * std::log2(double(ny_));
+  std::vector<double> cost;
+  double total = 0.0, largest = 0.0;
+  for (const Size& s : sizes_) {
+    cost.push_back(s.ny * row + nxc_ * column);
+    total += cost.back();
+    largest = std::max(largest, cost.back());
+  }
+  // The contiguous split of the arrays over the threads with the smallest largest part: the
+  // smallest bound for which the greedy packing needs at most threads_ parts.
+  auto parts_within = [&](double bound, std::vector<int>* first) {
+    int parts = 1;
+    double sum = 0.0;
+    if (first != nullptr) *first = {0};
+    for (int a = 0; a < arrays(); ++a) {
+      if (sum + cost[std::size_t(a)] > bound) {
+        ++parts;
+        sum = 0.0;
+        if (first != nullptr) first->push_back(a);
+      }
+      sum += cost[std::size_t(a)];
+    }
+    return parts;
+  };
+  double lo = std::max(largest, total / threads_), hi = total;
+  for (int k = 0; k < 50; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (parts_within(mid, nullptr) <= threads_ ? hi : lo) = mid;
+  }
+  // Worth it only when the parts are close to even: otherwise the two passes over all tasks
+  // balance better, for a barrier between them.
+  if (threads_ < 2 || hi > kOwnedBalance * total / threads_) return;
+  parts_within(hi, &owned_first_);
+  owned_first_.resize(std::size_t(threads_), arrays());
+  owned_first_.push_back(arrays());
+}
+
+template <class T>
+template <class U>
+void PaddedFft<T>::forward_rows(const Task& task, const U* in, T* scratch) const noexcept {
+  const Size s = sizes_[task.array];
+  const U* src = in + compact_offset_[task.array] + Index(task.start) * s.nx;
+  for (int j = 0; j < task.count; ++j) {
+    T* row = scratch + Index(j) * nx_;
+    for (int i = 0; i < s.nx; ++i) row[i] = static_cast<T>(src[Index(j) * s.nx + i]);
+    std::fill(row + s.nx, row + nx_, T(0));
+  }
+  Complex* out = rows_.data() + task.array * plane_ + row_start(task.start);
+  Traits::execute_r2c(row_forward_[task.count], scratch, reinterpret_cast<FftwComplex*>(out));
+}
+
+template <class T>
+void PaddedFft<T>::forward_columns(const Task& task) const noexcept {
+  const Index at = task.array * plane_ + column_start(task.start);
+  Traits::execute_dft(columns_forward_[task.count],
+                      reinterpret_cast<FftwComplex*>(rows_.data() + at),
+                      reinterpret_cast<FftwComplex*>(spectrum_.data() + at));
+}
+
+template <class T>
+void PaddedFft<T>::inverse_columns(const Task& task) const noexcept {
+  auto* at = reinterpret_cast<FftwComplex*>(spectrum_.data() + task.array * plane_ +
+                                            column_start(task.start));
+  Traits::execute_dft(columns_inverse_[task.count], at, at);
+}
+
+template <class T>
+template <class U>
+void PaddedFft<T>::inverse_rows(const Task& task, U* out, T scale, T* scratch) const noexcept {
+  const Size s = sizes_[task.array];
+  Complex* src = spectrum_.data() + task.array * plane_ + row_start(task.start);
+  Traits::execute_c2r(row_inverse_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
+  U* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
+  for (int j = 0; j < task.count; ++j) {
+    const T* row = scratch + Index(j) * nx_;
+    for (int i = 0; i < s.nx; ++i) dst[Index(j) * s.nx + i] = static_cast<U>(row[i] * scale);
+  }
+}
+
+template <class T>
 void PaddedFft<T>::destroy_plans() noexcept {
   for (auto* plans : {&row_forward_, &row_inverse_, &columns_forward_, &columns_inverse_})
     for (Plan& p : *plans) {
@@ -128,26 +218,19 @@ void PaddedFft<T>::forward(const U* in) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-#pragma omp for schedule(static)
-    for (Index t = 0; t < n_rows; ++t) {
-      const Task task = row_tasks_[t];
-      const Size s = sizes_[task.array];
-      const U* src = in + compact_offset_[task.array] + Index(task.start) * s.nx;
-      for (int j = 0; j < task.count; ++j) {
-        T* row = scratch + Index(j) * nx_;
-        for (int i = 0; i < s.nx; ++i) row[i] = static_cast<T>(src[Index(j) * s.nx + i]);
-        std::fill(row + s.nx, row + nx_, T(0));
+    if (!owned_first_.empty()) {
+      // Each thread its own arrays, both passes, with no barrier between them.
+      for (int a = owned_first_[thread]; a < owned_first_[thread + 1]; ++a) {
+        for (Index t = row_first_[a]; t < row_first_[a + 1]; ++t)
+          forward_rows(row_tasks_[t], in, scratch);
+        for (Index t = column_first_[a]; t < column_first_[a + 1]; ++t)
+          forward_columns(column_tasks_[t]);
       }
-      Complex* out = rows_.data() + task.array * plane_ + row_start(task.start);
-      Traits::execute_r2c(row_forward_[task.count], scratch, reinterpret_cast<FftwComplex*>(out));
-    }
+    } else {
 #pragma omp for schedule(static)
-    for (Index t = 0; t < n_columns; ++t) {
-      const Task task = column_tasks_[t];
-      const Index at = task.array * plane_ + column_start(task.start);
-      Traits::execute_dft(columns_forward_[task.count],
-                          reinterpret_cast<FftwComplex*>(rows_.data() + at),
-                          reinterpret_cast<FftwComplex*>(spectrum_.data() + at));
+      for (Index t = 0; t < n_rows; ++t) forward_rows(row_tasks_[t], in, scratch);
+#pragma omp for schedule(static)
+      for (Index t = 0; t < n_columns; ++t) forward_columns(column_tasks_[t]);
     }
   }
 }
@@ -160,24 +243,18 @@ void PaddedFft<T>::inverse(U* out, T scale) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-#pragma omp for schedule(static)
-    for (Index t = 0; t < n_columns; ++t) {
-      const Task task = column_tasks_[t];
-      auto* at = reinterpret_cast<FftwComplex*>(spectrum_.data() + task.array * plane_ +
-                                                column_start(task.start));
-      Traits::execute_dft(columns_inverse_[task.count], at, at);
-    }
-#pragma omp for schedule(static)
-    for (Index t = 0; t < n_rows; ++t) {
-      const Task task = row_tasks_[t];
-      const Size s = sizes_[task.array];
-      Complex* src = spectrum_.data() + task.array * plane_ + row_start(task.start);
-      Traits::execute_c2r(row_inverse_[task.count], reinterpret_cast<FftwComplex*>(src), scratch);
-      U* dst = out + compact_offset_[task.array] + Index(task.start) * s.nx;
-      for (int j = 0; j < task.count; ++j) {
-        const T* row = scratch + Index(j) * nx_;
-        for (int i = 0; i < s.nx; ++i) dst[Index(j) * s.nx + i] = static_cast<U>(row[i] * scale);
+    if (!owned_first_.empty()) {
+      for (int a = owned_first_[thread]; a < owned_first_[thread + 1]; ++a) {
+        for (Index t = column_first_[a]; t < column_first_[a + 1]; ++t)
+          inverse_columns(column_tasks_[t]);
+        for (Index t = row_first_[a]; t < row_first_[a + 1]; ++t)
+          inverse_rows(row_tasks_[t], out, scale, scratch);
       }
+    } else {
+#pragma omp for schedule(static)
+      for (Index t = 0; t < n_columns; ++t) inverse_columns(column_tasks_[t]);
+#pragma omp for schedule(static)
+      for (Index t = 0; t < n_rows; ++t) inverse_rows(row_tasks_[t], out, scale, scratch);
     }
   }
 }

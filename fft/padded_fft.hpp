@@ -72,6 +72,8 @@ class PaddedFft {
   [[nodiscard]] int nxc() const { return nxc_; }  // nx / 2 + 1, the half-spectrum width
   [[nodiscard]] int arrays() const { return int(sizes_.size()); }
   [[nodiscard]] SpectrumLayout layout() const { return layout_; }  // rows or columns
+  // Whether each thread runs both passes of its own arrays (see owned_first_).
+  [[nodiscard]] bool split_by_arrays() const { return !owned_first_.empty(); }
   // Complex values from one array's spectrum to the next: ny * nxc rounded up to a multiple
   // of 8 (the values past ny * nxc are scratch).
   [[nodiscard]] Index plane() const { return plane_; }
@@ -105,6 +107,17 @@ class PaddedFft {
   using Plan = typename Traits::Plan;
   using FftwComplex = typename Traits::Complex;
   void destroy_plans() noexcept;  // under the planner lock
+  // owned_first_: each thread's arrays, when a contiguous split of them over the threads is
+  // within kOwnedBalance of even (a thread then runs both passes of its arrays with no barrier
+  // between them); else empty, and each pass is split over all the tasks.
+  static constexpr double kOwnedBalance = 1.08;
+  void partition_arrays();
+  template <class U>
+  void forward_rows(const Task& task, const U* in, T* scratch) const noexcept;
+  void forward_columns(const Task& task) const noexcept;
+  void inverse_columns(const Task& task) const noexcept;
+  template <class U>
+  void inverse_rows(const Task& task, U* out, T scale, T* scratch) const noexcept;
   // Where row q's and column p's values start in an array's spectrum.
   [[nodiscard]] Index row_start(int q) const {
     return layout_ == SpectrumLayout::columns ? Index(q) : Index(q) * nxc_;
@@ -123,6 +136,8 @@ class PaddedFft {
   FftwBuffer<Complex> spectrum_;  // arrays * plane_
   FftwBuffer<T> scratch_;         // per thread: kChunk padded rows
   std::vector<Task> row_tasks_, column_tasks_;
+  std::vector<Index> row_first_, column_first_;  // array a's tasks: [first[a], first[a + 1])
+  std::vector<int> owned_first_;                 // thread t's arrays: [first[t], first[t + 1])
   // Indexed by the chunk's count (1..kChunk); null where no chunk has that count.
   std::array<Plan, kChunk + 1> row_forward_{}, row_inverse_{}, columns_forward_{},
       columns_inverse_{};

@@ -22,7 +22,7 @@ void DataTerm<T>::rhs_with(SlopesOf&& slopes_of, VecView<T> b) const noexcept {
   auto& buf = *buffers_;
 #pragma omp parallel num_threads(model_.threads())
   {
-#pragma omp for schedule(static)
+#pragma omp for schedule(static, 1)
     for (int k = 0; k < nb; ++k)
       model_.beam_weighted_adjoint(k, slopes_of(k), weights_->weight(k), weights_->active(k), buf);
 #pragma omp for schedule(dynamic, 1)

@@ -7,8 +7,9 @@
 // (frame_weights.hpp, owned by the caller and read at every apply, so a driver that changes
 // them between frames changes D and b with them). An inactive beam drops out of both.
 //
-// One apply is one pass: the beams in parallel (H, G, C^-1, G^T into a node buffer per beam),
-// then the layers in parallel, largest first (each layer gathers H^T of every beam in beam
+// One apply is one pass: the beams in parallel (H, G, C^-1, G^T into a node buffer per beam;
+// beam b on thread b % threads, as SlopeHistory::push hands out the WFS, so that with an even
+// WFS count a thread reads the slopes it stored), then the layers in parallel, largest first (each layer gathers H^T of every beam in beam
 // order), so the result does not depend on the thread count. apply_fused lets a caller add
 // per-layer work to the layer loop of that pass (NormalOperator adds the regulariser there).
 #pragma once
@@ -54,7 +55,7 @@ class DataTerm {
     auto& buf = *buffers_;
 #pragma omp parallel num_threads(model_.threads())
     {
-#pragma omp for schedule(static)
+#pragma omp for schedule(static, 1)
       for (int b = 0; b < nb; ++b)
         model_.beam_normal(b, x, weights_->weight(b), weights_->active(b), buf);
 #pragma omp for schedule(dynamic, 1)

@@ -83,6 +83,50 @@ TEST(SlopeHistory, DropsNonFiniteAndFlaggedSubaperturesOfThatFrameOnly) {
   for (int v = 0; v < g.n_wfs(); ++v) EXPECT_FALSE(h.all_kept(0, v)) << v;
 }
 
+// push splits the WFS over its threads: the counts, slopes and flags it stores do not depend
+// on how many (one per WFS, more than the WFS, one).
+TEST(SlopeHistory, PushOnSeveralThreadsStoresWhatOneThreadDoes) {
+  const SystemGeometry g = test::small_geometry();
+  ASSERT_GE(g.n_wfs(), 3);
+  const std::vector<float> limits(std::size_t(g.n_wfs()), 1.5f);
+  auto run = [&](int threads) {
+    SlopeHistory<float> h(g);
+    std::vector<SlopeHistory<float>::Counts> counts;
+    for (int k = 0; k < 3; ++k) {
+      auto s = frame_of(h, 1.0f);
+      for (int w = 0; w < g.n_wfs(); ++w) {
+        const Index first = h.wfs_slope_offset(w), nv = g.wfs()[w].n_valid();
+        s[std::size_t(first + (k + w) % nv)] = std::numeric_limits<float>::quiet_NaN();
+        s[std::size_t(first + nv + (2 * w + 1) % nv)] = 9.0f;  // an outlier
+      }
+      EXPECT_TRUE(h.flag_subaperture(k % g.n_wfs(), 1));
+      if (k == 2) EXPECT_TRUE(h.flag_wfs(1));
+      counts.push_back(h.push(s.data(), limits.data(), threads));
+    }
+    return std::pair{std::move(h), counts};
+  };
+  const auto [one, one_counts] = run(1);
+  EXPECT_GT(one_counts[0].nonfinite_subapertures, 0);
+  EXPECT_GT(one_counts[0].outlier_subapertures, 0);
+  EXPECT_EQ(one_counts[2].flagged_wfs, 1);
+  for (const int threads : {2, g.n_wfs(), 2 * g.n_wfs() + 1}) {
+    const auto [h, counts] = run(threads);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(counts[k].nonfinite_subapertures, one_counts[k].nonfinite_subapertures);
+      EXPECT_EQ(counts[k].flagged_subapertures, one_counts[k].flagged_subapertures);
+      EXPECT_EQ(counts[k].flagged_wfs, one_counts[k].flagged_wfs);
+      EXPECT_EQ(counts[k].outlier_subapertures, one_counts[k].outlier_subapertures);
+      EXPECT_EQ(counts[k].kept, one_counts[k].kept);
+    }
+    for (int back = 0; back < 3 && back < h.depth(); ++back) {
+      for (Index i = 0; i < h.frame_slopes(); ++i)
+        ASSERT_EQ(h.frame(back)[i], one.frame(back)[i]) << threads << " threads, " << i;
+      for (Index v = 0; v < h.n_valid(); ++v) ASSERT_EQ(h.keep(back)[v], one.keep(back)[v]);
+      for (int w = 0; w < g.n_wfs(); ++w) EXPECT_EQ(h.all_kept(back, w), one.all_kept(back, w));
+    }
+  }
+}
+
 TEST(SlopeHistory, RefusesOutOfRangeFlagsAndFlagsNothing) {
   const SystemGeometry g = test::small_geometry();
   SlopeHistory<double> h(g);

@@ -157,66 +157,76 @@ TEST(Fourier, FftSizesHaveSmallFactors) {
 // The pruned, chunked transforms against FFTW's own 2-D transforms of the zero-padded arrays,
 // with the spectra stored by rows and by columns:
 // the grid's half-spectrum width (16) and the arrays' row counts are not multiples of the
-// chunks, one array fills the grid, one is a single row.
+// chunks, one array fills the grid, one is a single row. The second set of arrays splits
+// evenly over 2 threads, which then run both passes of their own arrays (split_by_arrays);
+// the first does not, and on 3 threads neither does: their passes are split over all tasks.
 TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
   using T = TypeParam;
   using C = std::complex<T>;
+  using Sizes = std::vector<typename PaddedFft<T>::Size>;
   const int nx = 30, ny = 22, nxc = nx / 2 + 1;
-  const std::vector<typename PaddedFft<T>::Size> sizes = {{30, 22}, {13, 9}, {21, 17}, {5, 1}};
-  const int L = int(sizes.size());
-  Index n = 0;
-  for (const auto& s : sizes) n += Index(s.nx) * s.ny;
-  const Vec<T> in = Vec<T>::Random(n);
+  for (const bool even : {false, true}) {
+    SCOPED_TRACE(even ? "arrays split evenly over 2 threads" : "arrays split unevenly");
+    const Sizes sizes = even ? Sizes{{30, 22}, {21, 17}, {13, 9}, {30, 22}}
+                             : Sizes{{30, 22}, {13, 9}, {21, 17}, {5, 1}};
+    const int L = int(sizes.size());
+    Index n = 0;
+    for (const auto& s : sizes) n += Index(s.nx) * s.ny;
+    const Vec<T> in = Vec<T>::Random(n);
 
-  FftwBuffer<T> real(std::size_t(L) * nx * ny);
-  FftwBuffer<C> full(std::size_t(L) * nxc * ny);
-  const FftwPlan2d<T> plan(nx, ny, L, real.data(), full.data(), 1);
-  Index offset = 0;
-  for (int a = 0; a < L; ++a) {
-    for (int j = 0; j < sizes[a].ny; ++j)
-      for (int i = 0; i < sizes[a].nx; ++i)
-        real.data()[Index(a) * nx * ny + j * nx + i] = in[offset + j * sizes[a].nx + i];
-    offset += Index(sizes[a].nx) * sizes[a].ny;
-  }
-  plan.forward();
+    FftwBuffer<T> real(std::size_t(L) * nx * ny);
+    FftwBuffer<C> full(std::size_t(L) * nxc * ny);
+    const FftwPlan2d<T> plan(nx, ny, L, real.data(), full.data(), 1);
+    Index offset = 0;
+    for (int a = 0; a < L; ++a) {
+      for (int j = 0; j < sizes[a].ny; ++j)
+        for (int i = 0; i < sizes[a].nx; ++i)
+          real.data()[Index(a) * nx * ny + j * nx + i] = in[offset + j * sizes[a].nx + i];
+      offset += Index(sizes[a].nx) * sizes[a].ny;
+    }
+    plan.forward();
 
-  const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
-  for (const SpectrumLayout layout : {SpectrumLayout::rows, SpectrumLayout::columns}) {
-    SCOPED_TRACE(layout == SpectrumLayout::rows ? "by rows" : "by columns");
-    std::vector<Vec<T>> outs;
-    for (const auto& [threads, measure] : {std::pair{1, false}, {2, false}, {2, true}}) {
-      const PaddedFft<T> fft(nx, ny, sizes, threads, {.measure = measure}, layout);
-      ASSERT_EQ(fft.layout(), layout);
-      for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
-        fft.forward(in.data());
-        double err = 0, ref = 0;
-        for (int a = 0; a < L; ++a)
-          for (int q = 0; q < ny; ++q)
-            for (int p = 0; p < nxc; ++p) {
-              const C want = full.data()[a * ny * nxc + q * nxc + p];  // FFTW's: row by row
-              const C got = fft.spectrum()[a * fft.plane() + fft.at(p, q)];
-              err = std::max(err, double(std::abs(got - want)));
-              ref = std::max(ref, double(std::abs(want)));
-            }
-        EXPECT_LE(err, tol * ref) << threads << " threads, call " << repeat;
-        Vec<T> out(n);
-        fft.inverse(out.data(), T(1) / T(nx * ny));
-        EXPECT_LE((out - in).norm(), tol * in.norm()) << threads << " threads, call " << repeat;
-        outs.push_back(out);
+    const double tol = sizeof(T) == 8 ? 1e-12 : 1e-5;
+    for (const SpectrumLayout layout : {SpectrumLayout::rows, SpectrumLayout::columns}) {
+      SCOPED_TRACE(layout == SpectrumLayout::rows ? "by rows" : "by columns");
+      std::vector<Vec<T>> outs;
+      for (const auto& [threads, measure] :
+           {std::pair{1, false}, {2, false}, {2, true}, {3, false}}) {
+        const PaddedFft<T> fft(nx, ny, sizes, threads, {.measure = measure}, layout);
+        ASSERT_EQ(fft.layout(), layout);
+        EXPECT_EQ(fft.split_by_arrays(), even && threads == 2) << threads << " threads";
+        for (int repeat = 0; repeat < 2; ++repeat) {  // the padding must stay zero
+          fft.forward(in.data());
+          double err = 0, ref = 0;
+          for (int a = 0; a < L; ++a)
+            for (int q = 0; q < ny; ++q)
+              for (int p = 0; p < nxc; ++p) {
+                const C want = full.data()[a * ny * nxc + q * nxc + p];  // FFTW's: row by row
+                const C got = fft.spectrum()[a * fft.plane() + fft.at(p, q)];
+                err = std::max(err, double(std::abs(got - want)));
+                ref = std::max(ref, double(std::abs(want)));
+              }
+          EXPECT_LE(err, tol * ref) << threads << " threads, call " << repeat;
+          Vec<T> out(n);
+          fft.inverse(out.data(), T(1) / T(nx * ny));
+          EXPECT_LE((out - in).norm(), tol * in.norm()) << threads << " threads, call " << repeat;
+          outs.push_back(out);
+        }
+      }
+      // Bit-identical whatever the thread count and the split (FFTW_ESTIMATE plans).
+      for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]) << k;
+      for (std::size_t k = 6; k < 8; ++k) EXPECT_EQ(outs[k], outs[0]) << k;
+      // The layout and the index agree.
+      const PaddedFft<T> fft(nx, ny, sizes, 1, {}, layout);
+      for (Index f = 0; f < Index(ny) * nxc; ++f) {
+        const auto [p, q] = fft.frequency(f);
+        ASSERT_TRUE(p >= 0 && p < nxc && q >= 0 && q < ny) << f;
+        EXPECT_EQ(fft.at(p, q), f);
       }
     }
-    // Bit-identical whatever the thread count (FFTW_ESTIMATE plans).
-    for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]);
-    // The layout and the index agree.
-    const PaddedFft<T> fft(nx, ny, sizes, 1, {}, layout);
-    for (Index f = 0; f < Index(ny) * nxc; ++f) {
-      const auto [p, q] = fft.frequency(f);
-      ASSERT_TRUE(p >= 0 && p < nxc && q >= 0 && q < ny) << f;
-      EXPECT_EQ(fft.at(p, q), f);
-    }
+    // Automatic: rows on small grids, columns on large ones.
+    EXPECT_EQ(PaddedFft<T>(nx, ny, sizes, 1).layout(), SpectrumLayout::rows);
   }
-  // Automatic: rows on small grids, columns on large ones.
-  EXPECT_EQ(PaddedFft<T>(nx, ny, sizes, 1).layout(), SpectrumLayout::rows);
   EXPECT_EQ(PaddedFft<T>(512, 160, {{300, 100}}, 1).layout(), SpectrumLayout::columns);
 }
 
