@@ -45,6 +45,9 @@ struct PcgOptions {
   int true_residual_period = 50;  // tolerance mode: recompute r = b - A x this often
   bool residual_given = false;    // ws.r holds b - A x on entry (saves the first A apply)
   double max_rms = 0.0;           // > 0: a solution of larger rms is refused (kImplausible)
+  // Leave a sound solution in ws.x, and x as it was (a caller that swaps ws.x in saves the
+  // copy).
+  bool solution_in_workspace = false;
 };
 
 struct PcgSummary {
@@ -73,6 +76,14 @@ struct PcgWorkspace {
 
 namespace detail {
 
+// The first nb partial sums (all of them by default), in block order.
+inline double sum(const std::vector<double>& partial, Index nb = -1) {
+  if (nb < 0) nb = Index(partial.size());
+  double s = 0.0;
+  for (Index k = 0; k < nb; ++k) s += partial[std::size_t(k)];
+  return s;
+}
+
 // sum_i a_i b_i, in double across blocks.
 template <class T>
 double dot(const Vec<T>& a, const Vec<T>& b, std::vector<double>& partial, int threads) {
@@ -82,20 +93,23 @@ double dot(const Vec<T>& a, const Vec<T>& b, std::vector<double>& partial, int t
     const Index i = k * kBlock, m = std::min(kBlock, n - i);
     partial[std::size_t(k)] = static_cast<double>(a.segment(i, m).dot(b.segment(i, m)));
   }
-  double sum = 0.0;
-  for (Index k = 0; k < nb; ++k) sum += partial[std::size_t(k)];
-  return sum;
+  return sum(partial, nb);
 }
 
-// x += alpha p and r -= alpha q, in one pass.
-template <class T>
-void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, Vec<T>& x, Vec<T>& r, int threads) {
+// x = from + alpha p and r -= alpha q, in one pass (from: x itself, or the start x0 in the
+// first iteration, which so saves a copy). xx_partial, when given: the blocks' x . x after
+// the update, as dot's (the last iteration's, which so saves a pass).
+template <class T, class From>
+void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, const From& from, Vec<T>& x,
+                    Vec<T>& r, int threads, std::vector<double>* xx_partial = nullptr) {
   const Index n = x.size(), nb = blocks(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index k = 0; k < nb; ++k) {
     const Index i = k * kBlock, m = std::min(kBlock, n - i);
-    x.segment(i, m) += alpha * p.segment(i, m);
+    x.segment(i, m) = from.segment(i, m) + alpha * p.segment(i, m);
     r.segment(i, m) -= alpha * q.segment(i, m);
+    if (xx_partial != nullptr)
+      (*xx_partial)[std::size_t(k)] = static_cast<double>(x.segment(i, m).dot(x.segment(i, m)));
   }
 }
 
@@ -153,14 +167,15 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
   };
   PcgSummary summary;
   const bool tolerance_mode = options.rel_tolerance > 0.0;
-  detail::copy(x, ws.x, threads);
+  // The iterate is x (the caller's start) until the first update writes ws.x.
+  bool moved = false;
   // r = b - A x (skipping A when the caller gave it, or when the start is zero)
   if (options.residual_given) {
     // ws.r is the caller's
-  } else if ((ws.x.array() == T(0)).all()) {
+  } else if ((x.array() == T(0)).all()) {
     detail::copy(b, ws.r, threads);
   } else {
-    a.apply(ws.x, ws.q);
+    a.apply(x, ws.q);
     detail::residual(b, ws.q, ws.r, threads);
   }
   double b_norm = 0.0;
@@ -172,18 +187,21 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     }
     if (b_norm == 0.0) {
       x.setZero();
+      if (options.solution_in_workspace) ws.x.setZero();
       summary.rel_residual = 0.0;
       summary.status = PcgStatus::kConverged;
       return summary;
     }
     summary.rel_residual = std::sqrt(dot(ws.r, ws.r)) / b_norm;
     if (summary.rel_residual <= options.rel_tolerance) {
+      if (options.solution_in_workspace) detail::copy(x, ws.x, threads);
       summary.status = PcgStatus::kConverged;
       return summary;
     }
   }
   m_inv.apply(ws.r, ws.p);  // the first direction is z = M^-1 r itself
   double rz = dot(ws.r, ws.p);
+  double xx = std::numeric_limits<double>::quiet_NaN();  // x . x of the solution, once known
   for (int k = 0; k < options.max_iterations; ++k) {
     a.apply(ws.p, ws.q);                // q = A p
     const double pq = dot(ws.p, ws.q);  // p . A p
@@ -197,7 +215,15 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
       return summary;
     }
     const T alpha = static_cast<T>(rz / pq);
-    detail::update_iterate(alpha, ws.p, ws.q, ws.x, ws.r, threads);  // x += alpha p, r -= alpha A p
+    // x += alpha p, r -= alpha A p; in the last fixed-count iteration also x . x
+    const bool last = !tolerance_mode && k + 1 == options.max_iterations;
+    std::vector<double>* xx_partial = last ? &ws.partial : nullptr;
+    if (moved)
+      detail::update_iterate(alpha, ws.p, ws.q, ws.x, ws.x, ws.r, threads, xx_partial);
+    else
+      detail::update_iterate(alpha, ws.p, ws.q, x, ws.x, ws.r, threads, xx_partial);
+    moved = true;
+    if (last) xx = detail::sum(ws.partial);
     summary.iterations = k + 1;
     observe(k + 1, ws.x);
     if (tolerance_mode) {
@@ -222,9 +248,10 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     rz = rz_next;
     detail::update_direction(beta, ws.z, ws.p, threads);  // p = z + beta p
   }
+  if (!moved) detail::copy(x, ws.x, threads);  // no step taken: the start stands
   // One pass for both checks: the sum of squares is not finite when an element is not (or
-  // when it overflows, which no plausible solution does).
-  const double xx = dot(ws.x, ws.x);
+  // when it overflows, which no plausible solution does); the last fixed-count update gave it.
+  if (std::isnan(xx)) xx = dot(ws.x, ws.x);
   if (!std::isfinite(xx)) {
     summary.status = PcgStatus::kNonFinite;
     return summary;
@@ -233,7 +260,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     summary.status = PcgStatus::kImplausible;
     return summary;
   }
-  detail::copy(ws.x, x, threads);
+  if (!options.solution_in_workspace) detail::copy(ws.x, x, threads);
   return summary;
 }
 

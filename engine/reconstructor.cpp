@@ -221,6 +221,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
       start && options_.start_iterations > 0 ? options_.start_iterations : options_.iterations;
   po.threads = m.a.model().threads();
   po.max_rms = m.max_rms;
+  po.solution_in_workspace = true;  // swapped into x_ below: no copy
   // (Fixed-count mode only: there ws_.r is always the residual of the iterate it returns.)
   const bool carry = options_.warm_start == WarmStart::kPrevious && options_.residual_period > 1 &&
                      po.rel_tolerance == 0.0;
@@ -247,7 +248,7 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
 
   // 4. Keep the solution only when it is sound (else the frame leaves the history); project
   //    it to the science directions.
-  if (sum.ok() && !in_place) x_ = x_start_;
+  if (sum.ok()) x_.swap(ws_.x);  // the solution; ws_.x is scratch again
   if (!sum.ok()) history_.drop_newest();
   trace_all(m.science, x_, science_, po.threads);
   ++frames_;

@@ -179,6 +179,46 @@ TEST(Pcg, FixedCountRunsExactlyThatManyIterationsAndIsRepeatable) {
   EXPECT_EQ((x1 - x2).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+// solution_in_workspace: the solution is left in ws.x, bit for bit the one written to x
+// otherwise, and x keeps the start (fixed count from a nonzero start, tolerance mode, and a
+// solve that takes no step: b = 0 from x = 0).
+TEST(Pcg, SolutionInWorkspaceLeavesTheStartAndHoldsTheSolution) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 2);
+  const FourierPreconditioner<double> m(g);
+  const Vec<double> b = test::random_vector<double>(a.cols(), 5);
+  const Vec<double> x0 = test::random_vector<double>(a.cols(), 6);
+  for (const double tolerance : {0.0, 1e-6}) {
+    SCOPED_TRACE(tolerance);
+    PcgWorkspace<double> ws(a.cols());
+    PcgOptions o;
+    o.max_iterations = tolerance > 0 ? 500 : 3;
+    o.rel_tolerance = tolerance;
+    Vec<double> x_written = x0;
+    const PcgSummary written = solve_pcg(a, m, b, x_written, ws, o);
+    ASSERT_TRUE(written.ok());
+    EXPECT_GT((x_written - x0).norm(), 0.0);
+    o.solution_in_workspace = true;
+    ws.x.setConstant(7.0);
+    Vec<double> x_kept = x0;
+    const PcgSummary kept = solve_pcg(a, m, b, x_kept, ws, o);
+    EXPECT_EQ(kept.iterations, written.iterations);
+    EXPECT_EQ(x_kept, x0);
+    EXPECT_EQ(ws.x, x_written);
+  }
+  // No step: r = b = 0, so z, p and A p are 0 and the loop ends before its first update.
+  PcgWorkspace<double> ws(a.cols());
+  PcgOptions o;
+  o.max_iterations = 3;
+  o.solution_in_workspace = true;
+  ws.x.setConstant(7.0);
+  Vec<double> x = Vec<double>::Zero(a.cols());
+  const PcgSummary none = solve_pcg(a, m, Vec<double>::Zero(a.cols()), x, ws, o);
+  EXPECT_TRUE(none.ok());
+  EXPECT_EQ(none.iterations, 0);
+  EXPECT_EQ(ws.x, Vec<double>::Zero(a.cols()));
+}
+
 // A residual handed in by the caller (residual_given) replaces the first A x: the same
 // iterates as when the solver computes it, and the given vector is what it starts from.
 TEST(Pcg, GivenResidualReplacesTheFirstProduct) {
