@@ -19,7 +19,7 @@ std::array<int, 2> fourier_grid(const SystemGeometry& g) {
     max_nx = std::max(max_nx, grid.nx);
     max_ny = std::max(max_ny, grid.ny);
   }
-  return {fft_friendly_size(max_nx), fft_friendly_size(max_ny)};
+  return {fft_fast_size(max_nx), fft_fast_size(max_ny)};
 }
 
 namespace {

@@ -64,8 +64,8 @@ struct FourierOptions {
   SpectrumLayout layout = SpectrumLayout::automatic;  // how the spectra are stored (padded_fft.hpp)
 };
 
-// The common periodic grid of the preconditioner for a geometry, {nx, ny}: the FFT-friendly
-// sizes that hold its largest layer.
+// The common periodic grid of the preconditioner for a geometry, {nx, ny}: the sizes that
+// hold its largest layer and whose estimated FFTW plans are fast (fft_fast_size).
 std::array<int, 2> fourier_grid(const SystemGeometry& g);
 
 // The storage of the block factors' unit (off-diagonal) values, one precision below the

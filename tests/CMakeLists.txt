@@ -85,7 +85,7 @@ if(TOMO_BUILD_TOOLS)
     "\"layers\".*\"altitude_m\".*\"dx_m\".*\"nx\".*\"ny\".*\"n_slopes\".*\"n_unknowns\".*\"time_offsets_frames\".*\"wfs\".*\"n_valid_subapertures\"")
   add_test(NAME tomo_info_fourier_grid COMMAND tomo info elt_8lgs_ring300 --json)
   set_tests_properties(tomo_info_fourier_grid PROPERTIES PASS_REGULAR_EXPRESSION
-    "\"fourier_grid\": \\[[ \n]*360,[ \n]*360[ \n]*\\]")
+    "\"fourier_grid\": \\[[ \n]*400,[ \n]*400[ \n]*\\]")
   find_package(Git QUIET)
   add_test(NAME tomo_version COMMAND ${CMAKE_COMMAND} -DTOMO=$<TARGET_FILE:tomo>
            -DVERSION=${PROJECT_VERSION} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DGIT=${GIT_EXECUTABLE}

@@ -152,6 +152,15 @@ TEST(Fourier, FftSizesHaveSmallFactors) {
   EXPECT_EQ(fft_friendly_size(147), 150);
   EXPECT_EQ(fft_friendly_size(121), 126);
   EXPECT_EQ(fft_friendly_size(1), 2);
+  // The preconditioner's grid: the fast estimated sizes where they are within 1.2x.
+  EXPECT_EQ(fft_fast_size(178), 192);  // elt_8lgs_wide (180 friendly)
+  EXPECT_EQ(fft_fast_size(351), 400);  // elt_8lgs_ring300 (360)
+  EXPECT_EQ(fft_fast_size(150), 160);
+  EXPECT_EQ(fft_fast_size(127), 128);
+  EXPECT_EQ(fft_fast_size(24), 24);    // small grids: the friendly size
+  EXPECT_EQ(fft_fast_size(401), 420);  // 800 is more than 1.2 x 420
+  EXPECT_EQ(fft_fast_size(700), 800);
+  EXPECT_EQ(fft_fast_size(801), 810);
 }
 
 // The pruned, chunked transforms against FFTW's own 2-D transforms of the zero-padded arrays,
