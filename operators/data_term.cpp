@@ -18,20 +18,14 @@ DataTerm<T>::DataTerm(const SystemGeometry& g, const FrameWeights<T>& weights, i
 template <class T>
 template <class SlopesOf>
 void DataTerm<T>::rhs_with(SlopesOf&& slopes_of, VecView<T> b) const noexcept {
-  const int nb = model_.n_beams(), nl = model_.n_layers();
+  const int nb = model_.n_beams();
   auto& buf = *buffers_;
 #pragma omp parallel num_threads(model_.threads())
   {
 #pragma omp for schedule(static, 1)
     for (int k = 0; k < nb; ++k)
       model_.beam_weighted_adjoint(k, slopes_of(k), weights_->weight(k), weights_->active(k), buf);
-#pragma omp for schedule(dynamic, 1)
-    for (int i = 0; i < nl; ++i) {
-      const int l = model_.layer_by_size(i);
-      const Index n = model_.layer_size(l);
-      b.segment(model_.layer_offset(l), n).setZero();
-      model_.gather_layer(l, buf, weights_, b.data() + model_.layer_offset(l));
-    }
+    layer_phase(b.data(), [](int, T* out_l, Index n) { std::fill(out_l, out_l + n, T(0)); });
   }
 }
 

@@ -9,9 +9,11 @@
 //
 // One apply is one pass: the beams in parallel (H, G, C^-1, G^T into a node buffer per beam;
 // beam b on thread b % threads, as SlopeHistory::push hands out the WFS, so that with an even
-// WFS count a thread reads the slopes it stored), then the layers in parallel, largest first (each layer gathers H^T of every beam in beam
-// order), so the result does not depend on the thread count. apply_fused lets a caller add
-// per-layer work to the layer loop of that pass (NormalOperator adds the regulariser there).
+// WFS count a thread reads the slopes it stored), then the layers in parallel, largest first
+// (each layer gathers H^T of every beam in beam order; the smallest in two halves of the
+// beams, layer_phase), so the result does not depend on the thread count. apply_fused lets a
+// caller add per-layer work to the layer loop of that pass (NormalOperator adds the
+// regulariser there).
 #pragma once
 
 #include <algorithm>
@@ -51,24 +53,55 @@ class DataTerm {
   // thread per layer, inside the parallel region), then the data term is added to them.
   template <class PerLayer>
   void apply_fused(const T* x, T* out, PerLayer&& per_layer) const noexcept {
-    const int nb = model_.n_beams(), nl = model_.n_layers();
+    const int nb = model_.n_beams();
     auto& buf = *buffers_;
 #pragma omp parallel num_threads(model_.threads())
     {
 #pragma omp for schedule(static, 1)
       for (int b = 0; b < nb; ++b)
         model_.beam_normal(b, x, weights_->weight(b), weights_->active(b), buf);
-#pragma omp for schedule(dynamic, 1)
-      for (int i = 0; i < nl; ++i) {
-        const int l = model_.layer_by_size(i);
-        const Index off = model_.layer_offset(l);
-        per_layer(l, x + off, out + off, model_.layer_size(l));
-        model_.gather_layer(l, buf, weights_, out + off);
-      }
+      layer_phase(out, [&](int l, T* out_l, Index n) {
+        per_layer(l, x + model_.layer_offset(l), out_l, n);
+      });
     }
   }
 
  private:
+  // The layers' gathers, inside a parallel region after the beams: every layer whole, largest
+  // first, on one thread, except the smallest, whose gather is split over the two halves of
+  // the beams (two tasks; the second sums into buffers_->split, added to the first after the
+  // loop). The layers' gathers cost about the same (every beam's nodes on every layer), so
+  // on 2 threads 7 layers go 3.5 and 3.5, not 4 and 3. The split is the same on any thread
+  // count, so the result does not depend on it. start(l, out_l, n) writes out_l's first
+  // value (P x_l, or zeros) before the gather adds to it.
+  template <class Start>
+  void layer_phase(T* out, Start&& start) const noexcept {
+    const int nl = model_.n_layers(), half = model_.n_beams() / 2;
+    auto& buf = *buffers_;
+    const int smallest = model_.layer_by_size(nl - 1);
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i <= nl; ++i) {
+      const int l = i < nl ? model_.layer_by_size(i) : smallest;
+      const Index n = model_.layer_size(l);
+      T* out_l = out + model_.layer_offset(l);
+      if (i < nl - 1) {
+        start(l, out_l, n);
+        model_.gather_layer(l, buf, weights_, out_l);
+      } else if (i == nl - 1) {
+        start(l, out_l, n);
+        model_.gather_layer(l, buf, weights_, out_l, 0, half);
+      } else {
+        buf.split.setZero();
+        model_.gather_layer(l, buf, weights_, buf.split.data(), half);
+      }
+    }
+#pragma omp single
+    {
+      T* out_l = out + model_.layer_offset(smallest);
+      for (Index j = 0; j < buf.split.size(); ++j) out_l[j] += buf.split[j];
+    }
+  }
+
   // rhs with beam k's slopes at slopes_of(k).
   template <class SlopesOf>
   void rhs_with(SlopesOf&& slopes_of, VecView<T> b) const noexcept;

@@ -7,7 +7,8 @@
 namespace tomo {
 
 template <class T>
-ForwardModel<T>::BeamBuffers::BeamBuffers(const ForwardModel& m) {
+ForwardModel<T>::BeamBuffers::BeamBuffers(const ForwardModel& m)
+    : split(Vec<T>::Zero(m.layer_size(m.layer_by_size(m.n_layers() - 1)))) {
   for (int b = 0; b < m.n_beams(); ++b) {
     nodes.emplace_back(Vec<T>::Zero(m.ray(b).rows()));
     slopes.emplace_back(Vec<T>::Zero(m.gradient(m.beam_wfs(b)).rows()));
@@ -52,8 +53,8 @@ void ForwardModel<T>::apply(ConstVecView<T> x, VecView<T> slopes) const noexcept
 
 template <class T>
 void ForwardModel<T>::gather_layer(int l, const BeamBuffers& buf, const FrameWeights<T>* weights,
-                                   T* out_layer) const noexcept {
-  for (int b = 0; b < n_beams(); ++b)
+                                   T* out_layer, int b0, int b1) const noexcept {
+  for (int b = b0; b < (b1 < 0 ? n_beams() : b1); ++b)
     if (weights == nullptr || weights->active(b))
       beams_[b].ray.add_layer_adjoint(l, buf.nodes[b].data(), out_layer);
 }

@@ -64,6 +64,7 @@ class ForwardModel {
     explicit BeamBuffers(const ForwardModel& m);
     std::vector<Vec<T>> nodes;   // per beam, the aperture-plane nodes
     std::vector<Vec<T>> slopes;  // per beam, its slopes
+    Vec<T> split;                // the smallest layer's size: a part of its gather (DataTerm)
   };
   // nodes_b = G^T W_b G H_b x for beam b (x the stacked layers); zero if `active` is false.
   void beam_normal(int b, const T* x, const NoiseWeight<T>& w, bool active,
@@ -71,10 +72,10 @@ class ForwardModel {
   // nodes_b = G^T W_b s_b (s_b beam b's slopes, not read if `active` is false: then zero).
   void beam_weighted_adjoint(int b, const T* s_b, const NoiseWeight<T>& w, bool active,
                              BeamBuffers& buf) const noexcept;
-  // out_l += sum over the beams (the active ones of `weights`; every beam if it is null) of
-  // H_bl^T nodes_b, in beam order.
-  void gather_layer(int l, const BeamBuffers& buf, const FrameWeights<T>* weights,
-                    T* out_layer) const noexcept;
+  // out_l += sum over the beams b0 <= b < b1 (b1 < 0: every beam from b0; the active ones of
+  // `weights`, every one if it is null) of H_bl^T nodes_b, in beam order.
+  void gather_layer(int l, const BeamBuffers& buf, const FrameWeights<T>* weights, T* out_layer,
+                    int b0 = 0, int b1 = -1) const noexcept;
 
  private:
   struct Beam {
