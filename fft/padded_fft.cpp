@@ -218,7 +218,9 @@ void PaddedFft<T>::forward(const U* in) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-    if (!owned_first_.empty()) {
+    // The split by arrays needs the team it was made for: a region given fewer threads
+    // (nested in another, or under a thread limit) splits each pass over its tasks.
+    if (!owned_first_.empty() && omp_get_num_threads() == threads_) {
       // Each thread its own arrays, both passes, with no barrier between them.
       for (int a = owned_first_[thread]; a < owned_first_[thread + 1]; ++a) {
         for (Index t = row_first_[a]; t < row_first_[a + 1]; ++t)
@@ -243,7 +245,7 @@ void PaddedFft<T>::inverse(U* out, T scale) const noexcept {
   {
     const int thread = omp_get_thread_num();
     T* scratch = scratch_.data() + Index(thread) * kChunk * nx_;
-    if (!owned_first_.empty()) {
+    if (!owned_first_.empty() && omp_get_num_threads() == threads_) {
       for (int a = owned_first_[thread]; a < owned_first_[thread + 1]; ++a) {
         for (Index t = column_first_[a]; t < column_first_[a + 1]; ++t)
           inverse_columns(column_tasks_[t]);

@@ -2,6 +2,7 @@
 // Jacobi diagonal equal to A's, the Fourier preconditioner close to A^-1 where A is nearly a
 // convolution, and its pruned transforms equal to full 2-D FFTs of the zero-padded arrays.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <Eigen/Eigenvalues>
 #include <bit>
@@ -225,6 +226,24 @@ TYPED_TEST(PreconditionerTest, PaddedFftEqualsTheFullTransforms) {
       // Bit-identical whatever the thread count and the split (FFTW_ESTIMATE plans).
       for (std::size_t k = 0; k < 4; ++k) EXPECT_EQ(outs[k], outs[0]) << k;
       for (std::size_t k = 6; k < 8; ++k) EXPECT_EQ(outs[k], outs[0]) << k;
+      {
+        // Called inside another parallel region with nested regions off, a 2-thread
+        // transform gets a team of one: every array is still transformed.
+        const PaddedFft<T> fft(nx, ny, sizes, 2, {}, layout);
+        const int levels = omp_get_max_active_levels();
+        omp_set_max_active_levels(1);
+        Vec<T> out = Vec<T>::Zero(n);
+#pragma omp parallel num_threads(2)
+        {
+#pragma omp single
+          {
+            fft.forward(in.data());
+            fft.inverse(out.data(), T(1) / T(nx * ny));
+          }
+        }
+        omp_set_max_active_levels(levels);
+        EXPECT_EQ(out, outs[0]);
+      }
       // The layout and the index agree.
       const PaddedFft<T> fft(nx, ny, sizes, 1, {}, layout);
       for (Index f = 0; f < Index(ny) * nxc; ++f) {
