@@ -100,7 +100,9 @@ TEST(SlopeHistory, PushOnSeveralThreadsStoresWhatOneThreadDoes) {
         s[std::size_t(first + nv + (2 * w + 1) % nv)] = 9.0f;  // an outlier
       }
       EXPECT_TRUE(h.flag_subaperture(k % g.n_wfs(), 1));
-      if (k == 2) EXPECT_TRUE(h.flag_wfs(1));
+      if (k == 2) {
+        EXPECT_TRUE(h.flag_wfs(1));
+      }
       counts.push_back(h.push(s.data(), limits.data(), threads));
     }
     return std::pair{std::move(h), counts};
