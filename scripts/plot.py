@@ -500,8 +500,11 @@ def convergence_series(j, start):
 
 
 def draw_convergence(ax, j, start, log):
-    """One panel of convergence curves; returns the converged error (nm)."""
+    """One panel of convergence curves; returns the converged error (nm): for the cold start
+    that of the cold frames themselves (files from before it was reported: of every frame)."""
     conv = j["converged_error_nm"]
+    if start == "cold":
+        conv = j.get("cold_converged_error_nm", conv)
     values = [conv]
     for label, p, mode, x, e, to1 in convergence_series(j, start):
         style = "-" if mode in (None, "previous") else "-."

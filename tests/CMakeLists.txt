@@ -311,6 +311,14 @@ if(TOMO_BUILD_TOOLS AND TOMO_PYTHON)
                        LABELS "tools;slow" TIMEOUT 600)
 endif()
 
+# tomo converge's cold-start 1% reference: the converged error of the cold frames themselves.
+if(TOMO_BUILD_TOOLS AND TOMO_PYTHON)
+  add_test(NAME tomo_converge_cold_reference COMMAND ${TOMO_PYTHON}
+           ${CMAKE_CURRENT_SOURCE_DIR}/tools/converge_reference.py $<TARGET_FILE:tomo>)
+  set_tests_properties(tomo_converge_cold_reference PROPERTIES PASS_REGULAR_EXPRESSION
+                       "converge reference: passed" LABELS tools)
+endif()
+
 # The Python module (python/): pytest on the module of this build, with the shared C library
 # for the bit-for-bit comparison, and the quickstart of docs/python.md.
 if(TARGET tomoao)

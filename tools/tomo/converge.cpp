@@ -140,6 +140,18 @@ int run_converge(const ConvergeOptions& o) {
     return u.truth();
   }();
   const double target = 1.01 * reference.truth();
+  // The cold-start study's frames, spread over the evaluated ones, and their own converged
+  // error: its 1% reference (the mean over all evaluated frames can be a few percent off it).
+  auto cold_frame = [&](int c) {
+    return first + (o.frames - 1) * c / std::max(1, o.cold_frames - 1);
+  };
+  ErrorSum cold_reference;
+  for (int c = 0; c < o.cold_frames; ++c)
+    for (int s = 0; s < n_sci; ++s)
+      cold_reference.add(metric.rms_nm_diff(conv[cold_frame(c)][s], tel.science[cold_frame(c)][s]),
+                         0.0, 0.0);
+  j["cold_converged_error_nm"] = cold_reference.truth();
+  const double cold_target = 1.01 * cold_reference.truth();
 
   std::FILE* cold_csv = nullptr;
   std::FILE* warm_csv = nullptr;
@@ -228,7 +240,7 @@ int run_converge(const ConvergeOptions& o) {
       std::vector<double> res(o.cold_iterations + 1, 0.0);
       Eigen::VectorXd p(tel.nodes.size()), ax(a.cols());
       for (int c = 0; c < o.cold_frames; ++c) {
-        const int k = first + (o.frames - 1) * c / std::max(1, o.cold_frames - 1);
+        const int k = cold_frame(c);
         auto record = [&](int it, const Eigen::VectorXd& xi) {
           for (int s = 0; s < n_sci; ++s) {
             rays[s].apply(xi, p);
@@ -252,7 +264,7 @@ int run_converge(const ConvergeOptions& o) {
         cj["error_vs_converged_nm"].push_back(per_it[it].conv());
         const double r = std::sqrt(res[it] / o.cold_frames);
         cj["rel_residual"].push_back(r);
-        if (to_1pct < 0 && per_it[it].truth() <= target) to_1pct = it;
+        if (to_1pct < 0 && per_it[it].truth() <= cold_target) to_1pct = it;
         if (cold_csv)
           std::fprintf(cold_csv, "%s,%d,%.6g,%.6g,%.6g\n", name.c_str(), it, per_it[it].truth(),
                        per_it[it].conv(), r);
@@ -385,8 +397,10 @@ int run_converge(const ConvergeOptions& o) {
   }
   std::printf("%s: %td unknowns, offsets", g.name().c_str(), g.n_unknowns());
   for (int f : g.offsets_frames()) std::printf(" %d", f);
-  std::printf(" frames\nuncorrected %.1f nm, converged error %.1f nm (1%% target %.1f nm)\n",
-              j["uncorrected_nm"].get<double>(), reference.truth(), target);
+  std::printf(" frames\nuncorrected %.1f nm, converged error %.1f nm (1%% target %.1f nm; the "
+              "cold frames' %.1f nm, target %.1f nm)\n",
+              j["uncorrected_nm"].get<double>(), reference.truth(), target, cold_reference.truth(),
+              cold_target);
   for (const std::string& name : o.preconditioners) {
     auto show = [&](const char* mode) {
       const auto& v = j[name][mode]["iterations_to_1pct"];
