@@ -92,6 +92,14 @@ static ReconstructorOptions checked(const ReconstructorOptions& options) {
                                 std::to_string(options.coarse_spacing) + ", expected " +
                                 std::to_string(kMinCoarseSpacing) + " to " +
                                 std::to_string(kMaxCoarseSpacing) + " fine nodes");
+  for (std::size_t l = 0; l < options.coarse_layer_spacings.size(); ++l)
+    if (options.coarse_layer_spacings[l] < kMinCoarseSpacing ||
+        options.coarse_layer_spacings[l] > kMaxCoarseSpacing)
+      throw std::invalid_argument("ReconstructorOptions::coarse_layer_spacings[" +
+                                  std::to_string(l) + "]: got " +
+                                  std::to_string(options.coarse_layer_spacings[l]) + ", expected " +
+                                  std::to_string(kMinCoarseSpacing) + " to " +
+                                  std::to_string(kMaxCoarseSpacing) + " fine nodes");
   if (options.start_iterations < 0 || options.start_iterations > kMaxIterations)
     throw std::invalid_argument("ReconstructorOptions::start_iterations: got " +
                                 std::to_string(options.start_iterations) + ", expected 0 (" +

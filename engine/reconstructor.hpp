@@ -66,6 +66,10 @@ struct ReconstructorOptions {
   // The fd-coarse preconditioner's coarse spacing, fine nodes (kMinCoarseSpacing to
   // kMaxCoarseSpacing); the other kinds ignore it.
   int coarse_spacing = 4;
+  // Or one spacing per layer, in the geometry's layer order (empty: coarse_spacing on every
+  // layer): a finer coarse grid on the high layers, where few beams see a node, costs less
+  // than a finer one everywhere (docs/solver.md).
+  std::vector<int> coarse_layer_spacings;
 
   // Outlier rejection (step 1 above): the number of expected rms (expected_slope_rms in
   // core/geometry.hpp: noise and turbulence) beyond which a slope is an outlier, 0: no such
@@ -93,6 +97,7 @@ struct ReconstructorOptions {
             .fourier = fourier,
             .fourier_in_float = fourier_in_float,
             .coarse_spacing = coarse_spacing,
+            .coarse_layer_spacings = coarse_layer_spacings,
             .threads = threads};
   }
   [[nodiscard]] PreconditionerOptions start_preconditioner_options() const {

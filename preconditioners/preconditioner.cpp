@@ -35,8 +35,8 @@ typename Preconditioner<T>::Impl Preconditioner<T>::make(const SystemGeometry& g
     case PreconditionerKind::kTwoLevel: {
       FourierOptions fo = o.fourier;
       fo.threads = o.threads;
-      return Impl(std::in_place_index<4>,
-                  std::make_unique<TwoLevelPreconditioner<T>>(g, a, o.coarse_spacing, fo));
+      return Impl(std::in_place_index<4>, std::make_unique<TwoLevelPreconditioner<T>>(
+                                              g, a, o.coarse_spacing, fo, o.coarse_layer_spacings));
     }
     case PreconditionerKind::kIdentity: break;
   }

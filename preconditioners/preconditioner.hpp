@@ -18,6 +18,7 @@
 #include <optional>
 #include <string_view>
 #include <variant>
+#include <vector>
 
 #include "preconditioners/fourier.hpp"
 #include "preconditioners/identity.hpp"
@@ -48,10 +49,11 @@ constexpr bool is_fourier(PreconditionerKind p) {
 
 struct PreconditionerOptions {
   PreconditionerKind kind = PreconditionerKind::kFourier;
-  FourierOptions fourier;         // fd only; its threads are `threads`
-  bool fourier_in_float = false;  // fd in double only: the FD work in float
-  int coarse_spacing = 4;         // fd-coarse only: fine nodes between coarse nodes
-  int threads = 0;                // 0: OpenMP's default
+  FourierOptions fourier;                  // fd only; its threads are `threads`
+  bool fourier_in_float = false;           // fd in double only: the FD work in float
+  int coarse_spacing = 4;                  // fd-coarse only: fine nodes between coarse nodes
+  std::vector<int> coarse_layer_spacings;  // fd-coarse only: one per layer (empty: the above)
+  int threads = 0;                         // 0: OpenMP's default
 };
 
 template <class T>

@@ -21,7 +21,8 @@ int coarse_count(int n, int s) { return n <= 1 ? 1 : (n - 1 + s - 1) / s + 1; }
 template <class T>
 TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
                                                   const NormalOperator<T>& a, int coarse_spacing,
-                                                  FourierOptions fourier)
+                                                  FourierOptions fourier,
+                                                  const std::vector<int>& layer_spacings)
     : n_(g.n_unknowns()),
       threads_(fourier.threads > 0 ? fourier.threads : omp_get_max_threads()),
       spacing_(coarse_spacing) {
@@ -31,6 +32,20 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
                                 std::to_string(kMinCoarseSpacing) + " to " +
                                 std::to_string(kMaxCoarseSpacing) + " fine nodes");
   fd_ = std::make_unique<FourierPreconditioner<T>>(g, fourier);
+  // One spacing for every layer, or one per layer.
+  if (!layer_spacings.empty() && int(layer_spacings.size()) != g.n_layers())
+    throw std::invalid_argument("TwoLevelPreconditioner: coarse_layer_spacings: got " +
+                                std::to_string(layer_spacings.size()) + " values, expected " +
+                                std::to_string(g.n_layers()) + " (one per layer) or none");
+  std::vector<int> per_layer(std::size_t(g.n_layers()), spacing_);
+  for (std::size_t l = 0; l < layer_spacings.size(); ++l) {
+    if (layer_spacings[l] < kMinCoarseSpacing || layer_spacings[l] > kMaxCoarseSpacing)
+      throw std::invalid_argument(
+          "TwoLevelPreconditioner: coarse_layer_spacings[" + std::to_string(l) + "]: got " +
+          std::to_string(layer_spacings[l]) + ", expected " + std::to_string(kMinCoarseSpacing) +
+          " to " + std::to_string(kMaxCoarseSpacing) + " fine nodes");
+    per_layer[l] = layer_spacings[l];
+  }
   for (int l = 0; l < g.n_layers(); ++l) {
     const Grid& grid = g.grids()[l];
     CoarseLayer c;
@@ -38,8 +53,9 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
     c.coarse_offset = coarse_n_;
     c.nx = grid.nx;
     c.ny = grid.ny;
-    c.cnx = coarse_count(grid.nx, spacing_);
-    c.cny = coarse_count(grid.ny, spacing_);
+    c.s = per_layer[std::size_t(l)];
+    c.cnx = coarse_count(grid.nx, c.s);
+    c.cny = coarse_count(grid.ny, c.s);
     coarse_n_ += Index(c.cnx) * c.cny;
     layers_.push_back(c);
   }
@@ -75,8 +91,7 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
   factor_.compute(e.selfadjointView<Eigen::Lower>());
   if (factor_.info() != Eigen::Success)
     throw std::runtime_error("TwoLevelPreconditioner: the coarse operator Z^T A Z (" +
-                             std::to_string(coarse_n_) + " coarse nodes at spacing " +
-                             std::to_string(spacing_) + ") is not positive definite");
+                             std::to_string(coarse_n_) + " coarse nodes) is not positive definite");
   coarse_rhs_.resize(coarse_n_);
   permuted_.resize(coarse_n_);
 }
@@ -84,9 +99,9 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
 template <class T>
 template <class U>
 void TwoLevelPreconditioner<T>::restrict_values(const U* x, double* y) const noexcept {
-  const int s = spacing_;
-  const double inv_s = 1.0 / s;
   for (const CoarseLayer& c : layers_) {
+    const int s = c.s;
+    const double inv_s = 1.0 / s;
     // Each coarse value is the hat-weighted sum of the fine nodes within s of it, row by row
     // in a fixed order.
 #pragma omp parallel for schedule(static) num_threads(threads_)
@@ -109,9 +124,9 @@ void TwoLevelPreconditioner<T>::restrict_values(const U* x, double* y) const noe
 template <class T>
 template <class U>
 void TwoLevelPreconditioner<T>::prolong(const double* y, U* x) const noexcept {
-  const int s = spacing_;
-  const double inv_s = 1.0 / s;
   for (const CoarseLayer& c : layers_) {
+    const int s = c.s;
+    const double inv_s = 1.0 / s;
 #pragma omp parallel for schedule(static) num_threads(threads_)
     for (int j = 0; j < c.ny; ++j) {
       // Between coarse rows cj and cj + 1 (a layer of one row has one coarse row).

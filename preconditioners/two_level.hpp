@@ -5,8 +5,8 @@
 //
 // F^-1 is the Fourier preconditioner, whose blocks take every beam to see the whole periodic
 // grid. Z holds bilinear hat functions on a coarse grid of every s-th node of each layer
-// (s = `coarse_spacing`; nodes 0, s, 2s, ... up to the first at or past the layer's last
-// node), and E is the Galerkin coarse operator formed from the matrix-free A itself (one
+// (s = `coarse_spacing`, or a spacing per layer; nodes 0, s, 2s, ... up to the first at or
+// past the layer's last node), and E is the Galerkin coarse operator formed from the matrix-free A itself (one
 // application of A per coarse node at set-up), so for the smooth errors it spans it holds
 // exactly what the finite footprints, the unseen regions and the wrap-around make of A: the
 // part of the spectrum F^-1 gets wrong (docs/solver.md, "A preconditioner that knows the
@@ -43,14 +43,17 @@ class TwoLevelPreconditioner {
   using Scalar = T;
   // `a`: the operator whose Galerkin coarse operator is formed, read at set-up only (for
   // float, E is formed from a double operator with the geometry's weights instead).
+  // `layer_spacings`: one spacing per layer (in the geometry's layer order), which then
+  // replace `coarse_spacing`; empty: `coarse_spacing` on every layer.
   TwoLevelPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a, int coarse_spacing,
-                         FourierOptions fourier = {});
+                         FourierOptions fourier = {}, const std::vector<int>& layer_spacings = {});
   TwoLevelPreconditioner(const TwoLevelPreconditioner&) = delete;
   TwoLevelPreconditioner& operator=(const TwoLevelPreconditioner&) = delete;
 
   [[nodiscard]] Index rows() const { return n_; }
   [[nodiscard]] Index cols() const { return n_; }
   [[nodiscard]] Index coarse_size() const { return coarse_n_; }
+  [[nodiscard]] int spacing(int layer) const { return layers_[std::size_t(layer)].s; }
   // Nonzeros of the coarse operator E and of its Cholesky factor.
   [[nodiscard]] Index coarse_nonzeros() const { return coarse_nonzeros_; }
   [[nodiscard]] Index factor_nonzeros() const {
@@ -63,6 +66,7 @@ class TwoLevelPreconditioner {
  private:
   struct CoarseLayer {
     Index fine_offset = 0, coarse_offset = 0;
+    int s = 0;  // the layer's coarse spacing
     int nx = 0, ny = 0, cnx = 0, cny = 0;
   };
   // y = Z^T x and x += Z y on contiguous vectors of the fine (U) and coarse (double) sizes.

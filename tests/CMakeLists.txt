@@ -193,6 +193,18 @@ if(TOMO_BUILD_TOOLS)
            --cold-frames 1 --cold-iterations 3 --warm-max-fd 2 --warm-max 2 --json)
   set_tests_properties(tomo_converge_json PROPERTIES PASS_REGULAR_EXPRESSION
     "\"fd\".*\"advected\".*\"error_nm\".*\"iterations_to_1pct\".*\"cold\".*\"error_nm\".*\"iterations_to_1pct\".*\"previous\".*\"error_nm\".*\"iterations_to_1pct\".*\"jacobi\".*\"none\"")
+  add_test(NAME tomo_run_coarse_layer_spacings_json COMMAND tomo run small --preconditioner
+           fd-coarse --coarse-layer-spacings 2,3 --frames 5 --json --quiet)
+  set_tests_properties(tomo_run_coarse_layer_spacings_json PROPERTIES PASS_REGULAR_EXPRESSION
+    "\"coarse_layer_spacings\": \\[[ \n]*2,[ \n]*3[ \n]*\\],[ \n]*\"coarse_spacing\": null")
+  add_test(NAME tomo_run_coarse_layer_spacings_count COMMAND tomo run small --preconditioner
+           fd-coarse --coarse-layer-spacings 2 --frames 5 --quiet)
+  set_tests_properties(tomo_run_coarse_layer_spacings_count PROPERTIES PASS_REGULAR_EXPRESSION
+    "coarse_layer_spacings: got 1 values, expected 2 \\(one per layer\\)")
+  add_test(NAME tomo_run_coarse_layer_spacings_range COMMAND tomo run small --preconditioner
+           fd-coarse --coarse-layer-spacings 2,1 --frames 5 --quiet)
+  set_tests_properties(tomo_run_coarse_layer_spacings_range PROPERTIES PASS_REGULAR_EXPRESSION
+    "--coarse-layer-spacings: got 1, expected 2 to 1024")
   add_test(NAME tomo_converge_transient_json COMMAND tomo converge small --frames 2 --burn-in 1
            --cold-frames 1 --cold-iterations 3 --warm-max-fd 1 --preconditioners fd,fd-coarse
            --transient-frames 40 --transient-every 5 --transient-window 2

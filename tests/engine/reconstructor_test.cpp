@@ -511,6 +511,43 @@ TEST(Reconstructor, StartFramesRunTheirOwnIterationsAndPreconditioner) {
   }
 }
 
+// Per-layer coarse spacings reach fd-coarse: the same spacing on every layer is coarse_spacing
+// bit for bit, another list another solution; a bad value or count is refused.
+TEST(Reconstructor, CoarseLayerSpacingsReachTheTwoLevelPreconditioner) {
+  const SystemGeometry g = test::small_geometry();
+  ReconstructorOptions o;
+  o.threads = 2;
+  o.preconditioner = PreconditionerKind::kTwoLevel;
+  o.coarse_spacing = 3;
+  ReconstructorOptions listed = o;
+  listed.coarse_spacing = 4;
+  listed.coarse_layer_spacings.assign(std::size_t(g.n_layers()), 3);
+  ReconstructorOptions mixed = listed;
+  mixed.coarse_layer_spacings[0] = 2;
+  Reconstructor<double> uniform(g, o), same(g, listed), other(g, mixed);
+  const auto frames = telemetry<double>(g, 3);
+  for (const auto& f : frames) {
+    ASSERT_TRUE(uniform.reconstruct(f).ok());
+    ASSERT_TRUE(same.reconstruct(f).ok());
+    ASSERT_TRUE(other.reconstruct(f).ok());
+  }
+  EXPECT_EQ((uniform.layers() - same.layers()).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_GT((uniform.layers() - other.layers()).cwiseAbs().maxCoeff(), 0.0);
+  ReconstructorOptions bad = listed;
+  bad.coarse_layer_spacings[1] = kMaxCoarseSpacing + 1;
+  try {
+    Reconstructor<double> r(g, bad);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("ReconstructorOptions::coarse_layer_spacings[1]: got " +
+                                         std::to_string(kMaxCoarseSpacing + 1)),
+              std::string::npos)
+        << e.what();
+  }
+  bad.coarse_layer_spacings.assign(std::size_t(g.n_layers()) + 1, 3);
+  EXPECT_THROW(Reconstructor<double>(g, bad), std::invalid_argument);
+}
+
 // With the previous solution as the start, the first residual b - A x0 is carried from the
 // last frame's recurrence. In double it stays the true residual to rounding, and it is dropped
 // whenever A changes: the first frames (beams joining as the history deepens), a flagged

@@ -69,19 +69,30 @@ TYPED_TEST(PreconditionerTest, AllAreSymmetricPositiveDefinite) {
 
 // The two-level preconditioner against its definition evaluated densely: F^-1 (the FD
 // preconditioner, applied to every unit vector) plus Z E^-1 Z^T, with the hat functions written
-// here from their formula, E = Z^T A Z from the dense A in double and a dense Cholesky solve.
+// here from their formula, E = Z^T A Z from the dense A in double and a dense Cholesky solve;
+// one spacing on every layer, and one per layer.
 TYPED_TEST(PreconditionerTest, TwoLevelIsFdPlusTheDenseGalerkinCoarseCorrection) {
   using T = TypeParam;
   for (const auto& overrides : {std::vector<std::string>{}, test::kConeCoordinates}) {
     const SystemGeometry g = test::small_geometry(overrides);
     const NormalOperator<T> a(g, 2);
     const Mat<double> ad = to_dense(NormalOperator<double>(g, 1));
-    for (int s : {2, 3, 5}) {
-      const TwoLevelPreconditioner<T> two(g, a, s, {.threads = 2});
-      const FourierPreconditioner<T> fd(g, {.threads = 2});
+    const FourierPreconditioner<T> fd(g, {.threads = 2});
+    std::vector<std::vector<int>> cases = {{2}, {3}, {5}};
+    std::vector<int> mixed;  // 2, 3, 5, 2, ... over the layers
+    for (int l = 0; l < g.n_layers(); ++l) mixed.push_back(std::vector<int>{2, 3, 5}[l % 3]);
+    ASSERT_GE(g.n_layers(), 2);
+    cases.push_back(mixed);
+    for (const std::vector<int>& spacings : cases) {
+      const bool per_layer = spacings.size() > 1;
+      const TwoLevelPreconditioner<T> two(g, a, spacings[0], {.threads = 2},
+                                          per_layer ? spacings : std::vector<int>{});
+      const std::string label = "spacings " + ::testing::PrintToString(spacings);
       // Z: one column per coarse node (layer by layer, row by row).
       std::vector<Vec<double>> hats;
       for (int l = 0; l < g.n_layers(); ++l) {
+        const int s = spacings[per_layer ? std::size_t(l) : 0];
+        ASSERT_EQ(two.spacing(l), s) << label;
         const Grid& grid = g.grids()[l];
         const int cnx = (grid.nx - 2) / s + 2, cny = (grid.ny - 2) / s + 2;
         for (int cj = 0; cj < cny; ++cj)
@@ -98,14 +109,14 @@ TYPED_TEST(PreconditionerTest, TwoLevelIsFdPlusTheDenseGalerkinCoarseCorrection)
       }
       Mat<double> z(a.cols(), Index(hats.size()));
       for (std::size_t c = 0; c < hats.size(); ++c) z.col(Index(c)) = hats[c];
-      ASSERT_EQ(z.cols(), two.coarse_size()) << "spacing " << s;
+      ASSERT_EQ(z.cols(), two.coarse_size()) << label;
       const Mat<double> e = z.transpose() * ad * z;
       const Mat<double> expected =
           to_dense(fd).template cast<double>() + z * e.llt().solve(z.transpose());
       const Mat<double> got = to_dense(two).template cast<double>();
       // E's condition number (about 1e6 here) sets the double tolerance.
       const double tol = sizeof(T) == 8 ? 1e-8 : 1e-5;
-      EXPECT_LE((got - expected).norm(), tol * expected.norm()) << "spacing " << s;
+      EXPECT_LE((got - expected).norm(), tol * expected.norm()) << label;
     }
   }
 }
@@ -134,6 +145,27 @@ TEST(TwoLevel, RefusesACoarseSpacingOutOfRange) {
           << e.what();
     }
   }
+}
+
+TEST(TwoLevel, RefusesLayerSpacingsOfTheWrongCountOrOutOfRange) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 1);
+  const int n = g.n_layers();
+  auto refused = [&](const std::vector<int>& spacings, const std::string& expected) {
+    try {
+      TwoLevelPreconditioner<double> two(g, a, 4, {}, spacings);
+      ADD_FAILURE() << ::testing::PrintToString(spacings) << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  };
+  refused(std::vector<int>(std::size_t(n + 1), 3),
+          "coarse_layer_spacings: got " + std::to_string(n + 1) + " values, expected " +
+              std::to_string(n) + " (one per layer)");
+  refused({3}, "coarse_layer_spacings: got 1 values");
+  std::vector<int> bad(std::size_t(n), 3);
+  bad.back() = 1;
+  refused(bad, "coarse_layer_spacings[" + std::to_string(n - 1) + "]: got 1, expected 2 to");
 }
 
 TEST(Jacobi, ProbedDiagonalEqualsTheDenseDiagonal) {

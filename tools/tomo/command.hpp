@@ -60,6 +60,7 @@ struct ReconstructorFlags {
   double max_slope_rad = 0.0;
   int residual_period = ReconstructorOptions{}.residual_period;
   int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
+  std::vector<int> coarse_layer_spacings;  // empty: coarse_spacing on every layer
   int start_iterations = 0;
   std::string start_preconditioner;  // empty: --preconditioner
 
@@ -69,7 +70,7 @@ struct ReconstructorFlags {
   // Adds what they were to a summary: threads (the count used), iterations_per_frame,
   // warm_start, preconditioner, precision, fd_precision, fft_plan, fft_wisdom,
   // outlier_sigma, max_slope_rad, residual_period, start_iterations, start_preconditioner (null: the same),
-  // coarse_spacing (with fd-coarse; null otherwise).
+  // coarse_spacing or, when given, coarse_layer_spacings (with fd-coarse; the other null).
   void describe(nlohmann::json& j, const SystemGeometry& g) const;
 };
 

@@ -50,9 +50,10 @@ struct ConvergeOptions {
                                               to_string(PreconditionerKind::kJacobi),
                                               to_string(PreconditionerKind::kIdentity)};
   int coarse_spacing = ReconstructorOptions{}.coarse_spacing;
-  int transient_frames = 0;      // 0: no transient study
-  int transient_every = 10;      // evaluated frames of the transient study
-  int transient_window = 5;      // evaluated frames combined in the 1% test
+  std::vector<int> coarse_layer_spacings;  // empty: coarse_spacing on every layer
+  int transient_frames = 0;                // 0: no transient study
+  int transient_every = 10;                // evaluated frames of the transient study
+  int transient_window = 5;                // evaluated frames combined in the 1% test
   int transient_iterations = 0;  // 0: the warm study's count for the previous start, else 2
   int start_iterations = 0;      // the transient's start frames (ReconstructorOptions)
   std::string start_preconditioner;
@@ -123,6 +124,10 @@ int run_converge(const ConvergeOptions& o) {
   j["n_unknowns"] = g.n_unknowns();
   j["time_offsets_frames"] = g.offsets_frames();
   j["frames_evaluated"] = o.frames;
+  // fd-coarse's coarse spacings, per layer (what was asked; every layer alike when one).
+  j["coarse_layer_spacings"] = o.coarse_layer_spacings.empty()
+                                   ? std::vector<int>(std::size_t(g.n_layers()), o.coarse_spacing)
+                                   : o.coarse_layer_spacings;
   j["converged"] = {{"rel_tolerance", o.tolerance},
                     {"mean_iterations_warm", double(conv_iterations) / o.frames},
                     {"seconds", conv_s}};
@@ -234,8 +239,11 @@ int run_converge(const ConvergeOptions& o) {
     nlohmann::json pj;
     // Cold start: error after each iteration from x0 = 0, on a few steady-state frames.
     {
-      const Preconditioner<double> m_inv(
-          g, a, {.kind = kind, .coarse_spacing = o.coarse_spacing, .threads = o.threads});
+      const Preconditioner<double> m_inv(g, a,
+                                         {.kind = kind,
+                                          .coarse_spacing = o.coarse_spacing,
+                                          .coarse_layer_spacings = o.coarse_layer_spacings,
+                                          .threads = o.threads});
       std::vector<ErrorSum> per_it(o.cold_iterations + 1);
       std::vector<double> res(o.cold_iterations + 1, 0.0);
       Eigen::VectorXd p(tel.nodes.size()), ax(a.cols());
@@ -283,6 +291,7 @@ int run_converge(const ConvergeOptions& o) {
         ro.warm_start = w;
         ro.preconditioner = kind;
         ro.coarse_spacing = o.coarse_spacing;
+        ro.coarse_layer_spacings = o.coarse_layer_spacings;
         ro.threads = o.threads;
         Reconstructor<float> rec(g, ro);
         ErrorSum e;
@@ -318,6 +327,7 @@ int run_converge(const ConvergeOptions& o) {
       ro.iterations = iterations;
       ro.preconditioner = kind;
       ro.coarse_spacing = o.coarse_spacing;
+      ro.coarse_layer_spacings = o.coarse_layer_spacings;
       ro.threads = o.threads;
       ro.start_iterations = o.start_iterations;
       if (!o.start_preconditioner.empty())
@@ -474,6 +484,11 @@ void add_converge(CLI::App& app, int& exit_code) {
   sub->add_option("--threads", o->threads, "OpenMP threads (0: all)")->check(thread_count());
   sub->add_option("--coarse-spacing", o->coarse_spacing,
                   "fd-coarse: fine nodes between the coarse nodes of each layer")
+      ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
+  sub->add_option("--coarse-layer-spacings", o->coarse_layer_spacings,
+                  "fd-coarse: one coarse spacing per layer, in the configuration's layer order "
+                  "(replaces --coarse-spacing)")
+      ->delimiter(',')
       ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
   sub->add_option("--preconditioners", o->preconditioners,
                   std::string("any of ") + kPreconditionerNames)

@@ -44,6 +44,11 @@ void ReconstructorFlags::add_to(CLI::App& sub) {
                  "fd-coarse: fine nodes between the coarse nodes of each layer (smaller: fewer "
                  "iterations, a larger coarse system)")
       ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
+  sub.add_option("--coarse-layer-spacings", coarse_layer_spacings,
+                 "fd-coarse: one coarse spacing per layer, in the configuration's layer order, "
+                 "e.g. 2,2,4,4,4,4,4 (replaces --coarse-spacing)")
+      ->delimiter(',')
+      ->check(count_in(kMinCoarseSpacing, kMaxCoarseSpacing));
   sub.add_option("--start-iterations", start_iterations,
                  "iterations of the start frames (the first, cold, and the first whose history "
                  "holds every offset; 0: --iterations)")
@@ -72,6 +77,7 @@ ReconstructorOptions ReconstructorFlags::options() const {
   ro.outlier_sigma = outlier_sigma;
   ro.max_slope_rad = max_slope_rad;
   ro.coarse_spacing = coarse_spacing;
+  ro.coarse_layer_spacings = coarse_layer_spacings;
   ro.start_iterations = start_iterations;
   if (!start_preconditioner.empty())
     ro.start_preconditioner = parse_preconditioner(start_preconditioner).value();  // checked
@@ -102,7 +108,11 @@ void ReconstructorFlags::describe(nlohmann::json& j, const SystemGeometry& g) co
   j["start_iterations"] = start_iterations;
   j["start_preconditioner"] =
       start_preconditioner.empty() ? nlohmann::json() : nlohmann::json(start_preconditioner);
-  j["coarse_spacing"] = coarse ? nlohmann::json(coarse_spacing) : nlohmann::json();
+  j["coarse_spacing"] =
+      coarse && coarse_layer_spacings.empty() ? nlohmann::json(coarse_spacing) : nlohmann::json();
+  j["coarse_layer_spacings"] = coarse && !coarse_layer_spacings.empty()
+                                   ? nlohmann::json(coarse_layer_spacings)
+                                   : nlohmann::json();
 }
 
 }  // namespace tomo::cli
