@@ -380,7 +380,7 @@ and wind() draw their telemetry from.)")
 
 Reconstructor(geometry, iterations=2, warm_start="previous", preconditioner="fd", threads=0,
 fft_plan="estimate", fft_wisdom="", outlier_sigma=8, max_slope_rad=0, residual_period=64,
-coarse_spacing=4, start_iterations=0, start_preconditioner=""): a fixed
+coarse_spacing=4, coarse_layer_spacings=[], start_iterations=0, start_preconditioner=""): a fixed
 number of warm-started PCG iterations per frame,
 nothing allocated per frame, outputs bit-identical to the C interface's on the same slopes and
 options. warm_start: cold, previous or advected; preconditioner: fd, jacobi, none or fd-coarse; threads:
@@ -390,13 +390,16 @@ outlier_sigma: a subaperture whose slope exceeds this many expected rms (noise a
 is left out of that frame (0: no such test); max_slope_rad: the same beyond this angle (0:
 none); residual_period: frames between recomputations of the first residual, otherwise carried
 from the last frame with the previous solution as the start (1: every frame); coarse_spacing:
-fd-coarse's fine nodes between coarse nodes; start_iterations, start_preconditioner: the start
+fd-coarse's fine nodes between coarse nodes; coarse_layer_spacings: one such spacing per layer,
+in the configuration's layer order, replacing coarse_spacing ([]: coarse_spacing on every
+layer); start_iterations, start_preconditioner: the start
 frames' (the cold one and the first whose history holds every offset) count (0: iterations) and
 preconditioner ("": preconditioner).)")
       .def(py::init([](const Configuration& c, int iterations, const std::string& warm,
                        const std::string& preconditioner, int threads, const std::string& fft_plan,
                        const std::string& fft_wisdom, double outlier_sigma, double max_slope_rad,
-                       int residual_period, int coarse_spacing, int start_iterations,
+                       int residual_period, int coarse_spacing,
+                       const std::vector<int>& coarse_layer_spacings, int start_iterations,
                        const std::string& start_preconditioner) {
              ReconstructorOptions o;
              o.iterations = iterations;
@@ -405,6 +408,7 @@ preconditioner ("": preconditioner).)")
              o.max_slope_rad = max_slope_rad;
              o.residual_period = residual_period;
              o.coarse_spacing = coarse_spacing;
+             o.coarse_layer_spacings = coarse_layer_spacings;
              o.start_iterations = start_iterations;
              if (!start_preconditioner.empty()) {
                const auto k = parse_preconditioner(start_preconditioner);
@@ -437,7 +441,8 @@ preconditioner ("": preconditioner).)")
            py::arg("max_slope_rad") = 0.0,
            py::arg("residual_period") = ReconstructorOptions{}.residual_period,
            py::arg("coarse_spacing") = ReconstructorOptions{}.coarse_spacing,
-           py::arg("start_iterations") = 0, py::arg("start_preconditioner") = "")
+           py::arg("coarse_layer_spacings") = std::vector<int>{}, py::arg("start_iterations") = 0,
+           py::arg("start_preconditioner") = "")
       .def(
           "reconstruct",
           [](PyReconstructor& r, const py::array& slopes) {

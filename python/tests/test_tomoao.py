@@ -431,3 +431,27 @@ def test_everything_public_has_a_docstring():
                 if not attr.startswith("_") and not documented(member, attr):
                     missing.append(f"{name}.{attr}")
     assert not missing, missing
+
+
+def test_coarse_layer_spacings_reach_fd_coarse():
+    """One spacing per layer: the same on every layer is coarse_spacing bit for bit, a mixed
+    list gives another solution, and a list of the wrong length or a bad value is refused by
+    name."""
+    g = tomoao.Geometry("small")
+    n_layers = len(g.layers)
+    uniform = tomoao.Reconstructor(g, preconditioner="fd-coarse", coarse_spacing=3)
+    listed = tomoao.Reconstructor(g, preconditioner="fd-coarse",
+                                  coarse_layer_spacings=[3] * n_layers)
+    mixed = tomoao.Reconstructor(g, preconditioner="fd-coarse",
+                                 coarse_layer_spacings=[2] + [3] * (n_layers - 1))
+    for k in range(3):
+        for rec in (uniform, listed, mixed):
+            assert rec.reconstruct(frame(g.n_slopes, k))["ok"]
+    assert uniform.layers.tobytes() == listed.layers.tobytes()
+    assert uniform.layers.tobytes() != mixed.layers.tobytes()
+    with pytest.raises(ValueError, match=f"coarse_layer_spacings: got {n_layers + 1} values"):
+        tomoao.Reconstructor(g, preconditioner="fd-coarse",
+                             coarse_layer_spacings=[3] * (n_layers + 1))
+    with pytest.raises(ValueError, match=r"coarse_layer_spacings\[0\]: got 1, expected 2"):
+        tomoao.Reconstructor(g, preconditioner="fd-coarse",
+                             coarse_layer_spacings=[1] * n_layers)
