@@ -31,8 +31,7 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
                                 std::to_string(spacing_) + ", expected " +
                                 std::to_string(kMinCoarseSpacing) + " to " +
                                 std::to_string(kMaxCoarseSpacing) + " fine nodes");
-  fd_ = std::make_unique<FourierPreconditioner<T>>(g, fourier);
-  // One spacing for every layer, or one per layer.
+  // One spacing for every layer, or one per layer, checked before anything is built.
   if (!layer_spacings.empty() && int(layer_spacings.size()) != g.n_layers())
     throw std::invalid_argument("TwoLevelPreconditioner: coarse_layer_spacings: got " +
                                 std::to_string(layer_spacings.size()) + " values, expected " +
@@ -46,6 +45,7 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
           " to " + std::to_string(kMaxCoarseSpacing) + " fine nodes");
     per_layer[l] = layer_spacings[l];
   }
+  fd_ = std::make_unique<FourierPreconditioner<T>>(g, fourier);
   for (int l = 0; l < g.n_layers(); ++l) {
     const Grid& grid = g.grids()[l];
     CoarseLayer c;
