@@ -188,7 +188,8 @@ int to_code(WarmStart w) {
 
 // The C codes of the preconditioners are PreconditionerKind's order (preconditioner.hpp).
 static_assert(int(PreconditionerKind::kFourier) == 0 && int(PreconditionerKind::kJacobi) == 1 &&
-              int(PreconditionerKind::kIdentity) == 2);
+              int(PreconditionerKind::kIdentity) == 2 && int(PreconditionerKind::kTwoLevel) == 3);
+constexpr int kLastPreconditionerCode = 3;
 int to_code(PreconditionerKind p) { return int(p); }
 
 // Checks and converts the C options (NULL: the defaults); a failure goes to t_create_error.
@@ -211,10 +212,10 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                        "%s: options->warm_start: got %d, expected 0 (none), 1 (previous) or 2 "
                        "(advected)",
                        function, in->warm_start);
-  if (in->preconditioner < 0 || in->preconditioner > 2)
+  if (in->preconditioner < 0 || in->preconditioner > kLastPreconditionerCode)
     return fail_create(TOMO_ERR_ARGUMENT,
-                       "%s: options->preconditioner: got %d, expected 0 (fd), 1 (jacobi) or 2 "
-                       "(none)",
+                       "%s: options->preconditioner: got %d, expected 0 (fd), 1 (jacobi), 2 "
+                       "(none) or 3 (fd-coarse)",
                        function, in->preconditioner);
   if (in->threads < 0 || in->threads > tomo::max_threads())
     return fail_create(TOMO_ERR_ARGUMENT,
@@ -261,6 +262,52 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                          function, in->residual_period, tomo::kMaxResidualPeriod);
     out.residual_period = in->residual_period;
   }
+  if (TOMO_HAS_FIELD(in, tomo_rtc_options, start_preconditioner)) {
+    if (in->coarse_spacing < tomo::kMinCoarseSpacing ||
+        in->coarse_spacing > tomo::kMaxCoarseSpacing)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->coarse_spacing: got %d, expected %d to %d fine nodes",
+                         function, in->coarse_spacing, tomo::kMinCoarseSpacing,
+                         tomo::kMaxCoarseSpacing);
+    // The count against the layers is checked once the geometry is read (create).
+    if (in->n_coarse_layer_spacings < 0 ||
+        (in->n_coarse_layer_spacings > 0) != (in->coarse_layer_spacings != nullptr))
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->n_coarse_layer_spacings: got %d with coarse_layer_spacings "
+                         "%s, expected 0 with NULL or the layer count with an array",
+                         function, in->n_coarse_layer_spacings,
+                         in->coarse_layer_spacings != nullptr ? "an array" : "NULL");
+    constexpr int kMaxLayerSpacings = 100000;  // checked before the array is read
+    if (in->n_coarse_layer_spacings > kMaxLayerSpacings)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->n_coarse_layer_spacings: got %d, expected the layer count "
+                         "(at most %d)",
+                         function, in->n_coarse_layer_spacings, kMaxLayerSpacings);
+    for (int l = 0; l < in->n_coarse_layer_spacings; ++l) {
+      const int s = in->coarse_layer_spacings[l];
+      if (s < tomo::kMinCoarseSpacing || s > tomo::kMaxCoarseSpacing)
+        return fail_create(TOMO_ERR_ARGUMENT,
+                           "%s: options->coarse_layer_spacings[%d]: got %d, expected %d to %d "
+                           "fine nodes",
+                           function, l, s, tomo::kMinCoarseSpacing, tomo::kMaxCoarseSpacing);
+    }
+    if (in->start_iterations < 0 || in->start_iterations > tomo::kMaxIterations)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->start_iterations: got %d, expected 0 (the frame's "
+                         "iterations) to %d",
+                         function, in->start_iterations, tomo::kMaxIterations);
+    if (in->start_preconditioner < -1 || in->start_preconditioner > kLastPreconditionerCode)
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->start_preconditioner: got %d, expected -1 (the same as "
+                         "preconditioner), 0 (fd), 1 (jacobi), 2 (none) or 3 (fd-coarse)",
+                         function, in->start_preconditioner);
+    out.coarse_spacing = in->coarse_spacing;
+    out.coarse_layer_spacings.assign(in->coarse_layer_spacings,
+                                     in->coarse_layer_spacings + in->n_coarse_layer_spacings);
+    out.start_iterations = in->start_iterations;
+    if (in->start_preconditioner >= 0)
+      out.start_preconditioner = static_cast<PreconditionerKind>(in->start_preconditioner);
+  }
   if (in->fft_wisdom != nullptr) {
     out.fourier.planning.wisdom_file = in->fft_wisdom;
     try {  // a file that is there must be float wisdom of this FFTW (read, not planned from)
@@ -305,6 +352,11 @@ int create(const char* function, bool from_file, const char* source, const char*
     for (int i = 0; i < n_overrides; ++i) ov.emplace_back(overrides[i]);
     const tomo::SystemGeometry g =
         from_file ? tomo::load_config(source, ov) : tomo::parse_config(source, ov);
+    if (!o.coarse_layer_spacings.empty() && int(o.coarse_layer_spacings.size()) != g.n_layers())
+      return fail_create(TOMO_ERR_ARGUMENT,
+                         "%s: options->n_coarse_layer_spacings: got %zu, expected %d (one "
+                         "spacing per reconstruction layer) or 0",
+                         function, o.coarse_layer_spacings.size(), g.n_layers());
     *out = new tomo_rtc(g, o);
     return int(TOMO_OK);
   });
@@ -375,6 +427,16 @@ int tomo_rtc_default_options_sized(tomo_rtc_options* options, size_t struct_size
     options->max_slope_rad = d.max_slope_rad;
   if (TOMO_HAS_FIELD(options, tomo_rtc_options, residual_period))
     options->residual_period = d.residual_period;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, coarse_spacing))
+    options->coarse_spacing = d.coarse_spacing;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, n_coarse_layer_spacings))
+    options->n_coarse_layer_spacings = 0;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, coarse_layer_spacings))
+    options->coarse_layer_spacings = nullptr;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, start_iterations))
+    options->start_iterations = d.start_iterations;
+  if (TOMO_HAS_FIELD(options, tomo_rtc_options, start_preconditioner))
+    options->start_preconditioner = d.start_preconditioner ? to_code(*d.start_preconditioner) : -1;
   return TOMO_OK;
 }
 
@@ -398,6 +460,7 @@ int tomo_frame_status_init_sized(tomo_frame_status* status, size_t struct_size) 
   if (TOMO_HAS_FIELD(status, tomo_frame_status, outlier_subapertures))
     status->outlier_subapertures = 0;
   if (TOMO_HAS_FIELD(status, tomo_frame_status, held)) status->held = 0;
+  if (TOMO_HAS_FIELD(status, tomo_frame_status, start_frame)) status->start_frame = 0;
   return TOMO_OK;
 }
 
@@ -505,6 +568,8 @@ int tomo_rtc_reconstruct(tomo_rtc* rtc, const float* slopes, size_t n_slopes,
     if (TOMO_HAS_FIELD(status, tomo_frame_status, outlier_subapertures))
       status->outlier_subapertures = st.outlier_subapertures;
     if (TOMO_HAS_FIELD(status, tomo_frame_status, held)) status->held = st.held ? 1 : 0;
+    if (TOMO_HAS_FIELD(status, tomo_frame_status, start_frame))
+      status->start_frame = st.start_frame ? 1 : 0;
   }
   if (!st.ok())
     return fail(rtc, TOMO_ERR_SOLVER,

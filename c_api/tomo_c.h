@@ -54,7 +54,7 @@ extern "C" {
 #endif
 
 /* Version of this header (see "Versions" above). */
-#define TOMO_API_VERSION 4
+#define TOMO_API_VERSION 5
 
 /* Version of the library linked: a program built against header version V runs with any
  * library whose tomo_api_version() >= V. */
@@ -96,7 +96,8 @@ typedef struct tomo_rtc_options {
   size_t struct_size; /* the caller's sizeof(tomo_rtc_options) (tomo_rtc_default_options) */
   int iterations;     /* PCG iterations per frame, fixed count, 1 to 100000 (default 2) */
   int warm_start;     /* 0 none, 1 previous solution (default), 2 previous advected by the wind */
-  int preconditioner; /* 0 Fourier-domain (default), 1 Jacobi, 2 none */
+  int preconditioner; /* 0 Fourier-domain (default), 1 Jacobi, 2 none; version 5: 3
+                         fd-coarse (below) */
   int threads;        /* OpenMP threads, 0 (OpenMP's default; default) to 4 x the
                          machine's hardware threads */
   int fft_measure;    /* 1: FFTW_MEASURE plans for the preconditioner (faster; bit-reproducible
@@ -118,6 +119,25 @@ typedef struct tomo_rtc_options {
    * (one application of A fewer per frame; docs/solver.md). 1 to 1000000, 1: every frame
    * (default 64). */
   int residual_period;
+  /* Version 5: the two-level preconditioner and the start frames (docs/solver.md, "A
+   * preconditioner that knows the footprints"). preconditioner 3 is fd-coarse: the
+   * Fourier-domain preconditioner plus an exact coarse-space correction that sees the beams'
+   * footprints, for fewer iterations from a cold start, at several times FD's cost per
+   * iteration and a set-up of seconds on the ELT cases (at creation and at every model
+   * update, on the updating thread). coarse_spacing: its fine nodes between coarse nodes,
+   * 2 to 1024 (default 4). coarse_layer_spacings: NULL (default), or n_coarse_layer_spacings
+   * spacings (the layer count), one per reconstruction layer in configuration order, each 2 to
+   * 1024, replacing coarse_spacing (copied at creation); n_coarse_layer_spacings 0 with NULL.
+   * Start frames: the first frame, which starts cold, and the first whose history holds
+   * every time offset (tomo_frame_status.start_frame) run start_iterations iterations (0:
+   * iterations; 0 to 100000, default 0), preconditioned by start_preconditioner (-1: the
+   * same as preconditioner, the default; or a preconditioner code, 3 for fd-coarse, built
+   * beside the first). */
+  int coarse_spacing;
+  int n_coarse_layer_spacings;
+  const int* coarse_layer_spacings;
+  int start_iterations;
+  int start_preconditioner;
 } tomo_rtc_options;
 
 /* Sets options->struct_size to `struct_size` and fills the fields that fit in it with the
@@ -147,6 +167,8 @@ typedef struct tomo_frame_status {
   int outlier_subapertures; /* rejected as outliers (tomo_rtc_options.outlier_sigma) */
   int held;                 /* 1: no subaperture of this frame kept (all rejected or
                                flagged): not solved, the previous solution held (TOMO_OK) */
+  /* Version 5. */
+  int start_frame; /* 1: a start frame (tomo_rtc_options.start_iterations) */
 } tomo_frame_status;
 
 /* Sets status->struct_size to `struct_size` and zeroes the fields that fit in it, as

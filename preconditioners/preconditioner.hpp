@@ -27,8 +27,7 @@
 
 namespace tomo {
 
-// The order of the first three is the C interface's (TOMO preconditioner codes 0, 1, 2); the
-// C interface does not offer the two-level one.
+// The order is the C interface's preconditioner codes (0 fd, 1 jacobi, 2 none, 3 fd-coarse).
 enum class PreconditionerKind { kFourier, kJacobi, kIdentity, kTwoLevel };
 
 // "fd", "jacobi", "none", "fd-coarse".

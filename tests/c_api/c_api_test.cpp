@@ -103,13 +103,14 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   const ReconstructorOptions d;
   constexpr WarmStart kWarm[] = {WarmStart::kNone, WarmStart::kPrevious, WarmStart::kAdvected};
   constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier, PreconditionerKind::kJacobi,
-                                         PreconditionerKind::kIdentity};
+                                         PreconditionerKind::kIdentity,
+                                         PreconditionerKind::kTwoLevel};
   EXPECT_EQ(o.iterations, d.iterations);
   ASSERT_GE(o.warm_start, 0);
   ASSERT_LE(o.warm_start, 2);
   EXPECT_EQ(kWarm[o.warm_start], d.warm_start);
   ASSERT_GE(o.preconditioner, 0);
-  ASSERT_LE(o.preconditioner, 2);
+  ASSERT_LE(o.preconditioner, 3);
   EXPECT_EQ(kPre[o.preconditioner], d.preconditioner);
   EXPECT_EQ(o.threads, d.threads);
   EXPECT_EQ(o.fft_measure, d.fourier.planning.measure ? 1 : 0);
@@ -118,6 +119,13 @@ TEST(CApi, DefaultOptionsAreThoseOfReconstructorOptions) {
   EXPECT_EQ(o.outlier_sigma, d.outlier_sigma);
   EXPECT_EQ(o.max_slope_rad, d.max_slope_rad);
   EXPECT_EQ(o.residual_period, d.residual_period);
+  EXPECT_EQ(o.coarse_spacing, d.coarse_spacing);
+  EXPECT_EQ(o.n_coarse_layer_spacings, 0);
+  EXPECT_EQ(o.coarse_layer_spacings, nullptr);
+  EXPECT_TRUE(d.coarse_layer_spacings.empty());
+  EXPECT_EQ(o.start_iterations, d.start_iterations);
+  EXPECT_EQ(o.start_preconditioner, -1);  // -1: the same as preconditioner
+  EXPECT_FALSE(d.start_preconditioner.has_value());
   tomo_rtc_default_options(nullptr);  // no-op
 }
 
@@ -131,12 +139,12 @@ std::string served(std::size_t first, std::size_t own) {
 }
 
 TEST(CApi, VersionAndStructSizes) {
-  // This file tests the interface of version 4 field by field (version 1's fields from
-  // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 to 4, and the checks
+  // This file tests the interface of version 5 field by field (version 1's fields from
+  // kOptionsFirst and kStatusFirst down, the appended ones of versions 2 to 5, and the checks
   // below): a library or header of another version fails here until its tests are written.
   // The library reports the version of the header it was built with.
-  EXPECT_EQ(TOMO_API_VERSION, 4);
-  EXPECT_EQ(tomo_api_version(), 4);
+  EXPECT_EQ(TOMO_API_VERSION, 5);
+  EXPECT_EQ(tomo_api_version(), 5);
   tomo_rtc_options o;
   std::memset(&o, 0x7f, sizeof o);
   EXPECT_EQ(tomo_rtc_default_options(&o), TOMO_OK);
@@ -154,6 +162,25 @@ TEST(CApi, VersionAndStructSizes) {
   {
     Handle old("small", &v2);
     ASSERT_NE(old.rtc, nullptr);
+  }
+  // A version-4 caller's options (up to residual_period): the version-5 fields are neither
+  // written nor read (coarse_spacing -1 and start_preconditioner -1 ... -1 would be refused
+  // or change the start frames).
+  constexpr std::size_t kOptionsV4 = offsetof(tomo_rtc_options, residual_period) + sizeof(int);
+  tomo_rtc_options v4;
+  std::memset(&v4, 0xff, sizeof v4);
+  ASSERT_EQ(tomo_rtc_default_options_sized(&v4, kOptionsV4), TOMO_OK);
+  EXPECT_EQ(v4.residual_period, ReconstructorOptions{}.residual_period);
+  EXPECT_EQ(v4.coarse_spacing, -1);
+  EXPECT_EQ(v4.start_iterations, -1);
+  {
+    Handle old("small", &v4);
+    ASSERT_NE(old.rtc, nullptr);
+    const std::vector<float> f = synthetic_frame(tomo_rtc_n_slopes(old.rtc), 0);
+    tomo_frame_status s4;
+    tomo_frame_status_init(&s4);
+    ASSERT_EQ(tomo_rtc_reconstruct(old.rtc, f.data(), f.size(), &s4), TOMO_OK);
+    EXPECT_EQ(s4.iterations, ReconstructorOptions{}.iterations);  // no start iterations
   }
   // A version-1 caller's options (struct_size kOptionsFirst): the version-2 fields are
   // neither written nor read (the defaults apply: outliers are rejected).
@@ -176,6 +203,7 @@ TEST(CApi, VersionAndStructSizes) {
   EXPECT_EQ(st.model_updated, 0);
   EXPECT_EQ(st.outlier_subapertures, 0);
   EXPECT_EQ(st.held, 0);
+  EXPECT_EQ(st.start_frame, 0);
   EXPECT_EQ(tomo_frame_status_init(nullptr), TOMO_OK);  // no-op
   EXPECT_EQ(tomo_rtc_default_options(nullptr), TOMO_OK);
 
@@ -575,6 +603,177 @@ TEST(CApi, BitIdenticalToReconstructorFloat) {
           << "frame " << k << " warm " << c.warm << " pre " << c.pre;
       ASSERT_TRUE(same_bits(science(h.rtc, 0), as_vector(ref.science(0)))) << "frame " << k;
     }
+  }
+}
+
+// fd-coarse, its per-layer spacings and the start frames (version 5) give, through the C
+// interface, what Reconstructor<float> gives with the same options, bit for bit, through a
+// wind update (which rebuilds both preconditioners); the status says which frames started.
+TEST(CApi, TwoLevelAndStartFramesBitIdenticalToReconstructorFloat) {
+  const SystemGeometry g = load_config("small");
+  ASSERT_EQ(g.n_layers(), 2);
+  const int spacings[2] = {2, 3};
+  struct Combo {
+    int pre, start_iterations, start_pre;
+    bool per_layer;
+  };
+  for (const Combo c : {Combo{3, 0, -1, false}, Combo{3, 0, -1, true}, Combo{0, 6, 3, false},
+                        Combo{0, 5, -1, false}}) {
+    tomo_rtc_options co;
+    tomo_rtc_default_options(&co);
+    co.preconditioner = c.pre;
+    co.iterations = 2;
+    co.threads = 2;
+    co.coarse_spacing = 3;
+    co.start_iterations = c.start_iterations;
+    co.start_preconditioner = c.start_pre;
+    if (c.per_layer) {
+      co.coarse_layer_spacings = spacings;
+      co.n_coarse_layer_spacings = 2;
+    }
+    constexpr PreconditionerKind kPre[] = {PreconditionerKind::kFourier,
+                                           PreconditionerKind::kJacobi,
+                                           PreconditionerKind::kIdentity,
+                                           PreconditionerKind::kTwoLevel};
+    ReconstructorOptions ro;
+    ro.preconditioner = kPre[c.pre];
+    ro.iterations = 2;
+    ro.threads = 2;
+    ro.coarse_spacing = 3;
+    ro.start_iterations = c.start_iterations;
+    if (c.start_pre >= 0) ro.start_preconditioner = kPre[c.start_pre];
+    if (c.per_layer) ro.coarse_layer_spacings = {2, 3};
+    Handle h("small", &co);
+    ASSERT_NE(h.rtc, nullptr);
+    Reconstructor<float> ref(g, ro);
+    const std::size_t ns = tomo_rtc_n_slopes(h.rtc);
+    int starts = 0;
+    for (int k = 0; k < 8; ++k) {
+      const std::vector<float> frame = synthetic_frame(ns, k);
+      if (k == 5) {
+        const double wx[2] = {2.0, -4.0}, wy[2] = {1.0, -3.0};
+        ASSERT_EQ(tomo_rtc_update_wind(h.rtc, wx, wy, 2), TOMO_OK) << tomo_rtc_last_error(h.rtc);
+        ref.update_wind({2.0, -4.0}, {1.0, -3.0});
+      }
+      tomo_frame_status cs;
+      tomo_frame_status_init(&cs);
+      ASSERT_EQ(tomo_rtc_reconstruct(h.rtc, frame.data(), ns, &cs), TOMO_OK)
+          << tomo_rtc_last_error(h.rtc);
+      const FrameStatus rs = ref.reconstruct(Eigen::Map<const Vec<float>>(frame.data(), Index(ns)));
+      EXPECT_EQ(cs.iterations, rs.iterations) << "frame " << k;
+      EXPECT_EQ(cs.start_frame, rs.start_frame ? 1 : 0) << "frame " << k;
+      starts += cs.start_frame;
+      if (cs.start_frame == 1 && c.start_iterations > 0) {
+        EXPECT_EQ(cs.iterations, c.start_iterations);
+      }
+      ASSERT_TRUE(same_bits(layers(h.rtc), as_vector(ref.layers())))
+          << "frame " << k << " pre " << c.pre << " start " << c.start_pre;
+    }
+    EXPECT_GE(starts, 1);  // the cold first frame at least
+  }
+  // The per-layer spacings are copied at creation: the caller's array may change after.
+  int mine[2] = {2, 2};
+  tomo_rtc_options a, b;
+  tomo_rtc_default_options(&a);
+  a.preconditioner = 3;
+  a.coarse_layer_spacings = mine;
+  a.n_coarse_layer_spacings = 2;
+  b = a;
+  Handle ha("small", &a);
+  mine[0] = 1000;  // would be another coarse space
+  int same[2] = {2, 2};
+  b.coarse_layer_spacings = same;
+  Handle hb("small", &b);
+  const double wx[2] = {3.0, -2.0}, wy[2] = {0.5, 1.0};  // rebuilds from the stored options
+  ASSERT_EQ(tomo_rtc_update_wind(ha.rtc, wx, wy, 2), TOMO_OK) << tomo_rtc_last_error(ha.rtc);
+  ASSERT_EQ(tomo_rtc_update_wind(hb.rtc, wx, wy, 2), TOMO_OK) << tomo_rtc_last_error(hb.rtc);
+  const std::vector<float> f = synthetic_frame(tomo_rtc_n_slopes(ha.rtc), 1);
+  ASSERT_EQ(tomo_rtc_reconstruct(ha.rtc, f.data(), f.size(), nullptr), TOMO_OK);
+  ASSERT_EQ(tomo_rtc_reconstruct(hb.rtc, f.data(), f.size(), nullptr), TOMO_OK);
+  EXPECT_TRUE(same_bits(layers(ha.rtc), layers(hb.rtc)));
+}
+
+// The version-5 fields are checked at creation, each refusal naming the field, its value and
+// what was expected, and creating nothing.
+TEST(CApi, TwoLevelAndStartOptionsAreChecked) {
+  const int two[2] = {4, 4}, three[3] = {4, 4, 4}, bad[2] = {4, 1};
+  struct Case {
+    const char* what;
+    void (*set)(tomo_rtc_options&, const int*, const int*, const int*);
+    const char* message;
+  };
+  const Case cases[] = {
+      {"preconditioner 4",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.preconditioner = 4; },
+       "options->preconditioner: got 4, expected 0 (fd), 1 (jacobi), 2 (none) or 3 (fd-coarse)"},
+      {"coarse_spacing 1",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.coarse_spacing = 1; },
+       "options->coarse_spacing: got 1, expected 2 to 1024 fine nodes"},
+      {"coarse_spacing 1025",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.coarse_spacing = 1025; },
+       "options->coarse_spacing: got 1025, expected 2 to 1024"},
+      {"a count without an array",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) {
+         o.n_coarse_layer_spacings = 2;
+       },
+       "options->n_coarse_layer_spacings: got 2 with coarse_layer_spacings NULL, expected 0 "
+       "with NULL or the layer count with an array"},
+      {"an array without a count",
+       [](tomo_rtc_options& o, const int* t, const int*, const int*) {
+         o.coarse_layer_spacings = t;
+       },
+       "options->n_coarse_layer_spacings: got 0 with coarse_layer_spacings an array"},
+      {"a negative count",
+       [](tomo_rtc_options& o, const int* t, const int*, const int*) {
+         o.coarse_layer_spacings = t;
+         o.n_coarse_layer_spacings = -2;
+       },
+       "options->n_coarse_layer_spacings: got -2"},
+      {"three spacings for two layers",
+       [](tomo_rtc_options& o, const int*, const int* t3, const int*) {
+         o.coarse_layer_spacings = t3;
+         o.n_coarse_layer_spacings = 3;
+       },
+       "options->n_coarse_layer_spacings: got 3, expected 2 (one spacing per reconstruction "
+       "layer) or 0"},
+      {"a spacing of 1",
+       [](tomo_rtc_options& o, const int*, const int*, const int* b) {
+         o.coarse_layer_spacings = b;
+         o.n_coarse_layer_spacings = 2;
+       },
+       "options->coarse_layer_spacings[1]: got 1, expected 2 to 1024 fine nodes"},
+      {"start_iterations -1",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.start_iterations = -1; },
+       "options->start_iterations: got -1, expected 0 (the frame's iterations) to 100000"},
+      {"start_preconditioner 4",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.start_preconditioner = 4; },
+       "options->start_preconditioner: got 4, expected -1 (the same as preconditioner), 0 (fd), "
+       "1 (jacobi), 2 (none) or 3 (fd-coarse)"},
+      {"start_preconditioner -2",
+       [](tomo_rtc_options& o, const int*, const int*, const int*) { o.start_preconditioner = -2; },
+       "options->start_preconditioner: got -2"},
+  };
+  for (const Case& c : cases) {
+    tomo_rtc_options o;
+    tomo_rtc_default_options(&o);
+    o.preconditioner = 3;
+    c.set(o, two, three, bad);
+    tomo_rtc* out = nullptr;
+    EXPECT_EQ(tomo_rtc_create_from_file("small", nullptr, 0, &o, &out), TOMO_ERR_ARGUMENT)
+        << c.what;
+    EXPECT_TRUE(Contains(tomo_last_create_error(), c.message)) << c.what;
+    EXPECT_TRUE(Contains(tomo_last_create_error(), "tomo_rtc_create_from_file: ")) << c.what;
+    EXPECT_EQ(out, nullptr) << c.what;
+  }
+  // The right count is accepted, with the kinds that ignore the spacings too.
+  for (const int pre : {0, 3}) {
+    tomo_rtc_options o;
+    tomo_rtc_default_options(&o);
+    o.preconditioner = pre;
+    o.coarse_layer_spacings = two;
+    o.n_coarse_layer_spacings = 2;
+    Handle h("small", &o);
+    EXPECT_NE(h.rtc, nullptr) << pre;
   }
 }
 
