@@ -137,6 +137,9 @@ void bm_two_level(benchmark::State& state, const Case& c, int threads) {
   state.counters["coarse_nodes"] = double(m.coarse_size());
   state.counters["coarse_nonzeros"] = double(m.coarse_nonzeros());
   state.counters["factor_nonzeros"] = double(m.factor_nonzeros());
+  state.counters["supernodes"] = double(m.factor().supernodes());
+  state.counters["stored_values"] = double(m.factor().stored_values());
+  state.counters["max_width"] = double(m.factor().max_width());
 }
 
 // M^-1 r for a double solver, in float (FourierPreconditionerInFloat).

@@ -16,7 +16,113 @@ namespace {
 // or past n - 1 (so every fine node lies between two coarse ones).
 int coarse_count(int n, int s) { return n <= 1 ? 1 : (n - 1 + s - 1) / s + 1; }
 
+// sum_k a[k] x[k] in double, with eight partial sums (so that it vectorises) in a fixed order.
+template <class S>
+double dot(const S* a, const double* x, Index n) noexcept {
+  double p[8] = {};
+  Index k = 0;
+  for (; k + 8 <= n; k += 8)
+    for (int u = 0; u < 8; ++u) p[u] += double(a[k + u]) * x[k + u];
+  double sum = ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]));
+  for (; k < n; ++k) sum += double(a[k]) * x[k];
+  return sum;
+}
+
+// y[k] -= a[k] v, k < n.
+template <class S>
+void axpy_minus(const S* a, double v, double* y, Index n) noexcept {
+  for (Index k = 0; k < n; ++k) y[k] -= double(a[k]) * v;
+}
+
 }  // namespace
+
+template <class S>
+SupernodalFactor<S>::SupernodalFactor(const Eigen::SparseMatrix<double>& l) : n_(l.cols()) {
+  // Each column's rows (diagonal first, ascending), checked.
+  std::vector<Index> start(std::size_t(n_) + 1, 0);
+  std::vector<int> all_rows;
+  std::vector<double> all_values;
+  for (Index j = 0; j < n_; ++j) {
+    start[std::size_t(j)] = Index(all_rows.size());
+    for (Eigen::SparseMatrix<double>::InnerIterator it(l, j); it; ++it) {
+      const bool first = Index(all_rows.size()) == start[std::size_t(j)];
+      if ((first && it.row() != j) || (!first && it.row() <= all_rows.back()))
+        throw std::logic_error("SupernodalFactor: column " + std::to_string(j) +
+                               " of L is not diagonal first with ascending rows");
+      all_rows.push_back(int(it.row()));
+      all_values.push_back(it.value());
+    }
+    if (Index(all_rows.size()) == start[std::size_t(j)] || !(all_values[start[j]] > 0))
+      throw std::logic_error("SupernodalFactor: column " + std::to_string(j) +
+                             " of L has no positive diagonal");
+  }
+  start[std::size_t(n_)] = Index(all_rows.size());
+  nonzeros_ = Index(all_rows.size());
+  auto count = [&](Index j) { return start[std::size_t(j) + 1] - start[std::size_t(j)]; };
+  // Column j + 1 joins j's supernode when its rows are j's without j itself.
+  for (Index j = 0; j < n_;) {
+    Index w = 1;
+    while (j + w < n_) {
+      const Index prev = j + w - 1, next = j + w;
+      if (count(next) != count(prev) - 1) break;
+      if (!std::equal(all_rows.begin() + start[prev] + 1, all_rows.begin() + start[prev + 1],
+                      all_rows.begin() + start[next]))
+        break;
+      ++w;
+    }
+    Node node;
+    node.col = j;
+    node.width = w;
+    node.rows = Index(rows_.size());
+    node.n_rows = count(j);
+    node.values = Index(values_.size());
+    rows_.insert(rows_.end(), all_rows.begin() + start[j], all_rows.begin() + start[j + 1]);
+    values_.resize(values_.size() + std::size_t(node.n_rows * w), S(0));
+    // Column c = j + k has rows rows_[node.rows + k ...]: row i of the block (i >= k) holds
+    // L(rows[i], c) at i * w + k.
+    for (Index k = 0; k < w; ++k)
+      for (Index p = start[j + k]; p < start[j + k + 1]; ++p) {
+        const Index i = p - start[j + k] + k;
+        values_[std::size_t(node.values + i * w + k)] = S(all_values[std::size_t(p)]);
+      }
+    max_width_ = std::max(max_width_, w);
+    nodes_.push_back(node);
+    j += w;
+  }
+}
+
+template <class S>
+void SupernodalFactor<S>::solve_in_place(double* x, double* work) const noexcept {
+  // L y = x: per supernode, its diagonal block by forward substitution, then the rows below
+  // take its columns' values (a dot per row).
+  for (const Node& nd : nodes_) {
+    const Index w = nd.width;
+    const S* b = values_.data() + nd.values;
+    const int* r = rows_.data() + nd.rows;
+    double* xc = x + nd.col;
+    for (Index i = 0; i < w; ++i) xc[i] = (xc[i] - dot(b + i * w, xc, i)) / double(b[i * w + i]);
+    for (Index i = w; i < nd.n_rows; ++i) x[r[i]] -= dot(b + i * w, xc, w);
+  }
+  // L^T z = y: per supernode from the last, its columns take the rows below (an update per
+  // row into `work`), then its diagonal block by back substitution.
+  for (auto it = nodes_.rbegin(); it != nodes_.rend(); ++it) {
+    const Node& nd = *it;
+    const Index w = nd.width;
+    const S* b = values_.data() + nd.values;
+    const int* r = rows_.data() + nd.rows;
+    double* xc = x + nd.col;
+    std::fill(work, work + w, 0.0);
+    for (Index i = w; i < nd.n_rows; ++i) axpy_minus(b + i * w, x[r[i]], work, w);
+    for (Index k = 0; k < w; ++k) xc[k] += work[k];
+    for (Index i = w - 1; i >= 0; --i) {
+      xc[i] /= double(b[i * w + i]);
+      axpy_minus(b + i * w, xc[i], xc, i);
+    }
+  }
+}
+
+template class SupernodalFactor<float>;
+template class SupernodalFactor<double>;
 
 template <class T>
 TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
@@ -88,12 +194,16 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
   Eigen::SparseMatrix<double> e(coarse_n_, coarse_n_);
   e.setFromTriplets(entries.begin(), entries.end());
   coarse_nonzeros_ = 2 * e.nonZeros() - coarse_n_;
-  factor_.compute(e.selfadjointView<Eigen::Lower>());
-  if (factor_.info() != Eigen::Success)
+  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> llt(e.selfadjointView<Eigen::Lower>());
+  if (llt.info() != Eigen::Success)
     throw std::runtime_error("TwoLevelPreconditioner: the coarse operator Z^T A Z (" +
                              std::to_string(coarse_n_) + " coarse nodes) is not positive definite");
+  perm_ = llt.permutationP();
+  perm_inv_ = llt.permutationPinv();
+  factor_ = SupernodalFactor<T>(llt.matrixL().nestedExpression());
   coarse_rhs_.resize(coarse_n_);
   permuted_.resize(coarse_n_);
+  work_.resize(factor_.max_width());
 }
 
 template <class T>
@@ -150,13 +260,12 @@ void TwoLevelPreconditioner<T>::prolong(const double* y, U* x) const noexcept {
 template <class T>
 void TwoLevelPreconditioner<T>::apply(ConstVecView<T> r, VecView<T> z) const noexcept {
   fd_->apply(r, z);
-  // z += Z E^-1 Z^T r, with E = P^T L L^T P: the permutation, two sparse triangular solves in
+  // z += Z E^-1 Z^T r, with E = P^T L L^T P: the permutation, the two triangular solves in
   // place, the inverse permutation.
   restrict_values(r.data(), coarse_rhs_.data());
-  permuted_.noalias() = factor_.permutationP() * coarse_rhs_;
-  factor_.matrixL().solveInPlace(permuted_);
-  factor_.matrixU().solveInPlace(permuted_);
-  coarse_rhs_.noalias() = factor_.permutationPinv() * permuted_;
+  permuted_.noalias() = perm_ * coarse_rhs_;
+  factor_.solve_in_place(permuted_.data(), work_.data());
+  coarse_rhs_.noalias() = perm_inv_ * permuted_;
   prolong(coarse_rhs_.data(), z.data());
 }
 

@@ -16,11 +16,17 @@
 //
 // E is sparse (a hat couples, through every beam, with the hats its rays reach on the other
 // layers), and is factored once by a sparse Cholesky decomposition (Eigen's SimplicialLLT, AMD
-// ordering) in double, from A in double whatever the working precision. Set-up (the constructor) allocates and may throw; it costs one A per
-// coarse node, which makes it slower than FD's (seconds on the ELT cases: an RTC builds it
-// beside the loop). apply allocates nothing; every value it computes is a fixed sum in a fixed
-// order (the restriction per coarse node, the prolongation per fine node, the triangular solves
-// in one thread), so the result does not depend on the thread count.
+// ordering) in double, from A in double whatever the working precision. The factor L is then
+// kept as supernodes (SupernodalFactor below: runs of columns that share their rows, each a
+// dense block), in T: the triangular solves stream 4 (float) or 8 (double) bytes per nonzero
+// instead of a value and a row index, with unit-stride inner loops. For float, the coarse
+// operator applied is (L~ L~^T)^-1 with L~ the float-rounded factor: still exactly symmetric
+// positive definite (L~ is triangular with a positive diagonal), within E's condition number
+// times float's rounding of E^-1. Set-up (the constructor) allocates and may throw; it costs
+// one A per coarse node, which makes it slower than FD's (seconds on the ELT cases: an RTC
+// builds it beside the loop). apply allocates nothing; every value it computes is a fixed sum
+// in a fixed order (the restriction per coarse node, the prolongation per fine node, the
+// triangular solves in one thread), so the result does not depend on the thread count.
 #pragma once
 
 #include <Eigen/SparseCholesky>
@@ -36,6 +42,39 @@ namespace tomo {
 // The coarse spacing's bounds, in fine nodes.
 inline constexpr int kMinCoarseSpacing = 2;
 inline constexpr int kMaxCoarseSpacing = 1024;
+
+// L of E = P^T L L^T P as supernodes: each a run of consecutive columns whose rows below the
+// run are the same, stored as one dense row-major block (its rows: the run's own columns, whose
+// upper triangle is unused, then the shared rows below), values in S. solve_in_place applies
+// (L L^T)^-1 in double arithmetic, allocating nothing (`work`: at least max_width() doubles).
+template <class S>
+class SupernodalFactor {
+ public:
+  SupernodalFactor() = default;
+  // From a lower-triangular column-major L with each column's diagonal first and its rows
+  // ascending (Eigen's SimplicialLLT::matrixL()); throws std::logic_error otherwise.
+  explicit SupernodalFactor(const Eigen::SparseMatrix<double>& l);
+
+  [[nodiscard]] Index size() const { return n_; }
+  [[nodiscard]] Index nonzeros() const { return nonzeros_; }
+  [[nodiscard]] Index stored_values() const { return Index(values_.size()); }
+  [[nodiscard]] Index supernodes() const { return Index(nodes_.size()); }
+  [[nodiscard]] Index max_width() const { return max_width_; }
+
+  void solve_in_place(double* x, double* work) const noexcept;
+
+ private:
+  struct Node {
+    Index col = 0, width = 0;    // its columns: [col, col + width)
+    Index rows = 0, n_rows = 0;  // its rows: rows_[rows, rows + n_rows), the first `width`
+                                 // its own columns
+    Index values = 0;            // its block: values_[values, values + n_rows * width)
+  };
+  Index n_ = 0, nonzeros_ = 0, max_width_ = 0;
+  std::vector<Node> nodes_;
+  std::vector<int> rows_;
+  std::vector<S> values_;
+};
 
 template <class T>
 class TwoLevelPreconditioner {
@@ -56,9 +95,8 @@ class TwoLevelPreconditioner {
   [[nodiscard]] int spacing(int layer) const { return layers_[std::size_t(layer)].s; }
   // Nonzeros of the coarse operator E and of its Cholesky factor.
   [[nodiscard]] Index coarse_nonzeros() const { return coarse_nonzeros_; }
-  [[nodiscard]] Index factor_nonzeros() const {
-    return factor_.matrixL().nestedExpression().nonZeros();
-  }
+  [[nodiscard]] Index factor_nonzeros() const { return factor_.nonzeros(); }
+  [[nodiscard]] const SupernodalFactor<T>& factor() const { return factor_; }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
@@ -82,8 +120,9 @@ class TwoLevelPreconditioner {
   std::vector<CoarseLayer> layers_;
   Index coarse_n_ = 0;
   Index coarse_nonzeros_ = 0;
-  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> factor_;
-  mutable Vec<double> coarse_rhs_, permuted_;  // apply's scratch
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> perm_, perm_inv_;
+  SupernodalFactor<T> factor_;
+  mutable Vec<double> coarse_rhs_, permuted_, work_;  // apply's scratch
 };
 
 }  // namespace tomo

@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -166,6 +167,102 @@ TEST(TwoLevel, RefusesLayerSpacingsOfTheWrongCountOrOutOfRange) {
   std::vector<int> bad(std::size_t(n), 3);
   bad.back() = 1;
   refused(bad, "coarse_layer_spacings[" + std::to_string(n - 1) + "]: got 1, expected 2 to");
+}
+
+// A sparse SPD matrix with the structure of a coarse operator: a 2-D grid whose nodes couple
+// with their neighbours within `radius`, plus a few long-range couplings, diagonally dominant.
+Eigen::SparseMatrix<double> grid_spd(int n_side, int radius, unsigned seed) {
+  const int n = n_side * n_side;
+  std::vector<Eigen::Triplet<double>> t;
+  std::uint32_t state = seed;
+  auto uniform = [&] {
+    state = state * 1664525u + 1013904223u;
+    return double(state) / 4294967296.0;
+  };
+  std::vector<double> row_sum(std::size_t(n), 0.0);
+  auto couple = [&](int a, int b, double v) {
+    t.emplace_back(a, b, v);
+    t.emplace_back(b, a, v);
+    row_sum[std::size_t(a)] += std::abs(v);
+    row_sum[std::size_t(b)] += std::abs(v);
+  };
+  for (int j = 0; j < n_side; ++j)
+    for (int i = 0; i < n_side; ++i)
+      for (int dj = 0; dj <= radius; ++dj)
+        for (int di = -radius; di <= radius; ++di) {
+          if ((dj == 0 && di <= 0) || i + di < 0 || i + di >= n_side || j + dj >= n_side) continue;
+          couple(j * n_side + i, (j + dj) * n_side + i + di, uniform() - 0.5);
+        }
+  for (int k = 0; k < n / 10; ++k) {
+    const int a = int(uniform() * n), b = int(uniform() * n);
+    if (a != b) couple(a, b, 0.3 * (uniform() - 0.5));
+  }
+  for (int i = 0; i < n; ++i) t.emplace_back(i, i, row_sum[std::size_t(i)] + 0.01 + uniform());
+  Eigen::SparseMatrix<double> e(n, n);
+  e.setFromTriplets(t.begin(), t.end());
+  return e;
+}
+
+// The supernodal factor applies (L L^T)^-1 of Eigen's sparse Cholesky factor: in double to
+// rounding, in float within the matrix's condition number times float's rounding, and with
+// runs of columns that do form blocks (so that the blocked loops are what is tested).
+TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
+  for (const auto& [side, radius] : {std::pair{12, 1}, std::pair{20, 2}, std::pair{9, 4}}) {
+    const Eigen::SparseMatrix<double> e = grid_spd(side, radius, 7u + unsigned(side));
+    const Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> llt(e);
+    ASSERT_EQ(llt.info(), Eigen::Success);
+    const Eigen::SparseMatrix<double>& l = llt.matrixL().nestedExpression();
+    const SupernodalFactor<double> fd(l);
+    const SupernodalFactor<float> ff(l);
+    const std::string label =
+        std::to_string(side) + " x " + std::to_string(side) + ", radius " + std::to_string(radius);
+    EXPECT_EQ(fd.size(), e.rows()) << label;
+    EXPECT_EQ(fd.nonzeros(), l.nonZeros()) << label;
+    EXPECT_LT(fd.supernodes(), fd.size() * 3 / 4) << label;
+    EXPECT_GT(fd.max_width(), 8) << label;
+    EXPECT_GE(fd.stored_values(), fd.nonzeros()) << label;
+    // Against the dense solve of P^T L L^T P in the factor's own ordering.
+    const Mat<double> ld = Mat<double>(l);
+    const Mat<double> ll = ld * ld.transpose();
+    const double cond = [&] {
+      const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(ll);
+      return eig.eigenvalues().maxCoeff() / eig.eigenvalues().minCoeff();
+    }();
+    Vec<double> work(fd.max_width());
+    for (int k = 0; k < 3; ++k) {
+      const Vec<double> b = test::random_vector<double>(e.rows(), 40 + k);
+      const Vec<double> expected = ll.llt().solve(b);
+      Vec<double> xd = b, xf = b;
+      fd.solve_in_place(xd.data(), work.data());
+      ff.solve_in_place(xf.data(), work.data());
+      EXPECT_LE((xd - expected).norm(), 1e-12 * cond * expected.norm()) << label;
+      EXPECT_LE((xf - expected).norm(), 1e-6 * cond * expected.norm()) << label;
+      EXPECT_GT((xf - expected).norm(), 0.0) << label;  // float storage is in use
+    }
+    // The float factor's operator is symmetric positive definite: a dense evaluation.
+    Mat<double> inv(e.rows(), e.cols());
+    for (Index j = 0; j < e.cols(); ++j) {
+      Vec<double> x = Vec<double>::Unit(e.rows(), j);
+      ff.solve_in_place(x.data(), work.data());
+      inv.col(j) = x;
+    }
+    EXPECT_LE((inv - inv.transpose()).norm(), 1e-12 * inv.norm()) << label;
+    const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(0.5 * (inv + inv.transpose()));
+    EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0) << label;
+  }
+}
+
+TEST(TwoLevel, SupernodalFactorRefusesAnotherLayout) {
+  // An upper triangle, and a column without its diagonal.
+  const Eigen::SparseMatrix<double> e = grid_spd(6, 1, 3u);
+  const Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> llt(e);
+  const Eigen::SparseMatrix<double> upper = llt.matrixL().nestedExpression().transpose();
+  EXPECT_THROW(SupernodalFactor<double>{upper}, std::logic_error);
+  Eigen::SparseMatrix<double> no_diagonal(3, 3);
+  no_diagonal.insert(1, 0) = 1.0;
+  no_diagonal.insert(1, 1) = 1.0;
+  no_diagonal.insert(2, 2) = 1.0;
+  EXPECT_THROW(SupernodalFactor<double>{no_diagonal}, std::logic_error);
 }
 
 TEST(Jacobi, ProbedDiagonalEqualsTheDenseDiagonal) {
