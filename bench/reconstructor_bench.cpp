@@ -140,6 +140,7 @@ void bm_two_level(benchmark::State& state, const Case& c, int threads) {
   state.counters["supernodes"] = double(m.factor().supernodes());
   state.counters["stored_values"] = double(m.factor().stored_values());
   state.counters["max_width"] = double(m.factor().max_width());
+  state.counters["parallel_values"] = double(m.factor().parallel_values());
 }
 
 // M^-1 r for a double solver, in float (FourierPreconditionerInFloat).

@@ -34,10 +34,35 @@ void axpy_minus(const S* a, double v, double* y, Index n) noexcept {
   for (Index k = 0; k < n; ++k) y[k] -= double(a[k]) * v;
 }
 
+// y[k] = -sum_i b[i w + k] x[r[i]] over the rows i in [i0, m) of a block of width w. A narrow
+// block's sums would be one chain of dependent additions per column: eight partial sums over
+// interleaved rows (fixed, whatever the thread count) keep the adder busy.
+template <class S>
+void gather_rows(const S* b, const int* r, const double* x, Index w, Index i0, Index m,
+                 double* y) noexcept {
+  constexpr Index kNarrow = 32, kWays = 8;
+  std::fill(y, y + w, 0.0);
+  if (w >= kNarrow) {
+    for (Index i = i0; i < m; ++i) axpy_minus(b + i * w, x[r[i]], y, w);
+    return;
+  }
+  double acc[kWays][kNarrow];
+  for (Index u = 0; u < kWays; ++u) std::fill(acc[u], acc[u] + w, 0.0);
+  Index i = i0;
+  for (; i + kWays <= m; i += kWays)
+    for (Index u = 0; u < kWays; ++u) axpy_minus(b + (i + u) * w, -x[r[i + u]], acc[u], w);
+  for (; i < m; ++i) axpy_minus(b + i * w, -x[r[i]], acc[0], w);
+  for (Index k = 0; k < w; ++k)
+    y[k] = -(((acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k])) +
+             ((acc[4][k] + acc[5][k]) + (acc[6][k] + acc[7][k])));
+}
+
 }  // namespace
 
 template <class S>
-SupernodalFactor<S>::SupernodalFactor(const Eigen::SparseMatrix<double>& l) : n_(l.cols()) {
+SupernodalFactor<S>::SupernodalFactor(const Eigen::SparseMatrix<double>& l, int threads,
+                                      Index large)
+    : threads_(threads > 0 ? threads : omp_get_max_threads()), n_(l.cols()) {
   // Each column's rows (diagonal first, ascending), checked.
   std::vector<Index> start(std::size_t(n_) + 1, 0);
   std::vector<int> all_rows;
@@ -80,14 +105,81 @@ SupernodalFactor<S>::SupernodalFactor(const Eigen::SparseMatrix<double>& l) : n_
     values_.resize(values_.size() + std::size_t(node.n_rows * w), S(0));
     // Column c = j + k has rows rows_[node.rows + k ...]: row i of the block (i >= k) holds
     // L(rows[i], c) at i * w + k.
+    node.inverted = node.n_rows * w >= large;
+    Mat<double> diagonal;
+    if (node.inverted) diagonal = Mat<double>::Zero(w, w);
     for (Index k = 0; k < w; ++k)
       for (Index p = start[j + k]; p < start[j + k + 1]; ++p) {
         const Index i = p - start[j + k] + k;
-        values_[std::size_t(node.values + i * w + k)] = S(all_values[std::size_t(p)]);
+        if (i < w && node.inverted)
+          diagonal(i, k) = all_values[std::size_t(p)];
+        else
+          values_[std::size_t(node.values + i * w + k)] = S(all_values[std::size_t(p)]);
       }
+    if (node.inverted) {  // the diagonal block's inverse, lower triangular, formed in double
+      const Mat<double> inverse =
+          diagonal.triangularView<Eigen::Lower>().solve(Mat<double>::Identity(w, w));
+      for (Index i = 0; i < w; ++i)
+        for (Index k = 0; k <= i; ++k)
+          values_[std::size_t(node.values + i * w + k)] = S(inverse(i, k));
+      parallel_values_ += node.n_rows * w;
+    }
     max_width_ = std::max(max_width_, w);
     nodes_.push_back(node);
     j += w;
+  }
+}
+
+// A large node's forward step: its columns' values x_c = W x_c (W the inverse of its diagonal
+// block: a dot per row, rows split over the threads), then the rows below take them.
+template <class S>
+void SupernodalFactor<S>::forward_inverted(const Node& nd, double* x, double* work) const noexcept {
+  const Index w = nd.width, m = nd.n_rows;
+  const S* b = values_.data() + nd.values;
+  const int* r = rows_.data() + nd.rows;
+  double* xc = x + nd.col;
+#pragma omp parallel num_threads(threads_)
+  {
+    // Row i of W has i + 1 values: interleaved chunks of rows even out the triangle.
+#pragma omp for schedule(static, 16)
+    for (Index i = 0; i < w; ++i) work[i] = dot(b + i * w, xc, i + 1);
+#pragma omp for schedule(static)
+    for (Index i = 0; i < w; ++i) xc[i] = work[i];
+#pragma omp for schedule(static)
+    for (Index i = w; i < m; ++i) x[r[i]] -= dot(b + i * w, xc, w);
+  }
+}
+
+// A large node's backward step: x_c -= B^T x_below (the rows below), then x_c = W^T x_c, each
+// over chunks of columns split over the threads, every column's sum over the rows in order.
+template <class S>
+void SupernodalFactor<S>::backward_inverted(const Node& nd, double* x,
+                                            double* work) const noexcept {
+  constexpr Index kChunk = 64;
+  const Index w = nd.width, m = nd.n_rows;
+  const S* b = values_.data() + nd.values;
+  const int* r = rows_.data() + nd.rows;
+  double* xc = x + nd.col;
+  double* y = work + w;
+  const Index chunks = (w + kChunk - 1) / kChunk;
+#pragma omp parallel num_threads(threads_)
+  {
+#pragma omp for schedule(static)
+    for (Index c = 0; c < chunks; ++c) {
+      const Index k0 = c * kChunk, n = std::min(kChunk, w - k0);
+      std::fill(work + k0, work + k0 + n, 0.0);
+      for (Index i = w; i < m; ++i) axpy_minus(b + i * w + k0, x[r[i]], work + k0, n);
+      for (Index k = k0; k < k0 + n; ++k) y[k] = xc[k] + work[k];
+    }
+    // (W^T y)_k = sum_{i >= k} W_ik y_i.
+#pragma omp for schedule(static, 1)
+    for (Index c = 0; c < chunks; ++c) {
+      const Index k0 = c * kChunk, n = std::min(kChunk, w - k0);
+      std::fill(work + k0, work + k0 + n, 0.0);
+      for (Index i = k0; i < w; ++i)
+        axpy_minus(b + i * w + k0, -y[i], work + k0, std::min(n, i - k0 + 1));
+      for (Index k = k0; k < k0 + n; ++k) xc[k] = work[k];
+    }
   }
 }
 
@@ -96,6 +188,10 @@ void SupernodalFactor<S>::solve_in_place(double* x, double* work) const noexcept
   // L y = x: per supernode, its diagonal block by forward substitution, then the rows below
   // take its columns' values (a dot per row).
   for (const Node& nd : nodes_) {
+    if (nd.inverted) {
+      forward_inverted(nd, x, work);
+      continue;
+    }
     const Index w = nd.width;
     const S* b = values_.data() + nd.values;
     const int* r = rows_.data() + nd.rows;
@@ -107,12 +203,15 @@ void SupernodalFactor<S>::solve_in_place(double* x, double* work) const noexcept
   // row into `work`), then its diagonal block by back substitution.
   for (auto it = nodes_.rbegin(); it != nodes_.rend(); ++it) {
     const Node& nd = *it;
+    if (nd.inverted) {
+      backward_inverted(nd, x, work);
+      continue;
+    }
     const Index w = nd.width;
     const S* b = values_.data() + nd.values;
     const int* r = rows_.data() + nd.rows;
     double* xc = x + nd.col;
-    std::fill(work, work + w, 0.0);
-    for (Index i = w; i < nd.n_rows; ++i) axpy_minus(b + i * w, x[r[i]], work, w);
+    gather_rows(b, r, x, w, w, nd.n_rows, work);
     for (Index k = 0; k < w; ++k) xc[k] += work[k];
     for (Index i = w - 1; i >= 0; --i) {
       xc[i] /= double(b[i * w + i]);
@@ -200,10 +299,10 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
                              std::to_string(coarse_n_) + " coarse nodes) is not positive definite");
   perm_ = llt.permutationP();
   perm_inv_ = llt.permutationPinv();
-  factor_ = SupernodalFactor<T>(llt.matrixL().nestedExpression());
+  factor_ = SupernodalFactor<T>(llt.matrixL().nestedExpression(), threads_);
   coarse_rhs_.resize(coarse_n_);
   permuted_.resize(coarse_n_);
-  work_.resize(factor_.max_width());
+  work_.resize(factor_.work_size());
 }
 
 template <class T>

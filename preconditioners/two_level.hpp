@@ -46,20 +46,35 @@ inline constexpr int kMaxCoarseSpacing = 1024;
 // L of E = P^T L L^T P as supernodes: each a run of consecutive columns whose rows below the
 // run are the same, stored as one dense row-major block (its rows: the run's own columns, whose
 // upper triangle is unused, then the shared rows below), values in S. solve_in_place applies
-// (L L^T)^-1 in double arithmetic, allocating nothing (`work`: at least max_width() doubles).
+// (L L^T)^-1 in double arithmetic, allocating nothing (`work`: at least work_size() doubles).
+//
+// A supernode of at least kParallelValues stored values (the few large ones at the root of the
+// elimination tree, which hold most of the nonzeros) keeps the inverse of its diagonal block
+// instead of the block, so that both of its steps are products whose rows (forward) or columns
+// (backward) are independent: those run on every thread. Each value is still one fixed sum in
+// a fixed order, so the result does not depend on the thread count. The operator applied is
+// F^T F with F the forward pass over the stored values: symmetric positive definite whatever
+// their rounding (F is triangular with a positive diagonal).
 template <class S>
 class SupernodalFactor {
  public:
+  static constexpr Index kParallelValues = Index(1) << 17;
   SupernodalFactor() = default;
   // From a lower-triangular column-major L with each column's diagonal first and its rows
-  // ascending (Eigen's SimplicialLLT::matrixL()); throws std::logic_error otherwise.
-  explicit SupernodalFactor(const Eigen::SparseMatrix<double>& l);
+  // ascending (Eigen's SimplicialLLT::matrixL()); throws std::logic_error otherwise. `threads`:
+  // for the large supernodes' steps (0: OpenMP's default); `large`: the stored values from
+  // which a supernode is large.
+  explicit SupernodalFactor(const Eigen::SparseMatrix<double>& l, int threads = 1,
+                            Index large = kParallelValues);
 
   [[nodiscard]] Index size() const { return n_; }
   [[nodiscard]] Index nonzeros() const { return nonzeros_; }
   [[nodiscard]] Index stored_values() const { return Index(values_.size()); }
   [[nodiscard]] Index supernodes() const { return Index(nodes_.size()); }
   [[nodiscard]] Index max_width() const { return max_width_; }
+  [[nodiscard]] Index work_size() const { return 2 * max_width_; }
+  // Stored values in the supernodes run on every thread.
+  [[nodiscard]] Index parallel_values() const { return parallel_values_; }
 
   void solve_in_place(double* x, double* work) const noexcept;
 
@@ -69,8 +84,13 @@ class SupernodalFactor {
     Index rows = 0, n_rows = 0;  // its rows: rows_[rows, rows + n_rows), the first `width`
                                  // its own columns
     Index values = 0;            // its block: values_[values, values + n_rows * width)
+    bool inverted = false;       // the diagonal block holds its inverse (a large node)
   };
-  Index n_ = 0, nonzeros_ = 0, max_width_ = 0;
+  void forward_inverted(const Node& nd, double* x, double* work) const noexcept;
+  void backward_inverted(const Node& nd, double* x, double* work) const noexcept;
+
+  int threads_ = 1;
+  Index n_ = 0, nonzeros_ = 0, max_width_ = 0, parallel_values_ = 0;
   std::vector<Node> nodes_;
   std::vector<int> rows_;
   std::vector<S> values_;

@@ -214,6 +214,9 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
     const Eigen::SparseMatrix<double>& l = llt.matrixL().nestedExpression();
     const SupernodalFactor<double> fd(l);
     const SupernodalFactor<float> ff(l);
+    // Every supernode of 64 values or more large (its diagonal block inverted, on 2 threads).
+    const SupernodalFactor<double> pd(l, 2, 64);
+    const SupernodalFactor<float> pf(l, 2, 64), pf1(l, 1, 64);
     const std::string label =
         std::to_string(side) + " x " + std::to_string(side) + ", radius " + std::to_string(radius);
     EXPECT_EQ(fd.size(), e.rows()) << label;
@@ -221,6 +224,8 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
     EXPECT_LT(fd.supernodes(), fd.size() * 3 / 4) << label;
     EXPECT_GT(fd.max_width(), 8) << label;
     EXPECT_GE(fd.stored_values(), fd.nonzeros()) << label;
+    EXPECT_EQ(fd.parallel_values(), 0) << label;
+    EXPECT_GT(pd.parallel_values(), pd.stored_values() / 2) << label;
     // Against the dense solve of P^T L L^T P in the factor's own ordering.
     const Mat<double> ld = Mat<double>(l);
     const Mat<double> ll = ld * ld.transpose();
@@ -228,27 +233,35 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
       const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(ll);
       return eig.eigenvalues().maxCoeff() / eig.eigenvalues().minCoeff();
     }();
-    Vec<double> work(fd.max_width());
+    Vec<double> work(fd.work_size());
     for (int k = 0; k < 3; ++k) {
       const Vec<double> b = test::random_vector<double>(e.rows(), 40 + k);
       const Vec<double> expected = ll.llt().solve(b);
-      Vec<double> xd = b, xf = b;
+      Vec<double> xd = b, xf = b, yd = b, yf = b, yf1 = b;
       fd.solve_in_place(xd.data(), work.data());
       ff.solve_in_place(xf.data(), work.data());
+      pd.solve_in_place(yd.data(), work.data());
+      pf.solve_in_place(yf.data(), work.data());
+      pf1.solve_in_place(yf1.data(), work.data());
       EXPECT_LE((xd - expected).norm(), 1e-12 * cond * expected.norm()) << label;
       EXPECT_LE((xf - expected).norm(), 1e-6 * cond * expected.norm()) << label;
       EXPECT_GT((xf - expected).norm(), 0.0) << label;  // float storage is in use
+      EXPECT_LE((yd - expected).norm(), 1e-12 * cond * expected.norm()) << label;
+      EXPECT_LE((yf - expected).norm(), 1e-6 * cond * expected.norm()) << label;
+      EXPECT_EQ((yf - yf1).cwiseAbs().maxCoeff(), 0.0) << label;  // 2 threads as 1
     }
-    // The float factor's operator is symmetric positive definite: a dense evaluation.
-    Mat<double> inv(e.rows(), e.cols());
-    for (Index j = 0; j < e.cols(); ++j) {
-      Vec<double> x = Vec<double>::Unit(e.rows(), j);
-      ff.solve_in_place(x.data(), work.data());
-      inv.col(j) = x;
+    // The float factors' operators are symmetric positive definite: dense evaluations.
+    for (const SupernodalFactor<float>* f : {&ff, &pf}) {
+      Mat<double> inv(e.rows(), e.cols());
+      for (Index j = 0; j < e.cols(); ++j) {
+        Vec<double> x = Vec<double>::Unit(e.rows(), j);
+        f->solve_in_place(x.data(), work.data());
+        inv.col(j) = x;
+      }
+      EXPECT_LE((inv - inv.transpose()).norm(), 1e-12 * inv.norm()) << label;
+      const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(0.5 * (inv + inv.transpose()));
+      EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0) << label;
     }
-    EXPECT_LE((inv - inv.transpose()).norm(), 1e-12 * inv.norm()) << label;
-    const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(0.5 * (inv + inv.transpose()));
-    EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0) << label;
   }
 }
 
