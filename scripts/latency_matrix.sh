@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Latency of the real-time reconstructor (tomo run) over the matrix: elt_8lgs_narrow
+# Latency of the real-time reconstructor (tomo run) over the matrix of cases: elt_8lgs_narrow
 # and elt_8lgs_wide; single step, one previous step (50 ms) and 4 previous steps (up to
 # 50 ms); float and double; 1 and 2 threads. Prints a markdown table (milliseconds) on
 # standard output. FRAMES (default 10000) frames per run; CASES, STEPS, PRECISIONS, THREADS

@@ -148,7 +148,7 @@ TEST(Reconstructor, NonFiniteSlopesGetZeroWeightAndNeverReachTheState) {
   EXPECT_TRUE(rec.layers().allFinite());
 }
 
-// A finite outlier (one slope of 1 rad, the case) is rejected as a flagged
+// A finite outlier (one slope of 1 rad) is rejected as a flagged
 // subaperture would be: counted, and the solution bit-identical to flagging it; the
 // threshold is outlier_sigma times the expected rms, and the WFS's range rejects too.
 TEST(Reconstructor, FiniteOutliersAreRejectedLikeFlags) {
