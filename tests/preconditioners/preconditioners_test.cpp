@@ -29,6 +29,7 @@
 #include "preconditioners/two_level.hpp"
 #include "tests/support/dot_test.hpp"
 #include "tests/support/test_geometry.hpp"
+#include "tools/alloc_counter/alloc_counter.hpp"
 
 namespace tomo {
 namespace {
@@ -249,6 +250,10 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
       EXPECT_LE((yd - expected).norm(), 1e-12 * cond * expected.norm()) << label;
       EXPECT_LE((yf - expected).norm(), 1e-6 * cond * expected.norm()) << label;
       EXPECT_EQ((yf - yf1).cwiseAbs().maxCoeff(), 0.0) << label;  // 2 threads as 1
+      const std::size_t before = allocation_count();              // the threads were started above
+      pf.solve_in_place(yf.data(), work.data());
+      ff.solve_in_place(xf.data(), work.data());
+      EXPECT_EQ(allocation_count() - before, 0u) << label;
     }
     // The float factors' operators are symmetric positive definite: dense evaluations.
     for (const SupernodalFactor<float>* f : {&ff, &pf}) {
