@@ -141,6 +141,7 @@ void bm_two_level(benchmark::State& state, const Case& c, int threads) {
   state.counters["stored_values"] = double(m.factor().stored_values());
   state.counters["max_width"] = double(m.factor().max_width());
   state.counters["parallel_values"] = double(m.factor().parallel_values());
+  state.counters["group_values"] = double(m.factor().group_values(0) + m.factor().group_values(1));
 }
 
 // M^-1 r for a double solver, in float (FourierPreconditionerInFloat).

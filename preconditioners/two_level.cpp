@@ -128,6 +128,107 @@ SupernodalFactor<S>::SupernodalFactor(const Eigen::SparseMatrix<double>& l, int 
     nodes_.push_back(node);
     j += w;
   }
+  std::vector<Index> node_of_column(static_cast<std::size_t>(n_));
+  for (Index s = 0; s < Index(nodes_.size()); ++s)
+    for (Index k = 0; k < nodes_[std::size_t(s)].width; ++k)
+      node_of_column[std::size_t(nodes_[std::size_t(s)].col + k)] = s;
+  split(node_of_column);
+}
+
+template <class S>
+void SupernodalFactor<S>::split(const std::vector<Index>& node_of_column) {
+  const Index count = Index(nodes_.size());
+  // The elimination tree of the supernodes: a supernode's parent holds its first row below.
+  std::vector<Index> parent(std::size_t(count), -1), size(std::size_t(count), 0);
+  std::vector<char> has_large(std::size_t(count), 0);
+  std::vector<std::vector<Index>> children(static_cast<std::size_t>(count));
+  std::vector<Index> roots;
+  for (Index s = 0; s < count; ++s) {  // children before parents (column order)
+    const Node& nd = nodes_[std::size_t(s)];
+    size[std::size_t(s)] += nd.n_rows * nd.width;
+    if (nd.inverted) has_large[std::size_t(s)] = 1;
+    if (nd.n_rows > nd.width) {
+      const Index p = node_of_column[std::size_t(rows_[std::size_t(nd.rows + nd.width)])];
+      parent[std::size_t(s)] = p;
+      children[std::size_t(p)].push_back(s);
+      size[std::size_t(p)] += size[std::size_t(s)];
+      has_large[std::size_t(p)] |= has_large[std::size_t(s)];
+    } else {
+      roots.push_back(s);
+    }
+  }
+  // From the roots down: a frontier subtree with a large supernode, or one too large for the
+  // two groups to balance, joins the top part and hands its children to the frontier.
+  std::vector<char> group(std::size_t(count), 2);
+  std::vector<Index> frontier = roots;
+  std::vector<Index> members[2];
+  for (;;) {
+    std::sort(frontier.begin(), frontier.end(), [&](Index a, Index b) {
+      return size[std::size_t(a)] != size[std::size_t(b)]
+                 ? size[std::size_t(a)] > size[std::size_t(b)]
+                 : a < b;
+    });
+    auto expand = [&](std::size_t at) {
+      const Index s = frontier[at];
+      frontier.erase(frontier.begin() + std::ptrdiff_t(at));
+      frontier.insert(frontier.end(), children[std::size_t(s)].begin(),
+                      children[std::size_t(s)].end());
+    };
+    bool expanded = false;
+    for (std::size_t at = 0; at < frontier.size(); ++at)
+      if (has_large[std::size_t(frontier[at])]) {
+        expand(at);
+        expanded = true;
+        break;
+      }
+    if (expanded) continue;
+    members[0].clear();
+    members[1].clear();
+    if (frontier.empty()) break;  // all in the top part: one thread
+    // Largest first into the lighter group.
+    Index load[2] = {0, 0}, total = 0;
+    for (const Index s : frontier) {
+      const int g = load[1] < load[0] ? 1 : 0;
+      load[g] += size[std::size_t(s)];
+      members[g].push_back(s);
+      total += size[std::size_t(s)];
+    }
+    if (std::max(load[0], load[1]) * 100 <= total * 55) break;
+    expand(0);
+  }
+  for (int g = 0; g < 2; ++g) {
+    std::vector<Index> stack = members[g];
+    while (!stack.empty()) {
+      const Index s = stack.back();
+      stack.pop_back();
+      group[std::size_t(s)] = char(g);
+      group_values_[g] += nodes_[std::size_t(s)].n_rows * nodes_[std::size_t(s)].width;
+      stack.insert(stack.end(), children[std::size_t(s)].begin(), children[std::size_t(s)].end());
+    }
+  }
+  std::vector<int> top_place(std::size_t(n_), -1);
+  for (Index s = 0; s < count; ++s) {
+    const Node& nd = nodes_[std::size_t(s)];
+    if (group[std::size_t(s)] == 2) {
+      top_.push_back(s);
+      for (Index k = 0; k < nd.width; ++k) {
+        top_place[std::size_t(nd.col + k)] = int(top_columns_.size());
+        top_columns_.push_back(int(nd.col + k));
+      }
+    } else {
+      groups_[int(group[std::size_t(s)])].push_back(s);
+    }
+  }
+  targets_ = rows_;
+  for (const std::vector<Index>& members_of : groups_)
+    for (const Index s : members_of) {
+      const Node& nd = nodes_[std::size_t(s)];
+      for (Index i = nd.width; i < nd.n_rows; ++i) {
+        const int r = rows_[std::size_t(nd.rows + i)];
+        if (top_place[std::size_t(r)] >= 0)
+          targets_[std::size_t(nd.rows + i)] = int(n_) + top_place[std::size_t(r)];
+      }
+    }
 }
 
 // A large node's forward step: its columns' values x_c = W x_c (W the inverse of its diagonal
@@ -184,39 +285,77 @@ void SupernodalFactor<S>::backward_inverted(const Node& nd, double* x,
 }
 
 template <class S>
-void SupernodalFactor<S>::solve_in_place(double* x, double* work) const noexcept {
-  // L y = x: per supernode, its diagonal block by forward substitution, then the rows below
-  // take its columns' values (a dot per row).
-  for (const Node& nd : nodes_) {
-    if (nd.inverted) {
-      forward_inverted(nd, x, work);
-      continue;
-    }
-    const Index w = nd.width;
-    const S* b = values_.data() + nd.values;
-    const int* r = rows_.data() + nd.rows;
-    double* xc = x + nd.col;
-    for (Index i = 0; i < w; ++i) xc[i] = (xc[i] - dot(b + i * w, xc, i)) / double(b[i * w + i]);
-    for (Index i = w; i < nd.n_rows; ++i) x[r[i]] -= dot(b + i * w, xc, w);
+void SupernodalFactor<S>::forward_small(const Node& nd, const int* targets, double* x,
+                                        double* buffer) const noexcept {
+  // The diagonal block by forward substitution, then the rows below take its columns' values
+  // (a dot per row).
+  const Index w = nd.width;
+  const S* b = values_.data() + nd.values;
+  double* xc = x + nd.col;
+  for (Index i = 0; i < w; ++i) xc[i] = (xc[i] - dot(b + i * w, xc, i)) / double(b[i * w + i]);
+  for (Index i = w; i < nd.n_rows; ++i) {
+    const int t = targets[i];
+    (t < n_ ? x[t] : buffer[t - n_]) -= dot(b + i * w, xc, w);
   }
-  // L^T z = y: per supernode from the last, its columns take the rows below (an update per
-  // row into `work`), then its diagonal block by back substitution.
-  for (auto it = nodes_.rbegin(); it != nodes_.rend(); ++it) {
-    const Node& nd = *it;
-    if (nd.inverted) {
+}
+
+template <class S>
+void SupernodalFactor<S>::backward_small(const Node& nd, double* x, double* work) const noexcept {
+  // The columns take the rows below, then the diagonal block by back substitution.
+  const Index w = nd.width;
+  const S* b = values_.data() + nd.values;
+  const int* r = rows_.data() + nd.rows;
+  double* xc = x + nd.col;
+  gather_rows(b, r, x, w, w, nd.n_rows, work);
+  for (Index k = 0; k < w; ++k) xc[k] += work[k];
+  for (Index i = w - 1; i >= 0; --i) {
+    xc[i] /= double(b[i * w + i]);
+    axpy_minus(b + i * w, xc[i], xc, i);
+  }
+}
+
+template <class S>
+void SupernodalFactor<S>::solve_in_place(double* x, double* work) const noexcept {
+  // work: the large supernodes' 2 widths, a width per group, a top-part buffer per group.
+  double* group_work = work + 2 * max_width_;
+  const Index top = Index(top_columns_.size());
+  double* buffers = work + 4 * max_width_;
+  std::fill(buffers, buffers + 2 * top, 0.0);
+  // L y = x: the two groups side by side, their updates of the top part's rows added to them,
+  // then the top part in order.
+#pragma omp parallel num_threads(std::min(threads_, 2))
+  {
+    const int n = omp_get_num_threads(), t = omp_get_thread_num();
+    for (int g = 0; g < 2; ++g)
+      if (g % n == t)
+        for (const Index s : groups_[g]) {
+          const Node& nd = nodes_[std::size_t(s)];
+          forward_small(nd, targets_.data() + nd.rows, x, buffers + g * top);
+        }
+  }
+  for (Index k = 0; k < top; ++k) x[top_columns_[std::size_t(k)]] += buffers[k] + buffers[top + k];
+  for (const Index s : top_) {
+    const Node& nd = nodes_[std::size_t(s)];
+    if (nd.inverted)
+      forward_inverted(nd, x, work);
+    else
+      forward_small(nd, rows_.data() + nd.rows, x, nullptr);
+  }
+  // L^T z = y: the top part from its last supernode, then the two groups side by side.
+  for (auto it = top_.rbegin(); it != top_.rend(); ++it) {
+    const Node& nd = nodes_[std::size_t(*it)];
+    if (nd.inverted)
       backward_inverted(nd, x, work);
-      continue;
-    }
-    const Index w = nd.width;
-    const S* b = values_.data() + nd.values;
-    const int* r = rows_.data() + nd.rows;
-    double* xc = x + nd.col;
-    gather_rows(b, r, x, w, w, nd.n_rows, work);
-    for (Index k = 0; k < w; ++k) xc[k] += work[k];
-    for (Index i = w - 1; i >= 0; --i) {
-      xc[i] /= double(b[i * w + i]);
-      axpy_minus(b + i * w, xc[i], xc, i);
-    }
+    else
+      backward_small(nd, x, group_work);
+  }
+#pragma omp parallel num_threads(std::min(threads_, 2))
+  {
+    const int n = omp_get_num_threads(), t = omp_get_thread_num();
+    for (int g = 0; g < 2; ++g)
+      if (g % n == t)
+        for (auto it = groups_[g].rbegin(); it != groups_[g].rend(); ++it)
+          backward_small(nodes_[std::size_t(*it)], x, group_work + g * max_width_);
   }
 }
 

@@ -55,6 +55,14 @@ inline constexpr int kMaxCoarseSpacing = 1024;
 // a fixed order, so the result does not depend on the thread count. The operator applied is
 // F^T F with F the forward pass over the stored values: symmetric positive definite whatever
 // their rounding (F is triangular with a positive diagonal).
+//
+// The other supernodes are split, by the elimination tree, into a top part (every ancestor of
+// a large supernode, and as much of the tree above the split as balances the rest) and two
+// groups of whole subtrees of about equal size, which run on two threads: in the backward pass
+// a subtree reads only its ancestors and writes only its own columns; in the forward pass its
+// updates of the top part's rows go to a buffer per group, added to them (group 0's plus group
+// 1's) before the top part is solved. The split depends on the structure alone, so the sums
+// are the same on any thread count.
 template <class S>
 class SupernodalFactor {
  public:
@@ -72,7 +80,9 @@ class SupernodalFactor {
   [[nodiscard]] Index stored_values() const { return Index(values_.size()); }
   [[nodiscard]] Index supernodes() const { return Index(nodes_.size()); }
   [[nodiscard]] Index max_width() const { return max_width_; }
-  [[nodiscard]] Index work_size() const { return 2 * max_width_; }
+  [[nodiscard]] Index work_size() const { return 4 * max_width_ + 2 * Index(top_columns_.size()); }
+  // Stored values of the two groups' supernodes (run side by side on two threads).
+  [[nodiscard]] Index group_values(int g) const { return group_values_[std::size_t(g)]; }
   // Stored values in the supernodes run on every thread.
   [[nodiscard]] Index parallel_values() const { return parallel_values_; }
 
@@ -88,11 +98,23 @@ class SupernodalFactor {
   };
   void forward_inverted(const Node& nd, double* x, double* work) const noexcept;
   void backward_inverted(const Node& nd, double* x, double* work) const noexcept;
+  // A small supernode's forward step, its updates of row r to x[r] or, where targets[i] >= n,
+  // to buffer[targets[i] - n]; and its backward step (`work`: its width).
+  void forward_small(const Node& nd, const int* targets, double* x, double* buffer) const noexcept;
+  void backward_small(const Node& nd, double* x, double* work) const noexcept;
+  // Splits the small supernodes into the top part and two groups (the class comment).
+  void split(const std::vector<Index>& node_of_column);
 
   int threads_ = 1;
   Index n_ = 0, nonzeros_ = 0, max_width_ = 0, parallel_values_ = 0;
   std::vector<Node> nodes_;
   std::vector<int> rows_;
+  // The forward pass's targets, per row of rows_: the row itself, or n_ + its place among the
+  // top part's columns for a group's update of a top row.
+  std::vector<int> targets_;
+  std::vector<Index> groups_[2], top_;  // supernodes, ascending
+  std::vector<int> top_columns_;        // the top part's columns, in their buffer order
+  Index group_values_[2] = {0, 0};
   std::vector<S> values_;
 };
 

@@ -6,6 +6,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SparseCholesky>
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -218,6 +219,8 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
     // Every supernode of 64 values or more large (its diagonal block inverted, on 2 threads).
     const SupernodalFactor<double> pd(l, 2, 64);
     const SupernodalFactor<float> pf(l, 2, 64), pf1(l, 1, 64);
+    // The small supernodes split into two groups of subtrees, on two threads.
+    const SupernodalFactor<float> ff2(l, 2);
     const std::string label =
         std::to_string(side) + " x " + std::to_string(side) + ", radius " + std::to_string(radius);
     EXPECT_EQ(fd.size(), e.rows()) << label;
@@ -225,6 +228,8 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
     EXPECT_LT(fd.supernodes(), fd.size() * 3 / 4) << label;
     EXPECT_GT(fd.max_width(), 8) << label;
     EXPECT_GE(fd.stored_values(), fd.nonzeros()) << label;
+    EXPECT_GT(ff2.group_values(0), 0) << label;
+    EXPECT_GT(ff2.group_values(1), 0) << label;
     EXPECT_EQ(fd.parallel_values(), 0) << label;
     EXPECT_GT(pd.parallel_values(), pd.stored_values() / 2) << label;
     // Against the dense solve of P^T L L^T P in the factor's own ordering.
@@ -234,7 +239,8 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
       const Eigen::SelfAdjointEigenSolver<Mat<double>> eig(ll);
       return eig.eigenvalues().maxCoeff() / eig.eigenvalues().minCoeff();
     }();
-    Vec<double> work(fd.work_size());
+    Vec<double> work(std::max({fd.work_size(), ff.work_size(), pd.work_size(), pf.work_size(),
+                               pf1.work_size(), ff2.work_size()}));
     for (int k = 0; k < 3; ++k) {
       const Vec<double> b = test::random_vector<double>(e.rows(), 40 + k);
       const Vec<double> expected = ll.llt().solve(b);
@@ -250,7 +256,10 @@ TEST(TwoLevel, SupernodalFactorSolvesWithTheSparseCholeskyFactor) {
       EXPECT_LE((yd - expected).norm(), 1e-12 * cond * expected.norm()) << label;
       EXPECT_LE((yf - expected).norm(), 1e-6 * cond * expected.norm()) << label;
       EXPECT_EQ((yf - yf1).cwiseAbs().maxCoeff(), 0.0) << label;  // 2 threads as 1
-      const std::size_t before = allocation_count();              // the threads were started above
+      Vec<double> xf2 = b;
+      ff2.solve_in_place(xf2.data(), work.data());
+      EXPECT_EQ((xf2 - xf).cwiseAbs().maxCoeff(), 0.0) << label;
+      const std::size_t before = allocation_count();  // the threads were started above
       pf.solve_in_place(yf.data(), work.data());
       ff.solve_in_place(xf.data(), work.data());
       EXPECT_EQ(allocation_count() - before, 0u) << label;
