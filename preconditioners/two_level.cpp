@@ -2,6 +2,8 @@
 
 #include <omp.h>
 
+#include <Eigen/SparseCholesky>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -139,7 +141,7 @@ template <class S>
 void SupernodalFactor<S>::split(const std::vector<Index>& node_of_column) {
   const Index count = Index(nodes_.size());
   // The elimination tree of the supernodes: a supernode's parent holds its first row below.
-  std::vector<Index> parent(std::size_t(count), -1), size(std::size_t(count), 0);
+  std::vector<Index> size(std::size_t(count), 0);
   std::vector<char> has_large(std::size_t(count), 0);
   std::vector<std::vector<Index>> children(static_cast<std::size_t>(count));
   std::vector<Index> roots;
@@ -149,7 +151,6 @@ void SupernodalFactor<S>::split(const std::vector<Index>& node_of_column) {
     if (nd.inverted) has_large[std::size_t(s)] = 1;
     if (nd.n_rows > nd.width) {
       const Index p = node_of_column[std::size_t(rows_[std::size_t(nd.rows + nd.width)])];
-      parent[std::size_t(s)] = p;
       children[std::size_t(p)].push_back(s);
       size[std::size_t(p)] += size[std::size_t(s)];
       has_large[std::size_t(p)] |= has_large[std::size_t(s)];

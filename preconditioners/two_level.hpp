@@ -26,10 +26,10 @@
 // one A per coarse node, which makes it slower than FD's (seconds on the ELT cases: an RTC
 // builds it beside the loop). apply allocates nothing; every value it computes is a fixed sum
 // in a fixed order (the restriction per coarse node, the prolongation per fine node, the
-// triangular solves in one thread), so the result does not depend on the thread count.
+// triangular solves' sums fixed by the factor's structure), so the result does not depend on
+// the thread count.
 #pragma once
 
-#include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <memory>
 #include <vector>
