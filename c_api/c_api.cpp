@@ -262,6 +262,8 @@ int to_options(const char* function, const tomo_rtc_options* in, tomo::Reconstru
                          function, in->residual_period, tomo::kMaxResidualPeriod);
     out.residual_period = in->residual_period;
   }
+  // Version 5's fields are read as one group: a caller whose struct reaches its last field
+  // (start_preconditioner) has them all; a version-4 caller's struct ends before the first.
   if (TOMO_HAS_FIELD(in, tomo_rtc_options, start_preconditioner)) {
     if (in->coarse_spacing < tomo::kMinCoarseSpacing ||
         in->coarse_spacing > tomo::kMaxCoarseSpacing)

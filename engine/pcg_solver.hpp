@@ -14,7 +14,8 @@
 // previous solution intact and is reported in the summary.
 // Per iteration: one A apply, one M^-1 apply, 2 inner products (3 with tolerance), 3 axpys
 // (two of them fused), the vector work parallel over PcgOptions::threads, as are the copies,
-// the first residual and the final finiteness check of a solve.
+// the first residual and the final finiteness check of a solve. The first iteration's two
+// inner products (r0 . z0 and p0 . A p0, with p0 = z0) share one pass.
 #pragma once
 
 #include <omp.h>
@@ -22,6 +23,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "operators/linear_operator.hpp"
@@ -69,9 +72,19 @@ inline Index blocks(Index n) { return (n + kBlock - 1) / kBlock; }
 template <class T>
 struct PcgWorkspace {
   explicit PcgWorkspace(Index n)
-      : x(n), r(n), z(n), p(n), q(n), partial(std::size_t(detail::blocks(n))) {}
+      : x(n),
+        r(n),
+        z(n),
+        p(n),
+        q(n),
+        partial(std::size_t(detail::blocks(n))),
+        partial2(std::size_t(detail::blocks(n))) {}
   Vec<T> x, r, z, p, q;
-  std::vector<double> partial;  // one partial inner product per block
+  std::vector<double> partial, partial2;  // one partial inner product per block
+  // When not null, a sound solve also writes b - r there, r the residual it ends with (A x up
+  // to rounding: a caller's carried A x), in the pass of the last update where there is one;
+  // a solve that is not sound may have written it too.
+  Vec<T>* b_minus_r = nullptr;
 };
 
 namespace detail {
@@ -96,12 +109,29 @@ double dot(const Vec<T>& a, const Vec<T>& b, std::vector<double>& partial, int t
   return sum(partial, nb);
 }
 
+// a . b and c . d (the blocks' partial sums in partial_ab and partial_cd), in one pass.
+template <class T>
+std::pair<double, double> dot2(const Vec<T>& a, const Vec<T>& b, const Vec<T>& c, const Vec<T>& d,
+                               std::vector<double>& partial_ab, std::vector<double>& partial_cd,
+                               int threads) {
+  const Index n = a.size(), nb = blocks(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (Index k = 0; k < nb; ++k) {
+    const Index i = k * kBlock, m = std::min(kBlock, n - i);
+    partial_ab[std::size_t(k)] = static_cast<double>(a.segment(i, m).dot(b.segment(i, m)));
+    partial_cd[std::size_t(k)] = static_cast<double>(c.segment(i, m).dot(d.segment(i, m)));
+  }
+  return {sum(partial_ab, nb), sum(partial_cd, nb)};
+}
+
 // x = from + alpha p and r -= alpha q, in one pass (from: x itself, or the start x0 in the
 // first iteration, which so saves a copy). xx_partial, when given: the blocks' x . x after
-// the update, as dot's (the last iteration's, which so saves a pass).
-template <class T, class From>
+// the update, as dot's (the last iteration's, which so saves a pass). b_minus_r, when given:
+// b - r after the update, as residual(b, r, *b_minus_r) would write it.
+template <class T, class From, class B = Vec<T>>
 void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, const From& from, Vec<T>& x,
-                    Vec<T>& r, int threads, std::vector<double>* xx_partial = nullptr) {
+                    Vec<T>& r, int threads, std::vector<double>* xx_partial = nullptr,
+                    const B* b = nullptr, Vec<T>* b_minus_r = nullptr) {
   const Index n = x.size(), nb = blocks(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (Index k = 0; k < nb; ++k) {
@@ -110,6 +140,7 @@ void update_iterate(T alpha, const Vec<T>& p, const Vec<T>& q, const From& from,
     r.segment(i, m) -= alpha * q.segment(i, m);
     if (xx_partial != nullptr)
       (*xx_partial)[std::size_t(k)] = static_cast<double>(x.segment(i, m).dot(x.segment(i, m)));
+    if (b_minus_r != nullptr) b_minus_r->segment(i, m) = b->segment(i, m) - r.segment(i, m);
   }
 }
 
@@ -188,6 +219,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     if (b_norm == 0.0) {
       x.setZero();
       if (options.solution_in_workspace) ws.x.setZero();
+      if (ws.b_minus_r != nullptr) ws.b_minus_r->setZero();  // A 0
       summary.rel_residual = 0.0;
       summary.status = PcgStatus::kConverged;
       return summary;
@@ -195,16 +227,22 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     summary.rel_residual = std::sqrt(dot(ws.r, ws.r)) / b_norm;
     if (summary.rel_residual <= options.rel_tolerance) {
       if (options.solution_in_workspace) detail::copy(x, ws.x, threads);
+      if (ws.b_minus_r != nullptr) detail::residual(b, ws.r, *ws.b_minus_r, threads);
       summary.status = PcgStatus::kConverged;
       return summary;
     }
   }
-  m_inv.apply(ws.r, ws.p);  // the first direction is z = M^-1 r itself
-  double rz = dot(ws.r, ws.p);
+  m_inv.apply(ws.r, ws.p);                               // the first direction is z = M^-1 r itself
+  double rz = 0.0;                                       // r . z, with the first p . A p below
   double xx = std::numeric_limits<double>::quiet_NaN();  // x . x of the solution, once known
+  bool bmr_written = false;                              // ws.b_minus_r, by the last update
   for (int k = 0; k < options.max_iterations; ++k) {
-    a.apply(ws.p, ws.q);                // q = A p
-    const double pq = dot(ws.p, ws.q);  // p . A p
+    a.apply(ws.p, ws.q);  // q = A p
+    double pq = 0.0;      // p . A p
+    if (k == 0)
+      std::tie(rz, pq) = detail::dot2(ws.r, ws.p, ws.p, ws.q, ws.partial, ws.partial2, threads);
+    else
+      pq = dot(ws.p, ws.q);
     if (!std::isfinite(pq) || !std::isfinite(rz)) {
       summary.status = PcgStatus::kNonFinite;
       return summary;
@@ -218,11 +256,13 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     // x += alpha p, r -= alpha A p; in the last fixed-count iteration also x . x
     const bool last = !tolerance_mode && k + 1 == options.max_iterations;
     std::vector<double>* xx_partial = last ? &ws.partial : nullptr;
+    Vec<T>* bmr = last ? ws.b_minus_r : nullptr;
     if (moved)
-      detail::update_iterate(alpha, ws.p, ws.q, ws.x, ws.x, ws.r, threads, xx_partial);
+      detail::update_iterate(alpha, ws.p, ws.q, ws.x, ws.x, ws.r, threads, xx_partial, &b, bmr);
     else
-      detail::update_iterate(alpha, ws.p, ws.q, x, ws.x, ws.r, threads, xx_partial);
+      detail::update_iterate(alpha, ws.p, ws.q, x, ws.x, ws.r, threads, xx_partial, &b, bmr);
     moved = true;
+    bmr_written = bmr != nullptr;
     if (last) xx = detail::sum(ws.partial);
     summary.iterations = k + 1;
     observe(k + 1, ws.x);
@@ -261,6 +301,7 @@ PcgSummary solve_pcg(const Op& a, const Precond& m_inv, ConstVecView<typename Op
     return summary;
   }
   if (!options.solution_in_workspace) detail::copy(ws.x, x, threads);
+  if (ws.b_minus_r != nullptr && !bmr_written) detail::residual(b, ws.r, *ws.b_minus_r, threads);
   return summary;
 }
 

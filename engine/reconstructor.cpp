@@ -244,7 +244,9 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   const bool in_place = m.warm.in_place();
   const Preconditioner<T>& pre =
       start && m.start_preconditioner ? *m.start_preconditioner : m.preconditioner;
+  ws_.b_minus_r = carry ? &ax_ : nullptr;  // A x = b - r, for the next frame
   const PcgSummary sum = solve_pcg(m.a, pre, b_, in_place ? x_ : x_start_, ws_, po);
+  ws_.b_minus_r = nullptr;
   if (sum.ok()) {
     cold_ = false;
     if (full) filling_ = false;
@@ -252,7 +254,6 @@ FrameStatus Reconstructor<T>::reconstruct(ConstVecView<T> slopes) noexcept {
   status.solver = sum.status;
   status.iterations = sum.iterations;
   ax_valid_ = carry && sum.ok();
-  if (ax_valid_) detail::residual(b_, ws_.r, ax_, po.threads);  // A x = b - r, for the next
 
   // 4. Keep the solution only when it is sound (else the frame leaves the history); project
   //    it to the science directions.

@@ -43,8 +43,8 @@ template <class S>
 void gather_rows(const S* b, const int* r, const double* x, Index w, Index i0, Index m,
                  double* y) noexcept {
   constexpr Index kNarrow = 32, kWays = 8;
-  std::fill(y, y + w, 0.0);
   if (w >= kNarrow) {
+    std::fill(y, y + w, 0.0);
     for (Index i = i0; i < m; ++i) axpy_minus(b + i * w, x[r[i]], y, w);
     return;
   }

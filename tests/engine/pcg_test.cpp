@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <string>
 
 #include "operators/normal_operator.hpp"
 #include "preconditioners/fourier.hpp"
@@ -217,6 +218,60 @@ TEST(Pcg, SolutionInWorkspaceLeavesTheStartAndHoldsTheSolution) {
   EXPECT_TRUE(none.ok());
   EXPECT_EQ(none.iterations, 0);
   EXPECT_EQ(ws.x, Vec<double>::Zero(a.cols()));
+}
+
+// b_minus_r receives b - r of the residual the solve ends with, bit for bit what a pass after
+// the solve would write, and A x up to rounding: fixed count (written by the last update),
+// tolerance mode (after the loop), a start already within the tolerance (no step) and b = 0.
+TEST(Pcg, BMinusRIsTheResidualsComplementInEveryEnding) {
+  const SystemGeometry g = test::small_geometry();
+  const NormalOperator<double> a(g, 2);
+  const FourierPreconditioner<double> m(g);
+  const Vec<double> b = test::random_vector<double>(a.cols(), 10);
+  const Vec<double> x0 = test::random_vector<double>(a.cols(), 11) * 1e-3;
+  Vec<double> solved = Vec<double>::Zero(a.cols());
+  {
+    PcgWorkspace<double> ws(a.cols());
+    PcgOptions o;
+    o.rel_tolerance = 1e-10;
+    o.max_iterations = 500;
+    ASSERT_TRUE(solve_pcg(a, m, b, solved, ws, o).ok());
+  }
+  struct Ending {
+    const char* name;
+    double tolerance;
+    int iterations;
+    const Vec<double>* start;
+    bool zero_b;
+  };
+  for (const Ending& e :
+       {Ending{"fixed count", 0.0, 3, &x0, false}, Ending{"one iteration", 0.0, 1, &x0, false},
+        Ending{"tolerance", 1e-6, 500, &x0, false}, Ending{"no step", 1e-6, 500, &solved, false},
+        Ending{"b = 0", 1e-6, 500, &x0, true}}) {
+    SCOPED_TRACE(e.name);
+    const Vec<double> rhs = e.zero_b ? Vec<double>::Zero(a.cols()) : b;
+    PcgWorkspace<double> ws(a.cols());
+    Vec<double> ax = Vec<double>::Constant(a.cols(), 7.0);
+    ws.b_minus_r = &ax;
+    PcgOptions o;
+    o.rel_tolerance = e.tolerance;
+    o.max_iterations = e.iterations;
+    Vec<double> x = *e.start;
+    const PcgSummary sum = solve_pcg(a, m, rhs, x, ws, o);
+    ASSERT_TRUE(sum.ok());
+    if (std::string(e.name) == "no step") {
+      EXPECT_EQ(sum.iterations, 0);
+    }
+    Vec<double> ax_true(a.cols());
+    a.apply(x, ax_true);
+    EXPECT_LE((ax - ax_true).norm(), 1e-9 * (ax_true.norm() + rhs.norm()));
+    if (!e.zero_b) {
+      const Vec<double> expected = rhs - ws.r;
+      EXPECT_EQ(ax, expected);
+    } else {
+      EXPECT_EQ(ax, Vec<double>::Zero(a.cols()));
+    }
+  }
 }
 
 // A residual handed in by the caller (residual_given) replaces the first A x: the same
