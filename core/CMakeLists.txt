@@ -28,7 +28,7 @@ set_source_files_properties(version.cpp PROPERTIES COMPILE_DEFINITIONS
 
 tomo_add_layer(tomo_core
   SOURCES geometry.cpp spot.cpp config.cpp turbulence.cpp version.cpp ${CMAKE_CURRENT_BINARY_DIR}/presets.cpp
-  HEADERS types.hpp geometry.hpp spot.hpp config.hpp turbulence.hpp version.hpp)
+  HEADERS types.hpp geometry.hpp spot.hpp config.hpp turbulence.hpp version.hpp adaptive_split.hpp)
 target_link_libraries(tomo_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp)
 add_dependencies(tomo_core tomo_git_commit)
 target_include_directories(tomo_core PRIVATE $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>)

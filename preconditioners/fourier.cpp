@@ -68,12 +68,11 @@ double trapezoid_symbol2(double k, int os) {
 // multiply-adds, too short for the processor to overlap on its own. The factors are stored
 // lane by lane (see unit_ and pivot_).
 template <class T, class F, int L>
-void solve_blocks(const F* unit, const float* pivot, std::complex<T>* spec, Index plane,
-                  Index n_groups, int threads) {
+void solve_groups(const F* unit, const float* pivot, std::complex<T>* spec, Index plane,
+                  Index first, Index last) {
   constexpr int W = kLanes;
   constexpr Index strict = strict_triangle(L);
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (Index group = 0; group < n_groups; ++group) {
+  for (Index group = first; group < last; ++group) {
     const F* c = unit + group * strict * 2 * W;
     const float* d = pivot + group * L * W;
     T re[L][W], im[L][W];
@@ -125,6 +124,29 @@ void solve_blocks(const F* unit, const float* pivot, std::complex<T>* spec, Inde
   }
 }
 
+// Every group, in contiguous runs over the threads as `split` has them (an even split for a
+// team of another size), each thread's time recorded and the split updated after.
+template <class T, class F, int L>
+void solve_blocks(const F* unit, const float* pivot, std::complex<T>* spec, Index plane,
+                  Index n_groups, int threads, AdaptiveSplit& split) {
+  int team_size = 0;
+#pragma omp parallel num_threads(threads)
+  {
+    const int team = omp_get_num_threads(), t = omp_get_thread_num();
+    if (t == 0) team_size = team;
+    const double start = omp_get_wtime();
+    if (team == split.threads()) {
+      solve_groups<T, F, L>(unit, pivot, spec, plane, split.begin(t, n_groups),
+                            split.begin(t + 1, n_groups));
+      split.record(t, omp_get_wtime() - start);
+    } else {
+      solve_groups<T, F, L>(unit, pivot, spec, plane, n_groups * t / team,
+                            n_groups * (t + 1) / team);
+    }
+  }
+  if (team_size == split.threads()) split.update(n_groups);
+}
+
 template <class T, class F, int... Ls>
 constexpr auto block_solvers(std::integer_sequence<int, Ls...>) {
   return std::array{&solve_blocks<T, F, Ls + 1>...};  // entry L - 1 solves L x L blocks
@@ -151,6 +173,7 @@ FourierPreconditioner<T>::FourierPreconditioner(const SystemGeometry& g, Fourier
   const auto [nx, ny] = fourier_grid(g);
   fft_ = std::make_unique<PaddedFft<T>>(nx, ny, std::move(sizes), threads_, options_.planning,
                                         options_.layout);
+  block_split_ = AdaptiveSplit(threads_);
   if (fft_->plane() % kLanes != 0)
     throw std::logic_error("FourierPreconditioner: the spectra must hold whole frequency groups");
   factor(g);
@@ -280,7 +303,8 @@ void FourierPreconditioner<T>::apply_as(ConstVecView<U> r, VecView<U> z) const n
   // The block solves, with L fixed at compile time so that their small loops unroll.
   static constexpr auto solvers =
       block_solvers<T, Factor>(std::make_integer_sequence<int, kMaxLayers>{});
-  solvers[L - 1](unit_.data(), pivot_.data(), spec, plane, lane_groups(n_freq), threads_);
+  solvers[L - 1](unit_.data(), pivot_.data(), spec, plane, lane_groups(n_freq), threads_,
+                 block_split_);
   fft_->inverse(z.data(), T(1) / static_cast<T>(Index(fft_->nx()) * fft_->ny()));
 }
 

@@ -49,6 +49,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/adaptive_split.hpp"
 #include "core/geometry.hpp"
 #include "fft/fft_size.hpp"
 #include "fft/padded_fft.hpp"
@@ -128,6 +129,18 @@ class FourierPreconditioner {
   // scaling (the constructor throws if a unit value or a pivot leaves its type's range).
   std::vector<Factor> unit_;
   std::vector<float> pivot_;
+  // The block solves' lane groups over the threads, following their measured speeds (an
+  // apply's own state: one apply at a time, as the transforms' buffers require anyway).
+  mutable AdaptiveSplit block_split_{1};
+
+ public:
+  // The block solves' shares of the threads (for tests and for a caller that knows its
+  // threads' speeds; the apply moves them on from there). False, changing nothing, unless
+  // there are threads() positive shares.
+  bool set_block_shares(const std::vector<double>& shares) {
+    return block_split_.set_shares(shares);
+  }
+  [[nodiscard]] const std::vector<double>& block_shares() const { return block_split_.shares(); }
 };
 
 // The Fourier preconditioner in float for a solver in double: the transforms, spectra and

@@ -19,6 +19,7 @@
 
 #include <sys/stat.h>
 
+#include "core/adaptive_split.hpp"
 #include "fft/padded_fft.hpp"
 #include "operators/linear_operator.hpp"
 #include "operators/normal_operator.hpp"
@@ -133,6 +134,64 @@ TYPED_TEST(PreconditionerTest, TwoLevelIsBitIdenticalAcrossThreadCounts) {
   TwoLevelPreconditioner<T>(g, a, 2, {.threads = 1}).apply(r, z1);
   TwoLevelPreconditioner<T>(g, a, 2, {.threads = 3}).apply(r, z3);
   EXPECT_EQ((z1 - z3).cwiseAbs().maxCoeff(), T(0));
+}
+
+// The FD block solves' split over the threads follows their measured speeds; whatever the
+// shares, the apply's bits are those of an even split and of one thread.
+TYPED_TEST(PreconditionerTest, FourierIsBitIdenticalWhateverTheBlockSplit) {
+  using T = TypeParam;
+  const SystemGeometry g = test::small_geometry(test::kConeCoordinates);
+  const Vec<T> r = test::random_vector<T>(g.n_unknowns(), 6);
+  Vec<T> one(r.size()), z(r.size());
+  FourierPreconditioner<T>(g, {.threads = 1}).apply(r, one);
+  FourierPreconditioner<T> fd(g, {.threads = 2});
+  for (const std::vector<double>& shares :
+       {std::vector<double>{0.5, 0.5}, {0.9, 0.1}, {0.1, 0.9}, {0.3, 0.7}}) {
+    ASSERT_TRUE(fd.set_block_shares(shares));
+    EXPECT_NEAR(fd.block_shares()[0], shares[0] / (shares[0] + shares[1]), 1e-15);
+    fd.apply(r, z);
+    EXPECT_EQ((z - one).cwiseAbs().maxCoeff(), T(0)) << shares[0];
+  }
+  EXPECT_FALSE(fd.set_block_shares({1.0}));
+  EXPECT_FALSE(fd.set_block_shares({1.0, 0.0}));
+  EXPECT_FALSE(fd.set_block_shares({1.0, std::nan("")}));
+}
+
+TEST(AdaptiveSplit, CoversTheItemsAndMovesTowardTheFasterThread) {
+  AdaptiveSplit split(2);
+  const Index n = 1000;
+  EXPECT_EQ(split.begin(0, n), 0);
+  EXPECT_EQ(split.begin(1, n), 500);
+  EXPECT_EQ(split.begin(2, n), n);
+  // Thread 1 took twice as long for as many items: its share falls toward 1/3, a quarter of
+  // the way per update, and the split stays contiguous and whole.
+  split.record(0, 1.0);
+  split.record(1, 2.0);
+  split.update(n);
+  EXPECT_NEAR(split.shares()[0], 0.75 * 0.5 + 0.25 * (2.0 / 3.0), 1e-12);
+  EXPECT_NEAR(split.shares()[0] + split.shares()[1], 1.0, 1e-12);
+  for (int k = 0; k < 100; ++k) {
+    // Thread 1 is half as fast per item.
+    const double c0 = double(split.begin(1, n)), c1 = double(n - split.begin(1, n));
+    split.record(0, c0);
+    split.record(1, 2.0 * c1);
+    split.update(n);
+  }
+  EXPECT_NEAR(split.shares()[0], 2.0 / 3.0, 1e-3);
+  EXPECT_EQ(split.begin(2, n), n);
+  // A thread far slower is bounded to a quarter of an even share; a missing time teaches
+  // nothing.
+  for (int k = 0; k < 100; ++k) {
+    split.record(0, 1e-6);
+    split.record(1, 1.0);
+    split.update(n);
+  }
+  EXPECT_GT(split.shares()[1], 0.11);  // 0.121: 0.125 renormalised with the other's
+  EXPECT_LT(split.shares()[1], 0.13);
+  const std::vector<double> before = split.shares();
+  split.record(0, 0.0);
+  split.update(n);
+  EXPECT_EQ(split.shares(), before);
 }
 
 TEST(TwoLevel, RefusesACoarseSpacingOutOfRange) {
