@@ -107,6 +107,13 @@ class FourierPreconditioner {
   // it where they are copied into and out of the transforms (PaddedFft), with no extra pass.
   template <class U>
   void apply_as(ConstVecView<U> r, VecView<U> z) const noexcept;
+  // The block solves' shares of the threads (for tests and for a caller that knows its
+  // threads' speeds; the apply moves them on from there). False, changing nothing, unless
+  // there are threads() positive shares.
+  bool set_block_shares(const std::vector<double>& shares) {
+    return block_split_.set_shares(shares);
+  }
+  [[nodiscard]] const std::vector<double>& block_shares() const { return block_split_.shares(); }
 
  private:
   // Forms and factors every block B(k) for the geometry's winds, Cn2 fractions and noise.
@@ -132,15 +139,6 @@ class FourierPreconditioner {
   // The block solves' lane groups over the threads, following their measured speeds (an
   // apply's own state: one apply at a time, as the transforms' buffers require anyway).
   mutable AdaptiveSplit block_split_{1};
-
- public:
-  // The block solves' shares of the threads (for tests and for a caller that knows its
-  // threads' speeds; the apply moves them on from there). False, changing nothing, unless
-  // there are threads() positive shares.
-  bool set_block_shares(const std::vector<double>& shares) {
-    return block_split_.set_shares(shares);
-  }
-  [[nodiscard]] const std::vector<double>& block_shares() const { return block_split_.shares(); }
 };
 
 // The Fourier preconditioner in float for a solver in double: the transforms, spectra and

@@ -190,6 +190,7 @@ TEST(AdaptiveSplit, CoversTheItemsAndMovesTowardTheFasterThread) {
   EXPECT_LT(split.shares()[1], 0.13);
   const std::vector<double> before = split.shares();
   split.record(0, 0.0);
+  split.record(1, 1.0);
   split.update(n);
   EXPECT_EQ(split.shares(), before);
 }
