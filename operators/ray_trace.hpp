@@ -51,6 +51,11 @@ class RayTrace {
   void add_layer_rows(int l, const T* layer, T* nodes, int j0, int j1) const noexcept;
   void add_layer_adjoint(int l, const T* nodes, T* layer) const noexcept;  // x_l += H_l^T nodes
   [[nodiscard]] Index layer_offset(int l) const { return layers_[l].offset; }
+  // The interpolation's lower grid index on layer l for each node column (x) or row (y):
+  // node column i reads grid columns lower_x(l)[i] and lower_x(l)[i] + 1 of the layer (every
+  // index within the grid), and so for the rows.
+  [[nodiscard]] const std::vector<int>& lower_x(int l) const { return layers_[l].x.i0; }
+  [[nodiscard]] const std::vector<int>& lower_y(int l) const { return layers_[l].y.i0; }
 
  private:
   struct Axis {

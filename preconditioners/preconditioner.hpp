@@ -7,7 +7,8 @@
 //   none    IdentityPreconditioner (identity.hpp): plain CG;
 //   fd-coarse  TwoLevelPreconditioner (two_level.hpp): FD plus a Galerkin coarse-space
 //           correction that sees the footprints (fewer iterations from cold, a dearer apply
-//           and a set-up of one A per coarse node).
+//           and a set-up of seconds: one A per probe group of coarse nodes and a sparse
+//           Cholesky factorisation).
 //
 // With `fourier_in_float`, a double preconditioner of kind fd runs in float
 // (FourierPreconditionerInFloat); float preconditioners always do, so there it changes nothing.

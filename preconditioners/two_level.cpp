@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -367,7 +368,8 @@ template <class T>
 TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
                                                   const NormalOperator<T>& a, int coarse_spacing,
                                                   FourierOptions fourier,
-                                                  const std::vector<int>& layer_spacings)
+                                                  const std::vector<int>& layer_spacings,
+                                                  CoarseForming forming)
     : n_(g.n_unknowns()),
       threads_(fourier.threads > 0 ? fourier.threads : omp_get_max_threads()),
       spacing_(coarse_spacing) {
@@ -404,11 +406,11 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
     coarse_n_ += Index(c.cnx) * c.cny;
     layers_.push_back(c);
   }
-  // E = Z^T A Z, column by column, in double whatever T (for float, from a double operator
-  // with the geometry's weights, every beam active: what `a` holds at set-up), so that the
-  // factor does not depend on float rounding of the large data terms (an E formed from the
-  // float A gave the same warm-started errors on elt_8lgs_wide multi, to 2-3 digits). Its lower
-  // triangle is kept (E is symmetric to rounding).
+  // E = Z^T A Z, by probing (the class comment), in double whatever T (for float, from a
+  // double operator with the geometry's weights, every beam active: what `a` holds at set-up),
+  // so that the factor does not depend on float rounding of the large data terms (an E formed
+  // from the float A gave the same warm-started errors on elt_8lgs_wide multi, to 2-3 digits).
+  // Its lower triangle is kept (E is symmetric to rounding).
   std::unique_ptr<NormalOperator<double>> own;
   const NormalOperator<double>* ad = nullptr;
   if constexpr (std::is_same_v<T, double>) {
@@ -418,17 +420,9 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
     ad = own.get();
   }
   std::vector<Eigen::Triplet<double>> entries;
-  Vec<double> unit = Vec<double>::Zero(coarse_n_), col(coarse_n_);
-  Vec<double> fine(n_), afine(n_);
-  for (Index c = 0; c < coarse_n_; ++c) {
-    unit[c] = 1.0;
-    fine.setZero();
-    prolong(unit.data(), fine.data());
-    ad->apply(fine, afine);
-    restrict_values(afine.data(), col.data());
-    unit[c] = 0.0;
-    for (Index i = c; i < coarse_n_; ++i)
-      if (col[i] != 0.0) entries.emplace_back(i, c, col[i]);
+  if (forming == CoarseForming::by_columns || !form_probed(g, *ad, entries)) {
+    entries.clear();
+    form_by_columns(*ad, entries);
   }
   Eigen::SparseMatrix<double> e(coarse_n_, coarse_n_);
   e.setFromTriplets(entries.begin(), entries.end());
@@ -443,6 +437,164 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
   coarse_rhs_.resize(coarse_n_);
   permuted_.resize(coarse_n_);
   work_.resize(factor_.work_size());
+}
+
+template <class T>
+std::vector<std::vector<int>> TwoLevelPreconditioner<T>::couplings(
+    const SystemGeometry& g, const ForwardModel<double>& m) const {
+  // A subaperture's slopes read the nodes of its corners and edges, os + 1 a side
+  // (sh_gradient.hpp), and its noise weight couples only its own two slopes: through
+  // G^T C^-1 G a pupil node couples with the nodes at most os away. The regulariser L^T L
+  // reaches two nodes either way on the layer (the 5-point stencil twice).
+  const int reach = g.oversampling();
+  constexpr int kRegulariserReach = 2;
+  std::vector<std::vector<int>> out(static_cast<std::size_t>(coarse_n_));
+  std::vector<Index> seen(static_cast<std::size_t>(coarse_n_), -1);
+  // The coarse nodes of layer l whose hat support (fine nodes within s - 1 of the node) meets
+  // fine columns [x0, x1] and rows [y0, y1], into c's list.
+  auto add = [&](Index c, int l, int x0, int x1, int y0, int y1) {
+    const CoarseLayer& cl = layers_[std::size_t(l)];
+    x0 = std::max(x0, 0);
+    y0 = std::max(y0, 0);
+    x1 = std::min(x1, cl.nx - 1);
+    y1 = std::min(y1, cl.ny - 1);
+    if (x0 > x1 || y0 > y1) return;
+    // Hat ci covers the fine nodes in ((ci - 1) s, (ci + 1) s): it meets [x0, x1] from
+    // ci = x0 / s to ci = ceil(x1 / s).
+    const int ci0 = x0 / cl.s, ci1 = std::min(cl.cnx - 1, (x1 + cl.s - 1) / cl.s);
+    const int cj0 = y0 / cl.s, cj1 = std::min(cl.cny - 1, (y1 + cl.s - 1) / cl.s);
+    for (int cj = cj0; cj <= cj1; ++cj)
+      for (int ci = ci0; ci <= ci1; ++ci) {
+        const Index k = cl.coarse_offset + Index(cj) * cl.cnx + ci;
+        if (seen[std::size_t(k)] == c) continue;
+        seen[std::size_t(k)] = c;
+        out[std::size_t(c)].push_back(int(k));
+      }
+  };
+  // The nodes (columns or rows) whose interpolation reads a grid index in [lo, hi]: [first,
+  // last], last < first when none does.
+  auto readers = [](const std::vector<int>& lower, int lo, int hi, int& first, int& last) {
+    first = int(lower.size());
+    last = -1;
+    for (int i = 0; i < int(lower.size()); ++i)
+      if (lower[std::size_t(i)] <= hi && lower[std::size_t(i)] + 1 >= lo) {
+        first = std::min(first, i);
+        last = i;
+      }
+  };
+  // The grid indices that nodes [first, last] read.
+  auto read = [](const std::vector<int>& lower, int first, int last, int& lo, int& hi) {
+    lo = lower[std::size_t(first)];
+    hi = lo + 1;
+    for (int i = first; i <= last; ++i) {
+      lo = std::min(lo, lower[std::size_t(i)]);
+      hi = std::max(hi, lower[std::size_t(i)] + 1);
+    }
+  };
+  for (int l = 0; l < int(layers_.size()); ++l) {
+    const CoarseLayer& cl = layers_[std::size_t(l)];
+    for (int cj = 0; cj < cl.cny; ++cj)
+      for (int ci = 0; ci < cl.cnx; ++ci) {
+        const Index c = cl.coarse_offset + Index(cj) * cl.cnx + ci;
+        const int x0 = std::max(0, (ci - 1) * cl.s + 1),
+                  x1 = std::min(cl.nx - 1, (ci + 1) * cl.s - 1);
+        const int y0 = std::max(0, (cj - 1) * cl.s + 1),
+                  y1 = std::min(cl.ny - 1, (cj + 1) * cl.s - 1);
+        add(c, l, x0 - kRegulariserReach, x1 + kRegulariserReach, y0 - kRegulariserReach,
+            y1 + kRegulariserReach);
+        for (int b = 0; b < m.n_beams(); ++b) {
+          const RayTrace<double>& ray = m.ray(b);
+          int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
+          readers(ray.lower_x(l), x0, x1, i0, i1);
+          readers(ray.lower_y(l), y0, y1, j0, j1);
+          if (i1 < i0 || j1 < j0) continue;  // this beam does not see the hat
+          i0 = std::max(0, i0 - reach);
+          j0 = std::max(0, j0 - reach);
+          i1 = std::min(ray.nodes().nx - 1, i1 + reach);
+          j1 = std::min(ray.nodes().ny - 1, j1 + reach);
+          for (int k = 0; k < int(layers_.size()); ++k) {
+            int gx0 = 0, gx1 = 0, gy0 = 0, gy1 = 0;
+            read(ray.lower_x(k), i0, i1, gx0, gx1);
+            read(ray.lower_y(k), j0, j1, gy0, gy1);
+            add(c, k, gx0, gx1, gy0, gy1);
+          }
+        }
+        std::sort(out[std::size_t(c)].begin(), out[std::size_t(c)].end());
+      }
+  }
+  return out;
+}
+
+template <class T>
+bool TwoLevelPreconditioner<T>::form_probed(const SystemGeometry& g,
+                                            const NormalOperator<double>& a,
+                                            std::vector<Eigen::Triplet<double>>& entries) {
+  const std::vector<std::vector<int>> bound = couplings(g, a.model());
+  const auto nc = static_cast<std::size_t>(coarse_n_);
+  std::vector<Index> claim(nc, -1);  // the last group with a member coupled with row i
+  std::vector<int> owner(nc, -1);    // that member
+  std::vector<char> grouped(nc, 0);
+  std::vector<int> members;
+  // The nodes with the most couplings first (those of the high layers, which the beams' rays
+  // spread over every layer): 0.8-0.9 of the groups that index order makes on the ELT cases.
+  std::vector<std::size_t> order(nc);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t x, std::size_t y) { return bound[x].size() > bound[y].size(); });
+  Vec<double> probe = Vec<double>::Zero(coarse_n_), col(coarse_n_);
+  Vec<double> fine(n_), afine(n_);
+  Index left = coarse_n_, groups = 0;
+  for (Index k = 0; left > 0; ++k) {
+    // The next group: in that order, every coarse node none of whose rows a member already
+    // couples with (greedy; the first node left always joins).
+    members.clear();
+    for (const std::size_t c : order) {
+      if (grouped[c] != 0) continue;
+      const std::vector<int>& rows = bound[c];
+      if (std::any_of(rows.begin(), rows.end(), [&](int i) { return claim[std::size_t(i)] == k; }))
+        continue;
+      for (const int i : rows) {
+        claim[std::size_t(i)] = k;
+        owner[std::size_t(i)] = int(c);
+      }
+      grouped[c] = 1;
+      members.push_back(int(c));
+      --left;
+    }
+    for (const int c : members) probe[c] = 1.0;
+    fine.setZero();
+    prolong(probe.data(), fine.data());
+    a.apply(fine, afine);
+    restrict_values(afine.data(), col.data());
+    for (const int c : members) probe[c] = 0.0;
+    ++groups;
+    for (Index i = 0; i < coarse_n_; ++i) {
+      if (col[i] == 0.0) continue;
+      if (claim[std::size_t(i)] != k) return false;  // outside every member's bound
+      const int c = owner[std::size_t(i)];
+      if (i >= c) entries.emplace_back(i, c, col[i]);
+    }
+  }
+  probe_applications_ = groups;
+  return true;
+}
+
+template <class T>
+void TwoLevelPreconditioner<T>::form_by_columns(const NormalOperator<double>& a,
+                                                std::vector<Eigen::Triplet<double>>& entries) {
+  Vec<double> unit = Vec<double>::Zero(coarse_n_), col(coarse_n_);
+  Vec<double> fine(n_), afine(n_);
+  for (Index c = 0; c < coarse_n_; ++c) {
+    unit[c] = 1.0;
+    fine.setZero();
+    prolong(unit.data(), fine.data());
+    a.apply(fine, afine);
+    restrict_values(afine.data(), col.data());
+    unit[c] = 0.0;
+    for (Index i = c; i < coarse_n_; ++i)
+      if (col[i] != 0.0) entries.emplace_back(i, c, col[i]);
+  }
+  probe_applications_ = coarse_n_;
 }
 
 template <class T>

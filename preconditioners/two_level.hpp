@@ -6,8 +6,8 @@
 // F^-1 is the Fourier preconditioner, whose blocks take every beam to see the whole periodic
 // grid. Z holds bilinear hat functions on a coarse grid of every s-th node of each layer
 // (s = `coarse_spacing`, or a spacing per layer; nodes 0, s, 2s, ... up to the first at or
-// past the layer's last node), and E is the Galerkin coarse operator formed from the matrix-free A itself (one
-// application of A per coarse node at set-up), so for the smooth errors it spans it holds
+// past the layer's last node), and E is the Galerkin coarse operator formed from the matrix-free A
+// itself at set-up (by probing, below), so for the smooth errors it spans it holds
 // exactly what the finite footprints, the unseen regions and the wrap-around make of A: the
 // part of the spectrum F^-1 gets wrong (docs/solver.md, "A preconditioner that knows the
 // footprints"). An additive two-level method (a Schwarz method with one global coarse space):
@@ -22,12 +22,24 @@
 // instead of a value and a row index, with unit-stride inner loops. For float, the coarse
 // operator applied is (L~ L~^T)^-1 with L~ the float-rounded factor: still exactly symmetric
 // positive definite (L~ is triangular with a positive diagonal), within E's condition number
-// times float's rounding of E^-1. Set-up (the constructor) allocates and may throw; it costs
-// one A per coarse node, which makes it slower than FD's (seconds on the ELT cases: an RTC
-// builds it beside the loop). apply allocates nothing; every value it computes is a fixed sum
-// in a fixed order (the restriction per coarse node, the prolongation per fine node, the
-// triangular solves' sums fixed by the factor's structure), so the result does not depend on
-// the thread count.
+// times float's rounding of E^-1. Set-up (the constructor) allocates and may throw; it is
+// slower than FD's (seconds on the ELT cases: an RTC builds it beside the loop).
+//
+// E is formed by probing: A is applied to the sum of the hats of a group of coarse nodes
+// whose couplings do not overlap (no coarse node couples with two of them), so that each
+// value of Z^T A Z of the sum belongs to one of them: one A per group instead of one per coarse
+// node. The couplings are bounded from the ray traces' tables (the hats on each layer that
+// any beam's rays reach from a hat's support, widened by the gradient's stencil, and the
+// regulariser's neighbours on its own layer). Every value so formed is the one a column of its
+// own gives, bit for bit: the other hats of its group add exact zeros wherever it is read.
+// That holds while the bounds do, which the tests check against E formed one column at a
+// time; a nonzero value in a row that no member's bound holds shows a bound broken, and the
+// set-up then forms E one column at a time instead (`probe_applications()` says which it
+// did). A broken bound whose value falls in another member's row would not show there.
+//
+// apply allocates nothing; every value it computes is a fixed sum in a fixed order (the
+// restriction per coarse node, the prolongation per fine node, the triangular solves' sums
+// fixed by the factor's structure), so the result does not depend on the thread count.
 #pragma once
 
 #include <Eigen/SparseCore>
@@ -118,6 +130,10 @@ class SupernodalFactor {
   std::vector<S> values_;
 };
 
+// How the set-up forms E = Z^T A Z: by probing groups of coarse nodes (the default), or one
+// application of A per coarse node (the reference the probed E is tested against).
+enum class CoarseForming { probed, by_columns };
+
 template <class T>
 class TwoLevelPreconditioner {
  public:
@@ -127,7 +143,8 @@ class TwoLevelPreconditioner {
   // `layer_spacings`: one spacing per layer (in the geometry's layer order), which then
   // replace `coarse_spacing`; empty: `coarse_spacing` on every layer.
   TwoLevelPreconditioner(const SystemGeometry& g, const NormalOperator<T>& a, int coarse_spacing,
-                         FourierOptions fourier = {}, const std::vector<int>& layer_spacings = {});
+                         FourierOptions fourier = {}, const std::vector<int>& layer_spacings = {},
+                         CoarseForming forming = CoarseForming::probed);
   TwoLevelPreconditioner(const TwoLevelPreconditioner&) = delete;
   TwoLevelPreconditioner& operator=(const TwoLevelPreconditioner&) = delete;
 
@@ -139,6 +156,9 @@ class TwoLevelPreconditioner {
   [[nodiscard]] Index coarse_nonzeros() const { return coarse_nonzeros_; }
   [[nodiscard]] Index factor_nonzeros() const { return factor_.nonzeros(); }
   [[nodiscard]] const SupernodalFactor<T>& factor() const { return factor_; }
+  // Applications of A the set-up made to form E: the probe groups, or coarse_size() where it
+  // formed E one column at a time.
+  [[nodiscard]] Index probe_applications() const { return probe_applications_; }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
   void apply_adjoint(ConstVecView<T> r, VecView<T> z) const noexcept { apply(r, z); }
@@ -154,6 +174,16 @@ class TwoLevelPreconditioner {
   void restrict_values(const U* x, double* y) const noexcept;
   template <class U>
   void prolong(const double* y, U* x) const noexcept;
+  // A bound on the coarse nodes each coarse node couples with through A (sorted; the class
+  // comment), from the operator's ray traces.
+  [[nodiscard]] std::vector<std::vector<int>> couplings(const SystemGeometry& g,
+                                                        const ForwardModel<double>& m) const;
+  // E's lower triangle into `entries`: by probing (false when a value fell outside the bounds,
+  // `entries` then incomplete) or one column at a time.
+  bool form_probed(const SystemGeometry& g, const NormalOperator<double>& a,
+                   std::vector<Eigen::Triplet<double>>& entries);
+  void form_by_columns(const NormalOperator<double>& a,
+                       std::vector<Eigen::Triplet<double>>& entries);
 
   Index n_ = 0;
   int threads_ = 1;
@@ -162,6 +192,7 @@ class TwoLevelPreconditioner {
   std::vector<CoarseLayer> layers_;
   Index coarse_n_ = 0;
   Index coarse_nonzeros_ = 0;
+  Index probe_applications_ = 0;
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> perm_, perm_inv_;
   SupernodalFactor<T> factor_;
   mutable Vec<double> coarse_rhs_, permuted_, work_;  // apply's scratch
