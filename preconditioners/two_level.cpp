@@ -531,12 +531,16 @@ bool TwoLevelPreconditioner<T>::form_probed(const SystemGeometry& g,
                                             std::vector<Eigen::Triplet<double>>& entries) {
   const std::vector<std::vector<int>> bound = couplings(g, a.model());
   const auto nc = static_cast<std::size_t>(coarse_n_);
-  std::vector<Index> claim(nc, -1);  // the last group with a member coupled with row i
-  std::vector<int> owner(nc, -1);    // that member
+  // Only E's lower triangle is kept, so a member c reads its column's rows i >= c alone: no
+  // other member may couple with those, while rows i < c may be shared with other members
+  // that do not read them. Per row, the last group in which a member reads it (`read`, with
+  // that member in `owner`) and the last in which one couples with it without reading it.
+  std::vector<Index> read(nc, -1), shared(nc, -1);
+  std::vector<int> owner(nc, -1);
   std::vector<char> grouped(nc, 0);
   std::vector<int> members;
   // The nodes with the most couplings first (those of the high layers, which the beams' rays
-  // spread over every layer): 0.8-0.9 of the groups that index order makes on the ELT cases.
+  // spread over every layer).
   std::vector<std::size_t> order(nc);
   std::iota(order.begin(), order.end(), std::size_t(0));
   std::stable_sort(order.begin(), order.end(),
@@ -545,17 +549,25 @@ bool TwoLevelPreconditioner<T>::form_probed(const SystemGeometry& g,
   Vec<double> fine(n_), afine(n_);
   Index left = coarse_n_, groups = 0;
   for (Index k = 0; left > 0; ++k) {
-    // The next group: in that order, every coarse node none of whose rows a member already
-    // couples with (greedy; the first node left always joins).
+    // The next group: in that order, every coarse node that fits (greedy; the first node left
+    // always joins).
     members.clear();
     for (const std::size_t c : order) {
       if (grouped[c] != 0) continue;
       const std::vector<int>& rows = bound[c];
-      if (std::any_of(rows.begin(), rows.end(), [&](int i) { return claim[std::size_t(i)] == k; }))
-        continue;
+      const bool fits = std::none_of(rows.begin(), rows.end(), [&](int i) {
+        const auto r = std::size_t(i);
+        return read[r] == k || (r >= c && shared[r] == k);
+      });
+      if (!fits) continue;
       for (const int i : rows) {
-        claim[std::size_t(i)] = k;
-        owner[std::size_t(i)] = int(c);
+        const auto r = std::size_t(i);
+        if (r >= c) {
+          read[r] = k;
+          owner[r] = int(c);
+        } else {
+          shared[r] = k;
+        }
       }
       grouped[c] = 1;
       members.push_back(int(c));
@@ -570,9 +582,12 @@ bool TwoLevelPreconditioner<T>::form_probed(const SystemGeometry& g,
     ++groups;
     for (Index i = 0; i < coarse_n_; ++i) {
       if (col[i] == 0.0) continue;
-      if (claim[std::size_t(i)] != k) return false;  // outside every member's bound
-      const int c = owner[std::size_t(i)];
-      if (i >= c) entries.emplace_back(i, c, col[i]);
+      const auto r = std::size_t(i);
+      if (read[r] == k) {
+        entries.emplace_back(i, owner[r], col[i]);
+      } else if (shared[r] != k) {
+        return false;  // outside every member's bound
+      }
     }
   }
   probe_applications_ = groups;

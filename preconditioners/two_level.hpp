@@ -25,10 +25,10 @@
 // times float's rounding of E^-1. Set-up (the constructor) allocates and may throw; it is
 // slower than FD's (seconds on the ELT cases: an RTC builds it beside the loop).
 //
-// E is formed by probing: A is applied to the sum of the hats of a group of coarse nodes
-// whose couplings do not overlap (no coarse node couples with two of them), so that each
-// value of Z^T A Z of the sum belongs to one of them: one A per group instead of one per coarse
-// node. The couplings are bounded from the ray traces' tables (the hats on each layer that
+// E is formed by probing: A is applied to the sum of the hats of a group of coarse nodes, and
+// Z^T A Z of the sum gives each member c its column's rows i >= c (E's lower triangle, all
+// that is kept), which no other member of the group couples with: one A per group instead
+// of one per coarse node. The couplings are bounded from the ray traces' tables (the hats on each layer that
 // any beam's rays reach from a hat's support, widened by the gradient's stencil, and the
 // regulariser's neighbours on its own layer). Every value so formed is the one a column of its
 // own gives, bit for bit: the other hats of its group add exact zeros wherever it is read.
