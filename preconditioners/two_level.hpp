@@ -6,9 +6,9 @@
 // F^-1 is the Fourier preconditioner, whose blocks take every beam to see the whole periodic
 // grid. Z holds bilinear hat functions on a coarse grid of every s-th node of each layer
 // (s = `coarse_spacing`, or a spacing per layer; nodes 0, s, 2s, ... up to the first at or
-// past the layer's last node), and E is the Galerkin coarse operator formed from the matrix-free A
-// itself at set-up (by probing, below), so for the smooth errors it spans it holds
-// exactly what the finite footprints, the unseen regions and the wrap-around make of A: the
+// past the layer's last node), and E is the Galerkin coarse operator formed from the
+// matrix-free A itself at set-up (by probing, below), so for the smooth errors it spans it
+// holds exactly what the finite footprints, the unseen regions and the wrap-around make of A: the
 // part of the spectrum F^-1 gets wrong (docs/solver.md, "A preconditioner that knows the
 // footprints"). An additive two-level method (a Schwarz method with one global coarse space):
 // both terms are symmetric, F^-1 is positive definite and Z E^-1 Z^T positive semidefinite,
@@ -28,10 +28,11 @@
 // E is formed by probing: A is applied to the sum of the hats of a group of coarse nodes, and
 // Z^T A Z of the sum gives each member c its column's rows i >= c (E's lower triangle, all
 // that is kept), which no other member of the group couples with: one A per group instead
-// of one per coarse node. The couplings are bounded from the ray traces' tables (the hats on each layer that
-// any beam's rays reach from a hat's support, widened by the gradient's stencil, and the
-// regulariser's neighbours on its own layer). Every value so formed is the one a column of its
-// own gives, bit for bit: the other hats of its group add exact zeros wherever it is read.
+// of one per coarse node. The couplings are bounded from the ray traces' tables (the hats on
+// each layer that any beam's rays reach from a hat's support, widened by the gradient's
+// stencil, and the regulariser's neighbours on its own layer). Every value so formed is the
+// one a column of its own gives, bit for bit: the other hats of its group add exact zeros
+// wherever it is read.
 // That holds while the bounds do, which the tests check against E formed one column at a
 // time; a nonzero value in a row that no member's bound holds shows a bound broken, and the
 // set-up then forms E one column at a time instead (`probe_applications()` says which it
