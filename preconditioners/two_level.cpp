@@ -442,8 +442,9 @@ TwoLevelPreconditioner<T>::TwoLevelPreconditioner(const SystemGeometry& g,
 template <class T>
 std::vector<std::vector<int>> TwoLevelPreconditioner<T>::couplings(
     const SystemGeometry& g, const ForwardModel<double>& m) const {
-  // A subaperture's slopes read the nodes of its corners and edges, os + 1 a side
-  // (sh_gradient.hpp), and its noise weight couples only its own two slopes: through
+  // A subaperture's slopes read only its own nodes, os + 1 a side (sh_gradient.hpp: its edges,
+  // or with an amplitude map its cells' corners), and its noise weight couples only its own
+  // two slopes: through
   // G^T C^-1 G a pupil node couples with the nodes at most os away. The regulariser L^T L
   // reaches two nodes either way on the layer (the 5-point stencil twice).
   const int reach = g.oversampling();
@@ -591,6 +592,7 @@ bool TwoLevelPreconditioner<T>::form_probed(const SystemGeometry& g,
     }
   }
   probe_applications_ = groups;
+  coarse_probed_ = true;
   return true;
 }
 

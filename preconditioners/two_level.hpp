@@ -35,8 +35,10 @@
 // wherever it is read.
 // That holds while the bounds do, which the tests check against E formed one column at a
 // time; a nonzero value in a row that no member's bound holds shows a bound broken, and the
-// set-up then forms E one column at a time instead (`probe_applications()` says which it
-// did). A broken bound whose value falls in another member's row would not show there.
+// set-up then forms E one column at a time instead (`coarse_probed()` says which it did). A
+// broken bound whose value falls in a row another member reads, or in one another member
+// only couples with, would not show there: the first would be added to that member's entry,
+// the second dropped.
 //
 // apply allocates nothing; every value it computes is a fixed sum in a fixed order (the
 // restriction per coarse node, the prolongation per fine node, the triangular solves' sums
@@ -157,8 +159,10 @@ class TwoLevelPreconditioner {
   [[nodiscard]] Index coarse_nonzeros() const { return coarse_nonzeros_; }
   [[nodiscard]] Index factor_nonzeros() const { return factor_.nonzeros(); }
   [[nodiscard]] const SupernodalFactor<T>& factor() const { return factor_; }
-  // Applications of A the set-up made to form E: the probe groups, or coarse_size() where it
-  // formed E one column at a time.
+  // Whether the set-up formed E by probing (else one column at a time: asked for, or a value
+  // fell outside the bounds), and the applications of A it made to form E (the groups, or
+  // coarse_size()).
+  [[nodiscard]] bool coarse_probed() const { return coarse_probed_; }
   [[nodiscard]] Index probe_applications() const { return probe_applications_; }
 
   void apply(ConstVecView<T> r, VecView<T> z) const noexcept;
@@ -194,6 +198,7 @@ class TwoLevelPreconditioner {
   Index coarse_n_ = 0;
   Index coarse_nonzeros_ = 0;
   Index probe_applications_ = 0;
+  bool coarse_probed_ = false;
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> perm_, perm_inv_;
   SupernodalFactor<T> factor_;
   mutable Vec<double> coarse_rhs_, permuted_, work_;  // apply's scratch

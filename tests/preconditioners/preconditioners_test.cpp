@@ -126,38 +126,34 @@ TYPED_TEST(PreconditionerTest, TwoLevelIsFdPlusTheDenseGalerkinCoarseCorrection)
 }
 
 // E formed by probing groups of coarse nodes is the one formed a column at a time, bit for
-// bit (so is the preconditioner): on the small geometry, at oversampling 2, in cone
-// coordinates, and on a larger telescope with more subapertures, with one spacing and one per
-// layer. On the small geometry at oversampling 1 every hat couples with nearly every other, so
-// that a group holds one node; on the other two the groups at spacing 2 hold more.
+// bit (so is the preconditioner), with fewer applications of A than coarse nodes and no value
+// outside the bounds (no fall-back to columns): on the small geometry, at oversampling 2 (with
+// an amplitude map too: its gradient has its own code), in cone coordinates, and on a larger
+// telescope with more subapertures, with one spacing and one per layer.
 TYPED_TEST(PreconditionerTest, TwoLevelProbedCoarseOperatorIsTheColumnByColumnOne) {
   using T = TypeParam;
-  struct Case {
-    std::vector<std::string> overrides;
-    bool fewer;  // fewer applications of A than coarse nodes at spacing 2
-  };
-  const std::vector<Case> geometries = {
-      {{}, false},
-      {{"reconstruction.oversampling=2"}, true},
-      {test::kConeCoordinates, false},
-      {{"telescope.diameter_m=16", "wfs_defaults.subapertures=16"}, true}};
-  for (const Case& geometry : geometries) {
-    const SystemGeometry g = test::small_geometry(geometry.overrides);
+  const std::vector<std::vector<std::string>> geometries = {
+      {},
+      {"reconstruction.oversampling=2"},
+      {"reconstruction.oversampling=2", test::amplitude_override("wfs.0.pupil_amplitude", 4, 2)},
+      test::kConeCoordinates,
+      {"telescope.diameter_m=16", "wfs_defaults.subapertures=16"}};
+  for (std::size_t k = 0; k < geometries.size(); ++k) {
+    const SystemGeometry g = test::small_geometry(geometries[k]);
     const NormalOperator<T> a(g, 2);
     std::vector<int> mixed;
     for (int l = 0; l < g.n_layers(); ++l) mixed.push_back(std::vector<int>{2, 4}[l % 2]);
     for (const auto& [spacing, per_layer] :
          {std::pair{2, std::vector<int>{}}, {3, std::vector<int>{}}, {4, mixed}}) {
-      const std::string label = ::testing::PrintToString(geometry.overrides) + ", spacing " +
+      const std::string label = "geometry " + std::to_string(k) + ", spacing " +
                                 std::to_string(spacing) + ::testing::PrintToString(per_layer);
       const TwoLevelPreconditioner<T> probed(g, a, spacing, {.threads = 2}, per_layer);
       const TwoLevelPreconditioner<T> columns(g, a, spacing, {.threads = 2}, per_layer,
                                               CoarseForming::by_columns);
+      EXPECT_TRUE(probed.coarse_probed()) << label;
+      EXPECT_FALSE(columns.coarse_probed()) << label;
       EXPECT_EQ(columns.probe_applications(), columns.coarse_size()) << label;
-      EXPECT_LE(probed.probe_applications(), probed.coarse_size()) << label;
-      if (geometry.fewer && spacing == 2) {
-        EXPECT_LT(probed.probe_applications(), probed.coarse_size()) << label;
-      }
+      EXPECT_LT(probed.probe_applications(), probed.coarse_size()) << label;
       EXPECT_EQ(probed.coarse_nonzeros(), columns.coarse_nonzeros()) << label;
       EXPECT_EQ(probed.factor_nonzeros(), columns.factor_nonzeros()) << label;
       const Vec<T> r = Vec<T>::Random(a.rows());
