@@ -567,41 +567,49 @@ TRANSIENT_BINS = ((0, 50), (50, 100), (100, 200), (200, 300), (300, 500), (500, 
 
 
 def cmd_transient(a):
-    """transient: the real-time reconstructor's error over the converged one's, against frames."""
+    """transient: the real-time reconstructor's error over the converged one's, and over that of
+    the run left uninterrupted (where the JSON has it), against frames."""
     plt = pyplot()
     j = load_json(a.converge)
     name = a.title or j.get("config", "")
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.0), layout="constrained", sharey=True)
+    runs = [j[p]["transient"] for p in PRECONDITIONERS if p in j and "transient" in j[p]]
+    # The reference rows: the converged solution of each frame, and the uninterrupted run.
+    refs = [("converged_error_nm", "frames_to_1pct", "converged")]
+    if runs and "uninterrupted_error_nm" in runs[0]["start"]:
+        refs.append(("uninterrupted_error_nm", "frames_to_1pct_uninterrupted",
+                     f"the run uninterrupted for {runs[0]['lead_frames']} more frames"))
+    fig, axes = plt.subplots(len(refs), 2, figsize=(13, 5.0 * len(refs)), layout="constrained",
+                             sharey="row", squeeze=False)
     titles = {"start": "from a cold start", "update": "after the wind update"}
-    for ax, run in zip(axes, ("start", "update")):
-        for p in PRECONDITIONERS:
-            if p not in j or "transient" not in j[p]:
-                continue
-            t = j[p]["transient"]
-            r = t[run]
-            ratio = [e / c for e, c in zip(r["error_nm"], r["converged_error_nm"])]
-            to1 = r["frames_to_1pct"]
-            reached = "not reached" if to1 is None else f"1% from frame {to1}"
-            ax.plot(r["frames"], ratio, "-", marker="o", ms=3, color=COLOURS[p],
-                    label=f"{p}, {t['iterations_per_frame']} per frame ({reached})")
-            bins = []
-            for lo, hi in TRANSIENT_BINS:
-                e2 = sum(e * e for f, e in zip(r["frames"], r["error_nm"]) if lo <= f < hi)
-                c2 = sum(c * c for f, c in zip(r["frames"], r["converged_error_nm"])
-                         if lo <= f < hi)
-                bins.append(f"{lo}-{hi} {math.sqrt(e2 / c2):.3f}" if c2 > 0 else f"{lo}-{hi} -")
-            print(f"{run} {p}: {len(ratio)} frames, frames_to_1pct "
-                  f"{'not reached' if to1 is None else to1}; error / converged over frames "
-                  + ", ".join(bins))
-        ax.axhline(1.0, color="k", ls="--", lw=1.2, label="converged")
-        ax.axhline(1.01, color="0.5", ls="-", lw=0.8, label="converged + 1%")
-        ax.set_title(titles[run])
-        ax.set_xlabel("frames" + (" since the update" if run == "update" else ""))
-        ax.grid(True, alpha=0.4)
-        ax.legend(fontsize=8, loc="upper right")
-    axes[0].set_ylabel("error / converged error (per evaluated frame)")
+    for row, (ref, key, what) in enumerate(refs):
+        for ax, run in zip(axes[row], ("start", "update")):
+            for p in PRECONDITIONERS:
+                if p not in j or "transient" not in j[p]:
+                    continue
+                t = j[p]["transient"]
+                r = t[run]
+                ratio = [e / c for e, c in zip(r["error_nm"], r[ref])]
+                to1 = r[key]
+                reached = "not reached" if to1 is None else f"1% from frame {to1}"
+                ax.plot(r["frames"], ratio, "-", marker="o", ms=3, color=COLOURS[p],
+                        label=f"{p}, {t['iterations_per_frame']} per frame ({reached})")
+                bins = []
+                for lo, hi in TRANSIENT_BINS:
+                    e2 = sum(e * e for f, e in zip(r["frames"], r["error_nm"]) if lo <= f < hi)
+                    c2 = sum(c * c for f, c in zip(r["frames"], r[ref]) if lo <= f < hi)
+                    bins.append(f"{lo}-{hi} {math.sqrt(e2 / c2):.3f}" if c2 > 0 else f"{lo}-{hi} -")
+                print(f"{run} {p}: {len(ratio)} frames, {key} "
+                      f"{'not reached' if to1 is None else to1}; error / {what} over frames "
+                      + ", ".join(bins))
+            ax.axhline(1.0, color="k", ls="--", lw=1.2, label=what)
+            ax.axhline(1.01, color="0.5", ls="-", lw=0.8, label="the same + 1%")
+            ax.set_title(f"{titles[run]}, against {what}")
+            ax.set_xlabel("frames" + (" since the update" if run == "update" else ""))
+            ax.grid(True, alpha=0.4)
+            ax.legend(fontsize=8, loc="upper right")
+        axes[row][0].set_ylabel(f"error / error of {what.split(' for ')[0]} (per evaluated frame)")
     fig.suptitle(f"{name}: the real-time reconstructor (float) against the converged solution "
-                 f"of each frame")
+                 f"of each frame" + (" and the uninterrupted run" if len(refs) > 1 else ""))
     save(fig, a.out, a.dpi)
 
 

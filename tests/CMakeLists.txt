@@ -210,7 +210,7 @@ if(TOMO_BUILD_TOOLS)
            --transient-frames 40 --transient-every 5 --transient-window 2
            --start-iterations 5 --json)
   set_tests_properties(tomo_converge_transient_json PROPERTIES PASS_REGULAR_EXPRESSION
-    "\"fd\".*\"transient\".*\"start\".*\"frames_to_1pct\".*\"start_iterations\": 5.*\"update\".*\"frames_to_1pct\".*\"update_wind_ms\": 5.0.*\"fd-coarse\".*\"transient\".*\"start\".*\"frames_to_1pct\"")
+    "\"fd\".*\"transient\".*\"lead_frames\": 80.*\"start\".*\"frames_to_1pct\".*\"frames_to_1pct_uninterrupted\".*\"start_iterations\": 5.*\"update\".*\"frames_to_1pct\".*\"frames_to_1pct_uninterrupted\".*\"update_wind_ms\": 5.0.*\"fd-coarse\".*\"transient\".*\"start\".*\"frames_to_1pct\"")
 endif()
 
 # The end-to-end MOAO simulation (tools/moao) and tomo moao.
@@ -329,6 +329,11 @@ if(TOMO_BUILD_TOOLS AND TOMO_PYTHON)
            ${CMAKE_CURRENT_SOURCE_DIR}/tools/converge_reference.py $<TARGET_FILE:tomo>)
   set_tests_properties(tomo_converge_cold_reference PROPERTIES PASS_REGULAR_EXPRESSION
                        "converge reference: passed" LABELS tools)
+  # The transient against the run left uninterrupted (--transient-lead).
+  add_test(NAME tomo_converge_uninterrupted COMMAND ${TOMO_PYTHON}
+           ${CMAKE_CURRENT_SOURCE_DIR}/tools/converge_uninterrupted.py $<TARGET_FILE:tomo>)
+  set_tests_properties(tomo_converge_uninterrupted PROPERTIES PASS_REGULAR_EXPRESSION
+                       "converge uninterrupted: passed" LABELS tools)
 endif()
 
 # The Python module (python/): pytest on the module of this build, with the shared C library

@@ -14,7 +14,12 @@
 //             (update_wind, at a frame boundary) sets them right; frames_to_1pct, for the start
 //             and for the update, is the number of frames from frame 0 (N) to the first
 //             evaluated frame from which the error over every window of --transient-window
-//             evaluated frames stays within 1% of the converged one's.
+//             evaluated frames stays within 1% of the converged one's. Both runs start
+//             --transient-lead frames into the telemetry, where a third, uninterrupted run
+//             (the right model, cold at the telemetry's first frame) has been running that
+//             long: frames_to_1pct_uninterrupted is the same test against its error on the
+//             same frames. Its frame-to-frame scatter is the runs' own, so the test resolves
+//             the transient where the converged reference's scatter of 5-15% hides it.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -54,6 +59,7 @@ struct ConvergeOptions {
   int transient_frames = 0;                // 0: no transient study
   int transient_every = 10;                // evaluated frames of the transient study
   int transient_window = 5;                // evaluated frames combined in the 1% test
+  int transient_lead = -1;       // frames of the uninterrupted run before the others (-1: 2 N)
   int transient_iterations = 0;  // 0: the warm study's count for the previous start, else 2
   int start_iterations = 0;      // the transient's start frames (ReconstructorOptions)
   std::string start_preconditioner;
@@ -86,7 +92,9 @@ int run_converge(const ConvergeOptions& o) {
     throw ConfigError("--transient-frames", std::to_string(o.transient_frames),
                       "0 (none) or more than the history's depth, " + std::to_string(depth) +
                           " frames (earlier frames solve another system and are not evaluated)");
-  const Telemetry tel(config, std::max(total, 2 * o.transient_frames), o.seed, o.sim_oversampling);
+  const int n_tr = o.transient_frames;
+  const int lead = n_tr > 0 ? (o.transient_lead >= 0 ? o.transient_lead : 2 * n_tr) : 0;
+  const Telemetry tel(config, std::max(total, lead + 2 * n_tr), o.seed, o.sim_oversampling);
   const PupilMetric metric(g, tel.nodes);
   const int n_sci = int(g.science().size());
 
@@ -174,12 +182,12 @@ int run_converge(const ConvergeOptions& o) {
   }
 
   // The transient study's converged references: FDPCG (double) to the tolerance on every
-  // evaluated frame of 0 to 2 n_tr, warm-started from the last evaluated frame's solution.
-  // Frames whose history is not yet full (k < depth) solve another system: not evaluated.
-  // The update run's model starts with every layer's wind --update-wind-ms slower along its
-  // direction (along x where it is calm), and the update at frame n_tr restores the winds of
-  // the telemetry, so that from then on both runs solve the same system.
-  const int n_tr = o.transient_frames;
+  // evaluated frame of 0 to 2 n_tr (telemetry frames lead to lead + 2 n_tr), warm-started
+  // from the last evaluated frame's solution. Frames whose history is not yet full in the
+  // runs (k < depth) solve another system there: not evaluated. The update run's model
+  // starts with every layer's wind --update-wind-ms slower along its direction (along x
+  // where it is calm), and the update at frame n_tr restores the winds of the telemetry, so
+  // that from then on it solves the system of the other two runs.
   std::optional<SystemGeometry> before_update;
   std::vector<double> wind_x, wind_y;
   std::vector<int> tr_frames;                         // evaluated frames
@@ -198,7 +206,7 @@ int run_converge(const ConvergeOptions& o) {
     Eigen::VectorXd xp = Eigen::VectorXd::Zero(a.cols()), bp(a.cols());
     for (int k = depth; k < 2 * n_tr; ++k) {
       if (k % o.transient_every != 0) continue;
-      a.rhs(stacked_slopes(g, tel, k), bp);
+      a.rhs(stacked_slopes(g, tel, lead + k), bp);
       PcgOptions po;
       po.rel_tolerance = o.tolerance;
       po.max_iterations = 2000;
@@ -208,7 +216,7 @@ int run_converge(const ConvergeOptions& o) {
       for (int si = 0; si < n_sci; ++si) {
         Eigen::VectorXd p(tel.nodes.size());
         rays[si].apply(xp, p);
-        const double e = metric.rms_nm_diff(p, tel.science[k][si]);
+        const double e = metric.rms_nm_diff(p, tel.science[lead + k][si]);
         e2 += e * e;
         phases.push_back(std::move(p));
       }
@@ -222,7 +230,8 @@ int run_converge(const ConvergeOptions& o) {
     tr_csv = std::fopen((o.out_dir + "/" + g.name() + "_transient.csv").c_str(), "w");
     if (tr_csv)
       std::fprintf(tr_csv, "preconditioner,iterations_per_frame,run,frame,error_nm,"
-                           "converged_error_nm,error_vs_converged_nm\n");
+                           "converged_error_nm,error_vs_converged_nm,uninterrupted_error_nm,"
+                           "distance_to_uninterrupted_nm\n");
   }
 
   // Progress: the cold-start frames and the warm-started runs of every preconditioner.
@@ -231,7 +240,7 @@ int run_converge(const ConvergeOptions& o) {
     cases +=
         o.cold_frames +
         2 * (is_fourier(parse_preconditioner(name).value()) ? o.warm_max_fd : o.warm_max_other) +
-        (n_tr > 0 ? 2 : 0);
+        (n_tr > 0 ? 3 : 0);
   Progress progress("tomo converge: solves", cases, o.common.quiet);
   std::int64_t done = 0;
   for (const std::string& name : o.preconditioners) {
@@ -339,55 +348,96 @@ int run_converge(const ConvergeOptions& o) {
                                        : nlohmann::json(o.start_preconditioner);
       tj["iterations_per_frame"] = iterations;
       tj["update_wind_ms"] = o.update_wind_ms;
+      tj["lead_frames"] = lead;
+      // One run of the real-time reconstructor: cold at telemetry frame t_cold on `model`, the
+      // wind update (if any) in force at frame n_tr; the error^2 over the directions at each
+      // evaluated frame from `from` on.
+      struct RunErrors {
+        std::vector<double> e2;        // per evaluated frame from `from`
+        std::vector<double> d2;        // the same against the converged solution
+        std::vector<double> w2;        // against the uninterrupted run's (once it has run)
+        std::vector<std::size_t> idx;  // its index in tr_frames
+      };
+      // The uninterrupted run's science phases, per evaluated frame and direction.
+      std::vector<std::vector<Eigen::VectorXd>> u_phase(tr_frames.size());
+      auto run_transient = [&](const SystemGeometry& model, int t_cold, bool update, int from,
+                               bool uninterrupted) {
+        Reconstructor<float> rec(model, ro);
+        RunErrors r;
+        std::size_t next = 0;
+        for (int t = t_cold; t < lead + 2 * n_tr; ++t) {
+          const int k = t - lead;
+          if (update && k == n_tr) rec.update_wind(wind_x, wind_y);  // in force at frame k
+          const Vec<float> sk = tel.slopes[t].cast<float>();
+          rec.reconstruct(sk);
+          while (next < tr_frames.size() && tr_frames[next] < k) ++next;
+          if (next >= tr_frames.size() || tr_frames[next] != k || k < from) continue;
+          double e2 = 0, d2 = 0, w2 = 0;
+          for (int si = 0; si < n_sci; ++si) {
+            const double e = metric.rms_nm_diff(rec.science(si), tel.science[t][si]);
+            const double d = metric.rms_nm_diff(rec.science(si), tr_conv[next][si]);
+            e2 += e * e;
+            d2 += d * d;
+            if (uninterrupted) {
+              u_phase[next].push_back(rec.science(si).template cast<double>());
+            } else {
+              const double u = metric.rms_nm_diff(rec.science(si), u_phase[next][si]);
+              w2 += u * u;
+            }
+          }
+          r.e2.push_back(e2);
+          r.d2.push_back(d2);
+          r.w2.push_back(w2);
+          r.idx.push_back(next);
+        }
+        progress.update(++done);
+        return r;
+      };
+      // The first evaluated frame from which every window of transient_window evaluated
+      // frames is within 1% of the reference (errors in quadrature over its frames and
+      // directions), in frames from `from`.
+      auto settled = [&](const RunErrors& r, const auto& ref2, int from) {
+        const std::size_t w = std::size_t(o.transient_window);
+        std::optional<int> at;
+        for (std::size_t f = r.idx.size() >= w ? r.idx.size() - w + 1 : 0; f-- > 0;) {
+          double we = 0, wr = 0;
+          for (std::size_t b = f; b < f + w; ++b) {
+            we += r.e2[b];
+            wr += ref2(b);
+          }
+          if (!(std::sqrt(we) <= 1.01 * std::sqrt(wr))) break;
+          at = tr_frames[r.idx[f]] - from;
+        }
+        return at ? nlohmann::json(*at) : nlohmann::json(nullptr);
+      };
+      // The uninterrupted run: the right model from the telemetry's first frame, lead frames
+      // before the other two start; its errors on every evaluated frame.
+      const RunErrors uninterrupted = run_transient(g, 0, false, 0, true);
+      std::vector<double> ue2(tr_frames.size(), 0.0);
+      for (std::size_t b = 0; b < uninterrupted.idx.size(); ++b)
+        ue2[uninterrupted.idx[b]] = uninterrupted.e2[b];
       for (int run = 0; run < 2; ++run) {
         const char* label = run == 0 ? "start" : "update";
         const int from = run == 0 ? 0 : n_tr;
-        Reconstructor<float> rec(run == 0 ? g : *before_update, ro);
-        std::vector<double> warm2;  // per evaluated frame from `from`: error^2 over directions
-        std::vector<std::size_t> idx;
-        std::size_t next = 0;
-        for (int k = 0; k < 2 * n_tr; ++k) {
-          if (run == 1 && k == n_tr) rec.update_wind(wind_x, wind_y);  // in force at frame k
-          const Vec<float> sk = tel.slopes[k].cast<float>();
-          rec.reconstruct(sk);
-          if (next >= tr_frames.size() || tr_frames[next] != k) continue;
-          if (k >= from) {
-            double e2 = 0, d2 = 0;
-            for (int si = 0; si < n_sci; ++si) {
-              const double e = metric.rms_nm_diff(rec.science(si), tel.science[k][si]);
-              const double d = metric.rms_nm_diff(rec.science(si), tr_conv[next][si]);
-              e2 += e * e;
-              d2 += d * d;
-            }
-            warm2.push_back(e2);
-            idx.push_back(next);
-            if (tr_csv)
-              std::fprintf(tr_csv, "%s,%d,%s,%d,%.6g,%.6g,%.6g\n", name.c_str(), iterations, label,
-                           k - from, std::sqrt(e2 / n_sci), std::sqrt(tr_conv2[next] / n_sci),
-                           std::sqrt(d2 / n_sci));
-          }
-          ++next;
-        }
-        progress.update(++done);
-        // The first evaluated frame from which every window of transient_window evaluated
-        // frames is within 1% (errors in quadrature over its frames and directions).
-        const std::size_t w = std::size_t(o.transient_window);
-        std::optional<int> settled;
-        for (std::size_t f = idx.size() >= w ? idx.size() - w + 1 : 0; f-- > 0;) {
-          double we = 0, wc = 0;
-          for (std::size_t b = f; b < f + w; ++b) {
-            we += warm2[b];
-            wc += tr_conv2[idx[b]];
-          }
-          if (!(std::sqrt(we) <= 1.01 * std::sqrt(wc))) break;
-          settled = tr_frames[idx[f]] - from;
-        }
+        const RunErrors r =
+            run_transient(run == 0 ? g : *before_update, lead, run == 1, from, false);
         nlohmann::json rj;
-        rj["frames_to_1pct"] = settled ? nlohmann::json(*settled) : nlohmann::json(nullptr);
-        for (std::size_t b = 0; b < idx.size(); ++b) {
-          rj["frames"].push_back(tr_frames[idx[b]] - from);
-          rj["error_nm"].push_back(std::sqrt(warm2[b] / n_sci));
-          rj["converged_error_nm"].push_back(std::sqrt(tr_conv2[idx[b]] / n_sci));
+        rj["frames_to_1pct"] = settled(
+            r, [&](std::size_t b) { return tr_conv2[r.idx[b]]; }, from);
+        rj["frames_to_1pct_uninterrupted"] = settled(
+            r, [&](std::size_t b) { return ue2[r.idx[b]]; }, from);
+        for (std::size_t b = 0; b < r.idx.size(); ++b) {
+          const std::size_t i = r.idx[b];
+          rj["frames"].push_back(tr_frames[i] - from);
+          rj["error_nm"].push_back(std::sqrt(r.e2[b] / n_sci));
+          rj["converged_error_nm"].push_back(std::sqrt(tr_conv2[i] / n_sci));
+          rj["uninterrupted_error_nm"].push_back(std::sqrt(ue2[i] / n_sci));
+          rj["distance_to_uninterrupted_nm"].push_back(std::sqrt(r.w2[b] / n_sci));
+          if (tr_csv)
+            std::fprintf(tr_csv, "%s,%d,%s,%d,%.6g,%.6g,%.6g,%.6g,%.6g\n", name.c_str(), iterations,
+                         label, tr_frames[i] - from, std::sqrt(r.e2[b] / n_sci),
+                         std::sqrt(tr_conv2[i] / n_sci), std::sqrt(r.d2[b] / n_sci),
+                         std::sqrt(ue2[i] / n_sci), std::sqrt(r.w2[b] / n_sci));
         }
         tj[label] = rj;
       }
@@ -422,10 +472,16 @@ int run_converge(const ConvergeOptions& o) {
     show("advected");
     if (n_tr > 0)
       for (const char* phase : {"start", "update"}) {
-        const auto& v = j[name]["transient"][phase]["frames_to_1pct"];
-        std::printf("  %-7s frames to 1%% after the %s (%d per frame): %s\n", name.c_str(), phase,
-                    j[name]["transient"]["iterations_per_frame"].get<int>(),
-                    v.is_null() ? "not reached" : std::to_string(v.get<int>()).c_str());
+        const auto& t = j[name]["transient"];
+        auto frames = [](const nlohmann::json& v) {
+          return v.is_null() ? std::string("not reached") : std::to_string(v.get<int>());
+        };
+        std::printf("  %-7s frames to 1%% after the %s (%d per frame): %s of the converged "
+                    "error, %s of the run uninterrupted for %d frames\n",
+                    name.c_str(), phase, t["iterations_per_frame"].get<int>(),
+                    frames(t[phase]["frames_to_1pct"]).c_str(),
+                    frames(t[phase]["frames_to_1pct_uninterrupted"]).c_str(),
+                    t["lead_frames"].get<int>());
       }
   }
   return 0;
@@ -460,6 +516,10 @@ void add_converge(CLI::App& app, int& exit_code) {
   sub->add_option("--transient-window", o->transient_window,
                   "evaluated frames combined in the transient's 1% test")
       ->check(count_in(1, 1000));
+  sub->add_option("--transient-lead", o->transient_lead,
+                  "frames the uninterrupted run of the transient study runs before the other "
+                  "two start (-1: twice --transient-frames)")
+      ->check(count_in(-1, 1'000'000));
   sub->add_option("--transient-iterations", o->transient_iterations,
                   "iterations per frame of the transient study (0: the warm study's count for "
                   "the previous-solution start, or 2 where it found none)")
