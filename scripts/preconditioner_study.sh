@@ -18,7 +18,7 @@ scripts/setup.sh python3-matplotlib python3-astropy
 PYTHON=$(scripts/python.sh)
 out=docs/figures/precond
 mkdir -p "$out"
-for c in "elt_8lgs_narrow [] 2 4" "elt_8lgs_narrow [0.05] 4 4" "elt_8lgs_wide [] 2 4" \
+for c in "elt_8lgs_narrow [] 1 4" "elt_8lgs_narrow [0.05] 3 4" "elt_8lgs_wide [] 1 4" \
   "elt_8lgs_wide [0.05] 1 4" "elt_8lgs_ring300 [] 4 8"; do
   read -r name dt iterations spacing <<<"$c"
   label="${name}_$([ "$dt" = "[]" ] && echo single || echo multi)"
@@ -35,7 +35,7 @@ for c in "elt_8lgs_narrow [] 2 4" "elt_8lgs_narrow [0.05] 4 4" "elt_8lgs_wide []
 done
 # FD with start frames of 15 fd-coarse iterations (docs/solver.md, "Starting the real-time
 # reconstructor"), on the wide cases.
-for c in "[] 2 single" "[0.05] 1 multi"; do
+for c in "[] 1 single" "[0.05] 1 multi"; do
   read -r dt iterations kind <<<"$c"
   build/release/bin/tomo converge elt_8lgs_wide --set "time_offsets.dt_s=$dt" --frames 2 \
     --burn-in 1 --cold-frames 1 --cold-iterations 2 --warm-max-fd 1 --preconditioners fd \
