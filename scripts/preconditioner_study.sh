@@ -5,7 +5,7 @@
 # cold start (two frames, double), and the transient of the real-time reconstructor (float,
 # previous-solution start, the steady-state iteration count of the convergence study) from a
 # cold start and after a wind update of 5 m/s on every layer, each against the converged
-# solution of its frames and against a run left uninterrupted since 1,000 frames earlier
+# solution of its frames and against a run left uninterrupted since twice FRAMES frames earlier
 # (--transient-lead). Writes docs/figures/precond/<case>.json and the CSV files of tomo
 # converge --out, then the plots (scripts/plot.py convergence and transient). About 17
 # minutes on 2 cores.
